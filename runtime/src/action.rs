@@ -1,0 +1,168 @@
+//! From the policy's four numbers to commands, kinematics and autopilot setpoints.
+//!
+//! The action is `(dpsi_recon, v_recon, dpsi_jammer, v_jammer)`, each in `[-1, 1]`, mapped
+//! linearly onto a heading change in `[-pi/4, pi/4]` and a speed in `[50, 200]` m/s
+//! (SPEC.md section 2). Values outside `[-1, 1]` are clamped and non-finite values read as
+//! 0 (straight ahead at 125 m/s): an action is never trusted.
+
+use crate::geometry::Vec2;
+use crate::mission::{Uav, ALTITUDE_KM, DECISION_PERIOD_S};
+use core::f32::consts::FRAC_PI_4;
+
+/// Largest heading change per decision, rad.
+pub const DPSI_MAX: f32 = FRAC_PI_4;
+/// Slowest commanded speed, m/s.
+pub const SPEED_MIN_MPS: f32 = 50.0;
+/// Fastest commanded speed, m/s.
+pub const SPEED_MAX_MPS: f32 = 200.0;
+/// Number of action components.
+pub const ACTION_DIM: usize = 4;
+
+/// The policy's output: `(dpsi_recon, v_recon, dpsi_jammer, v_jammer)` in `[-1, 1]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Action(pub [f32; ACTION_DIM]);
+
+/// A decoded command for one UAV.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// Heading change, rad, in `[-DPSI_MAX, DPSI_MAX]`.
+    pub dpsi: f32,
+    /// Speed, m/s, in `[SPEED_MIN_MPS, SPEED_MAX_MPS]`.
+    pub speed_mps: f32,
+}
+
+/// Clamps one action component to `[-1, 1]`; NaN reads as 0.
+pub fn sanitize(a: f32) -> f32 {
+    if a.is_nan() {
+        0.0
+    } else {
+        a.clamp(-1.0, 1.0)
+    }
+}
+
+impl Action {
+    /// The same action with every component sanitised (see [`sanitize`]).
+    pub fn sanitized(self) -> Action {
+        Action(self.0.map(sanitize))
+    }
+
+    /// Decodes into `(recon, jammer)` commands.
+    pub fn decode(self) -> (Command, Command) {
+        let a = self.sanitized().0;
+        (Command::from_unit(a[0], a[1]), Command::from_unit(a[2], a[3]))
+    }
+}
+
+impl Command {
+    /// The command for unit-range components (already sanitised or not).
+    pub fn from_unit(turn: f32, speed: f32) -> Command {
+        let (turn, speed) = (sanitize(turn), sanitize(speed));
+        let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
+        let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
+        Command { dpsi: turn * DPSI_MAX, speed_mps: mid + half * speed }
+    }
+
+    /// The unit-range components that decode to this command (inverse of
+    /// [`Command::from_unit`], clamped).
+    pub fn to_unit(self) -> (f32, f32) {
+        let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
+        let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
+        (sanitize(self.dpsi / DPSI_MAX), sanitize((self.speed_mps - mid) / half))
+    }
+}
+
+/// A position + velocity setpoint in MAVLink local NED (metres, m/s, origin at the map's
+/// south-west corner): where the vehicle should be at the next decision and how fast it
+/// should be moving there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setpoint {
+    /// North, m.
+    pub north_m: f32,
+    /// East, m.
+    pub east_m: f32,
+    /// Down, m (negative: above the origin).
+    pub down_m: f32,
+    /// North velocity, m/s.
+    pub vn_mps: f32,
+    /// East velocity, m/s.
+    pub ve_mps: f32,
+    /// Down velocity, m/s (0: the altitude is held).
+    pub vd_mps: f32,
+    /// Yaw in NED (clockwise from north), rad, for reference: the setpoint type mask
+    /// tells the autopilot to ignore it.
+    pub yaw_ned: f32,
+}
+
+impl Setpoint {
+    /// The setpoint that asks `uav` to fly `cmd` for one decision period.
+    pub fn for_command(uav: &Uav, cmd: Command) -> Setpoint {
+        let mut next = *uav;
+        next.advance(cmd);
+        let dir = Vec2::from_heading(next.psi);
+        Setpoint {
+            north_m: next.pos.y * 1000.0,
+            east_m: next.pos.x * 1000.0,
+            down_m: -ALTITUDE_KM * 1000.0,
+            vn_mps: cmd.speed_mps * dir.y,
+            ve_mps: cmd.speed_mps * dir.x,
+            vd_mps: 0.0,
+            yaw_ned: crate::geometry::wrap_angle(core::f32::consts::FRAC_PI_2 - next.psi),
+        }
+    }
+}
+
+/// Distance flown in one decision at `speed_mps`, km.
+pub fn step_km(speed_mps: f32) -> f32 {
+    speed_mps * DECISION_PERIOD_S / 1000.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn decoding_maps_the_unit_box_onto_the_envelope() {
+        let (r, j) = Action([1.0, -1.0, -1.0, 1.0]).decode();
+        assert_eq!(r, Command { dpsi: FRAC_PI_4, speed_mps: 50.0 });
+        assert_eq!(j, Command { dpsi: -FRAC_PI_4, speed_mps: 200.0 });
+        let (r, _) = Action([0.0, 0.0, 0.0, 0.0]).decode();
+        assert_eq!(r, Command { dpsi: 0.0, speed_mps: 125.0 });
+    }
+
+    #[test]
+    fn out_of_range_and_nan_actions_are_clamped() {
+        let (r, j) = Action([7.0, f32::NAN, f32::NEG_INFINITY, f32::INFINITY]).decode();
+        assert_eq!(r, Command { dpsi: FRAC_PI_4, speed_mps: 125.0 });
+        assert_eq!(j, Command { dpsi: -FRAC_PI_4, speed_mps: 200.0 });
+    }
+
+    #[test]
+    fn setpoint_is_next_position_in_ned() {
+        // Heading north (psi = pi/2) at 200 m/s from (10 km E, 20 km N).
+        let u = Uav { pos: Vec2::new(10.0, 20.0), psi: core::f32::consts::FRAC_PI_2, speed_mps: 200.0 };
+        let sp = Setpoint::for_command(&u, Command { dpsi: 0.0, speed_mps: 200.0 });
+        assert!((sp.north_m - 20_200.0).abs() < 0.01);
+        assert!((sp.east_m - 10_000.0).abs() < 0.01);
+        assert_eq!(sp.down_m, -5000.0);
+        assert!((sp.vn_mps - 200.0).abs() < 1e-3 && sp.ve_mps.abs() < 1e-3);
+        assert!(sp.yaw_ned.abs() < 1e-6);
+    }
+
+    proptest! {
+        #[test]
+        fn any_action_decodes_inside_the_envelope(a in proptest::array::uniform4(proptest::num::f32::ANY)) {
+            let (r, j) = Action(a).decode();
+            for c in [r, j] {
+                prop_assert!(c.dpsi.abs() <= DPSI_MAX);
+                prop_assert!(c.speed_mps >= SPEED_MIN_MPS && c.speed_mps <= SPEED_MAX_MPS);
+            }
+        }
+
+        #[test]
+        fn to_unit_inverts_from_unit(t in -1.0f32..1.0, s in -1.0f32..1.0) {
+            let (t2, s2) = Command::from_unit(t, s).to_unit();
+            prop_assert!((t - t2).abs() < 1e-5 && (s - s2).abs() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! The mission core that flies: `no_std`, no allocation, fixed buffers.
+//!
+//! This crate is linked twice: by the host trainer (which builds its environment on it) and
+//! by the mission computer in firmware. Everything both must agree on lives here and only
+//! here, so training and flight cannot drift apart:
+//!
+//! - [`geometry`]: 2-D vectors, angle wrapping, rays against circles and the map edge.
+//! - [`threat`]: radars and the SAM site, their nominal and effective radii, and
+//!   [`threat::Suppression`] by the jammer.
+//! - [`mission`]: the mission rules of `SPEC.md` sections 1, 3 and 4 as pure functions over a
+//!   [`mission::MissionState`]: exposure, track, dwell and the episode-end order.
+//! - [`observation`]: the one observation encoder ([`observation::encode`]), its layout,
+//!   bounds and [`observation::ENCODER_VERSION`].
+//! - [`action`]: decoding the policy's four numbers into heading/speed commands, the
+//!   kinematics of paper eq. 1, and MAVLink-ready position + velocity setpoints.
+//!
+//! It does not own files, sockets, clocks, randomness or training: time, seeds and bytes
+//! are passed in by the caller.
+#![cfg_attr(not(test), no_std)]
+
+pub mod action;
+pub mod geometry;
+pub mod mission;
+pub mod observation;
+pub mod threat;
+
+pub use action::{Action, Command, Setpoint};
+pub use geometry::Vec2;
+pub use mission::{MissionState, Outcome, StepEvents, Uav};
+pub use observation::{encode, Observation, ENCODER_VERSION, OBS_DIM};
+pub use threat::{Suppression, Threat, ThreatKind, ThreatMap};

@@ -1,0 +1,296 @@
+//! The one observation encoder: mission state in, a fixed vector of bounded features out.
+//!
+//! The trainer's environment and the mission computer both call [`encode`]. The layout is
+//! versioned by [`ENCODER_VERSION`], which every model blob records; a runtime refuses a
+//! blob trained against another version.
+//!
+//! # Layout (`OBS_DIM` = 50, all features bounded)
+//!
+//! | index | feature | range |
+//! | --- | --- | --- |
+//! | 0..12 | recon range readings at `psi + k*30deg`, k = 0..11, to the nearest effective threat boundary or map edge, capped at 30 km, divided by 30 km; all 0 when inside a threat | [0, 1] |
+//! | 12, 13 | recon heading, (sin, cos) | [-1, 1] |
+//! | 14, 15 | bearing to target relative to recon heading, (sin, cos) | [-1, 1] |
+//! | 16 | recon distance to target / (100 km * sqrt 2) | [0, 1] |
+//! | 17, 18 | recon position (x, y) / 100 km | [0, 1] |
+//! | 19 | recon speed / 200 m/s | [0, 1] |
+//! | 20..40 | the same 20 features for the jammer | as above |
+//! | 40 | separation / 30 km, capped | [0, 1] |
+//! | 41, 42 | bearing to the jammer relative to recon heading, (sin, cos) | [-1, 1] |
+//! | 43, 44 | bearing to the recon relative to jammer heading, (sin, cos) | [-1, 1] |
+//! | 45 | SAM suppressed | {0, 1} |
+//! | 46 | dwell progress, dwell / 90 | [0, 1] |
+//! | 47 | time remaining, 1 - step / 500 | [0, 1] |
+//! | 48 | recon track progress, consecutive exposed steps / 5 | [0, 1] |
+//! | 49 | jammer track progress, consecutive steps inside the SAM / 5 | [0, 1] |
+//!
+//! A bearing to a point at zero distance reads (0, 1) (dead ahead). Positions outside the
+//! map (only possible on a terminal step) are clamped into the range. Non-finite inputs
+//! give non-finite features; the policy sanitises its input (see the model docs).
+
+use crate::geometry::{ray_square, Vec2};
+use crate::mission::{MissionState, Uav, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
+use crate::threat::{Suppression, ThreatMap};
+
+/// Version of the feature layout above; bump on any change to it.
+pub const ENCODER_VERSION: u16 = 1;
+/// Number of features.
+pub const OBS_DIM: usize = 50;
+/// Range readings per UAV.
+pub const RAYS: usize = 12;
+/// Range readings are capped at this distance, km.
+pub const RANGE_CAP_KM: f32 = 30.0;
+/// Features per UAV block.
+pub const UAV_BLOCK: usize = 20;
+/// Index of the first shared feature.
+pub const SHARED: usize = 2 * UAV_BLOCK;
+/// Separation is divided by this, km, and capped at 1.
+pub const SEPARATION_SCALE_KM: f32 = 30.0;
+/// Distance to target is divided by this (the map diagonal), km.
+pub const TARGET_DIST_SCALE_KM: f32 = MAP_KM * core::f32::consts::SQRT_2;
+/// Speeds are divided by this, m/s.
+pub const SPEED_SCALE_MPS: f32 = 200.0;
+
+/// An encoded observation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation(pub [f32; OBS_DIM]);
+
+impl Default for Observation {
+    fn default() -> Self {
+        Observation([0.0; OBS_DIM])
+    }
+}
+
+impl Observation {
+    /// The recon's smallest range reading, km (0 when inside a threat).
+    pub fn recon_min_range_km(&self) -> f32 {
+        self.0[..RAYS].iter().fold(1.0f32, |m, &r| m.min(r)) * RANGE_CAP_KM
+    }
+}
+
+/// (cos, sin) of k * 30 degrees, k = 0..11: the ray offsets from the heading.
+const RAY_OFFSETS: [(f32, f32); RAYS] = {
+    const C: f32 = 0.866_025_4; // cos 30
+    const S: f32 = 0.5; // sin 30
+    [
+        (1.0, 0.0),
+        (C, S),
+        (S, C),
+        (0.0, 1.0),
+        (-S, C),
+        (-C, S),
+        (-1.0, 0.0),
+        (-C, -S),
+        (-S, -C),
+        (0.0, -1.0),
+        (S, -C),
+        (C, -S),
+    ]
+};
+
+/// The 12 range readings (km, capped, not yet normalised) of a UAV at `pos` heading along
+/// the unit vector `heading`.
+pub fn range_readings_km(threats: &ThreatMap, s: Suppression, pos: Vec2, heading: Vec2) -> [f32; RAYS] {
+    // Per-threat terms computed once, reused by every ray.
+    let mut rel = [(Vec2::default(), 0.0f32, 0.0f32); crate::threat::MAX_THREATS];
+    let mut n = 0;
+    for (i, t) in threats.all().iter().enumerate() {
+        let w = t.centre - pos;
+        let r = t.effective_radius(s.is(i));
+        let (w2, r2) = (w.norm2(), r * r);
+        if w2 < r2 {
+            return [0.0; RAYS];
+        }
+        rel[n] = (w, w2, r2);
+        n += 1;
+    }
+    let mut out = [0.0; RAYS];
+    for (k, &(c, sn)) in RAY_OFFSETS.iter().enumerate() {
+        let dir = heading.rotate_cs(c, sn);
+        let mut best = ray_square(pos, dir, MAP_KM).min(RANGE_CAP_KM);
+        for &(w, w2, r2) in &rel[..n] {
+            let along = w.dot(dir);
+            if along <= 0.0 {
+                continue;
+            }
+            let perp2 = w2 - along * along;
+            if perp2 < r2 {
+                let t = along - libm::sqrtf(r2 - perp2);
+                best = best.min(t.max(0.0));
+            }
+        }
+        out[k] = best;
+    }
+    out
+}
+
+/// (sin, cos) of the bearing from `from` (heading along unit `heading`) to `to`, relative
+/// to the heading; (0, 1) when the points coincide.
+fn relative_bearing(from: Vec2, heading: Vec2, to: Vec2) -> (f32, f32) {
+    let d = to - from;
+    let n = d.norm();
+    if n > 0.0 && n.is_finite() {
+        let b = d * (1.0 / n);
+        (heading.cross(b), heading.dot(b))
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+fn encode_uav(out: &mut [f32], m: &MissionState, u: &Uav) {
+    let h = Vec2::from_heading(u.psi);
+    let ranges = range_readings_km(&m.threats, m.suppression, u.pos, h);
+    for (o, r) in out[..RAYS].iter_mut().zip(ranges) {
+        *o = r / RANGE_CAP_KM;
+    }
+    out[12] = h.y;
+    out[13] = h.x;
+    let (bs, bc) = relative_bearing(u.pos, h, m.target);
+    out[14] = bs;
+    out[15] = bc;
+    out[16] = (u.pos.dist(m.target) / TARGET_DIST_SCALE_KM).clamp(0.0, 1.0);
+    out[17] = (u.pos.x / MAP_KM).clamp(0.0, 1.0);
+    out[18] = (u.pos.y / MAP_KM).clamp(0.0, 1.0);
+    out[19] = (u.speed_mps / SPEED_SCALE_MPS).clamp(0.0, 1.0);
+}
+
+/// Encodes a mission state (positions after the last move, suppression as recorded in it).
+pub fn encode(m: &MissionState) -> Observation {
+    let mut o = [0.0f32; OBS_DIM];
+    encode_uav(&mut o[..UAV_BLOCK], m, &m.recon);
+    encode_uav(&mut o[UAV_BLOCK..SHARED], m, &m.jammer);
+    let (r, j) = (&m.recon, &m.jammer);
+    o[SHARED] = (r.pos.dist(j.pos) / SEPARATION_SCALE_KM).clamp(0.0, 1.0);
+    let (s, c) = relative_bearing(r.pos, Vec2::new(o[13], o[12]), j.pos);
+    o[SHARED + 1] = s;
+    o[SHARED + 2] = c;
+    let (s, c) = relative_bearing(j.pos, Vec2::new(o[UAV_BLOCK + 13], o[UAV_BLOCK + 12]), r.pos);
+    o[SHARED + 3] = s;
+    o[SHARED + 4] = c;
+    o[SHARED + 5] = if m.suppression.is(0) { 1.0 } else { 0.0 };
+    o[SHARED + 6] = (m.dwell as f32 / DWELL_STEPS as f32).clamp(0.0, 1.0);
+    o[SHARED + 7] = (1.0 - m.step as f32 / MAX_STEPS as f32).clamp(0.0, 1.0);
+    o[SHARED + 8] = (m.recon_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
+    o[SHARED + 9] = (m.jammer_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
+    Observation(o)
+}
+
+/// Lower and upper bound of every feature (for documentation, tests and the model blob).
+pub fn bounds() -> [(f32, f32); OBS_DIM] {
+    let mut b = [(0.0, 1.0); OBS_DIM];
+    for base in [0, UAV_BLOCK] {
+        for i in 12..16 {
+            b[base + i] = (-1.0, 1.0);
+        }
+    }
+    for f in &mut b[SHARED + 1..SHARED + 5] {
+        *f = (-1.0, 1.0);
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::Uav;
+    use proptest::prelude::*;
+
+    fn state(recon: (f32, f32, f32), jammer: (f32, f32, f32), radars: &[(f32, f32)]) -> MissionState {
+        let target = Vec2::new(80.0, 80.0);
+        let mut t = ThreatMap::new(target, 20.0).unwrap();
+        for &(x, y) in radars {
+            t.push_radar(Vec2::new(x, y), 15.0).unwrap();
+        }
+        let u = |(x, y, psi): (f32, f32, f32)| Uav { pos: Vec2::new(x, y), psi, speed_mps: 150.0 };
+        MissionState::new(u(recon), u(jammer), target, t)
+    }
+
+    #[test]
+    fn ranges_hit_radar_and_map_edge_at_hand_values() {
+        // Recon at (20, 40) heading east; radar at (50, 40) r=15 (jammer far: unsuppressed).
+        // Ray 0 (east): 50 - 15 - 20 = 15 km -> 0.5. Ray 3 (north): 60 km to edge, capped -> 1.
+        // Ray 6 (west): map edge at 20 km -> 2/3. Ray 9 (south): 40 km, capped -> 1.
+        let m = state((20.0, 40.0, 0.0), (90.0, 5.0, 0.0), &[(50.0, 40.0)]);
+        let o = encode(&m).0;
+        assert!((o[0] - 0.5).abs() < 1e-5, "{}", o[0]);
+        assert!((o[3] - 1.0).abs() < 1e-6);
+        assert!((o[6] - 20.0 / 30.0).abs() < 1e-5);
+        assert!((o[9] - 1.0).abs() < 1e-6);
+        // Ray 1 (30 deg left): distance from the radar's centre to the ray is 30 sin 30 = 15:
+        // grazing, no hit; the map edge north is 60/sin 30 away -> capped.
+        assert!((o[1] - 1.0).abs() < 1e-6);
+        assert!((m.threats.all()[1].radius_km - 15.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn suppressed_radar_reads_at_half_radius() {
+        // Jammer 10 km from the radar: effective radius 7.5, first hit at 30 - 7.5 = 22.5 km.
+        let m = state((20.0, 40.0, 0.0), (50.0, 30.0, 0.0), &[(50.0, 40.0)]);
+        let o = encode(&m).0;
+        assert!((o[0] - 22.5 / 30.0).abs() < 1e-5, "{}", o[0]);
+    }
+
+    #[test]
+    fn inside_a_threat_all_readings_are_zero() {
+        let m = state((45.0, 40.0, 1.0), (90.0, 5.0, 0.0), &[(50.0, 40.0)]);
+        let o = encode(&m);
+        assert!(o.0[..RAYS].iter().all(|&r| r == 0.0));
+        assert_eq!(o.recon_min_range_km(), 0.0);
+    }
+
+    #[test]
+    fn heading_bearing_and_shared_features_golden() {
+        // Recon at (23, 23) heading north, target at (80, 80): bearing 45 deg to the right.
+        let m = state((23.0, 23.0, core::f32::consts::FRAC_PI_2), (20.0, 20.0, 0.0), &[]);
+        let o = encode(&m).0;
+        let h = core::f32::consts::FRAC_1_SQRT_2;
+        assert!((o[12] - 1.0).abs() < 1e-6 && o[13].abs() < 1e-6);
+        assert!((o[14] + h).abs() < 1e-5 && (o[15] - h).abs() < 1e-5);
+        assert!((o[16] - 57.0 * 2f32.sqrt() / TARGET_DIST_SCALE_KM).abs() < 1e-5);
+        assert!((o[17] - 0.23).abs() < 1e-6 && (o[19] - 0.75).abs() < 1e-6);
+        // Separation 3 sqrt 2 km.
+        assert!((o[SHARED] - 18f32.sqrt() / 30.0).abs() < 1e-5);
+        // Jammer is south-west of the recon: 135 deg to the left of north-facing recon.
+        assert!((o[SHARED + 1] - h).abs() < 1e-5 && (o[SHARED + 2] + h).abs() < 1e-5);
+        // The recon is dead ahead-left of the east-facing jammer: 45 deg to the left.
+        assert!((o[SHARED + 3] - h).abs() < 1e-5 && (o[SHARED + 4] - h).abs() < 1e-5);
+        assert_eq!(o[SHARED + 5], 0.0);
+        assert_eq!(o[SHARED + 7], 1.0);
+    }
+
+    proptest! {
+        #[test]
+        fn every_feature_stays_in_its_documented_bounds(
+            rx in -5.0f32..105.0, ry in -5.0f32..105.0, rpsi in -4.0f32..4.0,
+            jx in -5.0f32..105.0, jy in -5.0f32..105.0, jpsi in -4.0f32..4.0,
+            ax in 0.0f32..100.0, ay in 0.0f32..100.0, bx in 0.0f32..100.0, by in 0.0f32..100.0,
+            step in 0u32..600, dwell in 0u16..100, track in 0u16..8,
+        ) {
+            let mut m = state((rx, ry, rpsi), (jx, jy, jpsi), &[(ax, ay), (bx, by)]);
+            m.step = step;
+            m.dwell = dwell;
+            m.recon_track = track;
+            m.jammer_track = track;
+            let o = encode(&m).0;
+            for (i, (v, (lo, hi))) in o.iter().zip(bounds()).enumerate() {
+                prop_assert!(*v >= lo && *v <= hi, "feature {} = {} outside [{}, {}]", i, v, lo, hi);
+            }
+        }
+
+        #[test]
+        fn range_readings_are_capped_nonnegative_and_zero_inside(
+            px in 0.0f32..100.0, py in 0.0f32..100.0, psi in -4.0f32..4.0,
+            cx in 0.0f32..100.0, cy in 0.0f32..100.0, r in 1.0f32..20.0,
+        ) {
+            let mut t = ThreatMap::new(Vec2::new(80.0, 80.0), 20.0).unwrap();
+            t.push_radar(Vec2::new(cx, cy), r).unwrap();
+            let p = Vec2::new(px, py);
+            let readings = range_readings_km(&t, Suppression(0), p, Vec2::from_heading(psi));
+            let inside = t.exposes(p, Suppression(0));
+            for d in readings {
+                prop_assert!((0.0..=RANGE_CAP_KM).contains(&d));
+                if inside { prop_assert_eq!(d, 0.0); }
+            }
+        }
+    }
+}
