@@ -1,0 +1,223 @@
+//! The mission environment: one episode of SPEC.md at a time, stepped by the policy.
+//!
+//! Kinematics, exposure, track, dwell and the episode-end order come from
+//! [`runtime::mission`]; observations from [`runtime::encode`]; the reward from
+//! [`crate::reward`]. This module adds what only training needs: seeded episode draws,
+//! the reward, the termination/truncation split, and per-episode statistics.
+
+use crate::metrics::EpisodeStats;
+use crate::reward::RewardConfig;
+use crate::scenario::{Radar, Scenario, ScenarioError};
+use runtime::mission::{StepEvents, RING_KM};
+use runtime::{Action, MissionState, Observation, Outcome};
+
+/// The result of one step.
+#[derive(Clone, Copy, Debug)]
+pub struct StepResult {
+    /// Observation after the step (of the final state when the episode ended).
+    pub obs: Observation,
+    /// Reward for the step.
+    pub reward: f32,
+    /// The mission reached a terminal state (success or failure): no bootstrapping.
+    pub terminated: bool,
+    /// The episode hit the time limit: bootstrap from the value of `obs`.
+    pub truncated: bool,
+    /// Rule events of the step.
+    pub events: StepEvents,
+}
+
+/// A mission environment over one scenario.
+#[derive(Clone, Debug)]
+pub struct Env {
+    scenario: Scenario,
+    reward: RewardConfig,
+    state: MissionState,
+    radars: Vec<Radar>,
+    obs: Observation,
+    stats: EpisodeStats,
+    done: bool,
+}
+
+impl Env {
+    /// An environment over `scenario`, reset to episode `seed`.
+    pub fn new(scenario: Scenario, reward: RewardConfig, seed: u64) -> Result<Env, ScenarioError> {
+        let ep = scenario.episode(seed)?;
+        let obs = runtime::encode(&ep.state);
+        Ok(Env {
+            stats: EpisodeStats::start(seed, &ep.state),
+            scenario,
+            reward,
+            state: ep.state,
+            radars: ep.radars,
+            obs,
+            done: false,
+        })
+    }
+
+    /// Starts episode `seed` (its layout and jitter drawn from that seed alone).
+    pub fn reset(&mut self, seed: u64) -> Result<Observation, ScenarioError> {
+        let ep = self.scenario.episode(seed)?;
+        self.obs = runtime::encode(&ep.state);
+        self.stats = EpisodeStats::start(seed, &ep.state);
+        self.state = ep.state;
+        self.radars = ep.radars;
+        self.done = false;
+        Ok(self.obs)
+    }
+
+    /// Flies one decision. After the episode has ended, further steps change nothing and
+    /// return the final observation with zero reward and the same end flags.
+    pub fn step(&mut self, action: Action) -> StepResult {
+        if self.done {
+            let outcome = self.stats.outcome;
+            return StepResult {
+                obs: self.obs,
+                reward: 0.0,
+                terminated: outcome.is_some_and(|o| !o.is_truncation()),
+                truncated: outcome.is_some_and(|o| o.is_truncation()),
+                events: StepEvents {
+                    recon_exposed: false,
+                    jammer_exposed: false,
+                    dwelled: false,
+                    suppression: self.state.suppression,
+                    outcome,
+                },
+            };
+        }
+        let before_recon = self.state.recon.pos;
+        let before = self.needs_before().then(|| self.state.clone());
+        let (rc, jc) = action.decode();
+        let events = self.state.apply(rc, jc);
+        self.obs = runtime::encode(&self.state);
+        let terms = self.reward.terms(before.as_ref().unwrap_or(&self.state), &self.state, &self.obs, &events);
+        let reward = self.reward.total(&terms);
+        self.stats.record(before_recon, &self.state, &events, reward, RING_KM);
+        let (terminated, truncated) = match events.outcome {
+            Some(o) => {
+                self.done = true;
+                (!o.is_truncation(), o.is_truncation())
+            }
+            None => (false, false),
+        };
+        StepResult { obs: self.obs, reward, terminated, truncated, events }
+    }
+
+    fn needs_before(&self) -> bool {
+        self.reward.approach == crate::reward::ApproachForm::Shaped
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> Observation {
+        self.obs
+    }
+
+    /// The mission state (for planners that know the map, and for plots).
+    pub fn state(&self) -> &MissionState {
+        &self.state
+    }
+
+    /// The radars of the current episode.
+    pub fn radars(&self) -> &[Radar] {
+        &self.radars
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Statistics of the current episode so far.
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+
+    /// Whether the episode has ended.
+    pub fn done(&self) -> bool {
+        self.done
+    }
+
+    /// The outcome, once the episode has ended.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.stats.outcome
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    fn exact(name: &str) -> Scenario {
+        Scenario { jitter_km: 0.0, jitter_heading_deg: 0.0, ..Scenario::by_name(name).unwrap() }
+    }
+
+    #[test]
+    fn straight_flight_on_paper_3_is_detected_at_the_hand_computed_step() {
+        // Zero jitter: both UAVs fly the diagonal y = x at 200 m/s (0.2 km per step).
+        // The recon starts at (23, 23); the radar at (35, 40) is 5/sqrt 2 = 3.5355 km off
+        // the line, its foot at (37.5, 37.5), 14.5 sqrt 2 = 20.506 km along the track.
+        // The jammer, 3 sqrt 2 km behind, stays within 25 km of that radar all along
+        // (its distance at the start is exactly 25 km), so the radar is suppressed:
+        // effective radius 7.5 km, half chord sqrt(7.5^2 - 12.5) = 6.6144 km.
+        // The recon is first strictly inside at 20.506 - 6.614 = 13.891 km, i.e. after
+        // step 70 (13.8 km < 13.891 < 14.0 km), exposed from step 70 on: detected at 74.
+        let mut env = Env::new(exact("paper-3"), RewardConfig::default(), 0).unwrap();
+        let straight = Action([0.0, 1.0, 0.0, 1.0]);
+        let mut first_exposed = None;
+        let mut steps = 0;
+        loop {
+            let r = env.step(straight);
+            steps += 1;
+            if r.events.recon_exposed && first_exposed.is_none() {
+                first_exposed = Some(steps);
+            }
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+        assert_eq!(first_exposed, Some(70));
+        assert_eq!(env.outcome(), Some(Outcome::ReconDetected));
+        assert_eq!(steps, 74);
+        assert_eq!(env.stats().steps, 74);
+        assert_eq!(env.stats().exposed_steps, 5);
+    }
+
+    #[test]
+    fn timeout_is_a_truncation_and_failures_terminate() {
+        // Circle at minimum speed, full turn: never leaves the start area -> timeout.
+        let mut env = Env::new(exact("paper-1"), RewardConfig::default(), 0).unwrap();
+        let circle = Action([1.0, -1.0, -1.0, -1.0]);
+        let mut last = env.step(circle);
+        while !(last.terminated || last.truncated) {
+            last = env.step(circle);
+        }
+        assert!(last.truncated && !last.terminated);
+        assert_eq!(env.outcome(), Some(Outcome::Timeout));
+        assert_eq!(env.stats().steps, runtime::mission::MAX_STEPS);
+        // Stepping after the end changes nothing.
+        let again = env.step(circle);
+        assert_eq!(again.reward, 0.0);
+        assert!(again.truncated);
+        assert_eq!(env.stats().steps, runtime::mission::MAX_STEPS);
+    }
+
+    #[test]
+    fn same_seed_same_episode() {
+        let s = Scenario::by_name("random-3").unwrap();
+        let run = |seed| {
+            let mut env = Env::new(s.clone(), RewardConfig::default(), seed).unwrap();
+            let mut total = 0.0;
+            for k in 0..200 {
+                let a = Action([((k as f32) * 0.1).sin(), 0.5, 0.1, 1.0]);
+                let r = env.step(a);
+                total += r.reward;
+                if r.terminated || r.truncated {
+                    break;
+                }
+            }
+            (total, env.state().recon.pos, env.stats().outcome)
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5).1, run(6).1);
+    }
+}

@@ -1,0 +1,80 @@
+//! Evaluation: fly N episodes (seeds `S .. S + N`) with a pilot, in parallel, and compute
+//! the metrics of SPEC.md section 7.
+
+use crate::env::Env;
+use crate::metrics::{EpisodeStats, Summary};
+use crate::path::{shortest_path_to_ring, Disc};
+use crate::pilot::PilotFactory;
+use crate::reward::RewardConfig;
+use crate::scenario::{Scenario, ScenarioError};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use runtime::mission::RING_KM;
+
+/// Flies one episode to its end and returns its statistics (with the shortest safe path
+/// filled in).
+pub fn run_episode(scenario: &Scenario, reward: &RewardConfig, make: &PilotFactory, seed: u64) -> Result<EpisodeStats, ScenarioError> {
+    let mut env = Env::new(scenario.clone(), reward.clone(), seed)?;
+    let mut pilot = make();
+    pilot.reset(&env);
+    while !env.done() {
+        let a = pilot.act(&env);
+        env.step(a);
+    }
+    let mut stats = env.stats().clone();
+    let discs: Vec<Disc> = env.radars().iter().map(|r| Disc { centre: r.centre, radius_km: r.radius_km }).collect();
+    let start = Env::new(scenario.clone(), reward.clone(), seed)?;
+    stats.shortest_safe_km = shortest_path_to_ring(start.state().recon.pos, &discs, scenario.target, RING_KM).map(|p| p.length_km);
+    Ok(stats)
+}
+
+/// A progress bar on stderr (hidden when `show` is false or stderr is not a terminal).
+pub fn progress_bar(len: u64, what: &str, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {per_sec} eta {eta}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+/// Flies `episodes` episodes with seeds `seed .. seed + episodes` on all cores. The result
+/// is in seed order and does not depend on the number of threads.
+pub fn evaluate(
+    scenario: &Scenario,
+    reward: &RewardConfig,
+    make: &PilotFactory,
+    episodes: usize,
+    seed: u64,
+    progress: bool,
+) -> Result<Vec<EpisodeStats>, ScenarioError> {
+    let bar = progress_bar(episodes as u64, &format!("eval {}", scenario.name), progress);
+    let out: Result<Vec<_>, _> = (0..episodes as u64)
+        .into_par_iter()
+        .map(|i| {
+            let r = run_episode(scenario, reward, make, seed + i);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    out
+}
+
+/// [`evaluate`] and summarise.
+pub fn summarize(
+    scenario: &Scenario,
+    reward: &RewardConfig,
+    make: &PilotFactory,
+    episodes: usize,
+    seed: u64,
+    progress: bool,
+) -> Result<Summary, ScenarioError> {
+    let eps = evaluate(scenario, reward, make, episodes, seed, progress)?;
+    Ok(Summary::of(&scenario.name, &eps))
+}

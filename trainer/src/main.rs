@@ -1,0 +1,119 @@
+//! `trainer`: evaluate, plot, train and export mission policies. See `trainer --help`.
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use trainer::reward::RewardConfig;
+use trainer::scenario::Scenario;
+
+#[derive(Parser)]
+#[command(name = "trainer", version, about = "Train, evaluate, plot and export dual-UAV reconnaissance policies")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate a policy with the paper's metrics (SPEC.md section 7).
+    Eval(EvalArgs),
+    /// Draw one episode's trajectories like the paper's Fig. 7.
+    Plot(PlotArgs),
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// `straight`, `planner`, a checkpoint (`.ckpt`) or a model blob (`.bin`).
+    #[arg(long)]
+    policy: String,
+    /// Scenario name (`paper-1`..`paper-4`, `random-N`) or a `.toml` scenario file.
+    #[arg(long, default_value = "paper-3")]
+    scenario: String,
+    /// Number of episodes; episode i uses seed `seed + i`.
+    #[arg(long, default_value_t = 100)]
+    episodes: usize,
+    /// First episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print exactly one JSON object on stdout instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Reward constants (TOML, the `[reward]` table of a training config or a bare table).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// `straight`, `planner`, a checkpoint (`.ckpt`) or a model blob (`.bin`).
+    #[arg(long)]
+    policy: String,
+    /// Scenario name or `.toml` file.
+    #[arg(long, default_value = "paper-3")]
+    scenario: String,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output figure, `.png` or `.svg`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
+    let Some(path) = path else { return Ok(RewardConfig::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
+    let value: toml::Table = toml::from_str(&text).with_context(|| format!("config {}", path.display()))?;
+    let table = match value.get("reward") {
+        Some(toml::Value::Table(t)) => t.clone(),
+        _ => value,
+    };
+    RewardConfig::deserialize(table).with_context(|| format!("config {}: [reward]", path.display()))
+}
+
+use serde::Deserialize;
+
+fn eval(a: EvalArgs) -> Result<()> {
+    anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
+    let scenario = Scenario::resolve(&a.scenario)?;
+    let reward = load_reward(a.config.as_ref())?;
+    let make = trainer::policies::resolve(&a.policy)?;
+    let progress = std::io::stderr().is_terminal() && a.episodes >= 20;
+    let s = trainer::eval::summarize(&scenario, &reward, &*make, a.episodes, a.seed, progress)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&s)?);
+        return Ok(());
+    }
+    let opt = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    println!("policy {} on {} ({} episodes, seeds {}..{})", a.policy, s.scenario, s.episodes, a.seed, a.seed + a.episodes as u64 - 1);
+    println!("  {:<22} {:>8}", "metric", "value");
+    println!("  {:<22} {:>8.1}", "MCR %", s.mcr_pct);
+    println!("  {:<22} {:>8.2}", "RT % (exposed steps)", s.rt_pct);
+    println!("  {:<22} {:>8.2}", "PRC % (dwell steps)", s.prc_pct);
+    println!("  {:<22} {:>8}", "FL km", opt(s.fl_km, 1));
+    println!("  {:<22} {:>8}", "FL ratio", opt(s.fl_ratio, 3));
+    println!("  {:<22} {:>8.1}", "mean steps", s.mean_steps);
+    println!("  {:<22} {:>8.2}", "jammer exposure %", s.jammer_exposure_pct);
+    println!("  outcomes:");
+    for (k, v) in &s.outcomes {
+        println!("    {k:<18} {v:>6}");
+    }
+    Ok(())
+}
+
+fn plot(a: PlotArgs) -> Result<()> {
+    let scenario = Scenario::resolve(&a.scenario)?;
+    let make = trainer::policies::resolve(&a.policy)?;
+    let t = trainer::plot::fly(&scenario, &RewardConfig::default(), &*make, a.seed)?;
+    let title = format!("{}: {}", a.policy, trainer::plot::title(&t));
+    trainer::plot::save_trajectories(&a.out, &[(t, title)])?;
+    eprintln!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Eval(a) => eval(a),
+        Command::Plot(a) => plot(a),
+    }
+}

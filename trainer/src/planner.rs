@@ -1,0 +1,106 @@
+//! The classical cooperative planner: the non-learning anchor every learned policy is
+//! compared against. It knows the map.
+//!
+//! - The recon plans, once per episode, the shortest path from its start to a hold point
+//!   [`HOLD_KM`] from the target that stays [`MARGIN_KM`] outside every radar's
+//!   *suppressed* radius ([`crate::path`]). It flies it at full speed with a pure-pursuit
+//!   lookahead, then circles on the spot (minimum speed, full turn) to accumulate dwell.
+//! - The jammer escorts: it flies the same path [`TRAIL_KM`] behind the recon. Any radar
+//!   the recon could see at nominal radius (within 15 km) is then within
+//!   `15 + TRAIL_KM` < 25 km of the jammer, so it is suppressed, which is what lets the recon
+//!   pass at half radius. When the recon enters the ring the jammer, 3 km behind, is within
+//!   25 km of the SAM, so the SAM is suppressed too (10 km); the jammer holds 3 km short of
+//!   the recon's hold point, outside the SAM's suppressed radius.
+//! - The recon slows to wait when the jammer falls more than [`WAIT_SEPARATION_KM`] behind,
+//!   and circles before entering the ring until the SAM is suppressed.
+
+use crate::env::Env;
+use crate::path::{shortest_path_to_ring, Disc, SafePath};
+use crate::pilot::{speed_unit, steer_toward, Pilot};
+use runtime::action::{SPEED_MAX_MPS, SPEED_MIN_MPS};
+use runtime::mission::RING_KM;
+use runtime::threat::SUPPRESSED_FACTOR;
+use runtime::Action;
+
+/// Distance from the target at which the recon holds, km (inside the 20 km ring, outside
+/// the SAM's suppressed 10 km).
+pub const HOLD_KM: f32 = 15.0;
+/// Clearance kept outside each radar's suppressed radius, km.
+pub const MARGIN_KM: f32 = 1.0;
+/// How far behind the recon, along its path, the jammer flies, km.
+pub const TRAIL_KM: f32 = 3.0;
+/// The recon waits (minimum speed) when the jammer is farther than this, km.
+pub const WAIT_SEPARATION_KM: f32 = 7.0;
+/// Pure-pursuit lookahead along the path, km.
+const LOOKAHEAD_KM: f32 = 1.0;
+
+/// The cooperative planner (see the module docs).
+#[derive(Clone, Debug, Default)]
+pub struct Planner {
+    path: Option<SafePath>,
+    progress_km: f32,
+}
+
+impl Planner {
+    /// The recon's planned path for the current episode.
+    pub fn path(&self) -> Option<&SafePath> {
+        self.path.as_ref()
+    }
+}
+
+impl Pilot for Planner {
+    fn reset(&mut self, env: &Env) {
+        let s = env.state();
+        let mut margin = MARGIN_KM;
+        self.path = None;
+        // A start within the margin of a disc (only possible in hand-made scenarios) gets a
+        // thinner margin rather than no plan.
+        while self.path.is_none() && margin >= 0.0 {
+            let discs: Vec<Disc> = env
+                .radars()
+                .iter()
+                .map(|r| Disc { centre: r.centre, radius_km: r.radius_km * SUPPRESSED_FACTOR + margin })
+                .collect();
+            self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
+            margin -= 0.5;
+        }
+        self.progress_km = 0.0;
+    }
+
+    fn act(&mut self, env: &Env) -> Action {
+        let s = env.state();
+        let Some(path) = &self.path else {
+            // No plan: fly at the target and hope (counts against the planner in the metrics).
+            return Action([steer_toward(&s.recon, s.target), 1.0, steer_toward(&s.jammer, s.target), 1.0]);
+        };
+        // Progress only moves forward (a path may pass near itself).
+        let near = path.project(s.recon.pos);
+        if (near - self.progress_km).abs() < 5.0 {
+            self.progress_km = self.progress_km.max(near);
+        }
+        let arrived = self.progress_km >= path.length_km - 0.3;
+        let separation = s.separation_km();
+        let d_rt = s.recon.pos.dist(s.target);
+        let sam_suppressed = s.suppression.is(0);
+        let must_wait_for_sam = !sam_suppressed && d_rt < RING_KM + 1.5;
+        let (recon_turn, recon_speed) = if arrived || must_wait_for_sam {
+            (1.0, SPEED_MIN_MPS)
+        } else {
+            let (aim, _) = path.at(self.progress_km + LOOKAHEAD_KM);
+            let speed = if separation > WAIT_SEPARATION_KM { SPEED_MIN_MPS } else { SPEED_MAX_MPS };
+            (steer_toward(&s.recon, aim), speed)
+        };
+        let escort_s = (self.progress_km - TRAIL_KM).max(0.0);
+        let (escort, _) = path.at(escort_s);
+        let to_escort = s.jammer.pos.dist(escort);
+        let (jammer_turn, jammer_speed) = if to_escort < 0.3 && (arrived || must_wait_for_sam) {
+            (-1.0, SPEED_MIN_MPS)
+        } else if to_escort < 0.3 {
+            (steer_toward(&s.jammer, path.at(escort_s + LOOKAHEAD_KM).0), recon_speed)
+        } else {
+            let aim = if to_escort < LOOKAHEAD_KM { path.at(escort_s + LOOKAHEAD_KM).0 } else { escort };
+            (steer_toward(&s.jammer, aim), SPEED_MAX_MPS)
+        };
+        Action([recon_turn, speed_unit(recon_speed), jammer_turn, speed_unit(jammer_speed)])
+    }
+}
