@@ -49,7 +49,10 @@ impl Action {
     /// Decodes into `(recon, jammer)` commands.
     pub fn decode(self) -> (Command, Command) {
         let a = self.sanitized().0;
-        (Command::from_unit(a[0], a[1]), Command::from_unit(a[2], a[3]))
+        (
+            Command::from_unit(a[0], a[1]),
+            Command::from_unit(a[2], a[3]),
+        )
     }
 }
 
@@ -59,7 +62,10 @@ impl Command {
         let (turn, speed) = (sanitize(turn), sanitize(speed));
         let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
         let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
-        Command { dpsi: turn * DPSI_MAX, speed_mps: mid + half * speed }
+        Command {
+            dpsi: turn * DPSI_MAX,
+            speed_mps: mid + half * speed,
+        }
     }
 
     /// The unit-range components that decode to this command (inverse of
@@ -67,7 +73,10 @@ impl Command {
     pub fn to_unit(self) -> (f32, f32) {
         let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
         let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
-        (sanitize(self.dpsi / DPSI_MAX), sanitize((self.speed_mps - mid) / half))
+        (
+            sanitize(self.dpsi / DPSI_MAX),
+            sanitize((self.speed_mps - mid) / half),
+        )
     }
 }
 
@@ -124,24 +133,64 @@ mod tests {
     #[test]
     fn decoding_maps_the_unit_box_onto_the_envelope() {
         let (r, j) = Action([1.0, -1.0, -1.0, 1.0]).decode();
-        assert_eq!(r, Command { dpsi: FRAC_PI_4, speed_mps: 50.0 });
-        assert_eq!(j, Command { dpsi: -FRAC_PI_4, speed_mps: 200.0 });
+        assert_eq!(
+            r,
+            Command {
+                dpsi: FRAC_PI_4,
+                speed_mps: 50.0
+            }
+        );
+        assert_eq!(
+            j,
+            Command {
+                dpsi: -FRAC_PI_4,
+                speed_mps: 200.0
+            }
+        );
         let (r, _) = Action([0.0, 0.0, 0.0, 0.0]).decode();
-        assert_eq!(r, Command { dpsi: 0.0, speed_mps: 125.0 });
+        assert_eq!(
+            r,
+            Command {
+                dpsi: 0.0,
+                speed_mps: 125.0
+            }
+        );
     }
 
     #[test]
     fn out_of_range_and_nan_actions_are_clamped() {
         let (r, j) = Action([7.0, f32::NAN, f32::NEG_INFINITY, f32::INFINITY]).decode();
-        assert_eq!(r, Command { dpsi: FRAC_PI_4, speed_mps: 125.0 });
-        assert_eq!(j, Command { dpsi: -FRAC_PI_4, speed_mps: 200.0 });
+        assert_eq!(
+            r,
+            Command {
+                dpsi: FRAC_PI_4,
+                speed_mps: 125.0
+            }
+        );
+        assert_eq!(
+            j,
+            Command {
+                dpsi: -FRAC_PI_4,
+                speed_mps: 200.0
+            }
+        );
     }
 
     #[test]
     fn setpoint_is_next_position_in_ned() {
         // Heading north (psi = pi/2) at 200 m/s from (10 km E, 20 km N).
-        let u = Uav { pos: Vec2::new(10.0, 20.0), psi: core::f32::consts::FRAC_PI_2, speed_mps: 200.0 };
-        let sp = Setpoint::for_command(&u, Command { dpsi: 0.0, speed_mps: 200.0 });
+        let u = Uav {
+            pos: Vec2::new(10.0, 20.0),
+            psi: core::f32::consts::FRAC_PI_2,
+            speed_mps: 200.0,
+        };
+        let sp = Setpoint::for_command(
+            &u,
+            Command {
+                dpsi: 0.0,
+                speed_mps: 200.0,
+            },
+        );
         assert!((sp.north_m - 20_200.0).abs() < 0.01);
         assert!((sp.east_m - 10_000.0).abs() < 0.01);
         assert_eq!(sp.down_m, -5000.0);

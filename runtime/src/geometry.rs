@@ -162,30 +162,58 @@ mod tests {
     fn ray_hits_circle_ahead_at_hand_computed_distance() {
         // Circle at (10, 3) radius 5; ray from the origin along +x.
         // Perpendicular offset 3, half chord sqrt(25 - 9) = 4, first hit at 10 - 4 = 6.
-        let d = ray_circle(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(10.0, 3.0), 5.0);
+        let d = ray_circle(
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(10.0, 3.0),
+            5.0,
+        );
         assert_eq!(d, Some(6.0));
     }
 
     #[test]
     fn ray_misses_circle_behind_or_aside() {
         let o = Vec2::new(0.0, 0.0);
-        assert_eq!(ray_circle(o, Vec2::new(-1.0, 0.0), Vec2::new(10.0, 0.0), 5.0), None);
-        assert_eq!(ray_circle(o, Vec2::new(1.0, 0.0), Vec2::new(10.0, 5.0), 5.0), None);
-        assert_eq!(ray_circle(o, Vec2::new(1.0, 0.0), Vec2::new(10.0, 5.1), 5.0), None);
+        assert_eq!(
+            ray_circle(o, Vec2::new(-1.0, 0.0), Vec2::new(10.0, 0.0), 5.0),
+            None
+        );
+        assert_eq!(
+            ray_circle(o, Vec2::new(1.0, 0.0), Vec2::new(10.0, 5.0), 5.0),
+            None
+        );
+        assert_eq!(
+            ray_circle(o, Vec2::new(1.0, 0.0), Vec2::new(10.0, 5.1), 5.0),
+            None
+        );
     }
 
     #[test]
     fn ray_from_inside_circle_reads_zero() {
-        let d = ray_circle(Vec2::new(9.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(10.0, 0.0), 5.0);
+        let d = ray_circle(
+            Vec2::new(9.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(10.0, 0.0),
+            5.0,
+        );
         assert_eq!(d, Some(0.0));
     }
 
     #[test]
     fn ray_square_hand_values() {
         let side = 100.0;
-        assert_eq!(ray_square(Vec2::new(20.0, 30.0), Vec2::new(1.0, 0.0), side), 80.0);
-        assert_eq!(ray_square(Vec2::new(20.0, 30.0), Vec2::new(0.0, -1.0), side), 30.0);
-        let diag = Vec2::new(core::f32::consts::FRAC_1_SQRT_2, core::f32::consts::FRAC_1_SQRT_2);
+        assert_eq!(
+            ray_square(Vec2::new(20.0, 30.0), Vec2::new(1.0, 0.0), side),
+            80.0
+        );
+        assert_eq!(
+            ray_square(Vec2::new(20.0, 30.0), Vec2::new(0.0, -1.0), side),
+            30.0
+        );
+        let diag = Vec2::new(
+            core::f32::consts::FRAC_1_SQRT_2,
+            core::f32::consts::FRAC_1_SQRT_2,
+        );
         let d = ray_square(Vec2::new(90.0, 50.0), diag, side);
         assert!((d - 10.0 * core::f32::consts::SQRT_2).abs() < 1e-4);
         assert_eq!(ray_square(Vec2::new(-1.0, 50.0), diag, side), 0.0);
@@ -203,9 +231,24 @@ mod tests {
     #[test]
     fn segment_circle_golden() {
         let c = Vec2::new(5.0, 1.0);
-        assert!(segment_hits_circle(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), c, 1.5));
-        assert!(!segment_hits_circle(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), c, 1.0));
-        assert!(!segment_hits_circle(Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), c, 1.5));
+        assert!(segment_hits_circle(
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 0.0),
+            c,
+            1.5
+        ));
+        assert!(!segment_hits_circle(
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 0.0),
+            c,
+            1.0
+        ));
+        assert!(!segment_hits_circle(
+            Vec2::new(0.0, 0.0),
+            Vec2::new(2.0, 0.0),
+            c,
+            1.5
+        ));
     }
 
     proptest! {

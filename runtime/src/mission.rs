@@ -181,8 +181,16 @@ impl MissionState {
         self.suppression = s;
         let recon_exposed = self.threats.exposes(self.recon.pos, s);
         let jammer_exposed = self.threats.sam().covers(self.jammer.pos, s.is(0));
-        self.recon_track = if recon_exposed { self.recon_track.saturating_add(1) } else { 0 };
-        self.jammer_track = if jammer_exposed { self.jammer_track.saturating_add(1) } else { 0 };
+        self.recon_track = if recon_exposed {
+            self.recon_track.saturating_add(1)
+        } else {
+            0
+        };
+        self.jammer_track = if jammer_exposed {
+            self.jammer_track.saturating_add(1)
+        } else {
+            0
+        };
         let d_rt = self.recon.pos.dist(self.target);
         let dwelled = !recon_exposed && d_rt <= RING_KM;
         if dwelled {
@@ -206,7 +214,13 @@ impl MissionState {
         } else {
             None
         };
-        StepEvents { recon_exposed, jammer_exposed, dwelled, suppression: s, outcome }
+        StepEvents {
+            recon_exposed,
+            jammer_exposed,
+            dwelled,
+            suppression: s,
+            outcome,
+        }
     }
 
     /// Recon-to-jammer distance, km.
@@ -220,7 +234,11 @@ mod tests {
     use super::*;
 
     fn uav(x: f32, y: f32, psi: f32) -> Uav {
-        Uav { pos: Vec2::new(x, y), psi, speed_mps: 100.0 }
+        Uav {
+            pos: Vec2::new(x, y),
+            psi,
+            speed_mps: 100.0,
+        }
     }
 
     fn mission_with_radar(radar: Option<(f32, f32)>) -> MissionState {
@@ -232,12 +250,18 @@ mod tests {
         MissionState::new(uav(23.0, 23.0, 0.0), uav(5.0, 5.0, 0.0), target, threats)
     }
 
-    const HOLD: Command = Command { dpsi: 0.0, speed_mps: 0.0 };
+    const HOLD: Command = Command {
+        dpsi: 0.0,
+        speed_mps: 0.0,
+    };
 
     #[test]
     fn advance_turns_then_moves_one_period() {
         let mut u = uav(10.0, 10.0, 0.0);
-        u.advance(Command { dpsi: core::f32::consts::FRAC_PI_2, speed_mps: 200.0 });
+        u.advance(Command {
+            dpsi: core::f32::consts::FRAC_PI_2,
+            speed_mps: 200.0,
+        });
         assert!((u.pos.x - 10.0).abs() < 1e-5);
         assert!((u.pos.y - 10.2).abs() < 1e-5);
         assert!((u.psi - core::f32::consts::FRAC_PI_2).abs() < 1e-6);

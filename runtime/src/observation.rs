@@ -90,7 +90,12 @@ const RAY_OFFSETS: [(f32, f32); RAYS] = {
 
 /// The 12 range readings (km, capped, not yet normalised) of a UAV at `pos` heading along
 /// the unit vector `heading`.
-pub fn range_readings_km(threats: &ThreatMap, s: Suppression, pos: Vec2, heading: Vec2) -> [f32; RAYS] {
+pub fn range_readings_km(
+    threats: &ThreatMap,
+    s: Suppression,
+    pos: Vec2,
+    heading: Vec2,
+) -> [f32; RAYS] {
     // Per-threat terms computed once, reused by every ray.
     let mut rel = [(Vec2::default(), 0.0f32, 0.0f32); crate::threat::MAX_THREATS];
     let mut n = 0;
@@ -164,7 +169,11 @@ pub fn encode(m: &MissionState) -> Observation {
     let (s, c) = relative_bearing(r.pos, Vec2::new(o[13], o[12]), j.pos);
     o[SHARED + 1] = s;
     o[SHARED + 2] = c;
-    let (s, c) = relative_bearing(j.pos, Vec2::new(o[UAV_BLOCK + 13], o[UAV_BLOCK + 12]), r.pos);
+    let (s, c) = relative_bearing(
+        j.pos,
+        Vec2::new(o[UAV_BLOCK + 13], o[UAV_BLOCK + 12]),
+        r.pos,
+    );
     o[SHARED + 3] = s;
     o[SHARED + 4] = c;
     o[SHARED + 5] = if m.suppression.is(0) { 1.0 } else { 0.0 };
@@ -195,13 +204,21 @@ mod tests {
     use crate::mission::Uav;
     use proptest::prelude::*;
 
-    fn state(recon: (f32, f32, f32), jammer: (f32, f32, f32), radars: &[(f32, f32)]) -> MissionState {
+    fn state(
+        recon: (f32, f32, f32),
+        jammer: (f32, f32, f32),
+        radars: &[(f32, f32)],
+    ) -> MissionState {
         let target = Vec2::new(80.0, 80.0);
         let mut t = ThreatMap::new(target, 20.0).unwrap();
         for &(x, y) in radars {
             t.push_radar(Vec2::new(x, y), 15.0).unwrap();
         }
-        let u = |(x, y, psi): (f32, f32, f32)| Uav { pos: Vec2::new(x, y), psi, speed_mps: 150.0 };
+        let u = |(x, y, psi): (f32, f32, f32)| Uav {
+            pos: Vec2::new(x, y),
+            psi,
+            speed_mps: 150.0,
+        };
         MissionState::new(u(recon), u(jammer), target, t)
     }
 
@@ -241,7 +258,11 @@ mod tests {
     #[test]
     fn heading_bearing_and_shared_features_golden() {
         // Recon at (23, 23) heading north, target at (80, 80): bearing 45 deg to the right.
-        let m = state((23.0, 23.0, core::f32::consts::FRAC_PI_2), (20.0, 20.0, 0.0), &[]);
+        let m = state(
+            (23.0, 23.0, core::f32::consts::FRAC_PI_2),
+            (20.0, 20.0, 0.0),
+            &[],
+        );
         let o = encode(&m).0;
         let h = core::f32::consts::FRAC_1_SQRT_2;
         assert!((o[12] - 1.0).abs() < 1e-6 && o[13].abs() < 1e-6);

@@ -97,7 +97,11 @@ impl ThreatMap {
     /// A map with the SAM at `target` (radius `sam_radius_km`) and no radars yet.
     pub fn new(target: Vec2, sam_radius_km: f32) -> Result<Self, ThreatMapError> {
         let mut threats = heapless::Vec::new();
-        let sam = Threat { centre: target, radius_km: sam_radius_km, kind: ThreatKind::Sam };
+        let sam = Threat {
+            centre: target,
+            radius_km: sam_radius_km,
+            kind: ThreatKind::Sam,
+        };
         check(&sam)?;
         // Capacity is at least one: cannot fail.
         let _ = threats.push(sam);
@@ -106,9 +110,15 @@ impl ThreatMap {
 
     /// Adds a radar; fails (without changing the map) when full or invalid.
     pub fn push_radar(&mut self, centre: Vec2, radius_km: f32) -> Result<(), ThreatMapError> {
-        let radar = Threat { centre, radius_km, kind: ThreatKind::Radar };
+        let radar = Threat {
+            centre,
+            radius_km,
+            kind: ThreatKind::Radar,
+        };
         check(&radar)?;
-        self.threats.push(radar).map_err(|_| ThreatMapError::TooManyRadars)
+        self.threats
+            .push(radar)
+            .map_err(|_| ThreatMapError::TooManyRadars)
     }
 
     /// All threats, the SAM first.
@@ -139,7 +149,10 @@ impl ThreatMap {
 
     /// Whether `p` is strictly inside the effective radius of any threat.
     pub fn exposes(&self, p: Vec2, s: Suppression) -> bool {
-        self.threats.iter().enumerate().any(|(i, t)| t.covers(p, s.is(i)))
+        self.threats
+            .iter()
+            .enumerate()
+            .any(|(i, t)| t.covers(p, s.is(i)))
     }
 }
 
@@ -193,9 +206,18 @@ mod tests {
         for i in 0..MAX_RADARS {
             map.push_radar(Vec2::new(i as f32, 0.0), 1.0).unwrap();
         }
-        assert_eq!(map.push_radar(Vec2::new(0.0, 0.0), 1.0), Err(ThreatMapError::TooManyRadars));
+        assert_eq!(
+            map.push_radar(Vec2::new(0.0, 0.0), 1.0),
+            Err(ThreatMapError::TooManyRadars)
+        );
         assert_eq!(map.radars().len(), MAX_RADARS);
-        assert_eq!(map.push_radar(Vec2::new(f32::NAN, 0.0), 1.0), Err(ThreatMapError::Invalid));
-        assert_eq!(map.push_radar(Vec2::new(0.0, 0.0), -1.0), Err(ThreatMapError::Invalid));
+        assert_eq!(
+            map.push_radar(Vec2::new(f32::NAN, 0.0), 1.0),
+            Err(ThreatMapError::Invalid)
+        );
+        assert_eq!(
+            map.push_radar(Vec2::new(0.0, 0.0), -1.0),
+            Err(ThreatMapError::Invalid)
+        );
     }
 }

@@ -89,9 +89,15 @@ impl Env {
         let (rc, jc) = action.decode();
         let events = self.state.apply(rc, jc);
         self.obs = runtime::encode(&self.state);
-        let terms = self.reward.terms(before.as_ref().unwrap_or(&self.state), &self.state, &self.obs, &events);
+        let terms = self.reward.terms(
+            before.as_ref().unwrap_or(&self.state),
+            &self.state,
+            &self.obs,
+            &events,
+        );
         let reward = self.reward.total(&terms);
-        self.stats.record(before_recon, &self.state, &events, reward, RING_KM);
+        self.stats
+            .record(before_recon, &self.state, &events, reward, RING_KM);
         let (terminated, truncated) = match events.outcome {
             Some(o) => {
                 self.done = true;
@@ -99,7 +105,13 @@ impl Env {
             }
             None => (false, false),
         };
-        StepResult { obs: self.obs, reward, terminated, truncated, events }
+        StepResult {
+            obs: self.obs,
+            reward,
+            terminated,
+            truncated,
+            events,
+        }
     }
 
     fn needs_before(&self) -> bool {
@@ -148,7 +160,11 @@ mod tests {
     use crate::scenario::Scenario;
 
     fn exact(name: &str) -> Scenario {
-        Scenario { jitter_km: 0.0, jitter_heading_deg: 0.0, ..Scenario::by_name(name).unwrap() }
+        Scenario {
+            jitter_km: 0.0,
+            jitter_heading_deg: 0.0,
+            ..Scenario::by_name(name).unwrap()
+        }
     }
 
     #[test]

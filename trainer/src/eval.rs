@@ -13,7 +13,12 @@ use runtime::mission::RING_KM;
 
 /// Flies one episode to its end and returns its statistics (with the shortest safe path
 /// filled in).
-pub fn run_episode(scenario: &Scenario, reward: &RewardConfig, make: &PilotFactory, seed: u64) -> Result<EpisodeStats, ScenarioError> {
+pub fn run_episode(
+    scenario: &Scenario,
+    reward: &RewardConfig,
+    make: &PilotFactory,
+    seed: u64,
+) -> Result<EpisodeStats, ScenarioError> {
     let mut env = Env::new(scenario.clone(), reward.clone(), seed)?;
     let mut pilot = make();
     pilot.reset(&env);
@@ -22,9 +27,18 @@ pub fn run_episode(scenario: &Scenario, reward: &RewardConfig, make: &PilotFacto
         env.step(a);
     }
     let mut stats = env.stats().clone();
-    let discs: Vec<Disc> = env.radars().iter().map(|r| Disc { centre: r.centre, radius_km: r.radius_km }).collect();
+    let discs: Vec<Disc> = env
+        .radars()
+        .iter()
+        .map(|r| Disc {
+            centre: r.centre,
+            radius_km: r.radius_km,
+        })
+        .collect();
     let start = Env::new(scenario.clone(), reward.clone(), seed)?;
-    stats.shortest_safe_km = shortest_path_to_ring(start.state().recon.pos, &discs, scenario.target, RING_KM).map(|p| p.length_km);
+    stats.shortest_safe_km =
+        shortest_path_to_ring(start.state().recon.pos, &discs, scenario.target, RING_KM)
+            .map(|p| p.length_km);
     Ok(stats)
 }
 
@@ -53,7 +67,11 @@ pub fn evaluate(
     seed: u64,
     progress: bool,
 ) -> Result<Vec<EpisodeStats>, ScenarioError> {
-    let bar = progress_bar(episodes as u64, &format!("eval {}", scenario.name), progress);
+    let bar = progress_bar(
+        episodes as u64,
+        &format!("eval {}", scenario.name),
+        progress,
+    );
     let out: Result<Vec<_>, _> = (0..episodes as u64)
         .into_par_iter()
         .map(|i| {

@@ -11,9 +11,11 @@
 //! It does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (that is
 //! `runtime`).
 
+pub mod checkpoint;
 pub mod env;
 pub mod eval;
 pub mod metrics;
+pub mod nn;
 pub mod path;
 pub mod pilot;
 pub mod planner;
@@ -26,9 +28,15 @@ pub mod scenario;
 /// so a crash leaves either the old file or the new one, never half of one.
 pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     {
         let mut f = std::fs::File::create(&tmp)?;

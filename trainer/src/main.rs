@@ -7,8 +7,14 @@ use std::path::PathBuf;
 use trainer::reward::RewardConfig;
 use trainer::scenario::Scenario;
 
+mod cmd;
+
 #[derive(Parser)]
-#[command(name = "trainer", version, about = "Train, evaluate, plot and export dual-UAV reconnaissance policies")]
+#[command(
+    name = "trainer",
+    version,
+    about = "Train, evaluate, plot and export dual-UAV reconnaissance policies"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -20,6 +26,12 @@ enum Command {
     Eval(EvalArgs),
     /// Draw one episode's trajectories like the paper's Fig. 7.
     Plot(PlotArgs),
+    /// Train a policy (PPO, or the paper's baselines).
+    Train(cmd::train::TrainArgs),
+    /// Export a checkpoint as a compact, versioned, checksummed model blob for the runtime.
+    Export(cmd::export::ExportArgs),
+    /// Print a model blob's header and sizes and verify it as the runtime would.
+    Inspect(cmd::export::InspectArgs),
 }
 
 #[derive(Args)]
@@ -60,10 +72,14 @@ struct PlotArgs {
     out: PathBuf,
 }
 
-fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
-    let Some(path) = path else { return Ok(RewardConfig::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading config {}", path.display()))?;
-    let value: toml::Table = toml::from_str(&text).with_context(|| format!("config {}", path.display()))?;
+pub(crate) fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
+    let Some(path) = path else {
+        return Ok(RewardConfig::default());
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading config {}", path.display()))?;
+    let value: toml::Table =
+        toml::from_str(&text).with_context(|| format!("config {}", path.display()))?;
     let table = match value.get("reward") {
         Some(toml::Value::Table(t)) => t.clone(),
         _ => value,
@@ -84,8 +100,16 @@ fn eval(a: EvalArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&s)?);
         return Ok(());
     }
-    let opt = |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
-    println!("policy {} on {} ({} episodes, seeds {}..{})", a.policy, s.scenario, s.episodes, a.seed, a.seed + a.episodes as u64 - 1);
+    let opt =
+        |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
+    println!(
+        "policy {} on {} ({} episodes, seeds {}..{})",
+        a.policy,
+        s.scenario,
+        s.episodes,
+        a.seed,
+        a.seed + a.episodes as u64 - 1
+    );
     println!("  {:<22} {:>8}", "metric", "value");
     println!("  {:<22} {:>8.1}", "MCR %", s.mcr_pct);
     println!("  {:<22} {:>8.2}", "RT % (exposed steps)", s.rt_pct);
@@ -93,7 +117,10 @@ fn eval(a: EvalArgs) -> Result<()> {
     println!("  {:<22} {:>8}", "FL km", opt(s.fl_km, 1));
     println!("  {:<22} {:>8}", "FL ratio", opt(s.fl_ratio, 3));
     println!("  {:<22} {:>8.1}", "mean steps", s.mean_steps);
-    println!("  {:<22} {:>8.2}", "jammer exposure %", s.jammer_exposure_pct);
+    println!(
+        "  {:<22} {:>8.2}",
+        "jammer exposure %", s.jammer_exposure_pct
+    );
     println!("  outcomes:");
     for (k, v) in &s.outcomes {
         println!("    {k:<18} {v:>6}");
@@ -115,5 +142,8 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Eval(a) => eval(a),
         Command::Plot(a) => plot(a),
+        Command::Train(a) => cmd::train::run(a),
+        Command::Export(a) => cmd::export::run_export(a),
+        Command::Inspect(a) => cmd::export::run_inspect(a),
     }
 }

@@ -62,7 +62,14 @@ impl EpisodeStats {
     }
 
     /// Records one step that moved the recon from `before` to `s.recon.pos`.
-    pub fn record(&mut self, before: Vec2, s: &MissionState, ev: &StepEvents, reward: f32, ring_km: f32) {
+    pub fn record(
+        &mut self,
+        before: Vec2,
+        s: &MissionState,
+        ev: &StepEvents,
+        reward: f32,
+        ring_km: f32,
+    ) {
         self.steps += 1;
         self.exposed_steps += ev.recon_exposed as u32;
         self.ring_steps += ev.dwelled as u32;
@@ -75,7 +82,11 @@ impl EpisodeStats {
             let d = after - before;
             let f = before - s.target;
             let (a, b, c) = (d.norm2(), 2.0 * f.dot(d), f.norm2() - ring_km * ring_km);
-            let t = if a > 0.0 { ((-b - (b * b - 4.0 * a * c).max(0.0).sqrt()) / (2.0 * a)).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if a > 0.0 {
+                ((-b - (b * b - 4.0 * a * c).max(0.0).sqrt()) / (2.0 * a)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             self.fl_km = Some(self.recon_path_km + t * seg);
         }
         self.recon_path_km += seg;
@@ -117,14 +128,26 @@ impl Summary {
     pub fn of(scenario: &str, eps: &[EpisodeStats]) -> Summary {
         let n = eps.len();
         let steps: u64 = eps.iter().map(|e| e.steps as u64).sum();
-        let pct = |k: u64, d: u64| if d == 0 { 0.0 } else { 100.0 * k as f64 / d as f64 };
-        let mut outcomes: BTreeMap<String, usize> = Outcome::ALL.iter().map(|o| (o.name().to_string(), 0)).collect();
+        let pct = |k: u64, d: u64| {
+            if d == 0 {
+                0.0
+            } else {
+                100.0 * k as f64 / d as f64
+            }
+        };
+        let mut outcomes: BTreeMap<String, usize> = Outcome::ALL
+            .iter()
+            .map(|o| (o.name().to_string(), 0))
+            .collect();
         for e in eps {
             if let Some(o) = e.outcome {
                 *outcomes.get_mut(o.name()).expect("all outcomes listed") += 1;
             }
         }
-        let wins: Vec<&EpisodeStats> = eps.iter().filter(|e| e.outcome == Some(Outcome::Success)).collect();
+        let wins: Vec<&EpisodeStats> = eps
+            .iter()
+            .filter(|e| e.outcome == Some(Outcome::Success))
+            .collect();
         let fls: Vec<f64> = wins.iter().filter_map(|e| e.fl_km.map(f64::from)).collect();
         let ratios: Vec<f64> = wins
             .iter()
@@ -144,8 +167,15 @@ impl Summary {
             fl_ratio: mean(&ratios),
             mean_steps: if n == 0 { 0.0 } else { steps as f64 / n as f64 },
             outcomes,
-            jammer_exposure_pct: pct(eps.iter().map(|e| e.jammer_exposed_steps as u64).sum(), steps),
-            mean_return: if n == 0 { 0.0 } else { eps.iter().map(|e| e.episode_return as f64).sum::<f64>() / n as f64 },
+            jammer_exposure_pct: pct(
+                eps.iter().map(|e| e.jammer_exposed_steps as u64).sum(),
+                steps,
+            ),
+            mean_return: if n == 0 {
+                0.0
+            } else {
+                eps.iter().map(|e| e.episode_return as f64).sum::<f64>() / n as f64
+            },
         }
     }
 }
@@ -154,7 +184,14 @@ impl Summary {
 mod tests {
     use super::*;
 
-    fn ep(outcome: Outcome, steps: u32, exposed: u32, ring: u32, fl: Option<f32>, best: Option<f32>) -> EpisodeStats {
+    fn ep(
+        outcome: Outcome,
+        steps: u32,
+        exposed: u32,
+        ring: u32,
+        fl: Option<f32>,
+        best: Option<f32>,
+    ) -> EpisodeStats {
         EpisodeStats {
             seed: 0,
             steps,
@@ -203,8 +240,17 @@ mod tests {
         use runtime::mission::Uav;
         use runtime::threat::ThreatMap;
         let target = Vec2::new(80.0, 80.0);
-        let u = |x, y| Uav { pos: Vec2::new(x, y), psi: 0.0, speed_mps: 200.0 };
-        let mut s = MissionState::new(u(80.0, 59.9), u(10.0, 10.0), target, ThreatMap::new(target, 20.0).unwrap());
+        let u = |x, y| Uav {
+            pos: Vec2::new(x, y),
+            psi: 0.0,
+            speed_mps: 200.0,
+        };
+        let mut s = MissionState::new(
+            u(80.0, 59.9),
+            u(10.0, 10.0),
+            target,
+            ThreatMap::new(target, 20.0).unwrap(),
+        );
         let mut st = EpisodeStats::start(0, &s);
         st.recon_path_km = 10.0;
         let before = s.recon.pos;

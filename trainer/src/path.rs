@@ -64,7 +64,11 @@ impl SafePath {
         let dir = if n >= 2 {
             let seg = self.points[n - 1] - self.points[n - 2];
             let len = seg.norm();
-            if len > 0.0 { seg * (1.0 / len) } else { Vec2::new(1.0, 0.0) }
+            if len > 0.0 {
+                seg * (1.0 / len)
+            } else {
+                Vec2::new(1.0, 0.0)
+            }
         } else {
             Vec2::new(1.0, 0.0)
         };
@@ -77,7 +81,11 @@ impl SafePath {
         for w in self.points.windows(2) {
             let seg = w[1] - w[0];
             let len2 = seg.norm2();
-            let t = if len2 > 0.0 { ((p - w[0]).dot(seg) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if len2 > 0.0 {
+                ((p - w[0]).dot(seg) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let q = w[0] + seg * t;
             let d2 = (p - q).norm2();
             let len = len2.sqrt();
@@ -92,7 +100,9 @@ impl SafePath {
 }
 
 fn clear(a: Vec2, b: Vec2, discs: &[Disc]) -> bool {
-    discs.iter().all(|d| !segment_hits_circle(a, b, d.centre, d.radius_km))
+    discs
+        .iter()
+        .all(|d| !segment_hits_circle(a, b, d.centre, d.radius_km))
 }
 
 fn in_map(p: Vec2) -> bool {
@@ -124,7 +134,9 @@ struct Item(f32, usize);
 impl Eq for Item {}
 impl Ord for Item {
     fn cmp(&self, o: &Self) -> Ordering {
-        o.0.partial_cmp(&self.0).unwrap_or(Ordering::Equal).then(o.1.cmp(&self.1))
+        o.0.partial_cmp(&self.0)
+            .unwrap_or(Ordering::Equal)
+            .then(o.1.cmp(&self.1))
     }
 }
 impl PartialOrd for Item {
@@ -136,12 +148,20 @@ impl PartialOrd for Item {
 /// The shortest path from `start` to the ring of radius `ring_km` around `target` that stays
 /// outside every disc and inside the map, or `None` when there is none. A start inside a disc
 /// has no path; a start already inside the ring has a path of length 0.
-pub fn shortest_path_to_ring(start: Vec2, discs: &[Disc], target: Vec2, ring_km: f32) -> Option<SafePath> {
+pub fn shortest_path_to_ring(
+    start: Vec2,
+    discs: &[Disc],
+    target: Vec2,
+    ring_km: f32,
+) -> Option<SafePath> {
     if discs.iter().any(|d| start.dist(d.centre) < d.radius_km) {
         return None;
     }
     if start.dist(target) <= ring_km {
-        return Some(SafePath { points: vec![start], length_km: 0.0 });
+        return Some(SafePath {
+            points: vec![start],
+            length_km: 0.0,
+        });
     }
     let step = 2.0 * core::f32::consts::PI / POLYGON_SIDES as f32;
     let grow = 1.0 / (core::f32::consts::PI / POLYGON_SIDES as f32).cos() * (1.0 + 1e-4);
@@ -228,9 +248,14 @@ mod tests {
 
     #[test]
     fn straight_when_nothing_is_in_the_way() {
-        let p = shortest_path_to_ring(Vec2::new(23.0, 23.0), &[], Vec2::new(80.0, 80.0), 20.0).unwrap();
+        let p =
+            shortest_path_to_ring(Vec2::new(23.0, 23.0), &[], Vec2::new(80.0, 80.0), 20.0).unwrap();
         let expect = 57.0 * 2f32.sqrt() - 20.0;
-        assert!((p.length_km - expect).abs() < 1e-3, "{} vs {expect}", p.length_km);
+        assert!(
+            (p.length_km - expect).abs() < 1e-3,
+            "{} vs {expect}",
+            p.length_km
+        );
     }
 
     #[test]
@@ -240,33 +265,65 @@ mod tests {
         // the tangent from the target and runs radially 19.3649 - 10 = 9.3649 to the ring;
         // the arc between the two tangent points spans 2 * (90 deg - asin(5/20)) - 180 deg
         // ... = 2 * asin(5/20) = 0.50536 rad, 2.5268 km. Total 31.2566 km.
-        let disc = Disc { centre: Vec2::new(20.0, 0.0), radius_km: 5.0 };
-        let p = shortest_path_to_ring(Vec2::new(0.0, 0.0), &[disc], Vec2::new(40.0, 0.0), 10.0).unwrap();
+        let disc = Disc {
+            centre: Vec2::new(20.0, 0.0),
+            radius_km: 5.0,
+        };
+        let p = shortest_path_to_ring(Vec2::new(0.0, 0.0), &[disc], Vec2::new(40.0, 0.0), 10.0)
+            .unwrap();
         let exact = 2.0 * 375f32.sqrt() - 10.0 + 5.0 * 2.0 * (0.25f32).asin();
         assert!((exact - 31.2566).abs() < 1e-3);
-        assert!(p.length_km >= exact - 1e-3, "{} < exact {exact}", p.length_km);
-        assert!(p.length_km <= exact * 1.002, "{} vs exact {exact}", p.length_km);
+        assert!(
+            p.length_km >= exact - 1e-3,
+            "{} < exact {exact}",
+            p.length_km
+        );
+        assert!(
+            p.length_km <= exact * 1.002,
+            "{} vs exact {exact}",
+            p.length_km
+        );
     }
 
     #[test]
     fn walled_off_target_has_no_path() {
         let wall: Vec<Disc> = (0..9)
-            .map(|i| Disc { centre: Vec2::new(100.0 - i as f32 * 12.5, i as f32 * 12.5), radius_km: 10.0 })
+            .map(|i| Disc {
+                centre: Vec2::new(100.0 - i as f32 * 12.5, i as f32 * 12.5),
+                radius_km: 10.0,
+            })
             .collect();
-        assert!(shortest_path_to_ring(Vec2::new(20.0, 20.0), &wall, Vec2::new(80.0, 80.0), 20.0).is_none());
+        assert!(
+            shortest_path_to_ring(Vec2::new(20.0, 20.0), &wall, Vec2::new(80.0, 80.0), 20.0)
+                .is_none()
+        );
     }
 
     #[test]
     fn start_inside_a_disc_has_no_path_and_start_in_ring_has_zero() {
-        let d = Disc { centre: Vec2::new(20.0, 20.0), radius_km: 5.0 };
-        assert!(shortest_path_to_ring(Vec2::new(21.0, 20.0), &[d], Vec2::new(80.0, 80.0), 20.0).is_none());
-        let p = shortest_path_to_ring(Vec2::new(75.0, 75.0), &[d], Vec2::new(80.0, 80.0), 20.0).unwrap();
+        let d = Disc {
+            centre: Vec2::new(20.0, 20.0),
+            radius_km: 5.0,
+        };
+        assert!(
+            shortest_path_to_ring(Vec2::new(21.0, 20.0), &[d], Vec2::new(80.0, 80.0), 20.0)
+                .is_none()
+        );
+        let p = shortest_path_to_ring(Vec2::new(75.0, 75.0), &[d], Vec2::new(80.0, 80.0), 20.0)
+            .unwrap();
         assert_eq!(p.length_km, 0.0);
     }
 
     #[test]
     fn at_and_project_walk_the_polyline() {
-        let p = SafePath { points: vec![Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), Vec2::new(10.0, 5.0)], length_km: 15.0 };
+        let p = SafePath {
+            points: vec![
+                Vec2::new(0.0, 0.0),
+                Vec2::new(10.0, 0.0),
+                Vec2::new(10.0, 5.0),
+            ],
+            length_km: 15.0,
+        };
         let (q, d) = p.at(12.0);
         assert!((q.x - 10.0).abs() < 1e-6 && (q.y - 2.0).abs() < 1e-6 && (d.y - 1.0).abs() < 1e-6);
         assert!((p.project(Vec2::new(4.0, 3.0)) - 4.0).abs() < 1e-6);

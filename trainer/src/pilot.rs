@@ -37,5 +37,10 @@ pub fn steer_toward(uav: &Uav, to: Vec2) -> f32 {
 
 /// Unit speed command for a speed in m/s.
 pub fn speed_unit(speed_mps: f32) -> f32 {
-    runtime::Command { dpsi: 0.0, speed_mps }.to_unit().1
+    runtime::Command {
+        dpsi: 0.0,
+        speed_mps,
+    }
+    .to_unit()
+    .1
 }

@@ -59,7 +59,10 @@ impl Pilot for Planner {
             let discs: Vec<Disc> = env
                 .radars()
                 .iter()
-                .map(|r| Disc { centre: r.centre, radius_km: r.radius_km * SUPPRESSED_FACTOR + margin })
+                .map(|r| Disc {
+                    centre: r.centre,
+                    radius_km: r.radius_km * SUPPRESSED_FACTOR + margin,
+                })
                 .collect();
             self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
             margin -= 0.5;
@@ -71,7 +74,12 @@ impl Pilot for Planner {
         let s = env.state();
         let Some(path) = &self.path else {
             // No plan: fly at the target and hope (counts against the planner in the metrics).
-            return Action([steer_toward(&s.recon, s.target), 1.0, steer_toward(&s.jammer, s.target), 1.0]);
+            return Action([
+                steer_toward(&s.recon, s.target),
+                1.0,
+                steer_toward(&s.jammer, s.target),
+                1.0,
+            ]);
         };
         // Progress only moves forward (a path may pass near itself).
         let near = path.project(s.recon.pos);
@@ -87,7 +95,11 @@ impl Pilot for Planner {
             (1.0, SPEED_MIN_MPS)
         } else {
             let (aim, _) = path.at(self.progress_km + LOOKAHEAD_KM);
-            let speed = if separation > WAIT_SEPARATION_KM { SPEED_MIN_MPS } else { SPEED_MAX_MPS };
+            let speed = if separation > WAIT_SEPARATION_KM {
+                SPEED_MIN_MPS
+            } else {
+                SPEED_MAX_MPS
+            };
             (steer_toward(&s.recon, aim), speed)
         };
         let escort_s = (self.progress_km - TRAIL_KM).max(0.0);
@@ -96,11 +108,23 @@ impl Pilot for Planner {
         let (jammer_turn, jammer_speed) = if to_escort < 0.3 && (arrived || must_wait_for_sam) {
             (-1.0, SPEED_MIN_MPS)
         } else if to_escort < 0.3 {
-            (steer_toward(&s.jammer, path.at(escort_s + LOOKAHEAD_KM).0), recon_speed)
+            (
+                steer_toward(&s.jammer, path.at(escort_s + LOOKAHEAD_KM).0),
+                recon_speed,
+            )
         } else {
-            let aim = if to_escort < LOOKAHEAD_KM { path.at(escort_s + LOOKAHEAD_KM).0 } else { escort };
+            let aim = if to_escort < LOOKAHEAD_KM {
+                path.at(escort_s + LOOKAHEAD_KM).0
+            } else {
+                escort
+            };
             (steer_toward(&s.jammer, aim), SPEED_MAX_MPS)
         };
-        Action([recon_turn, speed_unit(recon_speed), jammer_turn, speed_unit(jammer_speed)])
+        Action([
+            recon_turn,
+            speed_unit(recon_speed),
+            jammer_turn,
+            speed_unit(jammer_speed),
+        ])
     }
 }

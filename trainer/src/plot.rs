@@ -39,7 +39,12 @@ pub struct Trajectory {
 }
 
 /// Flies episode `seed` and records it.
-pub fn fly(scenario: &Scenario, reward: &RewardConfig, make: &PilotFactory, seed: u64) -> Result<Trajectory, ScenarioError> {
+pub fn fly(
+    scenario: &Scenario,
+    reward: &RewardConfig,
+    make: &PilotFactory,
+    seed: u64,
+) -> Result<Trajectory, ScenarioError> {
     let mut env = Env::new(scenario.clone(), reward.clone(), seed)?;
     let mut pilot = make();
     pilot.reset(&env);
@@ -83,7 +88,11 @@ fn dashed(c: Vec2, r: f32) -> Vec<Vec<(f32, f32)>> {
 }
 
 /// Draws a trajectory onto any plotters drawing area (used for single figures and panels).
-pub fn draw_on<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, t: &Trajectory, title: &str) -> Result<(), String> {
+pub fn draw_on<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    t: &Trajectory,
+    title: &str,
+) -> Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     area.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(area)
@@ -103,47 +112,91 @@ pub fn draw_on<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, t: &Trajectory
     let radar_fill = RGBColor(220, 60, 60).mix(0.18);
     let sam_fill = RGBColor(230, 140, 20).mix(0.18);
     for r in &t.radars {
-        chart.draw_series(std::iter::once(Polygon::new(circle(r.centre, r.radius_km), radar_fill.filled()))).map_err(err)?;
         chart
-            .draw_series(dashed(r.centre, r.radius_km * SUPPRESSED_FACTOR).into_iter().map(|s| PathElement::new(s, RGBColor(200, 40, 40))))
+            .draw_series(std::iter::once(Polygon::new(
+                circle(r.centre, r.radius_km),
+                radar_fill.filled(),
+            )))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                dashed(r.centre, r.radius_km * SUPPRESSED_FACTOR)
+                    .into_iter()
+                    .map(|s| PathElement::new(s, RGBColor(200, 40, 40))),
+            )
             .map_err(err)?;
     }
     chart
-        .draw_series(std::iter::once(Polygon::new(circle(t.target, t.sam_radius_km), sam_fill.filled())))
+        .draw_series(std::iter::once(Polygon::new(
+            circle(t.target, t.sam_radius_km),
+            sam_fill.filled(),
+        )))
         .map_err(err)?
         .label("SAM (nominal, suppressed dashed)")
-        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RGBColor(230, 140, 20).mix(0.4).filled()));
+        .legend(|(x, y)| {
+            Rectangle::new(
+                [(x, y - 5), (x + 15, y + 5)],
+                RGBColor(230, 140, 20).mix(0.4).filled(),
+            )
+        });
     chart
-        .draw_series(dashed(t.target, t.sam_radius_km * SUPPRESSED_FACTOR).into_iter().map(|s| PathElement::new(s, RGBColor(200, 110, 0))))
+        .draw_series(
+            dashed(t.target, t.sam_radius_km * SUPPRESSED_FACTOR)
+                .into_iter()
+                .map(|s| PathElement::new(s, RGBColor(200, 110, 0))),
+        )
         .map_err(err)?;
     chart
-        .draw_series(std::iter::once(PathElement::new(circle(t.target, RING_KM), BLUE.mix(0.5).stroke_width(1))))
+        .draw_series(std::iter::once(PathElement::new(
+            circle(t.target, RING_KM),
+            BLUE.mix(0.5).stroke_width(1),
+        )))
         .map_err(err)?
         .label("reconnaissance ring")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLUE.mix(0.5)));
     let recon_color = RGBColor(30, 90, 200);
     let jammer_color = RGBColor(20, 150, 60);
     chart
-        .draw_series(LineSeries::new(t.recon.iter().map(|p| (p.x, p.y)), recon_color.stroke_width(2)))
+        .draw_series(LineSeries::new(
+            t.recon.iter().map(|p| (p.x, p.y)),
+            recon_color.stroke_width(2),
+        ))
         .map_err(err)?
         .label("reconnaissance UAV")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], recon_color.stroke_width(2)));
+        .legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 15, y)], recon_color.stroke_width(2))
+        });
     chart
-        .draw_series(LineSeries::new(t.jammer.iter().map(|p| (p.x, p.y)), jammer_color.stroke_width(2)))
+        .draw_series(LineSeries::new(
+            t.jammer.iter().map(|p| (p.x, p.y)),
+            jammer_color.stroke_width(2),
+        ))
         .map_err(err)?
         .label("jammer")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], jammer_color.stroke_width(2)));
+        .legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 15, y)], jammer_color.stroke_width(2))
+        });
     chart
-        .draw_series(t.exposed.iter().map(|p| Cross::new((p.x, p.y), 4, RED.stroke_width(2))))
+        .draw_series(
+            t.exposed
+                .iter()
+                .map(|p| Cross::new((p.x, p.y), 4, RED.stroke_width(2))),
+        )
         .map_err(err)?
         .label("recon exposed")
         .legend(|(x, y)| Cross::new((x + 7, y), 4, RED.stroke_width(2)));
     chart
-        .draw_series(std::iter::once(TriangleMarker::new((t.target.x, t.target.y), 7, BLACK.filled())))
+        .draw_series(std::iter::once(TriangleMarker::new(
+            (t.target.x, t.target.y),
+            7,
+            BLACK.filled(),
+        )))
         .map_err(err)?;
     for (track, c) in [(&t.recon, recon_color), (&t.jammer, jammer_color)] {
         if let Some(p) = track.first() {
-            chart.draw_series(std::iter::once(Circle::new((p.x, p.y), 5, c.filled()))).map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Circle::new((p.x, p.y), 5, c.filled())))
+                .map_err(err)?;
         }
     }
     chart
@@ -160,17 +213,29 @@ pub fn draw_on<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, t: &Trajectory
 /// The standard title of a trajectory figure.
 pub fn title(t: &Trajectory) -> String {
     let outcome = t.outcome.map(|o| o.name()).unwrap_or("running");
-    format!("{}  seed {}: {} after {} steps", t.scenario, t.seed, outcome, t.steps)
+    format!(
+        "{}  seed {}: {} after {} steps",
+        t.scenario, t.seed, outcome, t.steps
+    )
 }
-
 
 /// Draws `panels` trajectories side by side (one row) into `out`, PNG or SVG by extension,
 /// written atomically.
 pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> anyhow::Result<()> {
-    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let tmp = dir.join(format!(".tmp{}.{}", std::process::id(), name));
     let size = (800 * panels.len().max(1) as u32, 800);
     match ext.as_str() {
@@ -191,7 +256,10 @@ pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> anyhow:
 }
 
 /// Draws trajectories side by side, one panel each.
-pub fn draw_panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, panels: &[(Trajectory, String)]) -> Result<(), String> {
+pub fn draw_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[(Trajectory, String)],
+) -> Result<(), String> {
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (area, (t, title)) in areas.iter().zip(panels) {
         draw_on(area, t, title)?;

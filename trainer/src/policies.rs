@@ -8,7 +8,9 @@ use crate::planner::Planner;
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyError {
     /// Neither a known name nor a usable file.
-    #[error("unknown policy `{0}`: expected straight, planner, a .ckpt checkpoint or a .bin model blob")]
+    #[error(
+        "unknown policy `{0}`: expected straight, planner, a .ckpt checkpoint or a .bin model blob"
+    )]
     Unknown(String),
     /// A file that could not be loaded.
     #[error("policy {path}: {why}")]

@@ -113,11 +113,19 @@ pub struct RewardTerms {
 
 impl RewardConfig {
     /// The reward terms for a step from `before` to `after`.
-    pub fn terms(&self, before: &MissionState, after: &MissionState, obs: &Observation, ev: &StepEvents) -> RewardTerms {
+    pub fn terms(
+        &self,
+        before: &MissionState,
+        after: &MissionState,
+        obs: &Observation,
+        ev: &StepEvents,
+    ) -> RewardTerms {
         let d_rt = after.recon.pos.dist(after.target);
         let d_jt = after.jammer.pos.dist(after.target);
         let approach = match self.approach {
-            ApproachForm::Paper => clip1((-self.alpha * (d_rt + d_jt)).exp().clamp(0.0, 1.0) - self.c),
+            ApproachForm::Paper => {
+                clip1((-self.alpha * (d_rt + d_jt)).exp().clamp(0.0, 1.0) - self.c)
+            }
             ApproachForm::Shaped => {
                 let phi = |m: &MissionState| {
                     let r = (m.recon.pos.dist(m.target) - RING_KM).max(0.0);
@@ -127,7 +135,9 @@ impl RewardConfig {
                 clip1(phi(after) - phi(before) - self.c)
             }
         };
-        let radar = -(-self.beta * obs.recon_min_range_km()).exp().clamp(0.0, 1.0);
+        let radar = -(-self.beta * obs.recon_min_range_km())
+            .exp()
+            .clamp(0.0, 1.0);
         let sam = after.threats.sam();
         let in_sam = sam.covers(after.recon.pos, ev.suppression.is(0));
         let loiter = if ev.dwelled {
@@ -144,12 +154,22 @@ impl RewardConfig {
             Some(Outcome::Timeout) | None => 0.0,
             Some(_) => -self.failure_penalty,
         };
-        RewardTerms { approach, radar, loiter, collision, terminal }
+        RewardTerms {
+            approach,
+            radar,
+            loiter,
+            collision,
+            terminal,
+        }
     }
 
     /// The weighted sum.
     pub fn total(&self, t: &RewardTerms) -> f32 {
-        self.w1 * t.approach + self.w2 * t.radar + self.w3 * t.loiter + self.w4 * t.collision + t.terminal
+        self.w1 * t.approach
+            + self.w2 * t.radar
+            + self.w3 * t.loiter
+            + self.w4 * t.collision
+            + t.terminal
     }
 }
 
@@ -164,7 +184,11 @@ mod tests {
         let target = Vec2::new(80.0, 80.0);
         let mut t = ThreatMap::new(target, 20.0).unwrap();
         t.push_radar(Vec2::new(35.0, 40.0), 15.0).unwrap();
-        let u = |(x, y)| Uav { pos: Vec2::new(x, y), psi: 0.0, speed_mps: 100.0 };
+        let u = |(x, y)| Uav {
+            pos: Vec2::new(x, y),
+            psi: 0.0,
+            speed_mps: 100.0,
+        };
         MissionState::new(u(r), u(j), target, t)
     }
 
@@ -207,7 +231,11 @@ mod tests {
 
     #[test]
     fn shaped_approach_rewards_progress() {
-        let cfg = RewardConfig { approach: ApproachForm::Shaped, c: 0.0, ..RewardConfig::default() };
+        let cfg = RewardConfig {
+            approach: ApproachForm::Shaped,
+            c: 0.0,
+            ..RewardConfig::default()
+        };
         let before = state((40.0, 40.0), (38.0, 38.0));
         let mut after = before.clone();
         // Both move 0.2 km straight at the target: full progress, +1.

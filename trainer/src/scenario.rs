@@ -124,7 +124,10 @@ impl Scenario {
             layout: Layout::Fixed(
                 radars
                     .iter()
-                    .map(|&(x, y)| Radar { centre: Vec2::new(x, y), radius_km: RADAR_RADIUS_KM })
+                    .map(|&(x, y)| Radar {
+                        centre: Vec2::new(x, y),
+                        radius_km: RADAR_RADIUS_KM,
+                    })
                     .collect(),
             ),
             ..Scenario::default()
@@ -139,7 +142,10 @@ impl Scenario {
             "paper-2" => Ok(Self::paper(name, &[(35.0, 40.0), (50.0, 65.0)])),
             "paper-3" => Ok(Self::paper(name, &P3)),
             "paper-4" => Ok(Self::paper(name, &[P3[0], P3[1], P3[2], (68.0, 52.0)])),
-            _ => match name.strip_prefix("random-").and_then(|n| n.parse::<usize>().ok()) {
+            _ => match name
+                .strip_prefix("random-")
+                .and_then(|n| n.parse::<usize>().ok())
+            {
                 Some(count) if (1..=MAX_RADARS).contains(&count) => Ok(Scenario {
                     name: name.to_string(),
                     layout: Layout::Random { count },
@@ -190,15 +196,24 @@ impl Scenario {
     /// Reads a scenario file (SPEC.md section 8).
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ScenarioError::Read { path: shown.clone(), source })?;
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: shown.clone(),
+            source,
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
         Self::from_toml_str(&text, &shown, &stem)
     }
 
     /// Parses scenario TOML; `path` names the source in errors, `default_name` is used when
     /// the file gives no `name`.
-    pub fn from_toml_str(text: &str, path: &str, default_name: &str) -> Result<Scenario, ScenarioError> {
+    pub fn from_toml_str(
+        text: &str,
+        path: &str,
+        default_name: &str,
+    ) -> Result<Scenario, ScenarioError> {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             path: path.to_string(),
             message: e.to_string().trim_end().replace('\n', " | "),
@@ -214,21 +229,33 @@ impl Scenario {
             if v.is_finite() && (0.0..=MAP_KM).contains(&v) {
                 Ok(v)
             } else {
-                Err(invalid(field.to_string(), v, "must lie on the map, 0..=100 km"))
+                Err(invalid(
+                    field.to_string(),
+                    v,
+                    "must lie on the map, 0..=100 km",
+                ))
             }
         };
         let positive = |field: &str, v: f32| {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
             } else {
-                Err(invalid(field.to_string(), v, "must be a positive number of km"))
+                Err(invalid(
+                    field.to_string(),
+                    v,
+                    "must be a positive number of km",
+                ))
             }
         };
         let target = file.target.unwrap_or_default();
         let recon = file.recon.unwrap_or_default();
         let jammer = file.jammer.unwrap_or_default();
         let start = file.start.unwrap_or_default();
-        let point = |name: &str, x: Option<f32>, y: Option<f32>, def: Vec2| -> Result<Vec2, ScenarioError> {
+        let point = |name: &str,
+                     x: Option<f32>,
+                     y: Option<f32>,
+                     def: Vec2|
+         -> Result<Vec2, ScenarioError> {
             Ok(Vec2::new(
                 in_map(&format!("{name}.x_km"), x.unwrap_or(def.x))?,
                 in_map(&format!("{name}.y_km"), y.unwrap_or(def.y))?,
@@ -236,7 +263,11 @@ impl Scenario {
         };
         let jitter_km = start.jitter_km.unwrap_or(d.jitter_km);
         if !(jitter_km.is_finite() && (0.0..=10.0).contains(&jitter_km)) {
-            return Err(invalid("start.jitter_km".into(), jitter_km, "must be between 0 and 10 km"));
+            return Err(invalid(
+                "start.jitter_km".into(),
+                jitter_km,
+                "must be between 0 and 10 km",
+            ));
         }
         let jitter_heading_deg = start.jitter_heading_deg.unwrap_or(d.jitter_heading_deg);
         if !(jitter_heading_deg.is_finite() && (0.0..=180.0).contains(&jitter_heading_deg)) {
@@ -260,13 +291,19 @@ impl Scenario {
                     in_map(&format!("radar[{i}].x_km"), r.x_km)?,
                     in_map(&format!("radar[{i}].y_km"), r.y_km)?,
                 ),
-                radius_km: positive(&format!("radar[{i}].radius_km"), r.radius_km.unwrap_or(RADAR_RADIUS_KM))?,
+                radius_km: positive(
+                    &format!("radar[{i}].radius_km"),
+                    r.radius_km.unwrap_or(RADAR_RADIUS_KM),
+                )?,
             });
         }
         Ok(Scenario {
             name: file.name.unwrap_or_else(|| default_name.to_string()),
             target: point("target", target.x_km, target.y_km, d.target)?,
-            sam_radius_km: positive("target.sam_radius_km", target.sam_radius_km.unwrap_or(d.sam_radius_km))?,
+            sam_radius_km: positive(
+                "target.sam_radius_km",
+                target.sam_radius_km.unwrap_or(d.sam_radius_km),
+            )?,
             recon_start: point("recon", recon.x_km, recon.y_km, d.recon_start)?,
             jammer_start: point("jammer", jammer.x_km, jammer.y_km, d.jammer_start)?,
             jitter_km,
@@ -320,7 +357,13 @@ impl Scenario {
         if !dwell_point_exists {
             return false;
         }
-        let discs: Vec<Disc> = radars.iter().map(|r| Disc { centre: r.centre, radius_km: r.radius_km }).collect();
+        let discs: Vec<Disc> = radars
+            .iter()
+            .map(|r| Disc {
+                centre: r.centre,
+                radius_km: r.radius_km,
+            })
+            .collect();
         shortest_path_to_ring(self.recon_start, &discs, self.target, RING_KM).is_some()
     }
 
@@ -342,7 +385,10 @@ impl Scenario {
             recon = jitter(&mut rng, self.recon_start);
             jammer = jitter(&mut rng, self.jammer_start);
             draws += 1;
-            if recon.dist(jammer) >= MIN_START_SEPARATION_KM || self.jitter_km == 0.0 || draws > 1000 {
+            if recon.dist(jammer) >= MIN_START_SEPARATION_KM
+                || self.jitter_km == 0.0
+                || draws > 1000
+            {
                 break;
             }
         }
@@ -365,12 +411,24 @@ impl Scenario {
                 .map_err(|_| ScenarioError::UnknownName(self.name.clone()))?;
         }
         let state = MissionState::new(
-            Uav { pos: recon, psi: recon_psi, speed_mps: INITIAL_SPEED_MPS },
-            Uav { pos: jammer, psi: jammer_psi, speed_mps: INITIAL_SPEED_MPS },
+            Uav {
+                pos: recon,
+                psi: recon_psi,
+                speed_mps: INITIAL_SPEED_MPS,
+            },
+            Uav {
+                pos: jammer,
+                psi: jammer_psi,
+                speed_mps: INITIAL_SPEED_MPS,
+            },
             self.target,
             threats,
         );
-        Ok(Episode { seed, radars, state })
+        Ok(Episode {
+            seed,
+            radars,
+            state,
+        })
     }
 }
 
@@ -475,7 +533,9 @@ radius_km = 15.0
     fn spec_example_file_parses_to_the_paper_geometry() {
         let s = Scenario::from_toml_str(SPEC_EXAMPLE, "x.toml", "x").unwrap();
         assert_eq!(s.name, "my-layout");
-        let Layout::Fixed(r) = &s.layout else { panic!() };
+        let Layout::Fixed(r) = &s.layout else {
+            panic!()
+        };
         assert_eq!(r.len(), 2);
         assert_eq!(r[1].centre, Vec2::new(60.0, 30.0));
         assert_eq!(s.target, Vec2::new(80.0, 80.0));
@@ -484,11 +544,19 @@ radius_km = 15.0
     #[test]
     fn empty_file_takes_every_default() {
         let s = Scenario::from_toml_str("", "e.toml", "e").unwrap();
-        assert_eq!(s, Scenario { name: "e".into(), ..Scenario::default() });
+        assert_eq!(
+            s,
+            Scenario {
+                name: "e".into(),
+                ..Scenario::default()
+            }
+        );
     }
 
     fn err(text: &str) -> String {
-        Scenario::from_toml_str(text, "bad.toml", "bad").unwrap_err().to_string()
+        Scenario::from_toml_str(text, "bad.toml", "bad")
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -511,15 +579,23 @@ radius_km = 15.0
 
     #[test]
     fn names_resolve_and_unknown_names_are_errors() {
-        for n in ["paper-1", "paper-2", "paper-3", "paper-4", "random-1", "random-8"] {
+        for n in [
+            "paper-1", "paper-2", "paper-3", "paper-4", "random-1", "random-8",
+        ] {
             assert_eq!(Scenario::resolve(n).unwrap().name, n);
         }
         for n in ["paper-5", "random-0", "random-9", "random-x", ""] {
             assert!(Scenario::resolve(n).is_err(), "{n}");
         }
         let set = Scenario::resolve_set("mix:random-1..4").unwrap();
-        assert_eq!(set.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), ["random-1", "random-2", "random-3", "random-4"]);
-        assert_eq!(Scenario::resolve_set("mix:paper-1,paper-3").unwrap().len(), 2);
+        assert_eq!(
+            set.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+            ["random-1", "random-2", "random-3", "random-4"]
+        );
+        assert_eq!(
+            Scenario::resolve_set("mix:paper-1,paper-3").unwrap().len(),
+            2
+        );
         assert!(Scenario::resolve_set("mix:random-4..1").is_err());
     }
 
@@ -541,7 +617,11 @@ radius_km = 15.0
 
     #[test]
     fn zero_jitter_gives_exact_starts() {
-        let s = Scenario { jitter_km: 0.0, jitter_heading_deg: 0.0, ..Scenario::by_name("paper-3").unwrap() };
+        let s = Scenario {
+            jitter_km: 0.0,
+            jitter_heading_deg: 0.0,
+            ..Scenario::by_name("paper-3").unwrap()
+        };
         let e = s.episode(7).unwrap();
         assert_eq!(e.state.recon.pos, Vec2::new(23.0, 23.0));
         assert!((e.state.recon.psi - core::f32::consts::FRAC_PI_4).abs() < 1e-6);
@@ -570,11 +650,20 @@ radius_km = 15.0
         let s = Scenario::default();
         // A wall of overlapping discs across the whole map between start and target.
         let wall: Vec<Radar> = (0..8)
-            .map(|i| Radar { centre: Vec2::new(100.0 - i as f32 * 14.0, i as f32 * 14.0), radius_km: 15.0 })
+            .map(|i| Radar {
+                centre: Vec2::new(100.0 - i as f32 * 14.0, i as f32 * 14.0),
+                radius_km: 15.0,
+            })
             .collect();
         assert!(!s.layout_acceptable(&wall));
         // A disc over a start.
-        assert!(!s.layout_acceptable(&[Radar { centre: Vec2::new(30.0, 30.0), radius_km: 15.0 }]));
-        assert!(s.layout_acceptable(&[Radar { centre: Vec2::new(50.0, 50.0), radius_km: 15.0 }]));
+        assert!(!s.layout_acceptable(&[Radar {
+            centre: Vec2::new(30.0, 30.0),
+            radius_km: 15.0
+        }]));
+        assert!(s.layout_acceptable(&[Radar {
+            centre: Vec2::new(50.0, 50.0),
+            radius_km: 15.0
+        }]));
     }
 }

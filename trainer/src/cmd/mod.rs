@@ -1,0 +1,3 @@
+//! One module per subcommand that is more than a few lines (eval and plot live in main.rs).
+pub mod export;
+pub mod train;
