@@ -1,4 +1,5 @@
 //! Environment steps per second on one core (`cargo bench -p trainer --bench env_step`).
+#![allow(missing_docs)] // criterion_group! generates undocumented items
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use runtime::Action;
 use trainer::env::Env;
