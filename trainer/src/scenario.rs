@@ -645,6 +645,26 @@ radius_km = 15.0
         }
     }
 
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_text_never_panics_the_parser(text in ".{0,200}") {
+            let _ = Scenario::from_toml_str(&text, "fuzz.toml", "fuzz");
+        }
+
+        #[test]
+        fn arbitrary_numbers_are_accepted_only_when_valid(
+            x in proptest::num::f32::ANY, y in proptest::num::f32::ANY, r in proptest::num::f32::ANY,
+        ) {
+            let text = format!("[[radar]]\nx_km = {x:?}\ny_km = {y:?}\nradius_km = {r:?}\n");
+            if let Ok(s) = Scenario::from_toml_str(&text, "p.toml", "p") {
+                let Layout::Fixed(radars) = s.layout else { panic!("file layouts are fixed") };
+                let radar = radars[0];
+                proptest::prop_assert!((0.0..=100.0).contains(&radar.centre.x));
+                proptest::prop_assert!(radar.radius_km > 0.0 && radar.radius_km.is_finite());
+            }
+        }
+    }
+
     #[test]
     fn layouts_that_wall_off_the_ring_are_rejected() {
         let s = Scenario::default();

@@ -11,16 +11,33 @@ fn trainer(args: &[&str]) -> std::process::Output {
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = trainer(args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
-    assert_eq!(text.trim().lines().count(), 1, "exactly one JSON line: {text}");
+    assert_eq!(
+        text.trim().lines().count(),
+        1,
+        "exactly one JSON line: {text}"
+    );
     serde_json::from_str(&text).unwrap()
 }
 
 #[test]
 fn straight_on_exact_paper_3_matches_the_hand_computed_rules() {
     // README worked case: detected on step 74 (first exposed on step 70, 5-step track).
-    let v = json(&["eval", "--policy", "straight", "--scenario", "scenarios/paper-3-exact.toml", "--episodes", "1", "--json"]);
+    let v = json(&[
+        "eval",
+        "--policy",
+        "straight",
+        "--scenario",
+        "scenarios/paper-3-exact.toml",
+        "--episodes",
+        "1",
+        "--json",
+    ]);
     assert_eq!(v["scenario"], "paper-3-exact");
     assert_eq!(v["episodes"], 1);
     assert_eq!(v["mean_steps"], 74.0);
@@ -38,7 +55,18 @@ fn straight_on_exact_paper_3_matches_the_hand_computed_rules() {
 #[test]
 fn planner_completes_the_paper_layouts() {
     for s in ["paper-1", "paper-3", "paper-4", "random-4"] {
-        let v = json(&["eval", "--policy", "planner", "--scenario", s, "--episodes", "20", "--seed", "500", "--json"]);
+        let v = json(&[
+            "eval",
+            "--policy",
+            "planner",
+            "--scenario",
+            s,
+            "--episodes",
+            "20",
+            "--seed",
+            "500",
+            "--json",
+        ]);
         assert!(v["mcr_pct"].as_f64().unwrap() >= 95.0, "{s}: {v}");
         assert!(v["fl_ratio"].as_f64().unwrap() <= 1.15, "{s}: {v}");
     }
@@ -47,11 +75,26 @@ fn planner_completes_the_paper_layouts() {
 #[test]
 fn bad_arguments_fail_with_a_clear_message() {
     let cases: [(&[&str], &str); 5] = [
-        (&["eval", "--policy", "nope", "--scenario", "paper-3"], "unknown policy"),
-        (&["eval", "--policy", "straight", "--scenario", "paper-9"], "unknown scenario"),
-        (&["eval", "--policy", "straight", "--scenario", "missing.toml"], "missing.toml"),
-        (&["eval", "--policy", "straight", "--episodes", "0"], "--episodes"),
-        (&["eval", "--policy", "straight", "--episodes", "many"], "invalid value"),
+        (
+            &["eval", "--policy", "nope", "--scenario", "paper-3"],
+            "unknown policy",
+        ),
+        (
+            &["eval", "--policy", "straight", "--scenario", "paper-9"],
+            "unknown scenario",
+        ),
+        (
+            &["eval", "--policy", "straight", "--scenario", "missing.toml"],
+            "missing.toml",
+        ),
+        (
+            &["eval", "--policy", "straight", "--episodes", "0"],
+            "--episodes",
+        ),
+        (
+            &["eval", "--policy", "straight", "--episodes", "many"],
+            "invalid value",
+        ),
     ];
     for (args, needle) in cases {
         let out = trainer(args);
@@ -66,11 +109,31 @@ fn bad_arguments_fail_with_a_clear_message() {
 fn plot_writes_a_png_and_rejects_other_extensions() {
     let dir = std::env::temp_dir().join(format!("trainer-plot-{}", std::process::id()));
     let png = dir.join("p3.png");
-    let out = trainer(&["plot", "--policy", "planner", "--scenario", "paper-3", "--seed", "1", "--out", png.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = trainer(&[
+        "plot",
+        "--policy",
+        "planner",
+        "--scenario",
+        "paper-3",
+        "--seed",
+        "1",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
-    let out = trainer(&["plot", "--policy", "planner", "--out", dir.join("p.jpg").to_str().unwrap()]);
+    let out = trainer(&[
+        "plot",
+        "--policy",
+        "planner",
+        "--out",
+        dir.join("p.jpg").to_str().unwrap(),
+    ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains(".png or .svg"));
     let _ = std::fs::remove_dir_all(dir);
