@@ -6,7 +6,8 @@
 //! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).
 //! - [`pilot`], [`planner`]: the `straight` probe and the classical cooperative planner.
 //! - [`metrics`], [`eval`]: the paper's metrics over seeded, parallel evaluations.
-//! - [`plot`]: trajectory figures in the style of the paper's Fig. 7.
+//! - [`plot`]: trajectory figures in the style of the paper's Fig. 7; [`report`]: learning
+//!   curves, metric tables and metric-versus-radar-count figures (Figs. 6 and 9).
 //!
 //! It does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (that is
 //! `runtime`).
@@ -21,6 +22,7 @@ pub mod pilot;
 pub mod planner;
 pub mod plot;
 pub mod policies;
+pub mod report;
 pub mod reward;
 pub mod scenario;
 

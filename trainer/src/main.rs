@@ -133,7 +133,7 @@ fn plot(a: PlotArgs) -> Result<()> {
     let make = trainer::policies::resolve(&a.policy)?;
     let t = trainer::plot::fly(&scenario, &RewardConfig::default(), &*make, a.seed)?;
     let title = format!("{}: {}", a.policy, trainer::plot::title(&t));
-    trainer::plot::save_trajectories(&a.out, &[(t, title)])?;
+    trainer::plot::save_trajectories(&a.out, &[(t, title)]).map_err(anyhow::Error::msg)?;
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }

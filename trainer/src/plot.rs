@@ -221,38 +221,21 @@ pub fn title(t: &Trajectory) -> String {
 
 /// Draws `panels` trajectories side by side (one row) into `out`, PNG or SVG by extension,
 /// written atomically.
-pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> anyhow::Result<()> {
-    let ext = out
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase();
-    let dir = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".tmp{}.{}", std::process::id(), name));
+pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> Result<(), String> {
     let size = (800 * panels.len().max(1) as u32, 800);
-    match ext.as_str() {
-        "png" => {
-            let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-            draw_panels(&root, panels).map_err(anyhow::Error::msg)?;
-            root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-        }
-        "svg" => {
-            let root = SVGBackend::new(&tmp, size).into_drawing_area();
-            draw_panels(&root, panels).map_err(anyhow::Error::msg)?;
-            root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
-        }
-        _ => anyhow::bail!("{}: plot files must end in .png or .svg", out.display()),
-    }
-    std::fs::rename(&tmp, out)?;
-    Ok(())
+    crate::report::save_figure(
+        out,
+        |p| {
+            let root = BitMapBackend::new(p, size).into_drawing_area();
+            draw_panels(&root, panels)?;
+            root.present().map_err(|e| e.to_string())
+        },
+        |p| {
+            let root = SVGBackend::new(p, size).into_drawing_area();
+            draw_panels(&root, panels)?;
+            root.present().map_err(|e| e.to_string())
+        },
+    )
 }
 
 /// Draws trajectories side by side, one panel each.

@@ -1,0 +1,430 @@
+//! Experiment outputs in the paper's shapes: learning curves with mean ± std bands over
+//! seeds (Fig. 6), the metrics table over radar counts, and metric-versus-radar-count
+//! panels (Fig. 9). CSV and Markdown for reading, PNG or SVG for looking.
+
+use crate::metrics::Summary;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One training run's learning curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Curve {
+    /// Algorithm name (`ppo`, `a2c`, ...).
+    pub algo: String,
+    /// Training seed.
+    pub seed: u64,
+    /// `(environment steps, mean episode return)` points, steps increasing.
+    pub points: Vec<(u64, f64)>,
+}
+
+/// Writes curves as long-format CSV: `algo,seed,steps,mean_return`.
+pub fn curves_csv(curves: &[Curve]) -> String {
+    let mut s = String::from("algo,seed,steps,mean_return\n");
+    for c in curves {
+        for (steps, r) in &c.points {
+            let _ = writeln!(s, "{},{},{},{:.6}", c.algo, c.seed, steps, r);
+        }
+    }
+    s
+}
+
+/// The value of a piecewise-linear curve at `x` (held constant beyond its ends).
+fn interpolate(points: &[(u64, f64)], x: u64) -> Option<f64> {
+    let first = points.first()?;
+    if x <= first.0 {
+        return Some(first.1);
+    }
+    for w in points.windows(2) {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        if x <= x1 {
+            let t = if x1 > x0 {
+                (x - x0) as f64 / (x1 - x0) as f64
+            } else {
+                1.0
+            };
+            return Some(y0 + t * (y1 - y0));
+        }
+    }
+    points.last().map(|p| p.1)
+}
+
+/// Mean and (population) standard deviation across the seeds of one algorithm, on a common
+/// grid of `n` step values from 0 to the shortest run's last step.
+pub fn band(curves: &[&Curve], n: usize) -> Vec<(u64, f64, f64)> {
+    let end = curves
+        .iter()
+        .filter_map(|c| c.points.last().map(|p| p.0))
+        .min()
+        .unwrap_or(0);
+    if curves.is_empty() || n < 2 || end == 0 {
+        return Vec::new();
+    }
+    (0..n)
+        .map(|i| {
+            let x = end * i as u64 / (n as u64 - 1);
+            let ys: Vec<f64> = curves
+                .iter()
+                .filter_map(|c| interpolate(&c.points, x))
+                .collect();
+            let mean = ys.iter().sum::<f64>() / ys.len() as f64;
+            let var = ys.iter().map(|y| (y - mean) * (y - mean)).sum::<f64>() / ys.len() as f64;
+            (x, mean, var.sqrt())
+        })
+        .collect()
+}
+
+/// `(steps, mean, std)` points of one algorithm's band.
+type Band = Vec<(u64, f64, f64)>;
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(90, 90, 90),
+];
+
+fn algos_in_order(names: impl Iterator<Item = String>) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for n in names {
+        if !out.contains(&n) {
+            out.push(n);
+        }
+    }
+    out
+}
+
+fn draw_convergence<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    curves: &[Curve],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let algos = algos_in_order(curves.iter().map(|c| c.algo.clone()));
+    let bands: Vec<(String, Band)> = algos
+        .iter()
+        .map(|a| {
+            let cs: Vec<&Curve> = curves.iter().filter(|c| &c.algo == a).collect();
+            (a.clone(), band(&cs, 200))
+        })
+        .collect();
+    let x_max = bands
+        .iter()
+        .flat_map(|(_, b)| b.last().map(|p| p.0))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, b) in &bands {
+        for &(_, m, s) in b {
+            lo = lo.min(m - s);
+            hi = hi.max(m + s);
+        }
+    }
+    if !lo.is_finite() || !hi.is_finite() || hi <= lo {
+        (lo, hi) = (-1.0, 1.0);
+    }
+    let pad = 0.05 * (hi - lo);
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            "Convergence: mean episode return, mean ± std over seeds",
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..x_max as f64, (lo - pad)..(hi + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc("mean episode return")
+        .draw()
+        .map_err(err)?;
+    for (k, (algo, b)) in bands.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let upper = b.iter().map(|&(x, m, s)| (x as f64, m + s));
+        let lower = b.iter().rev().map(|&(x, m, s)| (x as f64, m - s));
+        let poly: Vec<(f64, f64)> = upper.chain(lower).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.2).filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                b.iter().map(|&(x, m, _)| (x as f64, m)),
+                color.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(algo.to_uppercase())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// One row of the generalisation table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// Algorithm or `planner`.
+    pub algo: String,
+    /// Number of radars.
+    pub radars: usize,
+    /// Metrics over the evaluation episodes.
+    pub summary: Summary,
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+/// The table as CSV: `algo,scenario,radars,episodes,mcr_pct,rt_pct,prc_pct,fl_km,fl_ratio,mean_steps`
+/// (empty fields where there was no successful episode).
+pub fn table_csv(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "algo,scenario,radars,episodes,mcr_pct,rt_pct,prc_pct,fl_km,fl_ratio,mean_steps\n",
+    );
+    for r in rows {
+        let m = &r.summary;
+        let o = |v: Option<f64>| v.map(|x| format!("{x:.4}")).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{:.2},{:.4},{:.4},{},{},{:.2}",
+            r.algo,
+            m.scenario,
+            r.radars,
+            m.episodes,
+            m.mcr_pct,
+            m.rt_pct,
+            m.prc_pct,
+            o(m.fl_km),
+            o(m.fl_ratio),
+            m.mean_steps
+        );
+    }
+    s
+}
+
+/// The table as Markdown, one row per algorithm and radar count.
+pub fn table_md(rows: &[Row]) -> String {
+    let mut s = String::from("| algorithm | scenario | radars | MCR % | RT % | PRC % | FL km | FL ratio | mean steps |\n");
+    s.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for r in rows {
+        let m = &r.summary;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} | {:.2} | {:.2} | {} | {} | {:.1} |",
+            r.algo,
+            m.scenario,
+            r.radars,
+            m.mcr_pct,
+            m.rt_pct,
+            m.prc_pct,
+            opt(m.fl_km, 1),
+            opt(m.fl_ratio, 3),
+            m.mean_steps
+        );
+    }
+    s
+}
+
+fn draw_metrics<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[Row],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(err)?;
+    let algos = algos_in_order(rows.iter().map(|r| r.algo.clone()));
+    let r_min = rows.iter().map(|r| r.radars).min().unwrap_or(1) as f64;
+    let r_max = (rows.iter().map(|r| r.radars).max().unwrap_or(4) as f64).max(r_min + 1.0);
+    type Metric = fn(&Summary) -> Option<f64>;
+    let panels: [(&str, Metric); 4] = [
+        ("MCR %", |m| Some(m.mcr_pct)),
+        ("RT %", |m| Some(m.rt_pct)),
+        ("PRC %", |m| Some(m.prc_pct)),
+        ("FL km", |m| m.fl_km),
+    ];
+    for (area, (name, f)) in root.split_evenly((2, 2)).iter().zip(panels) {
+        let values: Vec<f64> = rows.iter().filter_map(|r| f(&r.summary)).collect();
+        let hi = values.iter().cloned().fold(0.0f64, f64::max);
+        let hi = if hi <= 0.0 { 1.0 } else { hi * 1.1 };
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d((r_min - 0.2)..(r_max + 0.2), 0f64..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("radars")
+            .x_labels(5)
+            .draw()
+            .map_err(err)?;
+        for (k, algo) in algos.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let mut pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| &r.algo == algo)
+                .filter_map(|r| f(&r.summary).map(|v| (r.radars as f64, v)))
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            chart
+                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(algo.to_uppercase())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                .map_err(err)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)
+}
+
+/// Renders a figure into `out`, PNG or SVG by its extension, atomically: the drawing goes
+/// to a temporary file beside it (with the same extension, which the bitmap encoder reads),
+/// then is renamed over `out`.
+pub fn save_figure(
+    out: &Path,
+    draw_png: impl FnOnce(&Path) -> Result<(), String>,
+    draw_svg: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let dir = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".tmp{}.{}", std::process::id(), name));
+    match ext.as_str() {
+        "png" => draw_png(&tmp)?,
+        "svg" => draw_svg(&tmp)?,
+        _ => {
+            return Err(format!(
+                "{}: figures must end in .png or .svg",
+                out.display()
+            ))
+        }
+    }
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+/// Saves the convergence figure (Fig. 6 style).
+pub fn save_convergence(out: &Path, curves: &[Curve]) -> Result<(), String> {
+    let size = (1000, 650);
+    save_figure(
+        out,
+        |p| draw_convergence(&BitMapBackend::new(p, size).into_drawing_area(), curves),
+        |p| draw_convergence(&SVGBackend::new(p, size).into_drawing_area(), curves),
+    )
+}
+
+/// Saves the metrics-versus-radar-count figure (Fig. 9 style).
+pub fn save_metrics(out: &Path, rows: &[Row]) -> Result<(), String> {
+    let size = (1100, 850);
+    save_figure(
+        out,
+        |p| draw_metrics(&BitMapBackend::new(p, size).into_drawing_area(), rows),
+        |p| draw_metrics(&SVGBackend::new(p, size).into_drawing_area(), rows),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve(algo: &str, seed: u64, pts: &[(u64, f64)]) -> Curve {
+        Curve {
+            algo: algo.into(),
+            seed,
+            points: pts.to_vec(),
+        }
+    }
+
+    #[test]
+    fn band_is_mean_and_std_on_a_common_grid() {
+        let a = curve("ppo", 0, &[(0, 0.0), (100, 10.0)]);
+        let b = curve("ppo", 1, &[(0, 2.0), (50, 2.0), (200, 2.0)]);
+        let band = band(&[&a, &b], 3);
+        // Grid 0, 50, 100 (the shorter run ends at 100).
+        assert_eq!(band.iter().map(|p| p.0).collect::<Vec<_>>(), [0, 50, 100]);
+        // At 50: a = 5, b = 2 -> mean 3.5, std 1.5.
+        assert!((band[1].1 - 3.5).abs() < 1e-12 && (band[1].2 - 1.5).abs() < 1e-12);
+        // At 100: a = 10, b = 2 -> mean 6, std 4.
+        assert!((band[2].1 - 6.0).abs() < 1e-12 && (band[2].2 - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn csv_and_markdown_golden() {
+        let c = curves_csv(&[curve("a2c", 2, &[(2048, -1.5)])]);
+        assert_eq!(c, "algo,seed,steps,mean_return\na2c,2,2048,-1.500000\n");
+        let summary = Summary::of("paper-2", &[]);
+        let rows = [Row {
+            algo: "planner".into(),
+            radars: 2,
+            summary,
+        }];
+        let md = table_md(&rows);
+        assert!(
+            md.ends_with("| planner | paper-2 | 2 | 0.0 | 0.00 | 0.00 | - | - | 0.0 |\n"),
+            "{md}"
+        );
+        let csv = table_csv(&rows);
+        assert_eq!(
+            csv.lines().nth(1).unwrap(),
+            "planner,paper-2,2,0,0.00,0.0000,0.0000,,,0.00"
+        );
+    }
+
+    #[test]
+    fn figures_are_written_as_png_and_bad_extensions_rejected() {
+        let dir = std::env::temp_dir().join(format!("report-{}", std::process::id()));
+        let curves = [
+            curve("ppo", 0, &[(0, 0.0), (100, 5.0)]),
+            curve("ppo", 1, &[(0, 1.0), (100, 4.0)]),
+        ];
+        let out = dir.join("c.png");
+        save_convergence(&out, &curves).unwrap();
+        assert_eq!(&std::fs::read(&out).unwrap()[..4], b"\x89PNG");
+        let rows = [1usize, 2].map(|n| Row {
+            algo: "planner".into(),
+            radars: n,
+            summary: Summary::of("x", &[]),
+        });
+        save_metrics(&dir.join("m.svg"), &rows).unwrap();
+        assert!(std::fs::read_to_string(dir.join("m.svg"))
+            .unwrap()
+            .contains("<svg"));
+        assert!(save_metrics(&dir.join("m.gif"), &rows).is_err());
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
