@@ -13,6 +13,8 @@
 //!   bounds and [`observation::ENCODER_VERSION`].
 //! - [`action`]: decoding the policy's four numbers into heading/speed commands, the
 //!   kinematics of paper eq. 1, and MAVLink-ready position + velocity setpoints.
+//! - [`model`]: the model blob format, its validating loader [`Policy::from_bytes`] and
+//!   f32 / int8 inference ([`Policy::act`]).
 //!
 //! It does not own files, sockets, clocks, randomness or training: time, seeds and bytes
 //! are passed in by the caller.
@@ -21,11 +23,13 @@
 pub mod action;
 pub mod geometry;
 pub mod mission;
+pub mod model;
 pub mod observation;
 pub mod threat;
 
 pub use action::{Action, Command, Setpoint};
 pub use geometry::Vec2;
 pub use mission::{MissionState, Outcome, StepEvents, Uav};
+pub use model::{LoadError, Policy};
 pub use observation::{encode, Observation, ENCODER_VERSION, OBS_DIM};
 pub use threat::{Suppression, Threat, ThreatKind, ThreatMap};

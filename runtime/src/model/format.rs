@@ -1,0 +1,119 @@
+//! The wire format of a model blob, version 1 (specified in `docs/model-format.md`).
+//!
+//! ```text
+//! blob   = body crc32
+//! body   = Header LayerRecord{n_layers}        (postcard, back to back)
+//! crc32  = CRC-32/ISO-HDLC of body, 4 bytes little-endian
+//! ```
+//!
+//! These types are the single definition of the format: the trainer serialises them with
+//! postcard, the runtime deserialises them (borrowing the byte fields, no copy).
+
+use crate::action::ACTION_DIM;
+use serde::{Deserialize, Serialize};
+
+/// The first four bytes of every blob.
+pub const MAGIC: [u8; 4] = *b"UAVM";
+/// The format version this runtime reads (and the trainer writes).
+pub const FORMAT_VERSION: u16 = 1;
+/// Bytes of the trailing checksum.
+pub const CRC_LEN: usize = 4;
+/// Largest number of entries in [`Header::dims`] the wire format admits (8 layers). The
+/// runtime's own capacity ([`crate::model::MAX_LAYERS`]) is smaller and checked separately.
+pub const WIRE_MAX_DIMS: usize = 9;
+/// Fractional bits of the int8 path's fixed-point activations (Q4.12 in an `i32`); the only
+/// value format version 1 accepts.
+pub const ACT_FRAC_BITS: u8 = 12;
+/// One activation step of the int8 path: `2^-ACT_FRAC_BITS`.
+pub const ACT_ONE: i32 = 1 << ACT_FRAC_BITS;
+/// Largest magnitude of an int8 bias (so that bias + accumulator cannot overflow `i32`).
+pub const BIAS_LIMIT: i32 = 1 << 30;
+/// Largest magnitude of a weight scale or an action scale/offset the runtime accepts.
+pub const SCALE_LIMIT: f32 = 1.0e6;
+/// Smallest and largest requantisation shift (see [`LayerRecord::shifts`]).
+pub const SHIFT_RANGE: (u8, u8) = (1, 62);
+/// Requantisation multipliers are normalised into `[2^30, 2^31)`.
+pub const MULT_RANGE: (i32, i32) = (1 << 30, i32::MAX);
+
+/// The CRC-32 used by the format: CRC-32/ISO-HDLC (zlib, PNG, Ethernet), bitwise (no table,
+/// so it costs no flash on the MCU; it runs once per load).
+pub const CRC32: crc::Crc<u32, crc::NoTable> =
+    crc::Crc::<u32, crc::NoTable>::new(&crc::CRC_32_ISO_HDLC);
+
+/// How the layers are stored and computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Quantization {
+    /// f32 weights and biases, f32 activations (the reference path). Wire tag 0.
+    F32,
+    /// int8 weights with per-output-channel f32 scales, int32 biases, Q4.12 activations,
+    /// fixed-point requantisation. Wire tag 1.
+    Int8,
+}
+
+/// The activation after every layer but the last (the last is linear).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Activation {
+    /// Hyperbolic tangent. Wire tag 0.
+    Tanh,
+}
+
+/// The fixed header at the start of every blob.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// [`MAGIC`].
+    pub magic: [u8; 4],
+    /// [`FORMAT_VERSION`].
+    pub format_version: u16,
+    /// The observation encoder version the policy was trained against
+    /// ([`crate::observation::ENCODER_VERSION`]).
+    pub encoder_version: u16,
+    /// Storage and arithmetic of the layers.
+    pub quantization: Quantization,
+    /// Activation of the hidden layers.
+    pub hidden_activation: Activation,
+    /// [`ACT_FRAC_BITS`] (recorded for every blob, used by int8).
+    pub activation_frac_bits: u8,
+    /// Layer widths, input first: `[OBS_DIM, hidden.., ACTION_DIM]`; `dims.len() - 1` layers.
+    pub dims: heapless::Vec<u16, WIRE_MAX_DIMS>,
+    /// Action scaling: `action[i] = clamp(out[i] * action_scale[i] + action_offset[i], -1, 1)`.
+    pub action_scale: [f32; ACTION_DIM],
+    /// See [`Header::action_scale`].
+    pub action_offset: [f32; ACTION_DIM],
+}
+
+/// One layer `y = W x + b` with `inputs = dims[k]`, `outputs = dims[k + 1]`. Every field is
+/// a postcard byte string (varint length, then the bytes); multi-byte numbers inside are
+/// little-endian.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LayerRecord<'a> {
+    /// Row-major `[outputs][inputs]`: f32 (4 bytes each) or int8 (1 byte each, -127..=127).
+    #[serde(borrow)]
+    pub weights: &'a [u8],
+    /// `[outputs]`: f32, or int32 in units of `scale[o] * 2^-ACT_FRAC_BITS`.
+    #[serde(borrow)]
+    pub bias: &'a [u8],
+    /// int8 only: `[outputs]` f32 weight scales (`w = q * scale[o]`), finite, positive.
+    #[serde(borrow)]
+    pub scales: &'a [u8],
+    /// int8 hidden layers only: `[outputs]` int32 multipliers `m[o]` in [`MULT_RANGE`], with
+    /// `m[o] * 2^-shift[o] = scale[o]` (requantisation of the accumulator to Q4.12).
+    #[serde(borrow)]
+    pub multipliers: &'a [u8],
+    /// int8 hidden layers only: `[outputs]` shifts in [`SHIFT_RANGE`].
+    #[serde(borrow)]
+    pub shifts: &'a [u8],
+}
+
+/// The CRC-32 of `body`.
+pub fn crc32(body: &[u8]) -> u32 {
+    CRC32.checksum(body)
+}
+
+/// Splits a blob into its body and stored checksum, and says whether the checksum matches
+/// (`None` when the blob is too short to hold one).
+pub fn checksum_verdict(blob: &[u8]) -> Option<(u32, u32)> {
+    let split = blob.len().checked_sub(CRC_LEN)?;
+    let (body, tail) = blob.split_at(split);
+    let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
+    Some((stored, crc32(body)))
+}

@@ -1,0 +1,264 @@
+//! The arithmetic of inference: input sanitising and quantisation, the f32 and int8
+//! matrix-vector kernels, requantisation and the two tanh implementations.
+//!
+//! Everything here is branch-free over data values: loops run over dimensions only, and
+//! selections (clamps, signs) are written so the compiler emits conditional moves or
+//! saturating instructions, which `tools/mcu-check` confirms by counting instructions
+//! under QEMU `-icount` for many inputs.
+
+use super::format::{ACT_FRAC_BITS, ACT_ONE};
+
+/// Clamps to `[-1, 1]`; NaN reads as 0.
+#[inline(always)]
+pub fn clamp_unit(x: f32) -> f32 {
+    let x = if x.is_nan() { 0.0 } else { x };
+    let x = if x > 1.0 { 1.0 } else { x };
+    if x < -1.0 {
+        -1.0
+    } else {
+        x
+    }
+}
+
+/// f32 path input: NaN reads as 0, everything else is clamped to `[-1, 1]`.
+#[inline(always)]
+pub fn sanitize_input(x: f32) -> f32 {
+    clamp_unit(x)
+}
+
+/// int8 path input: the sanitised feature in Q4.12, `round(x * 4096)` (half away from
+/// zero) in `[-4096, 4096]`. NaN reads as 0 (the float-to-int conversion maps NaN to 0 and
+/// saturates infinities; the integer clamp does the rest).
+#[inline(always)]
+pub fn quantize_input(x: f32) -> i32 {
+    let y = x * ACT_ONE as f32;
+    let q = (y + 0.5f32.copysign(y)) as i32;
+    q.clamp(-ACT_ONE, ACT_ONE)
+}
+
+#[inline(always)]
+fn le_i32(c: &[u8]) -> i32 {
+    i32::from_le_bytes([c[0], c[1], c[2], c[3]])
+}
+
+#[inline(always)]
+fn le_f32(c: &[u8]) -> f32 {
+    f32::from_le_bytes([c[0], c[1], c[2], c[3]])
+}
+
+/// `out = W x + b` for int8 row-major `W` (`out.len()` rows of `x.len()` bytes) and int32
+/// `b`, accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 64 inputs,
+/// |b| <= 2^30). Four rows at a time share each activation load.
+pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
+    let n = x.len();
+    let blocks = out.len() / 4;
+    let (w4, w1) = w.split_at(4 * n * blocks);
+    let (o4, o1) = out.split_at_mut(4 * blocks);
+    let (b4, b1) = bias.split_at(16 * blocks);
+    for ((rows, acc), b) in w4
+        .chunks_exact(4 * n)
+        .zip(o4.chunks_exact_mut(4))
+        .zip(b4.chunks_exact(16))
+    {
+        let (r0, r) = rows.split_at(n);
+        let (r1, r) = r.split_at(n);
+        let (r2, r3) = r.split_at(n);
+        let (mut s0, mut s1, mut s2, mut s3) = (0i32, 0i32, 0i32, 0i32);
+        for ((((&xv, &a0), &a1), &a2), &a3) in x.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
+            s0 += a0 as i8 as i32 * xv;
+            s1 += a1 as i8 as i32 * xv;
+            s2 += a2 as i8 as i32 * xv;
+            s3 += a3 as i8 as i32 * xv;
+        }
+        acc[0] = s0 + le_i32(&b[0..4]);
+        acc[1] = s1 + le_i32(&b[4..8]);
+        acc[2] = s2 + le_i32(&b[8..12]);
+        acc[3] = s3 + le_i32(&b[12..16]);
+    }
+    for ((row, acc), b) in w1.chunks_exact(n).zip(o1).zip(b1.chunks_exact(4)) {
+        let s: i32 = x.iter().zip(row).map(|(&xv, &a)| a as i8 as i32 * xv).sum();
+        *acc = s + le_i32(b);
+    }
+}
+
+/// `out = W x + b` in f32, summed in the same order as the trainer's
+/// `Mlp::forward_reference` (products left to right from -0.0, then added to the bias).
+pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
+    let n = x.len();
+    for ((row, o), b) in w
+        .chunks_exact(4 * n)
+        .zip(out.iter_mut())
+        .zip(bias.chunks_exact(4))
+    {
+        let mut s = -0.0f32;
+        for (c, &xv) in row.chunks_exact(4).zip(x) {
+            s += le_f32(c) * xv;
+        }
+        *o = le_f32(b) + s;
+    }
+}
+
+/// Largest Q4.12 argument of the tanh table (just under 8.0).
+pub const TANH_ARG_MAX: i32 = 8 * ACT_ONE - 1;
+
+/// Requantises int8-path accumulators to Q4.12 and applies tanh, in place:
+/// `z = round(acc * m * 2^-shift)` (64-bit product, round half up), clamped to
+/// `[-TANH_ARG_MAX, TANH_ARG_MAX]`, then [`tanh_q12`].
+pub fn requantize_tanh(multipliers: &[u8], shifts: &[u8], acc: &mut [i32]) {
+    for ((a, m), &sh) in acc.iter_mut().zip(multipliers.chunks_exact(4)).zip(shifts) {
+        let sh = (sh & 63) as u32;
+        let p = *a as i64 * le_i32(m) as i64 + (1i64 << (sh.saturating_sub(1)));
+        let z = (p >> sh).clamp(-(TANH_ARG_MAX as i64), TANH_ARG_MAX as i64) as i32;
+        *a = tanh_q12(z);
+    }
+}
+
+/// `round(tanh(i / 32) * 4096)` for i = 0..=256: knots of [`tanh_q12`].
+pub const TANH_TABLE: [i16; 257] = [
+    0, 128, 256, 383, 509, 635, 759, 882, 1003, 1123, 1240, 1355, 1468, 1578, 1686, 1791, 1893,
+    1992, 2088, 2181, 2272, 2359, 2443, 2524, 2602, 2676, 2748, 2817, 2883, 2946, 3007, 3064, 3119,
+    3172, 3222, 3270, 3315, 3358, 3399, 3438, 3475, 3510, 3543, 3574, 3604, 3632, 3659, 3684, 3707,
+    3730, 3751, 3771, 3790, 3808, 3825, 3841, 3856, 3870, 3883, 3896, 3908, 3919, 3929, 3939, 3949,
+    3957, 3966, 3973, 3981, 3988, 3994, 4000, 4006, 4011, 4016, 4021, 4026, 4030, 4034, 4038, 4041,
+    4044, 4048, 4050, 4053, 4056, 4058, 4061, 4063, 4065, 4067, 4068, 4070, 4072, 4073, 4074, 4076,
+    4077, 4078, 4079, 4080, 4081, 4082, 4083, 4084, 4084, 4085, 4086, 4086, 4087, 4088, 4088, 4089,
+    4089, 4089, 4090, 4090, 4091, 4091, 4091, 4091, 4092, 4092, 4092, 4092, 4093, 4093, 4093, 4093,
+    4093, 4094, 4094, 4094, 4094, 4094, 4094, 4094, 4094, 4095, 4095, 4095, 4095, 4095, 4095, 4095,
+    4095, 4095, 4095, 4095, 4095, 4095, 4095, 4095, 4095, 4095, 4095, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+    4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
+];
+
+/// tanh in Q4.12: odd symmetry, then linear interpolation between the knots of
+/// [`TANH_TABLE`] (step 1/32; error against tanh at most 1.5 Q4.12 steps, 3.7e-4).
+/// `z` must lie in `[-TANH_ARG_MAX, TANH_ARG_MAX]` (it is clamped again anyway).
+#[inline(always)]
+pub fn tanh_q12(z: i32) -> i32 {
+    let sign = z >> 31; // 0 or -1
+    let az = ((z ^ sign) - sign).min(TANH_ARG_MAX);
+    let idx = ((az >> 7) & 255) as usize;
+    let frac = az & 127;
+    let lo = TANH_TABLE[idx] as i32;
+    let hi = TANH_TABLE[idx + 1] as i32;
+    let t = lo + (((hi - lo) * frac + 64) >> 7);
+    (t ^ sign) - sign
+}
+
+/// The int8 path's output: `acc * scale * 2^-ACT_FRAC_BITS` in f32.
+#[inline(always)]
+pub fn dequantize(acc: i32, scale: f32) -> f32 {
+    acc as f32 * (scale * (1.0 / (1u32 << ACT_FRAC_BITS) as f32))
+}
+
+/// tanh in f32 without branches: the input is clamped to `[-7.9053, 7.9053]` (where tanh
+/// rounds to ±1 in f32) and a [13/6] odd/even rational minimax approximation is evaluated
+/// (the coefficients of Eigen's `generic_fast_tanh_float`); max error against `tanhf` is a
+/// few ulp (see the tests).
+#[inline(always)]
+pub fn tanh_f32(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = if x > CLAMP { CLAMP } else { x };
+    let x = if x < -CLAMP { -CLAMP } else { x };
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16f32;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 + -8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    p *= x;
+    let mut q = 1.198_258_4e-6f32;
+    q = q * x2 + 1.185_347e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525e-3;
+    p / q
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tanh_table_matches_tanh() {
+        for (i, &t) in TANH_TABLE.iter().enumerate() {
+            let want = (libm::tanh(i as f64 / 32.0) * 4096.0).round() as i16;
+            assert_eq!(t, want, "knot {i}");
+        }
+    }
+
+    #[test]
+    fn tanh_q12_is_within_one_and_a_half_steps_and_odd() {
+        for z in -TANH_ARG_MAX..=TANH_ARG_MAX {
+            let got = tanh_q12(z);
+            let want = libm::tanh(z as f64 / 4096.0) * 4096.0;
+            assert!((got as f64 - want).abs() <= 1.5, "z {z}: {got} vs {want}");
+            assert_eq!(tanh_q12(-z), -got);
+        }
+        assert_eq!(tanh_q12(0), 0);
+        assert_eq!(tanh_q12(TANH_ARG_MAX), 4096);
+    }
+
+    #[test]
+    fn tanh_f32_matches_libm() {
+        let mut worst = 0.0f32;
+        let mut x = -12.0f32;
+        while x < 12.0 {
+            let d = (tanh_f32(x) - libm::tanhf(x)).abs();
+            worst = worst.max(d);
+            x += 0.000_37;
+        }
+        assert!(worst < 2e-6, "worst {worst}");
+        assert_eq!(tanh_f32(0.0), 0.0);
+        assert!(tanh_f32(f32::INFINITY) <= 1.0 && tanh_f32(f32::NEG_INFINITY) >= -1.0);
+    }
+
+    #[test]
+    fn input_quantisation_sanitises() {
+        assert_eq!(quantize_input(f32::NAN), 0);
+        assert_eq!(quantize_input(f32::INFINITY), 4096);
+        assert_eq!(quantize_input(f32::NEG_INFINITY), -4096);
+        assert_eq!(quantize_input(1.0), 4096);
+        assert_eq!(quantize_input(-0.5), -2048);
+        assert_eq!(quantize_input(0.3), 1229); // 1228.8
+        assert_eq!(quantize_input(-0.3), -1229);
+        assert_eq!(quantize_input(7.0), 4096);
+        assert_eq!(clamp_unit(f32::NAN), 0.0);
+        assert_eq!(clamp_unit(-3.0), -1.0);
+        assert_eq!(clamp_unit(0.25), 0.25);
+    }
+
+    #[test]
+    fn requantisation_golden() {
+        // m = 2^30, shift 31: z = round(acc / 2).
+        let m = (1i32 << 30).to_le_bytes();
+        let mut acc = [3, -3, 2 * 4096];
+        let mut ms = [0u8; 12];
+        for c in ms.chunks_exact_mut(4) {
+            c.copy_from_slice(&m);
+        }
+        requantize_tanh(&ms, &[31, 31, 31], &mut acc);
+        // round(1.5) = 2, round(-1.5) = -1 (half up), tanh(1.0) * 4096 = 3119.3
+        assert_eq!(acc[0], tanh_q12(2));
+        assert_eq!(acc[1], tanh_q12(-1));
+        assert_eq!(acc[2], 3119);
+    }
+
+    #[test]
+    fn matvec_i8_golden_and_remainder_rows() {
+        // 5 rows x 2 inputs: the first four take the blocked path, the fifth the tail.
+        let w: [i8; 10] = [1, 2, -1, 0, 127, -127, 0, 0, 3, -4];
+        let w: [u8; 10] = w.map(|v| v as u8);
+        let mut bias = [0u8; 20];
+        for (i, c) in bias.chunks_exact_mut(4).enumerate() {
+            c.copy_from_slice(&(i as i32 * 10).to_le_bytes());
+        }
+        let mut out = [0i32; 5];
+        matvec_i8(&w, &bias, &[100, -7], &mut out);
+        assert_eq!(out, [86, -90, 13609, 30, 368]);
+    }
+}

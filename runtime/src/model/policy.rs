@@ -1,0 +1,334 @@
+//! [`Policy`]: a validated, borrowed view of a model blob, and its inference.
+
+use super::error::{Field, LoadError};
+use super::format::{
+    self, Activation, Header, LayerRecord, Quantization, ACT_FRAC_BITS, BIAS_LIMIT, CRC_LEN,
+    FORMAT_VERSION, MAGIC, MULT_RANGE, SCALE_LIMIT, SHIFT_RANGE,
+};
+use super::kernels;
+use super::{MAX_LAYERS, MAX_WIDTH};
+use crate::action::{Action, ACTION_DIM};
+use crate::observation::{Observation, ENCODER_VERSION, OBS_DIM};
+
+const _: () = assert!(OBS_DIM <= MAX_WIDTH && ACTION_DIM <= MAX_WIDTH);
+
+/// A loaded policy: the blob's bytes, borrowed (in flash on the MCU) and fully validated.
+///
+/// Construct it with [`Policy::from_bytes`]; after that [`Policy::act`] cannot fail or
+/// panic, runs a fixed sequence of operations for a given model (loops run over the
+/// model's dimensions only, never over data values), and returns finite actions in
+/// `[-1, 1]` for any observation, NaN and infinities included:
+///
+/// - each observation feature is sanitised first: NaN reads as 0, everything else is
+///   clamped to `[-1, 1]` (every feature of [`crate::observation`] lies in that range, so
+///   valid observations pass unchanged);
+/// - the output is scaled by the header's action scaling and clamped to `[-1, 1]`.
+///
+/// The struct is small (a few slices per layer); the activation buffers live on the stack
+/// during [`Policy::act`] (`2 * MAX_WIDTH` words).
+#[derive(Clone, Copy, Debug)]
+pub struct Policy<'a> {
+    quantization: Quantization,
+    n_layers: usize,
+    dims: [usize; MAX_LAYERS + 1],
+    layers: [LayerRecord<'a>; MAX_LAYERS],
+    action_scale: [f32; ACTION_DIM],
+    action_offset: [f32; ACTION_DIM],
+}
+
+/// Reads the fixed envelope: magic and format version. Used by [`Policy::from_bytes`] and
+/// by tools that describe a blob they may reject.
+pub fn check_envelope(bytes: &[u8]) -> Result<(), LoadError> {
+    // magic (4) + version (>= 1 byte) + crc (4)
+    if bytes.len() < MAGIC.len() + 1 + CRC_LEN {
+        return Err(LoadError::EnvelopeTooShort { len: bytes.len() });
+    }
+    if bytes[..4] != MAGIC {
+        return Err(LoadError::EnvelopeBadMagic);
+    }
+    match postcard::take_from_bytes::<u16>(&bytes[4..bytes.len() - CRC_LEN]) {
+        Ok((FORMAT_VERSION, _)) => Ok(()),
+        Ok((found, _)) => Err(LoadError::EnvelopeUnsupportedVersion { found }),
+        Err(_) => Err(LoadError::EnvelopeUnsupportedVersion { found: 0 }),
+    }
+}
+
+/// Decodes the header of a blob without checking the checksum or anything after the
+/// header (for `trainer inspect`). Returns the header and the rest of the body.
+pub fn peek_header(bytes: &[u8]) -> Result<(Header, &[u8]), LoadError> {
+    check_envelope(bytes)?;
+    let body = &bytes[..bytes.len() - CRC_LEN];
+    postcard::take_from_bytes::<Header>(body).map_err(|_| LoadError::HeaderMalformed)
+}
+
+fn le_f32(c: &[u8]) -> f32 {
+    f32::from_le_bytes([c[0], c[1], c[2], c[3]])
+}
+
+fn le_i32(c: &[u8]) -> i32 {
+    i32::from_le_bytes([c[0], c[1], c[2], c[3]])
+}
+
+/// `2^-shift` exactly, for shift in `SHIFT_RANGE`.
+fn pow2_neg(shift: u8) -> f64 {
+    f64::from_bits(((1023 - shift as u64) & 0x7ff) << 52)
+}
+
+fn validate_layer(
+    layer: u8,
+    rec: &LayerRecord<'_>,
+    q: Quantization,
+    inputs: usize,
+    outputs: usize,
+    hidden: bool,
+) -> Result<(), LoadError> {
+    let size = |field: Field, got: usize, want: usize| {
+        if got == want {
+            Ok(())
+        } else {
+            Err(LoadError::LayerFieldSize { layer, field })
+        }
+    };
+    let value = |field: Field, channel: usize| LoadError::LayerValue {
+        layer,
+        field,
+        channel: channel as u16,
+    };
+    match q {
+        Quantization::F32 => {
+            size(Field::Weights, rec.weights.len(), 4 * inputs * outputs)?;
+            size(Field::Bias, rec.bias.len(), 4 * outputs)?;
+            size(Field::Scales, rec.scales.len(), 0)?;
+            size(Field::Multipliers, rec.multipliers.len(), 0)?;
+            size(Field::Shifts, rec.shifts.len(), 0)?;
+            for (o, row) in rec.weights.chunks_exact(4 * inputs).enumerate() {
+                if row.chunks_exact(4).any(|c| !le_f32(c).is_finite()) {
+                    return Err(value(Field::Weights, o));
+                }
+            }
+            for (o, c) in rec.bias.chunks_exact(4).enumerate() {
+                if !le_f32(c).is_finite() {
+                    return Err(value(Field::Bias, o));
+                }
+            }
+        }
+        Quantization::Int8 => {
+            size(Field::Weights, rec.weights.len(), inputs * outputs)?;
+            size(Field::Bias, rec.bias.len(), 4 * outputs)?;
+            size(Field::Scales, rec.scales.len(), 4 * outputs)?;
+            let req = if hidden { outputs } else { 0 };
+            size(Field::Multipliers, rec.multipliers.len(), 4 * req)?;
+            size(Field::Shifts, rec.shifts.len(), req)?;
+            for (o, row) in rec.weights.chunks_exact(inputs).enumerate() {
+                if row.iter().any(|&b| b as i8 == i8::MIN) {
+                    return Err(value(Field::Weights, o));
+                }
+            }
+            for (o, c) in rec.bias.chunks_exact(4).enumerate() {
+                let b = le_i32(c);
+                if !(-BIAS_LIMIT..=BIAS_LIMIT).contains(&b) {
+                    return Err(value(Field::Bias, o));
+                }
+            }
+            for (o, c) in rec.scales.chunks_exact(4).enumerate() {
+                let s = le_f32(c);
+                // NaN fails both comparisons.
+                if !(s > 0.0 && s <= SCALE_LIMIT) {
+                    return Err(value(Field::Scales, o));
+                }
+            }
+            let channels = rec
+                .multipliers
+                .chunks_exact(4)
+                .zip(rec.shifts)
+                .zip(rec.scales.chunks_exact(4));
+            for (o, ((m, &sh), s)) in channels.enumerate() {
+                let m = le_i32(m);
+                if !(MULT_RANGE.0..=MULT_RANGE.1).contains(&m) {
+                    return Err(value(Field::Multipliers, o));
+                }
+                if !(SHIFT_RANGE.0..=SHIFT_RANGE.1).contains(&sh) {
+                    return Err(value(Field::Shifts, o));
+                }
+                let real = m as f64 * pow2_neg(sh);
+                let s = le_f32(s) as f64;
+                if (real / s - 1.0).abs() > 1e-6 {
+                    return Err(value(Field::Multipliers, o));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+impl<'a> Policy<'a> {
+    /// Validates a blob and returns the policy it holds, borrowing `bytes`.
+    ///
+    /// Checks, in this order (the first failure is returned): length, magic, format
+    /// version, CRC-32 of the body, header decoding, encoder version, activation format,
+    /// input and output widths, layer count and widths against [`MAX_LAYERS`] and
+    /// [`MAX_WIDTH`], action scaling, then per layer: decoding, field sizes and value
+    /// ranges; finally that no bytes are left before the checksum.
+    ///
+    /// ```
+    /// use runtime::model::{LoadError, Policy};
+    /// assert_eq!(Policy::from_bytes(b"UAVM").unwrap_err(), LoadError::EnvelopeTooShort { len: 4 });
+    /// assert_eq!(Policy::from_bytes(b"not a model").unwrap_err(), LoadError::EnvelopeBadMagic);
+    /// ```
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Policy<'a>, LoadError> {
+        check_envelope(bytes)?;
+        let (stored, computed) =
+            format::checksum_verdict(bytes).ok_or(LoadError::EnvelopeTooShort { len: 0 })?;
+        if stored != computed {
+            return Err(LoadError::EnvelopeChecksum { stored, computed });
+        }
+        let body = &bytes[..bytes.len() - CRC_LEN];
+        let (h, mut rest) =
+            postcard::take_from_bytes::<Header>(body).map_err(|_| LoadError::HeaderMalformed)?;
+        if h.encoder_version != ENCODER_VERSION {
+            return Err(LoadError::HeaderEncoderVersion {
+                found: h.encoder_version,
+                expected: ENCODER_VERSION,
+            });
+        }
+        let Activation::Tanh = h.hidden_activation;
+        if h.activation_frac_bits != ACT_FRAC_BITS {
+            return Err(LoadError::HeaderActivationBits {
+                found: h.activation_frac_bits,
+            });
+        }
+        let n_layers = h.dims.len().saturating_sub(1);
+        if n_layers == 0 || n_layers > MAX_LAYERS {
+            return Err(LoadError::CapacityLayers { found: n_layers });
+        }
+        if h.dims[0] as usize != OBS_DIM {
+            return Err(LoadError::HeaderInputWidth { found: h.dims[0] });
+        }
+        if h.dims[n_layers] as usize != ACTION_DIM {
+            return Err(LoadError::HeaderOutputWidth {
+                found: h.dims[n_layers],
+            });
+        }
+        let mut dims = [0usize; MAX_LAYERS + 1];
+        for (k, (d, &w)) in dims.iter_mut().zip(h.dims.iter()).enumerate() {
+            if w == 0 || w as usize > MAX_WIDTH {
+                return Err(LoadError::CapacityWidth {
+                    layer: k.saturating_sub(1) as u8,
+                    found: w,
+                });
+            }
+            *d = w as usize;
+        }
+        for (i, (&s, &o)) in h.action_scale.iter().zip(&h.action_offset).enumerate() {
+            if !(s.abs() <= SCALE_LIMIT && o.abs() <= SCALE_LIMIT) {
+                return Err(LoadError::HeaderActionScaling { component: i as u8 });
+            }
+        }
+        let mut layers = [LayerRecord::default(); MAX_LAYERS];
+        for k in 0..n_layers {
+            let (rec, r) = postcard::take_from_bytes::<LayerRecord<'a>>(rest)
+                .map_err(|_| LoadError::LayerMalformed { layer: k as u8 })?;
+            validate_layer(
+                k as u8,
+                &rec,
+                h.quantization,
+                dims[k],
+                dims[k + 1],
+                k + 1 < n_layers,
+            )?;
+            layers[k] = rec;
+            rest = r;
+        }
+        if !rest.is_empty() {
+            return Err(LoadError::TrailingBytes { count: rest.len() });
+        }
+        Ok(Policy {
+            quantization: h.quantization,
+            n_layers,
+            dims,
+            layers,
+            action_scale: h.action_scale,
+            action_offset: h.action_offset,
+        })
+    }
+
+    /// The action for an observation (see the type's docs for the guarantees).
+    pub fn act(&self, obs: &Observation) -> Action {
+        let out = match self.quantization {
+            Quantization::F32 => self.forward_f32(obs),
+            Quantization::Int8 => self.forward_int8(obs),
+        };
+        let mut a = [0.0f32; ACTION_DIM];
+        for (i, v) in a.iter_mut().enumerate() {
+            *v = kernels::clamp_unit(out[i] * self.action_scale[i] + self.action_offset[i]);
+        }
+        Action(a)
+    }
+
+    fn forward_f32(&self, obs: &Observation) -> [f32; ACTION_DIM] {
+        let mut a = [0.0f32; MAX_WIDTH];
+        let mut b = [0.0f32; MAX_WIDTH];
+        for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
+            *x = kernels::sanitize_input(o);
+        }
+        let (mut cur, mut next) = (&mut a, &mut b);
+        for k in 0..self.n_layers {
+            let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
+            let l = &self.layers[k];
+            kernels::matvec_f32(l.weights, l.bias, &cur[..n_in], &mut next[..n_out]);
+            if k + 1 < self.n_layers {
+                next[..n_out]
+                    .iter_mut()
+                    .for_each(|v| *v = kernels::tanh_f32(*v));
+            }
+            core::mem::swap(&mut cur, &mut next);
+        }
+        let mut out = [0.0f32; ACTION_DIM];
+        out.copy_from_slice(&cur[..ACTION_DIM]);
+        out
+    }
+
+    fn forward_int8(&self, obs: &Observation) -> [f32; ACTION_DIM] {
+        let mut a = [0i32; MAX_WIDTH];
+        let mut b = [0i32; MAX_WIDTH];
+        for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
+            *x = kernels::quantize_input(o);
+        }
+        let (mut cur, mut next) = (&mut a, &mut b);
+        for k in 0..self.n_layers {
+            let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
+            let l = &self.layers[k];
+            kernels::matvec_i8(l.weights, l.bias, &cur[..n_in], &mut next[..n_out]);
+            if k + 1 < self.n_layers {
+                kernels::requantize_tanh(l.multipliers, l.shifts, &mut next[..n_out]);
+            }
+            core::mem::swap(&mut cur, &mut next);
+        }
+        let l = &self.layers[self.n_layers - 1];
+        let mut out = [0.0f32; ACTION_DIM];
+        for ((o, &acc), s) in out.iter_mut().zip(cur.iter()).zip(l.scales.chunks_exact(4)) {
+            *o = kernels::dequantize(acc, le_f32(s));
+        }
+        out
+    }
+
+    /// The storage and arithmetic of this policy.
+    pub fn quantization(&self) -> Quantization {
+        self.quantization
+    }
+
+    /// Layer widths, input first (`n_layers + 1` entries).
+    pub fn dims(&self) -> &[usize] {
+        &self.dims[..=self.n_layers]
+    }
+
+    /// Multiply-accumulates per inference (sum of `inputs * outputs` over the layers).
+    pub fn macs(&self) -> usize {
+        self.dims().windows(2).map(|w| w[0] * w[1]).sum()
+    }
+
+    /// Action scaling `(scale, offset)` from the header.
+    pub fn action_scaling(&self) -> ([f32; ACTION_DIM], [f32; ACTION_DIM]) {
+        (self.action_scale, self.action_offset)
+    }
+}
