@@ -15,6 +15,7 @@
 pub mod checkpoint;
 pub mod env;
 pub mod eval;
+pub mod export;
 pub mod metrics;
 pub mod nn;
 pub mod path;
@@ -22,6 +23,7 @@ pub mod pilot;
 pub mod planner;
 pub mod plot;
 pub mod policies;
+pub mod ppo;
 pub mod report;
 pub mod reward;
 pub mod scenario;

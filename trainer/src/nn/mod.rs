@@ -3,5 +3,16 @@
 //! The shared data layout (used by checkpoints and by `export`) is [`Mlp`]: a list of
 //! [`Dense`] layers, weights row-major `[outputs][inputs]`, tanh between layers and a linear
 //! output layer.
+//!
+//! - [`batch`]: fast batched forward/backward ([`forward_batch`], [`backward_batch`]) and
+//!   the single-sample [`Forward`] for rollouts, checked against [`Mlp::forward_reference`]
+//!   and finite differences in its tests.
+//! - [`init`]: orthogonal initialisation and the normal sampler.
+//! - [`adam`]: the optimiser.
+pub mod adam;
+pub mod batch;
+pub mod init;
 mod mlp;
+pub use adam::Adam;
+pub use batch::{backward_batch, forward_batch, Forward, Grads, Tape};
 pub use mlp::{Dense, Mlp};

@@ -1,0 +1,323 @@
+//! Rollouts: each of `num_envs` slots owns an environment per scenario, its own random
+//! stream and its own buffers, so slots can run on any thread in any order and give the same
+//! bits (the policy is fixed during a rollout). GAE runs per slot.
+
+use super::config::{Curriculum, PpoConfig};
+use super::policy::{ActorCritic, Sampler};
+use crate::env::Env;
+use crate::reward::RewardConfig;
+use crate::scenario::{Scenario, ScenarioError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use runtime::action::ACTION_DIM;
+use runtime::{Action, Outcome};
+
+/// Training episode seeds are `TRAIN_SEED_BASE + (draw mod 2^48)`: disjoint from the
+/// evaluation seeds 0..999 and from the validation seeds at [`super::EVAL_SEED_BASE`].
+pub const TRAIN_SEED_BASE: u64 = 1 << 32;
+
+/// A finished training episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Finished {
+    /// Unscaled episode return.
+    pub ret: f32,
+    /// Ended in success.
+    pub success: bool,
+}
+
+/// Saved random-generator position (ChaCha8: seed, stream, word position).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RngState {
+    /// 32-byte key.
+    pub seed: [u8; 32],
+    /// Stream id.
+    pub stream: u64,
+    /// Word position in the stream.
+    pub word_pos: u128,
+}
+
+impl RngState {
+    /// The position of `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> RngState {
+        RngState {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos(),
+        }
+    }
+
+    /// A generator at this position.
+    pub fn restore(&self) -> ChaCha8Rng {
+        let mut r = ChaCha8Rng::from_seed(self.seed);
+        r.set_stream(self.stream);
+        r.set_word_pos(self.word_pos);
+        r
+    }
+}
+
+/// The generator for stream `stream` of the run seeded by `seed`.
+pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+/// What a slot needs to be rebuilt exactly: its generator, the current episode's scenario
+/// and seed, and the actions flown so far in it (replayed on restore; the environment is
+/// deterministic).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SlotState {
+    /// The slot's generator.
+    pub rng: RngState,
+    /// Index of the current episode's scenario in the training set.
+    pub scenario: u32,
+    /// The current episode's seed.
+    pub episode_seed: u64,
+    /// Actions (clipped, as the environment received them) flown in the current episode.
+    pub actions: Vec<[f32; ACTION_DIM]>,
+}
+
+/// One environment slot and its rollout buffers.
+pub struct Slot {
+    envs: Vec<Env>,
+    rng: ChaCha8Rng,
+    scenario: usize,
+    episode_seed: u64,
+    actions: Vec<[f32; ACTION_DIM]>,
+    sampler: Sampler,
+    /// Observations, `T * OBS_DIM`.
+    pub obs: Vec<f32>,
+    /// Unclipped actions, `T * ACTION_DIM`.
+    pub act: Vec<f32>,
+    /// Log-probabilities at sampling time.
+    pub logp: Vec<f32>,
+    /// Scaled rewards (with the truncation bootstrap folded in).
+    pub rew: Vec<f32>,
+    /// 1 where the episode ended at this step.
+    pub done: Vec<f32>,
+    /// Critic values at sampling time.
+    pub val: Vec<f32>,
+    /// GAE advantages.
+    pub adv: Vec<f32>,
+    /// Returns (advantage + value).
+    pub ret: Vec<f32>,
+    /// Episodes finished in the last rollout.
+    pub finished: Vec<Finished>,
+}
+
+/// Picks a scenario index for a new episode.
+fn pick(rng: &mut ChaCha8Rng, cfg: &PpoConfig, k: usize, progress: f32) -> usize {
+    let in_play = match cfg.curriculum {
+        Curriculum::Mixture => k,
+        Curriculum::Progressive => {
+            let p = (progress / cfg.curriculum_ramp).min(1.0);
+            (1 + (p * (k.saturating_sub(1)) as f32).floor() as usize).min(k)
+        }
+    };
+    let w = |i: usize| cfg.mix_weights.get(i).copied().unwrap_or(1.0);
+    let total: f32 = (0..in_play).map(w).sum();
+    let u: f32 = rng.gen::<f32>() * total;
+    let mut acc = 0.0;
+    for i in 0..in_play {
+        acc += w(i);
+        if u < acc && w(i) > 0.0 {
+            return i;
+        }
+    }
+    (0..in_play).rev().find(|&i| w(i) > 0.0).unwrap_or(0)
+}
+
+impl Slot {
+    /// A slot with generator `rng`, starting its first episode.
+    pub fn new(
+        scenarios: &[Scenario],
+        reward: &RewardConfig,
+        cfg: &PpoConfig,
+        mut rng: ChaCha8Rng,
+        progress: f32,
+    ) -> Result<Slot, ScenarioError> {
+        let envs = scenarios
+            .iter()
+            .map(|s| Env::new(s.clone(), reward.clone(), 0))
+            .collect::<Result<Vec<_>, _>>()?;
+        let scenario = pick(&mut rng, cfg, scenarios.len(), progress);
+        let episode_seed = TRAIN_SEED_BASE + (rng.gen::<u64>() >> 16);
+        let mut s = Slot::empty(envs, rng, scenario, episode_seed);
+        s.envs[scenario].reset(episode_seed)?;
+        Ok(s)
+    }
+
+    fn empty(envs: Vec<Env>, rng: ChaCha8Rng, scenario: usize, episode_seed: u64) -> Slot {
+        Slot {
+            envs,
+            rng,
+            scenario,
+            episode_seed,
+            actions: Vec::new(),
+            sampler: Sampler::default(),
+            obs: Vec::new(),
+            act: Vec::new(),
+            logp: Vec::new(),
+            rew: Vec::new(),
+            done: Vec::new(),
+            val: Vec::new(),
+            adv: Vec::new(),
+            ret: Vec::new(),
+            finished: Vec::new(),
+        }
+    }
+
+    /// The slot's state for a checkpoint.
+    pub fn state(&self) -> SlotState {
+        SlotState {
+            rng: RngState::of(&self.rng),
+            scenario: self.scenario as u32,
+            episode_seed: self.episode_seed,
+            actions: self.actions.clone(),
+        }
+    }
+
+    /// Rebuilds a slot from its saved state by replaying the current episode.
+    pub fn restore(
+        scenarios: &[Scenario],
+        reward: &RewardConfig,
+        st: &SlotState,
+    ) -> Result<Slot, ScenarioError> {
+        let envs = scenarios
+            .iter()
+            .map(|s| Env::new(s.clone(), reward.clone(), 0))
+            .collect::<Result<Vec<_>, _>>()?;
+        let k = (st.scenario as usize).min(scenarios.len().saturating_sub(1));
+        let mut s = Slot::empty(envs, st.rng.restore(), k, st.episode_seed);
+        s.envs[k].reset(st.episode_seed)?;
+        for a in &st.actions {
+            s.envs[k].step(Action(*a));
+        }
+        s.actions = st.actions.clone();
+        Ok(s)
+    }
+
+    /// Flies `t` steps with the current policy, then computes GAE.
+    pub fn rollout(
+        &mut self,
+        ac: &ActorCritic,
+        cfg: &PpoConfig,
+        t: usize,
+        progress: f32,
+    ) -> Result<(), ScenarioError> {
+        self.obs.clear();
+        self.act.clear();
+        self.logp.clear();
+        self.rew.clear();
+        self.done.clear();
+        self.val.clear();
+        self.finished.clear();
+        let k = self.envs.len();
+        for _ in 0..t {
+            let env = &mut self.envs[self.scenario];
+            let o = env.observation();
+            self.obs.extend_from_slice(&o.0);
+            let d = self.sampler.decide(ac, &o.0, &mut self.rng);
+            self.act.extend_from_slice(&d.action);
+            self.logp.push(d.log_prob);
+            self.val.push(d.value);
+            let applied = Action(d.action).sanitized();
+            let r = env.step(applied);
+            self.actions.push(applied.0);
+            let mut rew = r.reward * cfg.reward_scale;
+            if r.truncated && !r.terminated {
+                // Time limit: the state still had a future; bootstrap from its value.
+                rew += cfg.gamma * self.sampler.value(ac, &r.obs.0);
+            }
+            self.rew.push(rew);
+            let ended = r.terminated || r.truncated;
+            self.done.push(if ended { 1.0 } else { 0.0 });
+            if ended {
+                self.finished.push(Finished {
+                    ret: env.stats().episode_return,
+                    success: env.outcome() == Some(Outcome::Success),
+                });
+                self.scenario = pick(&mut self.rng, cfg, k, progress);
+                self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
+                self.envs[self.scenario].reset(self.episode_seed)?;
+                self.actions.clear();
+            }
+        }
+        let last_obs = self.envs[self.scenario].observation();
+        let last_value = self.sampler.value(ac, &last_obs.0);
+        self.gae(cfg.gamma, cfg.gae_lambda, last_value);
+        Ok(())
+    }
+
+    /// Generalised advantage estimation over the buffers; `last_value` is the value of the
+    /// state after the last step (ignored when that step ended an episode).
+    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
+        let t = self.rew.len();
+        self.adv.clear();
+        self.adv.resize(t, 0.0);
+        let mut last = 0.0;
+        for i in (0..t).rev() {
+            let next_value = if i + 1 == t {
+                last_value
+            } else {
+                self.val[i + 1]
+            };
+            let nonterminal = 1.0 - self.done[i];
+            let delta = self.rew[i] + gamma * next_value * nonterminal - self.val[i];
+            last = delta + gamma * lambda * nonterminal * last;
+            self.adv[i] = last;
+        }
+        self.ret.clear();
+        self.ret
+            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gae_golden_with_termination_cut() {
+        let mut s = Slot::empty(Vec::new(), stream_rng(0, 0), 0, 0);
+        // Three steps, the second ends an episode.
+        s.rew = vec![1.0, 2.0, 3.0];
+        s.val = vec![0.5, 0.25, 1.0];
+        s.done = vec![0.0, 1.0, 0.0];
+        let (g, l) = (0.9f32, 0.8f32);
+        s.gae(g, l, 2.0);
+        let d2 = 3.0 + g * 2.0 - 1.0;
+        let d1 = 2.0 - 0.25;
+        let d0 = 1.0 + g * 0.25 - 0.5;
+        let a2 = d2;
+        let a1 = d1;
+        let a0 = d0 + g * l * a1;
+        for (x, y) in s.adv.iter().zip([a0, a1, a2]) {
+            assert!((x - y).abs() < 1e-6, "{:?}", s.adv);
+        }
+        assert!((s.ret[0] - (a0 + 0.5)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn rng_state_round_trips_mid_stream() {
+        let mut r = stream_rng(7, 3);
+        let _: [u64; 5] = r.gen();
+        let st = RngState::of(&r);
+        let mut back = st.restore();
+        assert_eq!(r.gen::<u64>(), back.gen::<u64>());
+    }
+
+    #[test]
+    fn progressive_curriculum_unlocks_in_order() {
+        let cfg = PpoConfig {
+            curriculum: Curriculum::Progressive,
+            curriculum_ramp: 0.5,
+            ..PpoConfig::default()
+        };
+        let mut r = stream_rng(1, 1);
+        assert!((0..200).all(|_| pick(&mut r, &cfg, 4, 0.0) == 0));
+        assert!((0..200).all(|_| pick(&mut r, &cfg, 4, 0.2) <= 1));
+        let late: Vec<usize> = (0..400).map(|_| pick(&mut r, &cfg, 4, 0.9)).collect();
+        assert!((0..4).all(|k| late.contains(&k)));
+    }
+}

@@ -1,0 +1,443 @@
+//! The PPO-clip update (paper Algorithm 1, eq. 7): epochs over shuffled minibatches of the
+//! rollout, clipped surrogate, value loss, entropy bonus, global gradient-norm clip, Adam.
+//!
+//! Per minibatch the actor side (surrogate, entropy, log-std) and the critic side (value
+//! loss) run on two threads (`rayon::join`); each side's arithmetic is sequential, so the
+//! result does not depend on the number of threads.
+
+use super::config::PpoConfig;
+use super::policy::{entropy, ActorCritic};
+use crate::nn::{backward_batch, forward_batch, Adam, Grads, Tape};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use runtime::action::ACTION_DIM;
+use runtime::observation::OBS_DIM;
+
+/// The flattened rollout the update learns from.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Observations, `n * OBS_DIM`.
+    pub obs: Vec<f32>,
+    /// Unclipped actions, `n * ACTION_DIM`.
+    pub act: Vec<f32>,
+    /// Log-probabilities at sampling time.
+    pub logp: Vec<f32>,
+    /// Advantages.
+    pub adv: Vec<f32>,
+    /// Value targets.
+    pub ret: Vec<f32>,
+    /// Values at sampling time.
+    pub val: Vec<f32>,
+}
+
+impl Batch {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.logp.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.logp.is_empty()
+    }
+}
+
+/// Losses and diagnostics of one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Mean clipped-surrogate loss over minibatches.
+    pub policy_loss: f32,
+    /// Mean value loss (0.5 * squared error, before `vf_coef`).
+    pub value_loss: f32,
+    /// Policy entropy (nats).
+    pub entropy: f32,
+    /// Approximate KL (`(r - 1) - ln r`), mean over the last epoch's minibatches.
+    pub approx_kl: f32,
+    /// Fraction of samples whose ratio left `[1 - clip, 1 + clip]`.
+    pub clip_frac: f32,
+    /// Epochs actually run (fewer when `target_kl` stopped early).
+    pub epochs: usize,
+}
+
+#[derive(Default)]
+struct ActorSide {
+    tape: Tape,
+    grads: Option<Grads>,
+    dmean: Vec<f32>,
+    dlog_std: [f32; ACTION_DIM],
+}
+
+#[derive(Default)]
+struct CriticSide {
+    tape: Tape,
+    grads: Option<Grads>,
+    dv: Vec<f32>,
+}
+
+/// Reusable state of the learner (scratch buffers only; nothing here needs saving).
+#[derive(Default)]
+pub struct Learner {
+    actor: ActorSide,
+    critic: CriticSide,
+    idx: Vec<usize>,
+    obs: Vec<f32>,
+}
+
+/// Minibatch samples, gathered.
+struct Mb<'a> {
+    obs: &'a [f32],
+    idx: &'a [usize],
+    b: &'a Batch,
+}
+
+struct ActorOut {
+    loss: f32,
+    kl: f32,
+    clipped: usize,
+}
+
+impl ActorSide {
+    fn run(&mut self, ac: &ActorCritic, mb: &Mb, clip: f32, cfg: &PpoConfig) -> ActorOut {
+        let n = mb.idx.len();
+        let grads = self
+            .grads
+            .get_or_insert_with(|| Grads::zeros_like(&ac.actor));
+        grads.clear();
+        forward_batch(&ac.actor, mb.obs, n, &mut self.tape);
+        // Advantage normalisation over the minibatch (unbiased std, as torch's .std()).
+        let advs: Vec<f32> = mb.idx.iter().map(|&i| mb.b.adv[i]).collect();
+        let (mean, std) = if cfg.norm_adv && n > 1 {
+            let m = advs.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
+            let v = advs.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / (n - 1) as f64;
+            (m as f32, v.sqrt() as f32)
+        } else {
+            (0.0, 1.0)
+        };
+        let inv_std: Vec<f32> = ac.log_std.iter().map(|l| (-l).exp()).collect();
+        self.dmean.clear();
+        self.dmean.resize(n * ACTION_DIM, 0.0);
+        self.dlog_std = [0.0; ACTION_DIM];
+        let (mut loss, mut kl, mut clipped) = (0.0f64, 0.0f64, 0usize);
+        let out = self.tape.output();
+        for (j, &i) in mb.idx.iter().enumerate() {
+            let a = &mb.b.act[i * ACTION_DIM..(i + 1) * ACTION_DIM];
+            let mu = &out[j * ACTION_DIM..(j + 1) * ACTION_DIM];
+            let mut logp = 0.0f32;
+            let mut z = [0.0f32; ACTION_DIM];
+            for k in 0..ACTION_DIM {
+                z[k] = (a[k] - mu[k]) * inv_std[k];
+                logp += -0.5 * z[k] * z[k] - ac.log_std[k] - super::policy::HALF_LN_2PI;
+            }
+            let log_ratio = logp - mb.b.logp[i];
+            let ratio = log_ratio.exp();
+            let adv = if cfg.norm_adv && n > 1 {
+                (advs[j] - mean) / (std + 1e-8)
+            } else {
+                advs[j]
+            };
+            let s1 = ratio * adv;
+            let s2 = ratio.clamp(1.0 - clip, 1.0 + clip) * adv;
+            loss += -(s1.min(s2)) as f64;
+            kl += ((ratio - 1.0) - log_ratio) as f64;
+            let outside = (ratio - 1.0).abs() > clip;
+            if outside {
+                clipped += 1;
+            }
+            // d(min(s1, s2))/d logp: ratio * adv where the unclipped term is the active one
+            // (s1 <= s2, or the ratio is inside the clip range), else 0.
+            let g = if s1 <= s2 || !outside { ratio * adv } else { 0.0 };
+            // Loss is -mean(min): dL/dlogp = -g / n.
+            let dlogp = -g / n as f32;
+            for k in 0..ACTION_DIM {
+                // dlogp/dmu = z / sigma; dlogp/dlog_std = z^2 - 1.
+                self.dmean[j * ACTION_DIM + k] = dlogp * z[k] * inv_std[k];
+                self.dlog_std[k] += dlogp * (z[k] * z[k] - 1.0);
+            }
+        }
+        // Entropy bonus: loss -= ent_coef * H, dH/dlog_std = 1.
+        for d in &mut self.dlog_std {
+            *d -= cfg.ent_coef;
+        }
+        backward_batch(&ac.actor, &mut self.tape, &self.dmean, grads);
+        ActorOut {
+            loss: (loss / n as f64) as f32,
+            kl: (kl / n as f64) as f32,
+            clipped,
+        }
+    }
+}
+
+impl CriticSide {
+    fn run(&mut self, ac: &ActorCritic, mb: &Mb, clip: f32, cfg: &PpoConfig) -> f32 {
+        let n = mb.idx.len();
+        let grads = self
+            .grads
+            .get_or_insert_with(|| Grads::zeros_like(&ac.critic));
+        grads.clear();
+        forward_batch(&ac.critic, mb.obs, n, &mut self.tape);
+        self.dv.clear();
+        let mut loss = 0.0f64;
+        for (j, &i) in mb.idx.iter().enumerate() {
+            let v = self.tape.output()[j];
+            let (ret, old) = (mb.b.ret[i], mb.b.val[i]);
+            let e1 = v - ret;
+            let (l, g) = if cfg.clip_value_loss {
+                let vc = old + (v - old).clamp(-clip, clip);
+                let e2 = vc - ret;
+                if e1 * e1 >= e2 * e2 {
+                    (0.5 * e1 * e1, e1)
+                } else if (v - old).abs() < clip {
+                    (0.5 * e2 * e2, e2)
+                } else {
+                    (0.5 * e2 * e2, 0.0)
+                }
+            } else {
+                (0.5 * e1 * e1, e1)
+            };
+            loss += l as f64;
+            self.dv.push(cfg.vf_coef * g / n as f32);
+        }
+        backward_batch(&ac.critic, &mut self.tape, &self.dv, grads);
+        (loss / n as f64) as f32
+    }
+}
+
+/// The Adam parameter-slice lengths of `ac`: actor layers (weights, bias), critic layers,
+/// log-std.
+pub fn adam_lens(ac: &ActorCritic) -> Vec<usize> {
+    let mut v = Vec::new();
+    for l in ac.actor.layers.iter().chain(&ac.critic.layers) {
+        v.push(l.weights.len());
+        v.push(l.bias.len());
+    }
+    v.push(ac.log_std.len());
+    v
+}
+
+impl Learner {
+    /// Runs the epochs of one update over `b`, shuffling with `rng`.
+    pub fn update(
+        &mut self,
+        ac: &mut ActorCritic,
+        adam: &mut Adam,
+        b: &Batch,
+        cfg: &PpoConfig,
+        lr: f32,
+        clip: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> UpdateStats {
+        let n = b.len();
+        let mut st = UpdateStats::default();
+        let (mut pl, mut vl, mut mbs, mut clipped, mut seen) = (0.0f64, 0.0f64, 0usize, 0usize, 0usize);
+        for epoch in 0..cfg.epochs {
+            self.idx.clear();
+            self.idx.extend(0..n);
+            // Fisher-Yates with the run's generator.
+            for i in (1..n).rev() {
+                let j = rng.gen_range(0..=i);
+                self.idx.swap(i, j);
+            }
+            let (mut kl_sum, mut kl_n) = (0.0f64, 0usize);
+            let idx = std::mem::take(&mut self.idx);
+            for chunk in idx.chunks(cfg.minibatch) {
+                self.obs.clear();
+                for &i in chunk {
+                    self.obs.extend_from_slice(&b.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+                }
+                let mb = Mb {
+                    obs: &self.obs,
+                    idx: chunk,
+                    b,
+                };
+                let (actor, critic) = (&mut self.actor, &mut self.critic);
+                let acr: &ActorCritic = ac;
+                let (ao, vloss) =
+                    rayon::join(|| actor.run(acr, &mb, clip, cfg), || critic.run(acr, &mb, clip, cfg));
+                pl += ao.loss as f64;
+                vl += vloss as f64;
+                kl_sum += ao.kl as f64;
+                kl_n += 1;
+                clipped += ao.clipped;
+                seen += chunk.len();
+                mbs += 1;
+                self.step(ac, adam, cfg, lr);
+            }
+            self.idx = idx;
+            st.approx_kl = (kl_sum / kl_n.max(1) as f64) as f32;
+            st.epochs = epoch + 1;
+            if cfg.target_kl > 0.0 && st.approx_kl > cfg.target_kl {
+                break;
+            }
+        }
+        st.policy_loss = (pl / mbs.max(1) as f64) as f32;
+        st.value_loss = (vl / mbs.max(1) as f64) as f32;
+        st.clip_frac = clipped as f32 / seen.max(1) as f32;
+        st.entropy = entropy(&ac.log_std);
+        st
+    }
+
+    /// Global gradient-norm clip, then one Adam step over every parameter.
+    fn step(&mut self, ac: &mut ActorCritic, adam: &mut Adam, cfg: &PpoConfig, lr: f32) {
+        let (Some(ga), Some(gc)) = (self.actor.grads.as_mut(), self.critic.grads.as_mut()) else {
+            return;
+        };
+        let gl = &mut self.actor.dlog_std;
+        let sq = ga.sq_norm()
+            + gc.sq_norm()
+            + gl.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
+        let norm = sq.sqrt() as f32;
+        if norm > cfg.max_grad_norm {
+            let s = cfg.max_grad_norm / (norm + 1e-6);
+            ga.scale(s);
+            gc.scale(s);
+            gl.iter_mut().for_each(|v| *v *= s);
+        }
+        let mut params: Vec<&mut [f32]> = Vec::new();
+        for l in ac.actor.layers.iter_mut().chain(ac.critic.layers.iter_mut()) {
+            params.push(&mut l.weights);
+            params.push(&mut l.bias);
+        }
+        params.push(&mut ac.log_std);
+        let mut grads: Vec<&[f32]> = Vec::new();
+        for (w, b) in ga.layers.iter().chain(&gc.layers) {
+            grads.push(w);
+            grads.push(b);
+        }
+        grads.push(&gl[..]);
+        adam.step(&mut params, &grads, lr);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::policy::log_prob;
+    use rand::SeedableRng;
+
+    /// The PPO loss of the whole minibatch computed directly (f64), for finite differences.
+    fn loss(ac: &ActorCritic, b: &Batch, cfg: &PpoConfig, clip: f32) -> f64 {
+        let n = b.len();
+        let m = b.adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
+        let sd = (b.adv.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / (n - 1) as f64)
+            .sqrt();
+        let mut pl = 0.0;
+        let mut vl = 0.0;
+        for i in 0..n {
+            let o = &b.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let mu = ac.actor.forward_reference(o);
+            let lp = log_prob(&mu, &ac.log_std, &b.act[i * 4..i * 4 + 4]) as f64;
+            let r = (lp - b.logp[i] as f64).exp();
+            let a = (b.adv[i] as f64 - m) / (sd + 1e-8);
+            let c = r.clamp(1.0 - clip as f64, 1.0 + clip as f64);
+            pl += -(r * a).min(c * a);
+            let v = ac.critic.forward_reference(o)[0] as f64;
+            vl += 0.5 * (v - b.ret[i] as f64).powi(2);
+        }
+        pl / n as f64 + cfg.vf_coef as f64 * vl / n as f64
+            - cfg.ent_coef as f64 * entropy(&ac.log_std) as f64
+    }
+
+    fn setup() -> (ActorCritic, Batch) {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut ac = ActorCritic::new(&[8], &[8], -0.3, &mut rng);
+        // A larger policy head so the surrogate's gradient is not tiny.
+        for w in &mut ac.actor.layers.last_mut().unwrap().weights {
+            *w *= 50.0;
+        }
+        let n = 6;
+        let mut b = Batch::default();
+        for _ in 0..n {
+            let o: Vec<f32> = (0..OBS_DIM).map(|_| rng.gen_range(-1.0..1.0)).collect();
+            let mu = ac.actor.forward_reference(&o);
+            let a: Vec<f32> = mu.iter().map(|m| m + rng.gen_range(-0.5..0.5)).collect();
+            // Old log-probs near the current ones so ratios sit inside and outside the clip.
+            let lp = log_prob(&mu, &ac.log_std, &a) + rng.gen_range(-0.3..0.3);
+            b.obs.extend_from_slice(&o);
+            b.act.extend_from_slice(&a);
+            b.logp.push(lp);
+            b.adv.push(rng.gen_range(-2.0..2.0));
+            b.ret.push(rng.gen_range(-1.0..1.0));
+            b.val.push(0.0);
+        }
+        (ac, b)
+    }
+
+    #[test]
+    fn ppo_gradients_match_finite_differences() {
+        let (ac, b) = setup();
+        let cfg = PpoConfig {
+            minibatch: b.len(),
+            ..PpoConfig::default()
+        };
+        let clip = 0.2;
+        let idx: Vec<usize> = (0..b.len()).collect();
+        let mb = Mb {
+            obs: &b.obs,
+            idx: &idx,
+            b: &b,
+        };
+        let mut a = ActorSide::default();
+        let mut c = CriticSide::default();
+        a.run(&ac, &mb, clip, &cfg);
+        c.run(&ac, &mb, clip, &cfg);
+        let ga = a.grads.unwrap();
+        let gc = c.grads.unwrap();
+        let h = 1e-3f32;
+        let mut checked = 0;
+        // log-std
+        for k in 0..ACTION_DIM {
+            let mut p = ac.clone();
+            let mut q = ac.clone();
+            p.log_std[k] += h;
+            q.log_std[k] -= h;
+            let num = (loss(&p, &b, &cfg, clip) - loss(&q, &b, &cfg, clip)) / (2.0 * h as f64);
+            assert!((num - a.dlog_std[k] as f64).abs() < 2e-3 * (1.0 + num.abs()), "log_std {k}: {num} vs {}", a.dlog_std[k]);
+            checked += 1;
+        }
+        // A sample of actor and critic weights and biases.
+        for (which, g) in [(0, &ga), (1, &gc)] {
+            for li in 0..2 {
+                for i in (0..g.layers[li].0.len()).step_by(7) {
+                    let mut p = ac.clone();
+                    let mut q = ac.clone();
+                    let (pm, qm) = if which == 0 {
+                        (&mut p.actor, &mut q.actor)
+                    } else {
+                        (&mut p.critic, &mut q.critic)
+                    };
+                    pm.layers[li].weights[i] += h;
+                    qm.layers[li].weights[i] -= h;
+                    let num =
+                        (loss(&p, &b, &cfg, clip) - loss(&q, &b, &cfg, clip)) / (2.0 * h as f64);
+                    let an = g.layers[li].0[i] as f64;
+                    assert!((num - an).abs() < 3e-3 * (1.0 + num.abs()), "net {which} layer {li} w{i}: {num} vs {an}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 50);
+    }
+
+    #[test]
+    fn an_update_improves_the_surrogate_and_is_deterministic() {
+        let (ac0, b) = setup();
+        let cfg = PpoConfig {
+            minibatch: 3,
+            epochs: 4,
+            ..PpoConfig::default()
+        };
+        let run = || {
+            let mut ac = ac0.clone();
+            let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let st = Learner::default().update(&mut ac, &mut adam, &b, &cfg, 1e-3, 0.2, &mut rng);
+            (ac, st)
+        };
+        let (a1, s1) = run();
+        let (a2, s2) = run();
+        assert_eq!(a1, a2);
+        assert_eq!(s1, s2);
+        assert!(loss(&a1, &b, &cfg, 0.2) < loss(&ac0, &b, &cfg, 0.2));
+        assert_eq!(s1.epochs, 4);
+    }
+}
