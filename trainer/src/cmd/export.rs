@@ -1,14 +1,58 @@
-//! `trainer export` and `trainer inspect` (issue 4). Not implemented yet.
-use anyhow::Result;
-use clap::Args;
-use std::path::PathBuf;
+//! `trainer export` (checkpoint -> model blob, with optional parity check and firmware test
+//! vectors) and `trainer inspect` (describe a blob and verify it as the runtime would).
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use runtime::model::format::{self, CRC_LEN};
+use runtime::model::{peek_header, Policy, Quantization};
+use std::path::{Path, PathBuf};
+use trainer::checkpoint::{load_policy, PolicySnapshot};
+use trainer::export::{self as ex, CHECK_SCENARIOS};
+use trainer::scenario::Scenario;
+use trainer::write_atomic;
+
+/// Quantisation choices of `--quantize`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum QuantizeArg {
+    /// int8 weights, int32 biases, Q4.12 activations.
+    Int8,
+    /// f32 throughout (the reference path).
+    None,
+}
 
 /// Arguments of `trainer export`.
 #[derive(Args)]
 pub struct ExportArgs {
-    /// Checkpoint to export.
+    /// Checkpoint to export (e.g. models/default/policy.ckpt).
+    #[arg(long, required_unless_present = "synthetic", conflicts_with = "synthetic")]
+    pub checkpoint: Option<PathBuf>,
+    /// Instead of a checkpoint: a seeded random actor with these hidden widths (e.g.
+    /// `64,32`), for CI and demos before a trained policy exists.
+    #[arg(long, value_delimiter = ',')]
+    pub synthetic: Option<Vec<usize>>,
+    /// Seed of `--synthetic`.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Weight storage and arithmetic.
+    #[arg(long, value_enum, default_value = "int8")]
+    pub quantize: QuantizeArg,
+    /// Output blob (written atomically).
     #[arg(long)]
-    pub checkpoint: PathBuf,
+    pub out: PathBuf,
+    /// Compare the written blob with the f32 reference (`Mlp::forward_reference`) on this
+    /// many observations recorded from evaluation episodes of paper-1..4 and random-1..4
+    /// (flown by the f32 policy); 0 skips the check.
+    #[arg(long, default_value_t = 0)]
+    pub parity_obs: usize,
+    /// Fail when the parity check's max absolute action difference exceeds this.
+    #[arg(long, default_value_t = 0.02)]
+    pub max_diff: f32,
+    /// Also write firmware test vectors into this directory: `obs.bin` (recorded plus
+    /// adversarial observations, f32 LE) and `expected.bin` (this blob's actions, f32 LE).
+    #[arg(long)]
+    pub fixtures: Option<PathBuf>,
+    /// Recorded observations in the firmware test vectors (adversarial ones are added).
+    #[arg(long, default_value_t = 40)]
+    pub fixture_obs: usize,
 }
 
 /// Arguments of `trainer inspect`.
@@ -18,12 +62,124 @@ pub struct InspectArgs {
     pub model: PathBuf,
 }
 
+fn snapshot(a: &ExportArgs) -> Result<PolicySnapshot> {
+    match (&a.checkpoint, &a.synthetic) {
+        (Some(c), _) => Ok(load_policy(c)?),
+        (None, Some(h)) => Ok(ex::synthetic_snapshot(h, a.seed)),
+        (None, None) => bail!("give --checkpoint or --synthetic"),
+    }
+}
+
+fn check_scenarios() -> Result<Vec<Scenario>> {
+    CHECK_SCENARIOS
+        .iter()
+        .map(|s| Scenario::resolve(s).map_err(Into::into))
+        .collect()
+}
+
 /// Runs `trainer export`.
-pub fn run_export(_a: ExportArgs) -> Result<()> {
-    anyhow::bail!("trainer export is not implemented yet")
+pub fn run_export(a: ExportArgs) -> Result<()> {
+    let snap = snapshot(&a)?;
+    let q = match a.quantize {
+        QuantizeArg::Int8 => Quantization::Int8,
+        QuantizeArg::None => Quantization::F32,
+    };
+    let blob = ex::export_blob(&snap, q)?;
+    write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
+    let policy = Policy::from_bytes(&blob).map_err(|e| anyhow::anyhow!("{e}"))?;
+    println!(
+        "wrote {} ({} bytes, {:?}, dims {:?}, {} MACs)",
+        a.out.display(),
+        blob.len(),
+        q,
+        policy.dims(),
+        policy.macs()
+    );
+    if a.parity_obs > 0 {
+        let obs = ex::record_observations(&snap.actor, &check_scenarios()?, a.parity_obs, 0)?;
+        let r = ex::parity(
+            |o| policy.act(o),
+            |o| ex::reference_action(&snap.actor, o),
+            &obs,
+        );
+        println!(
+            "parity vs f32 reference on {} observations from evaluation episodes: max |diff| {:.6}, mean |diff| {:.6}",
+            r.observations, r.max_abs_diff, r.mean_abs_diff
+        );
+        println!("{}", serde_json::to_string(&r)?);
+        if r.max_abs_diff > a.max_diff {
+            bail!(
+                "max action difference {:.6} exceeds --max-diff {}",
+                r.max_abs_diff,
+                a.max_diff
+            );
+        }
+    }
+    if let Some(dir) = &a.fixtures {
+        let mut obs = ex::record_observations(&snap.actor, &check_scenarios()?, a.fixture_obs, 0)?;
+        obs.extend(ex::adversarial_observations());
+        let (o, e) = ex::fixture_bytes(&policy, &obs);
+        write_atomic(&dir.join("obs.bin"), &o)?;
+        write_atomic(&dir.join("expected.bin"), &e)?;
+        println!(
+            "wrote {} test vectors into {}",
+            obs.len(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+fn describe(path: &Path, bytes: &[u8]) {
+    println!("{}: {} bytes", path.display(), bytes.len());
+    match peek_header(bytes) {
+        Ok((h, rest)) => {
+            let header_len = bytes.len() - CRC_LEN - rest.len();
+            println!("  magic              {:?}", String::from_utf8_lossy(&h.magic));
+            println!("  format version     {}", h.format_version);
+            println!(
+                "  encoder version    {} (this runtime: {})",
+                h.encoder_version,
+                runtime::ENCODER_VERSION
+            );
+            println!("  quantisation       {:?}", h.quantization);
+            println!("  hidden activation  {:?} (output linear)", h.hidden_activation);
+            println!("  activation format  Q{}.{}", 16 - h.activation_frac_bits, h.activation_frac_bits);
+            println!("  dims               {:?}", &h.dims[..]);
+            println!("  action scale       {:?}", h.action_scale);
+            println!("  action offset      {:?}", h.action_offset);
+            println!("  header bytes       {header_len}");
+            println!("  layer bytes        {}", rest.len());
+        }
+        Err(e) => println!("  header             unreadable ({e})"),
+    }
+    match format::checksum_verdict(bytes) {
+        Some((stored, computed)) if stored == computed => {
+            println!("  checksum           ok (CRC-32 {stored:#010x})")
+        }
+        Some((stored, computed)) => println!(
+            "  checksum           MISMATCH (stored {stored:#010x}, computed {computed:#010x})"
+        ),
+        None => println!("  checksum           missing"),
+    }
 }
 
 /// Runs `trainer inspect`.
-pub fn run_inspect(_a: InspectArgs) -> Result<()> {
-    anyhow::bail!("trainer inspect is not implemented yet")
+pub fn run_inspect(a: InspectArgs) -> Result<()> {
+    let bytes =
+        std::fs::read(&a.model).with_context(|| format!("reading {}", a.model.display()))?;
+    describe(&a.model, &bytes);
+    match Policy::from_bytes(&bytes) {
+        Ok(p) => {
+            println!("  MACs per inference {}", p.macs());
+            println!("  verdict            accepted by the runtime");
+            Ok(())
+        }
+        Err(e) => {
+            // One line on stderr and a non-zero exit, whatever RUST_BACKTRACE says.
+            println!("  verdict            REJECTED");
+            eprintln!("{}: rejected: {e}", a.model.display());
+            std::process::exit(1)
+        }
+    }
 }

@@ -1,0 +1,501 @@
+//! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format v1,
+//! `docs/model-format.md`), plus the host-side checks that go with it: int8-vs-f32 parity
+//! over observations recorded from evaluation episodes, and test vectors for the firmware.
+//!
+//! Quantisation (`Quantization::Int8`), per layer and output channel `o`:
+//!
+//! - weight scale `s[o] = max(max_j |W[o][j]| / 127, |b[o]| * 2^-18, 2^-30)` (the second
+//!   term keeps the int32 bias within ±2^30, the third keeps an all-zero row valid);
+//! - weights `q[o][j] = round(W[o][j] / s[o])` in `-127..=127` (symmetric, no zero point);
+//! - bias `bq[o] = round(b[o] * 4096 / s[o])` (units of the accumulator: the inputs are
+//!   Q4.12, so one accumulator step is `s[o] * 2^-12`);
+//! - hidden layers: requantisation multiplier `m[o] = round(s[o] * 2^shift[o])` normalised
+//!   into `[2^30, 2^31)`: the runtime computes `z = round(acc * m * 2^-shift)`, which is the
+//!   pre-activation in Q4.12, and applies a table tanh.
+
+use crate::checkpoint::PolicySnapshot;
+use crate::env::Env;
+use crate::nn::{Dense, Mlp};
+use crate::reward::RewardConfig;
+use crate::scenario::Scenario;
+use rand::{Rng, SeedableRng};
+use runtime::action::ACTION_DIM;
+use runtime::model::format::{self, ACT_FRAC_BITS, WIRE_MAX_DIMS};
+use runtime::model::{Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH};
+use runtime::{Action, Observation, ENCODER_VERSION, OBS_DIM};
+
+/// Why a snapshot could not be exported.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The snapshot was trained against another observation encoder.
+    #[error("snapshot uses observation encoder {found}, this build has {ENCODER_VERSION}")]
+    EncoderVersion {
+        /// The snapshot's version.
+        found: u16,
+    },
+    /// The actor does not fit the runtime or is inconsistent.
+    #[error("actor shape: {0}")]
+    Shape(String),
+    /// A weight or bias is NaN or infinite (or too large to quantise).
+    #[error("layer {layer}: {what}")]
+    Value {
+        /// Layer index.
+        layer: usize,
+        /// What is wrong.
+        what: String,
+    },
+    /// The blob written does not load (a bug in the exporter; never expected).
+    #[error("the written blob does not load: {0}")]
+    SelfCheck(runtime::LoadError),
+}
+
+/// Checks that `mlp` is an actor the runtime can run: `OBS_DIM` inputs, `ACTION_DIM`
+/// outputs, 1..=`MAX_LAYERS` layers of width <= `MAX_WIDTH`, consistent shapes.
+pub fn check_shape(mlp: &Mlp) -> Result<(), ExportError> {
+    let n = mlp.layers.len();
+    if n == 0 || n > MAX_LAYERS {
+        return Err(ExportError::Shape(format!(
+            "{n} layers, the runtime runs 1 to {MAX_LAYERS}"
+        )));
+    }
+    if mlp.inputs() != OBS_DIM || mlp.outputs() != ACTION_DIM {
+        return Err(ExportError::Shape(format!(
+            "{} inputs and {} outputs, expected {OBS_DIM} and {ACTION_DIM}",
+            mlp.inputs(),
+            mlp.outputs()
+        )));
+    }
+    let mut prev = OBS_DIM;
+    for (k, l) in mlp.layers.iter().enumerate() {
+        if l.inputs != prev
+            || l.weights.len() != l.inputs * l.outputs
+            || l.bias.len() != l.outputs
+            || l.outputs == 0
+            || l.outputs > MAX_WIDTH
+        {
+            return Err(ExportError::Shape(format!(
+                "layer {k}: {}x{} with {} weights and {} biases (previous width {prev}, max width {MAX_WIDTH})",
+                l.outputs,
+                l.inputs,
+                l.weights.len(),
+                l.bias.len()
+            )));
+        }
+        if l.weights.iter().chain(&l.bias).any(|v| !v.is_finite()) {
+            return Err(ExportError::Value {
+                layer: k,
+                what: "non-finite weight or bias".into(),
+            });
+        }
+        prev = l.outputs;
+    }
+    Ok(())
+}
+
+/// The per-channel quantisation of one layer (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct QuantLayer {
+    /// int8 weights, row-major.
+    pub weights: Vec<i8>,
+    /// int32 biases.
+    pub bias: Vec<i32>,
+    /// Weight scales.
+    pub scales: Vec<f32>,
+    /// Requantisation `(multiplier, shift)` per channel (hidden layers; empty for the last).
+    pub requant: Vec<(i32, u8)>,
+}
+
+/// `(m, shift)` with `m` in `[2^30, 2^31)` and `m * 2^-shift = s` (to 2^-31 relative).
+pub fn fixed_multiplier(s: f32) -> (i32, u8) {
+    let s = s as f64;
+    let e = s.log2().floor() as i32;
+    let mut shift = 30 - e;
+    let mut m = (s * 2f64.powi(shift)).round();
+    if m >= 2f64.powi(31) {
+        m /= 2.0;
+        shift -= 1;
+    }
+    (m as i32, shift as u8)
+}
+
+/// Quantises one layer.
+pub fn quantize_layer(l: &Dense, hidden: bool, layer: usize) -> Result<QuantLayer, ExportError> {
+    let mut q = QuantLayer {
+        weights: Vec::with_capacity(l.weights.len()),
+        bias: Vec::with_capacity(l.outputs),
+        scales: Vec::with_capacity(l.outputs),
+        requant: Vec::new(),
+    };
+    let one = (1u32 << ACT_FRAC_BITS) as f64;
+    for (row, &b) in l.weights.chunks_exact(l.inputs).zip(&l.bias) {
+        let amax = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
+        let s = (amax / 127.0)
+            .max(b.abs() * (2f32).powi(-18))
+            .max((2f32).powi(-30));
+        if !(s <= format::SCALE_LIMIT) {
+            return Err(ExportError::Value {
+                layer,
+                what: format!("weights or bias too large to quantise (scale {s})"),
+            });
+        }
+        q.weights.extend(
+            row.iter()
+                .map(|&w| ((w as f64 / s as f64).round().clamp(-127.0, 127.0)) as i8),
+        );
+        q.bias
+            .push((b as f64 * one / s as f64).round() as i32);
+        q.scales.push(s);
+        if hidden {
+            q.requant.push(fixed_multiplier(s));
+        }
+    }
+    Ok(q)
+}
+
+fn le_bytes<T: Copy, const N: usize>(v: &[T], f: impl Fn(T) -> [u8; N]) -> Vec<u8> {
+    v.iter().flat_map(|&x| f(x)).collect()
+}
+
+/// Exports `snap` as a model blob with the given quantisation. The blob is loaded back
+/// with [`Policy::from_bytes`] before it is returned.
+pub fn export_blob(snap: &PolicySnapshot, q: Quantization) -> Result<Vec<u8>, ExportError> {
+    if snap.encoder_version != ENCODER_VERSION {
+        return Err(ExportError::EncoderVersion {
+            found: snap.encoder_version,
+        });
+    }
+    let mlp = &snap.actor;
+    check_shape(mlp)?;
+    let mut dims = heapless::Vec::<u16, WIRE_MAX_DIMS>::new();
+    dims.push(OBS_DIM as u16).expect("capacity");
+    for l in &mlp.layers {
+        dims.push(l.outputs as u16).expect("checked by check_shape");
+    }
+    let header = Header {
+        magic: format::MAGIC,
+        format_version: format::FORMAT_VERSION,
+        encoder_version: snap.encoder_version,
+        quantization: q,
+        hidden_activation: Activation::Tanh,
+        activation_frac_bits: ACT_FRAC_BITS,
+        dims,
+        action_scale: [1.0; ACTION_DIM],
+        action_offset: [0.0; ACTION_DIM],
+    };
+    let mut body = postcard::to_allocvec(&header).expect("serialising to a Vec cannot fail");
+    let last = mlp.layers.len() - 1;
+    for (k, l) in mlp.layers.iter().enumerate() {
+        let fields: [Vec<u8>; 5] = match q {
+            Quantization::F32 => [
+                le_bytes(&l.weights, f32::to_le_bytes),
+                le_bytes(&l.bias, f32::to_le_bytes),
+                vec![],
+                vec![],
+                vec![],
+            ],
+            Quantization::Int8 => {
+                let ql = quantize_layer(l, k < last, k)?;
+                [
+                    ql.weights.iter().map(|&w| w as u8).collect(),
+                    le_bytes(&ql.bias, i32::to_le_bytes),
+                    le_bytes(&ql.scales, f32::to_le_bytes),
+                    ql.requant.iter().flat_map(|r| r.0.to_le_bytes()).collect(),
+                    ql.requant.iter().map(|r| r.1).collect(),
+                ]
+            }
+        };
+        let rec = LayerRecord {
+            weights: &fields[0],
+            bias: &fields[1],
+            scales: &fields[2],
+            multipliers: &fields[3],
+            shifts: &fields[4],
+        };
+        body.extend(postcard::to_allocvec(&rec).expect("serialising to a Vec cannot fail"));
+    }
+    let crc = format::crc32(&body);
+    body.extend(crc.to_le_bytes());
+    Policy::from_bytes(&body).map_err(ExportError::SelfCheck)?;
+    Ok(body)
+}
+
+/// The trainer-side reference action: `Mlp::forward_reference` then the runtime's
+/// sanitising clamp (what the runtime's f32 path must reproduce).
+pub fn reference_action(mlp: &Mlp, obs: &Observation) -> Action {
+    let y = mlp.forward_reference(&obs.0);
+    let mut a = [0.0; ACTION_DIM];
+    a.copy_from_slice(&y[..ACTION_DIM]);
+    Action(a).sanitized()
+}
+
+/// A seeded random actor of the given hidden widths (uniform `±1/sqrt(inputs)` weights,
+/// small biases): for CI, tests and demos before a trained policy exists.
+pub fn synthetic_snapshot(hidden: &[usize], seed: u64) -> PolicySnapshot {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut widths = vec![OBS_DIM];
+    widths.extend_from_slice(hidden);
+    widths.push(ACTION_DIM);
+    let layers = widths
+        .windows(2)
+        .map(|w| {
+            let bound = 1.0 / (w[0] as f32).sqrt();
+            Dense {
+                inputs: w[0],
+                outputs: w[1],
+                weights: (0..w[0] * w[1])
+                    .map(|_| rng.gen_range(-bound..bound))
+                    .collect(),
+                bias: (0..w[1]).map(|_| rng.gen_range(-0.1..0.1)).collect(),
+            }
+        })
+        .collect();
+    PolicySnapshot {
+        encoder_version: ENCODER_VERSION,
+        actor: Mlp { layers },
+        log_std: vec![-0.5; ACTION_DIM],
+    }
+}
+
+/// The scenarios the parity and MCR checks use: `paper-1..4` and `random-1..4`.
+pub const CHECK_SCENARIOS: [&str; 8] = [
+    "paper-1", "paper-2", "paper-3", "paper-4", "random-1", "random-2", "random-3", "random-4",
+];
+
+/// Records `n` observations from evaluation episodes flown by `policy` (the f32 reference
+/// of the exported actor, deterministic mean actions), round-robin over `scenarios`,
+/// episode seeds `seed, seed + 1, ..`.
+pub fn record_observations(
+    mlp: &Mlp,
+    scenarios: &[Scenario],
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Observation>, crate::scenario::ScenarioError> {
+    let mut out = Vec::with_capacity(n);
+    let mut ep = 0u64;
+    while out.len() < n && !scenarios.is_empty() {
+        let sc = &scenarios[ep as usize % scenarios.len()];
+        let mut env = Env::new(sc.clone(), RewardConfig::default(), seed + ep)?;
+        while !env.done() && out.len() < n {
+            let obs = env.observation();
+            out.push(obs);
+            env.step(reference_action(mlp, &obs));
+        }
+        ep += 1;
+    }
+    Ok(out)
+}
+
+/// Largest and mean absolute difference between two policies' actions over observations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Parity {
+    /// Observations compared.
+    pub observations: usize,
+    /// Largest |a - b| over all observations and components.
+    pub max_abs_diff: f32,
+    /// Mean |a - b| over all observations and components.
+    pub mean_abs_diff: f32,
+}
+
+/// Compares `a` and `b` on every observation.
+pub fn parity(
+    a: impl Fn(&Observation) -> Action,
+    b: impl Fn(&Observation) -> Action,
+    obs: &[Observation],
+) -> Parity {
+    let (mut max, mut sum) = (0.0f32, 0.0f64);
+    for o in obs {
+        let (x, y) = (a(o), b(o));
+        for (p, q) in x.0.iter().zip(y.0.iter()) {
+            let d = (p - q).abs();
+            max = max.max(d);
+            sum += d as f64;
+        }
+    }
+    Parity {
+        observations: obs.len(),
+        max_abs_diff: max,
+        mean_abs_diff: (sum / (obs.len().max(1) * ACTION_DIM) as f64) as f32,
+    }
+}
+
+/// Adversarial observations appended to the firmware's test vectors: NaN, infinities,
+/// out-of-range values and extremes.
+pub fn adversarial_observations() -> Vec<Observation> {
+    let mut v = Vec::new();
+    for fill in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -1e30, 0.0, 1.0, -1.0] {
+        v.push(Observation([fill; OBS_DIM]));
+    }
+    let mut mixed = [0.0f32; OBS_DIM];
+    for (i, x) in mixed.iter_mut().enumerate() {
+        *x = [f32::NAN, 2.0, -7.5, f32::INFINITY, 0.5][i % 5];
+    }
+    v.push(Observation(mixed));
+    v
+}
+
+/// Firmware test vectors: observations as f32 little-endian (`OBS_DIM` per record) and the
+/// blob's actions for them as f32 little-endian (`ACTION_DIM` per record).
+pub fn fixture_bytes(policy: &Policy<'_>, obs: &[Observation]) -> (Vec<u8>, Vec<u8>) {
+    let o = obs
+        .iter()
+        .flat_map(|x| x.0.iter().flat_map(|v| v.to_le_bytes()))
+        .collect();
+    let a = obs
+        .iter()
+        .flat_map(|x| policy.act(x).0.into_iter().flat_map(f32::to_le_bytes))
+        .collect();
+    (o, a)
+}
+
+/// Folds an input normalisation `x' = (x - mean) / std` into the first layer, so that the
+/// blob needs no separate normalisation step (everything the policy needs rides inside the
+/// weights). `std` entries must be positive.
+pub fn fold_input_normalisation(mlp: &mut Mlp, mean: &[f32], std: &[f32]) {
+    let Some(l) = mlp.layers.first_mut() else {
+        return;
+    };
+    for (row, b) in l.weights.chunks_exact_mut(l.inputs).zip(l.bias.iter_mut()) {
+        for ((w, &m), &s) in row.iter_mut().zip(mean).zip(std) {
+            *w /= s;
+            *b -= *w * m;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use runtime::model::LoadError;
+
+    fn obs_samples(n: usize) -> Vec<Observation> {
+        let snap = synthetic_snapshot(&[16], 9);
+        let sc: Vec<Scenario> = ["paper-3", "random-2"]
+            .iter()
+            .map(|s| Scenario::resolve(s).unwrap())
+            .collect();
+        record_observations(&snap.actor, &sc, n, 0).unwrap()
+    }
+
+    #[test]
+    fn fixed_multiplier_is_normalised_and_exact() {
+        for s in [1e-9f32, 0.003, 0.25, 0.5, 1.0, 3.7, 1000.0] {
+            let (m, sh) = fixed_multiplier(s);
+            assert!(m >= 1 << 30, "{s}: {m}");
+            let back = m as f64 * 2f64.powi(-(sh as i32));
+            assert!((back / s as f64 - 1.0).abs() < 1e-9, "{s}: {back}");
+        }
+    }
+
+    #[test]
+    fn f32_blob_matches_forward_reference() {
+        // The runtime's f32 path sums in the trainer's order; the only difference is its
+        // branch-free tanh (a few ulp), so the documented tolerance is 1e-5.
+        let obs = obs_samples(600);
+        for hidden in [&[64, 32][..], &[48, 48], &[64, 64, 64], &[8]] {
+            let snap = synthetic_snapshot(hidden, 3);
+            let blob = export_blob(&snap, Quantization::F32).unwrap();
+            let p = Policy::from_bytes(&blob).unwrap();
+            let r = parity(|o| p.act(o), |o| reference_action(&snap.actor, o), &obs);
+            assert!(r.max_abs_diff <= 1e-5, "{hidden:?}: {r:?}");
+        }
+    }
+
+    #[test]
+    fn int8_blob_is_close_to_f32() {
+        let obs = obs_samples(600);
+        let snap = synthetic_snapshot(&[64, 32], 5);
+        let b8 = export_blob(&snap, Quantization::Int8).unwrap();
+        let p8 = Policy::from_bytes(&b8).unwrap();
+        let r = parity(|o| p8.act(o), |o| reference_action(&snap.actor, o), &obs);
+        assert!(r.max_abs_diff <= 0.02, "{r:?}");
+        assert!(b8.len() <= 8192, "{} bytes", b8.len());
+    }
+
+    #[test]
+    fn adversarial_inputs_give_finite_unit_actions() {
+        for q in [Quantization::Int8, Quantization::F32] {
+            let snap = synthetic_snapshot(&[32, 32], 1);
+            let blob = export_blob(&snap, q).unwrap();
+            let p = Policy::from_bytes(&blob).unwrap();
+            for o in adversarial_observations() {
+                for a in p.act(&o).0 {
+                    assert!(a.is_finite() && (-1.0..=1.0).contains(&a), "{q:?}: {a}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn shapes_beyond_capacity_are_export_errors() {
+        let wide = synthetic_snapshot(&[65], 0);
+        assert!(matches!(
+            export_blob(&wide, Quantization::Int8),
+            Err(ExportError::Shape(_))
+        ));
+        let deep = synthetic_snapshot(&[8, 8, 8, 8], 0);
+        assert!(matches!(
+            export_blob(&deep, Quantization::Int8),
+            Err(ExportError::Shape(_))
+        ));
+        let mut old = synthetic_snapshot(&[8], 0);
+        old.encoder_version = ENCODER_VERSION + 1;
+        assert!(matches!(
+            export_blob(&old, Quantization::Int8),
+            Err(ExportError::EncoderVersion { .. })
+        ));
+    }
+
+    #[test]
+    fn zero_rows_and_large_biases_still_quantise() {
+        let mut snap = synthetic_snapshot(&[8], 2);
+        let l = &mut snap.actor.layers[0];
+        let n = l.inputs;
+        l.weights[..n].iter_mut().for_each(|w| *w = 0.0);
+        l.bias[0] = 0.0;
+        l.bias[1] = 5000.0;
+        let blob = export_blob(&snap, Quantization::Int8).unwrap();
+        let p = Policy::from_bytes(&blob).unwrap();
+        let obs = obs_samples(50);
+        let r = parity(|o| p.act(o), |o| reference_action(&snap.actor, o), &obs);
+        assert!(r.max_abs_diff <= 0.02, "{r:?}");
+    }
+
+    #[test]
+    fn normalisation_folds_into_the_first_layer() {
+        let snap = synthetic_snapshot(&[8], 4);
+        let mean: Vec<f32> = (0..OBS_DIM).map(|i| i as f32 * 0.01).collect();
+        let std: Vec<f32> = (0..OBS_DIM).map(|i| 0.5 + i as f32 * 0.02).collect();
+        let mut folded = snap.actor.clone();
+        fold_input_normalisation(&mut folded, &mean, &std);
+        for o in obs_samples(20) {
+            let x: Vec<f32> = (0..OBS_DIM).map(|i| (o.0[i] - mean[i]) / std[i]).collect();
+            let want = snap.actor.forward_reference(&x);
+            let got = folded.forward_reference(&o.0);
+            for (a, b) in want.iter().zip(&got) {
+                assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn golden_bytes_of_the_header() {
+        let snap = synthetic_snapshot(&[8], 0);
+        let blob = export_blob(&snap, Quantization::Int8).unwrap();
+        // magic, version 1, encoder 1, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 50 8 4,
+        // then action scale 1.0 x4 (00 00 80 3f) and offset 0.0 x4.
+        let mut want = b"UAVM".to_vec();
+        want.extend([1, 1, 1, 0, 12, 3, 50, 8, 4]);
+        for _ in 0..4 {
+            want.extend(1.0f32.to_le_bytes());
+        }
+        want.extend([0u8; 16]);
+        assert_eq!(&blob[..want.len()], &want[..]);
+        // A flipped encoder version is caught by the checksum first.
+        let mut bad = blob.clone();
+        bad[5] = 2;
+        assert!(matches!(
+            Policy::from_bytes(&bad),
+            Err(LoadError::EnvelopeChecksum { .. })
+        ));
+    }
+}
