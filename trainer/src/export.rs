@@ -21,7 +21,9 @@ use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use runtime::action::ACTION_DIM;
 use runtime::model::format::{self, ACT_FRAC_BITS, WIRE_MAX_DIMS};
-use runtime::model::{Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH};
+use runtime::model::{
+    Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH,
+};
 use runtime::{Action, Observation, ENCODER_VERSION, OBS_DIM};
 
 /// Why a snapshot could not be exported.
@@ -95,7 +97,8 @@ pub fn check_shape(mlp: &Mlp) -> Result<(), ExportError> {
 /// The per-channel quantisation of one layer (see the module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuantLayer {
-    /// int8 weights, row-major.
+    /// int8 weights, row-major (the blob stores them in the 4-row interleaved layout of
+    /// `runtime::model::format::int8_weight_index`).
     pub weights: Vec<i8>,
     /// int32 biases.
     pub bias: Vec<i32>,
@@ -142,14 +145,31 @@ pub fn quantize_layer(l: &Dense, hidden: bool, layer: usize) -> Result<QuantLaye
             row.iter()
                 .map(|&w| ((w as f64 / s as f64).round().clamp(-127.0, 127.0)) as i8),
         );
-        q.bias
-            .push((b as f64 * one / s as f64).round() as i32);
+        q.bias.push((b as f64 * one / s as f64).round() as i32);
         q.scales.push(s);
         if hidden {
-            q.requant.push(fixed_multiplier(s));
+            let (m, sh) = fixed_multiplier(s);
+            if !(format::SHIFT_RANGE.0..=format::SHIFT_RANGE.1).contains(&sh) {
+                return Err(ExportError::Value {
+                    layer,
+                    what: format!(
+                        "weight scale {s} outside the int8 requantisation range [2^-33, 0.5) (weights up to 63, biases up to 2^17)"
+                    ),
+                });
+            }
+            q.requant.push((m, sh));
         }
     }
     Ok(q)
+}
+
+/// Row-major int8 weights in the blob's 4-row interleaved layout.
+pub fn interleave(w: &[i8], inputs: usize, outputs: usize) -> Vec<u8> {
+    let mut out = vec![0u8; w.len()];
+    for (i, &v) in w.iter().enumerate() {
+        out[format::int8_weight_index(i / inputs, i % inputs, inputs, outputs)] = v as u8;
+    }
+    out
 }
 
 fn le_bytes<T: Copy, const N: usize>(v: &[T], f: impl Fn(T) -> [u8; N]) -> Vec<u8> {
@@ -196,7 +216,7 @@ pub fn export_blob(snap: &PolicySnapshot, q: Quantization) -> Result<Vec<u8>, Ex
             Quantization::Int8 => {
                 let ql = quantize_layer(l, k < last, k)?;
                 [
-                    ql.weights.iter().map(|&w| w as u8).collect(),
+                    interleave(&ql.weights, l.inputs, l.outputs),
                     le_bytes(&ql.bias, i32::to_le_bytes),
                     le_bytes(&ql.scales, f32::to_le_bytes),
                     ql.requant.iter().flat_map(|r| r.0.to_le_bytes()).collect(),
@@ -322,7 +342,16 @@ pub fn parity(
 /// out-of-range values and extremes.
 pub fn adversarial_observations() -> Vec<Observation> {
     let mut v = Vec::new();
-    for fill in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -1e30, 0.0, 1.0, -1.0] {
+    for fill in [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        1e30,
+        -1e30,
+        0.0,
+        1.0,
+        -1.0,
+    ] {
         v.push(Observation([fill; OBS_DIM]));
     }
     let mut mixed = [0.0f32; OBS_DIM];
@@ -378,7 +407,7 @@ mod tests {
 
     #[test]
     fn fixed_multiplier_is_normalised_and_exact() {
-        for s in [1e-9f32, 0.003, 0.25, 0.5, 1.0, 3.7, 1000.0] {
+        for s in [1e-9f32, 0.003, 0.25, 0.49, 0.5, 1.0, 3.7, 1000.0] {
             let (m, sh) = fixed_multiplier(s);
             assert!(m >= 1 << 30, "{s}: {m}");
             let back = m as f64 * 2f64.powi(-(sh as i32));
@@ -453,6 +482,7 @@ mod tests {
         l.weights[..n].iter_mut().for_each(|w| *w = 0.0);
         l.bias[0] = 0.0;
         l.bias[1] = 5000.0;
+        l.weights[n] = 40.0;
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
         let p = Policy::from_bytes(&blob).unwrap();
         let obs = obs_samples(50);

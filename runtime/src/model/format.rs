@@ -30,8 +30,10 @@ pub const ACT_ONE: i32 = 1 << ACT_FRAC_BITS;
 pub const BIAS_LIMIT: i32 = 1 << 30;
 /// Largest magnitude of a weight scale or an action scale/offset the runtime accepts.
 pub const SCALE_LIMIT: f32 = 1.0e6;
-/// Smallest and largest requantisation shift (see [`LayerRecord::shifts`]).
-pub const SHIFT_RANGE: (u8, u8) = (1, 62);
+/// Smallest and largest requantisation shift (see [`LayerRecord::shifts`]): with the
+/// multiplier in [`MULT_RANGE`] this admits hidden-layer weight scales in `[2^-33, 0.5)`,
+/// i.e. weights up to 63 and biases up to 2^17 in magnitude.
+pub const SHIFT_RANGE: (u8, u8) = (32, 63);
 /// Requantisation multipliers are normalised into `[2^30, 2^31)`.
 pub const MULT_RANGE: (i32, i32) = (1 << 30, i32::MAX);
 
@@ -86,7 +88,10 @@ pub struct Header {
 /// little-endian.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LayerRecord<'a> {
-    /// Row-major `[outputs][inputs]`: f32 (4 bytes each) or int8 (1 byte each, -127..=127).
+    /// f32: row-major `[outputs][inputs]`, 4 bytes each. int8 (1 byte each, -127..=127):
+    /// rows in blocks of four, each block column-interleaved (`[j][row in block]`, so the
+    /// four weights of input `j` are adjacent), then the `outputs % 4` remaining rows
+    /// row-major; see [`int8_weight_index`].
     #[serde(borrow)]
     pub weights: &'a [u8],
     /// `[outputs]`: f32, or int32 in units of `scale[o] * 2^-ACT_FRAC_BITS`.
@@ -116,4 +121,25 @@ pub fn checksum_verdict(blob: &[u8]) -> Option<(u32, u32)> {
     let (body, tail) = blob.split_at(split);
     let stored = u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]]);
     Some((stored, crc32(body)))
+}
+
+/// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in
+/// [`LayerRecord::weights`] (the 4-row interleaved layout).
+pub const fn int8_weight_index(row: usize, col: usize, inputs: usize, outputs: usize) -> usize {
+    let blocked = outputs / 4 * 4;
+    if row < blocked {
+        (row / 4) * 4 * inputs + col * 4 + row % 4
+    } else {
+        row * inputs + col
+    }
+}
+
+/// The row of the int8 weight at byte offset `i` (inverse of [`int8_weight_index`]).
+pub const fn int8_weight_row(i: usize, inputs: usize, outputs: usize) -> usize {
+    let blocked = outputs / 4 * 4;
+    if i < blocked * inputs {
+        (i / (4 * inputs)) * 4 + i % 4
+    } else {
+        i / inputs
+    }
 }

@@ -26,14 +26,13 @@ pub fn sanitize_input(x: f32) -> f32 {
     clamp_unit(x)
 }
 
-/// int8 path input: the sanitised feature in Q4.12, `round(x * 4096)` (half away from
-/// zero) in `[-4096, 4096]`. NaN reads as 0 (the float-to-int conversion maps NaN to 0 and
-/// saturates infinities; the integer clamp does the rest).
+/// int8 path input: the feature in Q4.12, `trunc(x * 4096)` (toward zero, the conversion's
+/// native mode) saturated to `[-4096, 4095]`. NaN reads as 0 and infinities saturate (the
+/// float-to-int conversion does both); on a Cortex-M4F this is one `vcvt` with 12
+/// fraction bits and one `ssat`.
 #[inline(always)]
 pub fn quantize_input(x: f32) -> i32 {
-    let y = x * ACT_ONE as f32;
-    let q = (y + 0.5f32.copysign(y)) as i32;
-    q.clamp(-ACT_ONE, ACT_ONE)
+    ((x * ACT_ONE as f32) as i32).clamp(-ACT_ONE, ACT_ONE - 1)
 }
 
 #[inline(always)]
@@ -46,29 +45,30 @@ fn le_f32(c: &[u8]) -> f32 {
     f32::from_le_bytes([c[0], c[1], c[2], c[3]])
 }
 
-/// `out = W x + b` for int8 row-major `W` (`out.len()` rows of `x.len()` bytes) and int32
-/// `b`, accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 64 inputs,
-/// |b| <= 2^30). Four rows at a time share each activation load.
+/// `out = W x + b` for int8 `W` in the 4-row interleaved layout of
+/// [`super::format::int8_weight_index`] (`out.len()` rows of `x.len()` inputs) and int32 `b`,
+/// accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 64 inputs,
+/// |b| <= 2^30). Each block of four rows walks one pointer through its weights and shares
+/// each activation load, which keeps all accumulators in registers on a Cortex-M4.
 pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
     let n = x.len();
     let blocks = out.len() / 4;
     let (w4, w1) = w.split_at(4 * n * blocks);
     let (o4, o1) = out.split_at_mut(4 * blocks);
     let (b4, b1) = bias.split_at(16 * blocks);
-    for ((rows, acc), b) in w4
+    for ((blk, acc), b) in w4
         .chunks_exact(4 * n)
         .zip(o4.chunks_exact_mut(4))
         .zip(b4.chunks_exact(16))
     {
-        let (r0, r) = rows.split_at(n);
-        let (r1, r) = r.split_at(n);
-        let (r2, r3) = r.split_at(n);
         let (mut s0, mut s1, mut s2, mut s3) = (0i32, 0i32, 0i32, 0i32);
-        for ((((&xv, &a0), &a1), &a2), &a3) in x.iter().zip(r0).zip(r1).zip(r2).zip(r3) {
-            s0 += a0 as i8 as i32 * xv;
-            s1 += a1 as i8 as i32 * xv;
-            s2 += a2 as i8 as i32 * xv;
-            s3 += a3 as i8 as i32 * xv;
+        for (q, &xv) in blk.chunks_exact(4).zip(x) {
+            // One 32-bit load of the four weights of input j, four sign extractions.
+            let w = u32::from_le_bytes([q[0], q[1], q[2], q[3]]);
+            s0 += ((w << 24) as i32 >> 24) * xv;
+            s1 += ((w << 16) as i32 >> 24) * xv;
+            s2 += ((w << 8) as i32 >> 24) * xv;
+            s3 += (w as i32 >> 24) * xv;
         }
         acc[0] = s0 + le_i32(&b[0..4]);
         acc[1] = s1 + le_i32(&b[4..8]);
@@ -102,13 +102,15 @@ pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
 pub const TANH_ARG_MAX: i32 = 8 * ACT_ONE - 1;
 
 /// Requantises int8-path accumulators to Q4.12 and applies tanh, in place:
-/// `z = round(acc * m * 2^-shift)` (64-bit product, round half up), clamped to
-/// `[-TANH_ARG_MAX, TANH_ARG_MAX]`, then [`tanh_q12`].
+/// `z = round(acc * m * 2^-shift)` (round half up) with `shift = 32 + r`, `r` in `0..=31`,
+/// computed as `((acc * m + 2^(31 + r)) >> 32) >> r`: one 32x32+64 multiply-accumulate
+/// and two shifts of 32-bit words. [`tanh_q12`] clamps `z` to its table.
 pub fn requantize_tanh(multipliers: &[u8], shifts: &[u8], acc: &mut [i32]) {
     for ((a, m), &sh) in acc.iter_mut().zip(multipliers.chunks_exact(4)).zip(shifts) {
-        let sh = (sh & 63) as u32;
-        let p = *a as i64 * le_i32(m) as i64 + (1i64 << (sh.saturating_sub(1)));
-        let z = (p >> sh).clamp(-(TANH_ARG_MAX as i64), TANH_ARG_MAX as i64) as i32;
+        let r = (sh as u32).wrapping_sub(32) & 31;
+        let round = ((1u32 << r) as i64) << 31;
+        let p = round + *a as i64 * le_i32(m) as i64;
+        let z = ((p >> 32) as i32) >> r;
         *a = tanh_q12(z);
     }
 }
@@ -220,13 +222,14 @@ mod tests {
     #[test]
     fn input_quantisation_sanitises() {
         assert_eq!(quantize_input(f32::NAN), 0);
-        assert_eq!(quantize_input(f32::INFINITY), 4096);
+        assert_eq!(quantize_input(f32::INFINITY), 4095);
         assert_eq!(quantize_input(f32::NEG_INFINITY), -4096);
-        assert_eq!(quantize_input(1.0), 4096);
+        assert_eq!(quantize_input(1.0), 4095);
+        assert_eq!(quantize_input(-1.0), -4096);
         assert_eq!(quantize_input(-0.5), -2048);
-        assert_eq!(quantize_input(0.3), 1229); // 1228.8
-        assert_eq!(quantize_input(-0.3), -1229);
-        assert_eq!(quantize_input(7.0), 4096);
+        assert_eq!(quantize_input(0.3), 1228); // 1228.8, toward zero
+        assert_eq!(quantize_input(-0.3), -1228);
+        assert_eq!(quantize_input(7.0), 4095);
         assert_eq!(clamp_unit(f32::NAN), 0.0);
         assert_eq!(clamp_unit(-3.0), -1.0);
         assert_eq!(clamp_unit(0.25), 0.25);
@@ -234,25 +237,50 @@ mod tests {
 
     #[test]
     fn requantisation_golden() {
-        // m = 2^30, shift 31: z = round(acc / 2).
+        // m = 2^30, shift 32: z = round(acc / 4); shift 33: round(acc / 8).
         let m = (1i32 << 30).to_le_bytes();
-        let mut acc = [3, -3, 2 * 4096];
-        let mut ms = [0u8; 12];
+        let mut acc = [6, -6, 4 * 4096, 8 * 4096, -8 * 4096 - 4];
+        let mut ms = [0u8; 20];
         for c in ms.chunks_exact_mut(4) {
             c.copy_from_slice(&m);
         }
-        requantize_tanh(&ms, &[31, 31, 31], &mut acc);
-        // round(1.5) = 2, round(-1.5) = -1 (half up), tanh(1.0) * 4096 = 3119.3
+        requantize_tanh(&ms, &[32, 32, 32, 33, 33], &mut acc);
+        // round(1.5) = 2, round(-1.5) = -1 (half up), tanh(1.0) * 4096 = 3119.3,
+        // round(-4096.5) = -4096
         assert_eq!(acc[0], tanh_q12(2));
         assert_eq!(acc[1], tanh_q12(-1));
         assert_eq!(acc[2], 3119);
+        assert_eq!(acc[3], 3119);
+        assert_eq!(acc[4], -3119);
+    }
+
+    #[test]
+    fn weight_layout_round_trips() {
+        use crate::model::format::{int8_weight_index, int8_weight_row};
+        for (n, m) in [(50, 64), (64, 7), (3, 2), (5, 9)] {
+            let mut seen = [false; 64 * 64];
+            for r in 0..m {
+                for c in 0..n {
+                    let i = int8_weight_index(r, c, n, m);
+                    assert!(i < n * m && !seen[i]);
+                    seen[i] = true;
+                    assert_eq!(int8_weight_row(i, n, m), r);
+                }
+            }
+        }
     }
 
     #[test]
     fn matvec_i8_golden_and_remainder_rows() {
         // 5 rows x 2 inputs: the first four take the blocked path, the fifth the tail.
-        let w: [i8; 10] = [1, 2, -1, 0, 127, -127, 0, 0, 3, -4];
-        let w: [u8; 10] = w.map(|v| v as u8);
+        let rows: [[i8; 2]; 5] = [[1, 2], [-1, 0], [127, -127], [0, 0], [3, -4]];
+        let mut w = [0u8; 10];
+        for (r, row) in rows.iter().enumerate() {
+            for (c, &v) in row.iter().enumerate() {
+                w[crate::model::format::int8_weight_index(r, c, 2, 5)] = v as u8;
+            }
+        }
+        assert_eq!(w.map(|b| b as i8), [1, -1, 127, 0, 2, 0, -127, 0, 3, -4]);
         let mut bias = [0u8; 20];
         for (i, c) in bias.chunks_exact_mut(4).enumerate() {
             c.copy_from_slice(&(i as i32 * 10).to_le_bytes());

@@ -119,10 +119,9 @@ fn validate_layer(
             let req = if hidden { outputs } else { 0 };
             size(Field::Multipliers, rec.multipliers.len(), 4 * req)?;
             size(Field::Shifts, rec.shifts.len(), req)?;
-            for (o, row) in rec.weights.chunks_exact(inputs).enumerate() {
-                if row.iter().any(|&b| b as i8 == i8::MIN) {
-                    return Err(value(Field::Weights, o));
-                }
+            if let Some(i) = rec.weights.iter().position(|&b| b as i8 == i8::MIN) {
+                let row = format::int8_weight_row(i, inputs, outputs);
+                return Err(value(Field::Weights, row));
             }
             for (o, c) in rec.bias.chunks_exact(4).enumerate() {
                 let b = le_i32(c);

@@ -23,7 +23,11 @@ pub enum QuantizeArg {
 #[derive(Args)]
 pub struct ExportArgs {
     /// Checkpoint to export (e.g. models/default/policy.ckpt).
-    #[arg(long, required_unless_present = "synthetic", conflicts_with = "synthetic")]
+    #[arg(
+        long,
+        required_unless_present = "synthetic",
+        conflicts_with = "synthetic"
+    )]
     pub checkpoint: Option<PathBuf>,
     /// Instead of a checkpoint: a seeded random actor with these hidden widths (e.g.
     /// `64,32`), for CI and demos before a trained policy exists.
@@ -121,11 +125,7 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
         let (o, e) = ex::fixture_bytes(&policy, &obs);
         write_atomic(&dir.join("obs.bin"), &o)?;
         write_atomic(&dir.join("expected.bin"), &e)?;
-        println!(
-            "wrote {} test vectors into {}",
-            obs.len(),
-            dir.display()
-        );
+        println!("wrote {} test vectors into {}", obs.len(), dir.display());
     }
     Ok(())
 }
@@ -135,7 +135,10 @@ fn describe(path: &Path, bytes: &[u8]) {
     match peek_header(bytes) {
         Ok((h, rest)) => {
             let header_len = bytes.len() - CRC_LEN - rest.len();
-            println!("  magic              {:?}", String::from_utf8_lossy(&h.magic));
+            println!(
+                "  magic              {:?}",
+                String::from_utf8_lossy(&h.magic)
+            );
             println!("  format version     {}", h.format_version);
             println!(
                 "  encoder version    {} (this runtime: {})",
@@ -143,8 +146,15 @@ fn describe(path: &Path, bytes: &[u8]) {
                 runtime::ENCODER_VERSION
             );
             println!("  quantisation       {:?}", h.quantization);
-            println!("  hidden activation  {:?} (output linear)", h.hidden_activation);
-            println!("  activation format  Q{}.{}", 16 - h.activation_frac_bits, h.activation_frac_bits);
+            println!(
+                "  hidden activation  {:?} (output linear)",
+                h.hidden_activation
+            );
+            println!(
+                "  activation format  Q{}.{}",
+                16 - h.activation_frac_bits,
+                h.activation_frac_bits
+            );
             println!("  dims               {:?}", &h.dims[..]);
             println!("  action scale       {:?}", h.action_scale);
             println!("  action offset      {:?}", h.action_offset);
