@@ -23,6 +23,11 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
             acc[k] += x[k] * y[k];
         }
     }
+    finish(&acc, ra, rb)
+}
+
+#[inline]
+fn finish(acc: &[f32; 8], ra: &[f32], rb: &[f32]) -> f32 {
     let mut tail = 0.0;
     for (x, y) in ra.iter().zip(rb) {
         tail += x * y;
@@ -38,6 +43,46 @@ pub fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
     }
 }
 
+/// `y += a0 x0 + a1 x1 + a2 x2 + a3 x3` (one pass over `y`).
+#[inline]
+fn axpy4(y: &mut [f32], a: [f32; 4], x: [&[f32]; 4]) {
+    let n = y.len();
+    let (x0, x1, x2, x3) = (&x[0][..n], &x[1][..n], &x[2][..n], &x[3][..n]);
+    for i in 0..n {
+        y[i] += ((a[0] * x0[i] + a[1] * x1[i]) + a[2] * x2[i]) + a[3] * x3[i];
+    }
+}
+
+/// tanh as a [13/6] rational function on `[-7.9053, 7.9053]` (the approximation Eigen
+/// uses), exact to a few ulp and branch-free so that it vectorises; `tanh(x)` is within
+/// 1e-6 of `f32::tanh` everywhere (tested). Every kernel here uses it, so the fast paths
+/// agree with each other bit for bit and with the reference to rounding.
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    const C: f32 = 7.905_311;
+    let x = x.clamp(-C, C);
+    let x2 = x * x;
+    let mut p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
+    p = x2 * p + -8.604_671_5e-11;
+    p = x2 * p + 5.122_297e-8;
+    p = x2 * p + 1.485_722_4e-5;
+    p = x2 * p + 6.372_619_3e-4;
+    p = x2 * p + 4.893_524_6e-3;
+    p *= x;
+    let mut q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
+    q = x2 * q + 2.268_434_6e-3;
+    q = x2 * q + 4.893_525e-3;
+    p / q
+}
+
+/// [`tanh`] in place over a slice.
+#[inline]
+pub fn tanh_slice(v: &mut [f32]) {
+    for x in v {
+        *x = tanh(*x);
+    }
+}
+
 /// Activations of one batched forward pass, kept for the backward pass.
 #[derive(Clone, Debug, Default)]
 pub struct Tape {
@@ -49,6 +94,7 @@ pub struct Tape {
     /// Scratch for the gradient flowing backwards.
     delta: Vec<f32>,
     delta_prev: Vec<f32>,
+    wt: Vec<f32>,
 }
 
 impl Tape {
@@ -102,6 +148,95 @@ impl Grads {
     }
 }
 
+/// One dense layer over a batch from transposed weights `wt` (`[inputs][outputs]`):
+/// `out[b] = bias + sum_i x[b][i] * wt[i]`, four inputs per pass over `out[b]` (then tanh
+/// if `hidden`). The per-sample arithmetic does not depend on `n`.
+fn dense_forward_t(
+    wt: &[f32],
+    bias: &[f32],
+    input: &[f32],
+    out: &mut [f32],
+    (n, ni, no): (usize, usize, usize),
+    hidden: bool,
+) {
+    for (x, y) in input[..n * ni]
+        .chunks_exact(ni)
+        .zip(out[..n * no].chunks_exact_mut(no))
+    {
+        y.copy_from_slice(bias);
+        let mut i = 0;
+        while i + 4 <= ni {
+            let w = [0, 1, 2, 3].map(|s| &wt[(i + s) * no..(i + s + 1) * no]);
+            axpy4(y, [x[i], x[i + 1], x[i + 2], x[i + 3]], w);
+            i += 4;
+        }
+        for i in i..ni {
+            axpy(y, x[i], &wt[i * no..(i + 1) * no]);
+        }
+    }
+    if hidden {
+        tanh_slice(&mut out[..n * no]);
+    }
+}
+
+/// Writes the transpose of `l`'s weights (`[inputs][outputs]`) into `wt`.
+fn transpose_into(l: &crate::nn::Dense, wt: &mut Vec<f32>) {
+    wt.clear();
+    wt.resize(l.inputs * l.outputs, 0.0);
+    for (o, row) in l.weights.chunks_exact(l.inputs).enumerate() {
+        for (i, w) in row.iter().enumerate() {
+            wt[i * l.outputs + o] = *w;
+        }
+    }
+}
+
+/// An [`Mlp`] prepared for fast inference (weights transposed once). Build it when the
+/// weights change (once per rollout), then call [`Prepared::run`] per sample.
+#[derive(Clone, Debug, Default)]
+pub struct Prepared {
+    layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
+}
+
+impl Prepared {
+    /// Prepares `m`.
+    pub fn new(m: &Mlp) -> Prepared {
+        let mut p = Prepared::default();
+        p.update(m);
+        p
+    }
+
+    /// Re-prepares for new weights of `m`, reusing the buffers.
+    pub fn update(&mut self, m: &Mlp) {
+        self.layers.resize_with(m.layers.len(), Default::default);
+        for (dst, l) in self.layers.iter_mut().zip(&m.layers) {
+            transpose_into(l, &mut dst.0);
+            dst.1.clear();
+            dst.1.extend_from_slice(&l.bias);
+            dst.2 = l.inputs;
+            dst.3 = l.outputs;
+        }
+    }
+
+    /// Output width.
+    pub fn outputs(&self) -> usize {
+        self.layers.last().map_or(0, |l| l.3)
+    }
+
+    /// The output for one input `x`, using `scratch` (same bits as [`forward_batch`]).
+    pub fn run<'s>(&self, x: &[f32], scratch: &'s mut Forward) -> &'s [f32] {
+        let depth = self.layers.len();
+        scratch.a.clear();
+        scratch.a.extend_from_slice(x);
+        for (k, (wt, bias, ni, no)) in self.layers.iter().enumerate() {
+            scratch.b.clear();
+            scratch.b.resize(*no, 0.0);
+            dense_forward_t(wt, bias, &scratch.a, &mut scratch.b, (1, *ni, *no), k + 1 < depth);
+            std::mem::swap(&mut scratch.a, &mut scratch.b);
+        }
+        &scratch.a
+    }
+}
+
 /// Batched forward pass: `x` holds `n` inputs; activations go to `tape`.
 pub fn forward_batch(m: &Mlp, x: &[f32], n: usize, tape: &mut Tape) {
     let depth = m.layers.len();
@@ -109,26 +244,22 @@ pub fn forward_batch(m: &Mlp, x: &[f32], n: usize, tape: &mut Tape) {
     tape.acts.resize_with(depth + 1, Vec::new);
     tape.acts[0].clear();
     tape.acts[0].extend_from_slice(&x[..n * m.inputs()]);
+    let mut wt = std::mem::take(&mut tape.wt);
     for (k, l) in m.layers.iter().enumerate() {
+        transpose_into(l, &mut wt);
         let (prev, rest) = tape.acts.split_at_mut(k + 1);
-        let input = &prev[k];
         let out = &mut rest[0];
         out.resize(n * l.outputs, 0.0);
-        let hidden = k + 1 < depth;
-        for (xi, yi) in input
-            .chunks_exact(l.inputs)
-            .zip(out.chunks_exact_mut(l.outputs))
-        {
-            for ((y, row), b) in yi
-                .iter_mut()
-                .zip(l.weights.chunks_exact(l.inputs))
-                .zip(&l.bias)
-            {
-                let z = b + dot(row, xi);
-                *y = if hidden { z.tanh() } else { z };
-            }
-        }
+        dense_forward_t(
+            &wt,
+            &l.bias,
+            &prev[k],
+            out,
+            (n, l.inputs, l.outputs),
+            k + 1 < depth,
+        );
     }
+    tape.wt = wt;
 }
 
 /// Batched backward pass for the last [`forward_batch`] on `tape`: `dout` is the loss
@@ -145,14 +276,22 @@ pub fn backward_batch(m: &Mlp, tape: &mut Tape, dout: &[f32], grads: &mut Grads)
         let l = &m.layers[k];
         let input = &tape.acts[k];
         let (gw, gb) = &mut grads.layers[k];
-        // dW[o] += delta[b][o] * x[b]; db[o] += delta[b][o].
-        for (xi, di) in input
-            .chunks_exact(l.inputs)
-            .zip(delta.chunks_exact(l.outputs))
-        {
-            for ((grow, d), g) in gw.chunks_exact_mut(l.inputs).zip(di).zip(gb.iter_mut()) {
+        // dW[o] += sum_b delta[b][o] * x[b]; db[o] += sum_b delta[b][o]. Samples in
+        // blocks of four: one pass over dW[o] per block.
+        let (ni, no) = (l.inputs, l.outputs);
+        for (o, (grow, g)) in gw.chunks_exact_mut(ni).zip(gb.iter_mut()).enumerate() {
+            let mut b = 0;
+            while b + 4 <= n {
+                let d = [0, 1, 2, 3].map(|s| delta[(b + s) * no + o]);
+                *g += ((d[0] + d[1]) + d[2]) + d[3];
+                let x = [0, 1, 2, 3].map(|s| &input[(b + s) * ni..(b + s + 1) * ni]);
+                axpy4(grow, d, x);
+                b += 4;
+            }
+            for b in b..n {
+                let d = delta[b * no + o];
                 *g += d;
-                axpy(grow, *d, xi);
+                axpy(grow, d, &input[b * ni..(b + 1) * ni]);
             }
         }
         if k == 0 {
@@ -160,14 +299,20 @@ pub fn backward_batch(m: &Mlp, tape: &mut Tape, dout: &[f32], grads: &mut Grads)
         }
         // delta_prev[b] = (sum_o delta[b][o] * W[o]) * (1 - h^2), h = tanh output of layer k-1.
         delta_prev.clear();
-        delta_prev.resize(n * l.inputs, 0.0);
+        delta_prev.resize(n * ni, 0.0);
         for ((dp, di), hi) in delta_prev
-            .chunks_exact_mut(l.inputs)
-            .zip(delta.chunks_exact(l.outputs))
-            .zip(input.chunks_exact(l.inputs))
+            .chunks_exact_mut(ni)
+            .zip(delta.chunks_exact(no))
+            .zip(input.chunks_exact(ni))
         {
-            for (row, d) in l.weights.chunks_exact(l.inputs).zip(di) {
-                axpy(dp, *d, row);
+            let mut o = 0;
+            while o + 4 <= no {
+                let w = [0, 1, 2, 3].map(|s| &l.weights[(o + s) * ni..(o + s + 1) * ni]);
+                axpy4(dp, [di[o], di[o + 1], di[o + 2], di[o + 3]], w);
+                o += 4;
+            }
+            for o in o..no {
+                axpy(dp, di[o], &l.weights[o * ni..(o + 1) * ni]);
             }
             for (v, h) in dp.iter_mut().zip(hi) {
                 *v *= 1.0 - h * h;
@@ -187,30 +332,12 @@ pub struct Forward {
 }
 
 impl Forward {
-    /// The output of `m` for input `x` (same kernels as [`forward_batch`], so the same bits).
+    /// The output of `m` for input `x` (same kernels as [`forward_batch`], so the same bits;
+    /// transposes the weights on every call: for repeated inference use [`Prepared`]).
     pub fn run<'s>(&'s mut self, m: &Mlp, x: &[f32]) -> &'s [f32] {
-        let depth = m.layers.len();
-        self.a.clear();
-        self.a.extend_from_slice(x);
-        for (k, l) in m.layers.iter().enumerate() {
-            self.b.clear();
-            let hidden = k + 1 < depth;
-            let cur = &self.a;
-            self.b.extend(
-                l.weights
-                    .chunks_exact(l.inputs)
-                    .zip(&l.bias)
-                    .map(|(row, b)| {
-                        let z = b + dot(row, cur);
-                        if hidden {
-                            z.tanh()
-                        } else {
-                            z
-                        }
-                    }),
-            );
-            std::mem::swap(&mut self.a, &mut self.b);
-        }
+        let p = Prepared::new(m);
+        let out = p.run(x, self).to_vec();
+        self.a = out;
         &self.a
     }
 }
@@ -247,6 +374,19 @@ mod tests {
     }
 
     #[test]
+    fn fast_tanh_is_within_1e6_of_libm() {
+        let mut worst = 0.0f32;
+        let mut x = -12.0f32;
+        while x <= 12.0 {
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+            x += 1.0 / 1024.0;
+        }
+        assert!(worst < 1e-6, "{worst}");
+        assert_eq!(tanh(0.0), 0.0);
+        assert!(tanh(f32::MAX) <= 1.0 && tanh(f32::MIN) >= -1.0);
+    }
+
+    #[test]
     fn dot_matches_naive_on_odd_lengths() {
         for len in [0, 1, 7, 8, 9, 50, 64, 67] {
             let a = inputs(1, len, 1);
@@ -277,6 +417,8 @@ mod tests {
             for (b, xi) in x.chunks_exact(sizes[0]).enumerate() {
                 let r = m.forward_reference(xi);
                 let one = f.run(&m, xi).to_vec();
+                let prepared = Prepared::new(&m);
+                assert_eq!(prepared.run(xi, &mut f), one.as_slice());
                 let batch = &tape.output()[b * m.outputs()..(b + 1) * m.outputs()];
                 assert_eq!(one.as_slice(), batch, "single and batch differ");
                 for (u, v) in one.iter().zip(&r) {

@@ -14,5 +14,5 @@ pub mod batch;
 pub mod init;
 mod mlp;
 pub use adam::Adam;
-pub use batch::{backward_batch, forward_batch, Forward, Grads, Tape};
+pub use batch::{backward_batch, forward_batch, Forward, Grads, Prepared, Tape};
 pub use mlp::{Dense, Mlp};

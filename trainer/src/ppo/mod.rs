@@ -19,14 +19,14 @@ pub use config::{PpoConfig, TrainConfig};
 pub use train::{RunOptions, RunSpec, TrainError, Trainer, EVAL_SEED_BASE};
 
 use crate::env::Env;
-use crate::nn::{Forward, Mlp};
+use crate::nn::{Forward, Mlp, Prepared};
 use crate::pilot::Pilot;
 use runtime::Action;
 
 /// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`.
 #[derive(Clone, Debug)]
 pub struct MeanPilot {
-    actor: Mlp,
+    actor: Prepared,
     fwd: Forward,
 }
 
@@ -34,14 +34,14 @@ impl MeanPilot {
     /// A pilot for `actor` (observation in, 4 action means out).
     pub fn new(actor: Mlp) -> MeanPilot {
         MeanPilot {
-            actor,
+            actor: Prepared::new(&actor),
             fwd: Forward::default(),
         }
     }
 
     /// The clamped mean action for an observation.
     pub fn act_on(&mut self, obs: &[f32]) -> Action {
-        let m = self.fwd.run(&self.actor, obs);
+        let m = self.actor.run(obs, &mut self.fwd);
         let mut a = [0.0; 4];
         for (x, y) in a.iter_mut().zip(m) {
             *x = *y;

@@ -5,7 +5,7 @@
 //! of the unclipped sample). The critic outputs one value.
 
 use crate::nn::init::{normal, orthogonal_mlp, InitGains};
-use crate::nn::{Forward, Mlp};
+use crate::nn::{Forward, Mlp, Prepared};
 use rand::Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
@@ -104,28 +104,42 @@ pub struct Decision {
     pub value: f32,
 }
 
+/// The actor-critic prepared for fast single-sample inference (once per rollout).
+#[derive(Clone, Debug, Default)]
+pub struct Inference {
+    actor: Prepared,
+    critic: Prepared,
+    log_std: Vec<f32>,
+}
+
+impl Inference {
+    /// Prepares `ac`.
+    pub fn new(ac: &ActorCritic) -> Inference {
+        Inference {
+            actor: Prepared::new(&ac.actor),
+            critic: Prepared::new(&ac.critic),
+            log_std: ac.log_std.clone(),
+        }
+    }
+}
+
 /// Reusable scratch for rollout inference.
 #[derive(Clone, Debug, Default)]
 pub struct Sampler {
-    actor: Forward,
-    critic: Forward,
+    fwd: Forward,
 }
 
 impl Sampler {
     /// Samples an action for `obs` with noise from `rng`.
-    pub fn decide<R: Rng + ?Sized>(
-        &mut self,
-        ac: &ActorCritic,
-        obs: &[f32],
-        rng: &mut R,
-    ) -> Decision {
-        let mean = self.actor.run(&ac.actor, obs);
+    pub fn decide<R: Rng + ?Sized>(&mut self, p: &Inference, obs: &[f32], rng: &mut R) -> Decision {
+        let mut mean = [0.0; ACTION_DIM];
+        mean.copy_from_slice(p.actor.run(obs, &mut self.fwd));
         let mut action = [0.0; ACTION_DIM];
-        for ((a, m), ls) in action.iter_mut().zip(mean).zip(&ac.log_std) {
+        for ((a, m), ls) in action.iter_mut().zip(&mean).zip(&p.log_std) {
             *a = m + ls.exp() * normal(rng);
         }
-        let log_prob = log_prob(mean, &ac.log_std, &action);
-        let value = self.critic.run(&ac.critic, obs)[0];
+        let log_prob = log_prob(&mean, &p.log_std, &action);
+        let value = self.value(p, obs);
         Decision {
             action,
             log_prob,
@@ -134,8 +148,8 @@ impl Sampler {
     }
 
     /// The critic's value of `obs`.
-    pub fn value(&mut self, ac: &ActorCritic, obs: &[f32]) -> f32 {
-        self.critic.run(&ac.critic, obs)[0]
+    pub fn value(&mut self, p: &Inference, obs: &[f32]) -> f32 {
+        p.critic.run(obs, &mut self.fwd)[0]
     }
 }
 

@@ -3,7 +3,7 @@
 //! bits (the policy is fixed during a rollout). GAE runs per slot.
 
 use super::config::{Curriculum, PpoConfig};
-use super::policy::{ActorCritic, Sampler};
+use super::policy::{Inference, Sampler};
 use crate::env::Env;
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
@@ -200,7 +200,7 @@ impl Slot {
     /// Flies `t` steps with the current policy, then computes GAE.
     pub fn rollout(
         &mut self,
-        ac: &ActorCritic,
+        ac: &Inference,
         cfg: &PpoConfig,
         t: usize,
         progress: f32,

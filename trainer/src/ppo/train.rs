@@ -340,7 +340,7 @@ impl Trainer {
         let lr = scheduled(p.lr, p.lr_schedule, p.lr_final_frac, progress);
         let clip = scheduled(p.clip, p.clip_schedule, p.clip_final_frac, progress);
         let t = p.rollout_steps / p.num_envs;
-        let ac = &self.ac;
+        let ac = &super::policy::Inference::new(&self.ac);
         self.slots
             .par_iter_mut()
             .try_for_each(|s| s.rollout(ac, p, t, progress))?;
@@ -499,3 +499,163 @@ impl Trainer {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::config::{Curriculum, PpoConfig};
+
+    fn tiny(scenario: &str, seed: u64, updates: u64) -> RunSpec {
+        let ppo = PpoConfig {
+            num_envs: 4,
+            rollout_steps: 256,
+            minibatch: 64,
+            epochs: 2,
+            actor_hidden: vec![16],
+            critic_hidden: vec![16],
+            eval_every: 2,
+            eval_episodes: 2,
+            checkpoint_every: 1,
+            curve_window: 10,
+            curriculum: Curriculum::Progressive,
+            ..PpoConfig::default()
+        };
+        RunSpec {
+            scenario: scenario.into(),
+            seed,
+            total_steps: updates * 256,
+            config: TrainConfig {
+                ppo,
+                ..TrainConfig::default()
+            },
+        }
+    }
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("trainer-ppo-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn run(spec: RunSpec, out: &Path, stop_after: Option<u64>) -> Trainer {
+        let mut t = Trainer::new(spec).unwrap();
+        t.run(
+            out,
+            RunOptions {
+                clock: None,
+                on_update: None,
+                stop_after,
+            },
+        )
+        .unwrap();
+        t
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let go = |threads: usize, name: &str| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let out = dir(name);
+            let t = pool.install(|| run(tiny("mix:random-1..2", 3, 3), &out, None));
+            let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+            let _ = std::fs::remove_dir_all(&out);
+            (t.ac.clone(), t.adam.clone(), curve)
+        };
+        let one = go(1, "t1");
+        let three = go(3, "t3");
+        assert_eq!(one.0, three.0, "networks differ");
+        assert_eq!(one.1, three.1, "optimiser state differs");
+        assert_eq!(one.2, three.2, "curves differ");
+    }
+
+    #[test]
+    fn resume_after_k_updates_equals_an_uninterrupted_run() {
+        let a = dir("whole");
+        let whole = run(tiny("mix:random-1..2", 5, 4), &a, None);
+        let b = dir("split");
+        let first = run(tiny("mix:random-1..2", 5, 4), &b, Some(2));
+        assert_eq!(first.updates, 2);
+        drop(first);
+        let st = checkpoint::load_state(&b.join("last.ckpt")).unwrap();
+        let mut resumed = Trainer::from_state(st).unwrap();
+        resumed
+            .run(
+                &b,
+                RunOptions {
+                    clock: None,
+                    on_update: None,
+                    stop_after: None,
+                },
+            )
+            .unwrap();
+        assert_eq!(resumed.updates, 4);
+        assert_eq!(resumed.state(), whole.state());
+        for f in ["curve.csv", "last.ckpt", "policy.ckpt", "config.toml"] {
+            assert_eq!(
+                std::fs::read(a.join(f)).unwrap(),
+                std::fs::read(b.join(f)).unwrap(),
+                "{f} differs"
+            );
+        }
+        let _ = std::fs::remove_dir_all(&a);
+        let _ = std::fs::remove_dir_all(&b);
+    }
+
+    #[test]
+    fn same_seed_same_curve_other_seed_other_curve() {
+        let csv = |seed: u64, name: &str| {
+            let out = dir(name);
+            run(tiny("paper-3", seed, 2), &out, None);
+            let s = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+            let _ = std::fs::remove_dir_all(&out);
+            s
+        };
+        let a = csv(1, "c1a");
+        assert_eq!(a, csv(1, "c1b"));
+        assert_ne!(a, csv(2, "c2"));
+        assert!(a.starts_with(CURVE_HEADER));
+        assert_eq!(a.lines().count(), 3);
+        // The evaluation column is filled at update 2 (eval_every = 2 and the last update).
+        let last = a.lines().last().unwrap();
+        assert!(!last.split(',').nth(12).unwrap().is_empty(), "{last}");
+    }
+
+    #[test]
+    fn schedules_anneal_linearly() {
+        assert_eq!(scheduled(1.0, Schedule::Constant, 0.1, 0.7), 1.0);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.0) - 1.0).abs() < 1e-7);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.5) - 0.55).abs() < 1e-6);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 1.0) - 0.1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn trained_checkpoint_is_evaluable_through_policies_resolve() {
+        let out = dir("eval");
+        run(tiny("paper-1", 0, 1), &out, None);
+        let p = out.join("policy.ckpt");
+        let make = crate::policies::resolve(p.to_str().unwrap()).unwrap();
+        let s = crate::eval::summarize(
+            &Scenario::by_name("paper-1").unwrap(),
+            &crate::reward::RewardConfig::default(),
+            &*make,
+            2,
+            0,
+            false,
+        )
+        .unwrap();
+        assert_eq!(s.episodes, 2);
+        // A corrupt file is a clear error, not a panic.
+        let bytes = std::fs::read(&p).unwrap();
+        let bad = out.join("bad.ckpt");
+        std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+        let e = crate::policies::resolve(bad.to_str().unwrap())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("truncated"), "{e}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
