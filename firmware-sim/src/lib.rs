@@ -1,1 +1,28 @@
-//! placeholder
+//! `firmware-sim`: a SITL-style MAVLink mission loop that any MAVLink tool can follow.
+//!
+//! Telemetry in, MAVLink 2 setpoints out, over a real transport, with the faults real links
+//! have. Layers, top-down:
+//!
+//! - [`wire`]: SPEC.md section 9 as code: ids, message builders that set every field, framing
+//!   and a datagram decoder that never panics.
+//! - [`computer`]: the mission computer, a sans-IO state machine (`handle(frame, now)`,
+//!   `poll(now) -> frames`) around the runtime's encoder, a [`brain::Brain`] and setpoints.
+//! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
+//! - [`vehicle`], [`world`]: simulated fixed-wing vehicles with their own, imperfect dynamics,
+//!   their MAVLink face, and the judge that scores the mission on their true positions.
+//! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
+//! - [`tlog`]: the `.tlog` format.
+//! - [`sim`]: the lock-step (or real-time) shell that runs everything in one process. The
+//!   binary adds the two-process split mode (vehicles and companion over UDP, real time).
+//!
+//! Nothing below [`sim`] reads a clock or an OS random source: time and seeds
+//! are passed in.
+
+pub mod brain;
+pub mod computer;
+pub mod link;
+pub mod sim;
+pub mod tlog;
+pub mod vehicle;
+pub mod wire;
+pub mod world;

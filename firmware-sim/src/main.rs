@@ -1,0 +1,295 @@
+//! `firmware-sim`: fly a mission policy as MAVLink over a real transport. See `--help`.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use firmware_sim::brain::{default_model, Homing, PolicyBrain};
+use firmware_sim::link::{Faults, Link, MemoryLink, UdpConn, UdpLink};
+use firmware_sim::sim::{self, Report, RunConfig};
+use firmware_sim::world::Environment;
+use std::path::PathBuf;
+use trainer::scenario::Scenario;
+
+mod split;
+
+#[derive(Parser)]
+#[command(
+    name = "firmware-sim",
+    version,
+    about = "SITL-style MAVLink mission loop: a mission computer flying a policy, two simulated fixed-wing vehicles, UDP or in-memory links, tlog"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly one mission in one process (vehicles and mission computer over a link).
+    Run(RunArgs),
+    /// Fly many seeds and report the mission-complete rate (compare with `trainer eval`).
+    Eval(EvalArgs),
+    /// Split mode, vehicle side: simulate the two vehicles, listen for a companion over UDP.
+    Vehicles(split::VehiclesArgs),
+    /// Split mode, companion side: the mission computer, connecting to `vehicles` over UDP.
+    Companion(split::CompanionArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Transport {
+    /// UDP over 127.0.0.1 through the `mavlink` crate (two sockets in this process).
+    Udp,
+    /// In memory (fastest; supports every fault).
+    Memory,
+}
+
+#[derive(Args, Clone)]
+struct Common {
+    /// Model blob (`trainer export`); default: the shipped policy embedded in the binary.
+    /// `homing` flies the hand-written test brain (ignores threats).
+    #[arg(long)]
+    model: Option<String>,
+    /// Scenario name (`paper-1`..`paper-4`, `random-N`) or a `.toml` scenario file.
+    #[arg(long, default_value = "paper-3")]
+    scenario: String,
+    /// Fraction of packets dropped, both directions (seeded), in [0, 1].
+    #[arg(long, default_value_t = 0.0)]
+    loss: f64,
+    /// Constant wind speed, m/s (direction drawn from the seed).
+    #[arg(long, default_value_t = 0.0)]
+    wind: f32,
+    /// Reported position noise, standard deviation in metres (seeded).
+    #[arg(long, default_value_t = 0.0)]
+    noise: f32,
+    /// Transport between the vehicles and the mission computer.
+    #[arg(long, value_enum, default_value_t = Transport::Udp)]
+    transport: Transport,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Episode seed (start jitter, wind direction, noise, faults).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the mission computer's MAVLink log here (.tlog, written atomically).
+    #[arg(long)]
+    tlog: Option<PathBuf>,
+    /// Print exactly one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Pace the simulation to the wall clock (default: lock-step, as fast as possible).
+    #[arg(long)]
+    realtime: bool,
+    /// Mirror every logged frame to a ground station, e.g. `udpout:127.0.0.1:14550`.
+    #[arg(long)]
+    gcs: Option<String>,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Number of episodes; episode i uses seed `seed + i`.
+    #[arg(long, default_value_t = 20)]
+    episodes: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print exactly one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn faults(loss: f64) -> Result<Faults> {
+    let f = Faults::loss(loss);
+    f.validate().context("--loss")?;
+    Ok(f)
+}
+
+pub(crate) fn load_blob(model: Option<&str>) -> Result<Option<Vec<u8>>> {
+    match model {
+        Some("homing") => Ok(None),
+        Some(path) => {
+            let bytes = std::fs::read(path).with_context(|| format!("reading model {path}"))?;
+            Ok(Some(bytes))
+        }
+        None => Ok(Some(default_model().map_err(anyhow::Error::msg)?.to_vec())),
+    }
+}
+
+fn fly(
+    common: &Common,
+    blob: Option<&[u8]>,
+    cfg: &RunConfig,
+    gcs: Option<&UdpConn>,
+) -> Result<sim::RunResult> {
+    let faults = faults(common.loss)?;
+    let mut link: Box<dyn Link> = match common.transport {
+        Transport::Udp => Box::new(UdpLink::new(faults, cfg.seed)?),
+        Transport::Memory => Box::new(MemoryLink::new(faults, cfg.seed)?),
+    };
+    let r = match blob {
+        Some(b) => {
+            let brain = PolicyBrain::from_bytes(b)
+                .map_err(|e| anyhow::anyhow!("model rejected by the runtime: {e}"))?;
+            sim::run(cfg, brain, link.as_mut(), gcs)?
+        }
+        None => sim::run(cfg, Homing, link.as_mut(), gcs)?,
+    };
+    Ok(r)
+}
+
+fn env(common: &Common, seed: u64) -> Result<Environment> {
+    if !(common.wind.is_finite() && (0.0..=60.0).contains(&common.wind)) {
+        bail!("--wind must be between 0 and 60 m/s, got {}", common.wind);
+    }
+    if !(common.noise.is_finite() && (0.0..=500.0).contains(&common.noise)) {
+        bail!("--noise must be between 0 and 500 m, got {}", common.noise);
+    }
+    Ok(Environment {
+        wind_mps: common.wind,
+        noise_m: common.noise,
+        seed,
+        ..Environment::default()
+    })
+}
+
+fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
+    println!(
+        "firmware-sim: {} seed {} over {} -> {} after {} decisions ({:.1} s simulated in {:.0} ms wall)",
+        r.scenario, r.seed, r.transport, r.outcome, r.steps, r.sim_time_s, r.wall_ms
+    );
+    println!(
+        "  recon exposed {} steps, in ring unexposed {} steps, FL {}",
+        r.exposed_steps,
+        r.ring_steps,
+        r.fl_km
+            .map(|f| format!("{f:.1} km"))
+            .unwrap_or_else(|| "-".into())
+    );
+    println!(
+        "  setpoints sent {}, packets rejected {}, dropped {}, garbage bytes {}",
+        r.setpoints_sent, r.packets_rejected, r.packets_dropped, r.garbage_bytes
+    );
+    println!(
+        "  worst control tick {} us ({} deadline misses of 50 ms), loiter entries {}, vehicle failsafes {}",
+        r.max_tick_us, r.deadline_misses, r.loiter_entries, r.failsafe_events
+    );
+    if let Some(p) = tlog {
+        println!("  tlog: {} ({} records)", p.display(), r.tlog_records);
+    }
+}
+
+fn run(a: RunArgs) -> Result<()> {
+    let scenario = Scenario::resolve(&a.common.scenario)?;
+    let blob = load_blob(a.common.model.as_deref())?;
+    let gcs = match &a.gcs {
+        Some(addr) => {
+            if !addr.starts_with("udpout:") {
+                bail!("--gcs expects udpout:HOST:PORT, got `{addr}`");
+            }
+            Some(
+                mavlink::connect::<mavlink::dialects::common::MavMessage>(addr)
+                    .with_context(|| format!("--gcs {addr}"))?,
+            )
+        }
+        None => None,
+    };
+    let cfg = RunConfig {
+        scenario,
+        seed: a.seed,
+        env: env(&a.common, a.seed)?,
+        realtime: a.realtime,
+    };
+    let r = fly(&a.common, blob.as_deref(), &cfg, gcs.as_ref())?;
+    if let Some(p) = &a.tlog {
+        trainer::write_atomic(p, r.tlog.bytes())
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&r.report)?);
+    } else {
+        print_summary(&r.report, a.tlog.as_ref());
+    }
+    Ok(())
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    if a.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let scenario = Scenario::resolve(&a.common.scenario)?;
+    let blob = load_blob(a.common.model.as_deref())?;
+    let mut outcomes = std::collections::BTreeMap::<String, u64>::new();
+    let (mut steps, mut exposed, mut ring) = (0u64, 0u64, 0u64);
+    let mut max_tick = 0u64;
+    let mut success = 0u64;
+    for i in 0..a.episodes {
+        let seed = a.seed + i;
+        let cfg = RunConfig {
+            scenario: scenario.clone(),
+            seed,
+            env: env(&a.common, seed)?,
+            realtime: false,
+        };
+        let r = fly(&a.common, blob.as_deref(), &cfg, None)?.report;
+        success += u64::from(r.outcome == "success");
+        *outcomes.entry(r.outcome.clone()).or_default() += 1;
+        steps += u64::from(r.steps);
+        exposed += u64::from(r.exposed_steps);
+        ring += u64::from(r.ring_steps);
+        max_tick = max_tick.max(r.max_tick_us);
+    }
+    let n = a.episodes as f64;
+    let pct = |x: u64, of: u64| {
+        if of == 0 {
+            0.0
+        } else {
+            100.0 * x as f64 / of as f64
+        }
+    };
+    let out = serde_json::json!({
+        "scenario": scenario.name,
+        "episodes": a.episodes,
+        "loss": a.common.loss,
+        "wind_mps": a.common.wind,
+        "mcr_pct": 100.0 * success as f64 / n,
+        "rt_pct": pct(exposed, steps),
+        "prc_pct": pct(ring, steps),
+        "mean_steps": steps as f64 / n,
+        "outcomes": outcomes,
+        "max_tick_us": max_tick,
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "firmware-sim eval {} ({} episodes, seeds {}..{}, loss {}, wind {} m/s): MCR {:.1} %, RT {:.2} %, PRC {:.2} %, mean steps {:.1}, worst tick {} us",
+            scenario.name,
+            a.episodes,
+            a.seed,
+            a.seed + a.episodes - 1,
+            a.common.loss,
+            a.common.wind,
+            100.0 * success as f64 / n,
+            pct(exposed, steps),
+            pct(ring, steps),
+            steps as f64 / n,
+            max_tick
+        );
+        for (k, v) in &outcomes {
+            println!("    {k:<18} {v:>6}");
+        }
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Run(a) => run(a),
+        Command::Eval(a) => eval(a),
+        Command::Vehicles(a) => split::vehicles(a),
+        Command::Companion(a) => split::companion(a),
+    }
+}

@@ -1,0 +1,215 @@
+//! The std shell in one process: the vehicles ([`World`]) and the mission computer
+//! ([`MissionComputer`]) exchange MAVLink over a [`Link`] in lock-step control ticks of
+//! [`TICK_US`] (50 ms), as fast as the CPU allows (deterministic) or paced to the wall clock.
+//!
+//! One tick at simulated time `t`:
+//! 1. the vehicles integrate physics to `t`, the judge scores a decision if `t` is a whole
+//!    second, and the vehicles send their frames (events, telemetry, heartbeats);
+//! 2. the link carries them (faults applied) to the mission computer, which decodes, handles
+//!    and polls: that work is the *control tick* whose wall time is `max_tick_us`, and a tick
+//!    slower than [`TICK_US`] is a deadline miss;
+//! 3. the link carries the computer's frames to the vehicles, which take effect from `t`.
+//!
+//! The `.tlog` is the mission computer's view, as MAVProxy would log it: every frame it
+//! received (CRC-valid only) and every frame it sent, stamped with simulated time.
+//! The run ends with the judge's outcome (or after [`runtime::mission::MAX_STEPS`] decisions,
+//! which the judge scores as a timeout).
+
+use crate::brain::Brain;
+use crate::computer::{Briefing, ComputerStats, Config, MissionComputer};
+use crate::link::{Direction, FaultStats, Link, LinkError, UdpConn};
+use crate::tlog::Tlog;
+use crate::wire::decode_datagram;
+use crate::world::{Environment, World};
+use runtime::mission::MAX_STEPS;
+use serde::Serialize;
+use std::time::{Duration, Instant};
+use trainer::scenario::{Scenario, ScenarioError};
+
+/// Control tick (setpoint and telemetry period), µs.
+pub const TICK_US: u64 = 50_000;
+
+/// How a run is set up.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Episode seed (start jitter; also seeds wind, noise and faults).
+    pub seed: u64,
+    /// Wind and noise of the vehicles' world.
+    pub env: Environment,
+    /// Pace ticks to the wall clock instead of running as fast as possible.
+    pub realtime: bool,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// Episode seed.
+    pub seed: u64,
+    /// Transport (`memory` or `udp`).
+    pub transport: String,
+    /// How the judge ended the mission (SPEC outcome name).
+    pub outcome: String,
+    /// Decisions scored by the judge.
+    pub steps: u32,
+    /// Decisions with the recon exposed.
+    pub exposed_steps: u32,
+    /// Decisions with the recon in the ring and unexposed.
+    pub ring_steps: u32,
+    /// Recon path length to first entering the ring, km (null if it never did).
+    pub fl_km: Option<f32>,
+    /// SET_POSITION_TARGET_LOCAL_NED frames the mission computer sent.
+    pub setpoints_sent: u64,
+    /// Frames refused: by the vehicles (wrong source or content) and by the computer
+    /// (unknown sender, bad telemetry), plus CRC-valid frames that did not parse.
+    pub packets_rejected: u64,
+    /// Bytes skipped by the decoders (garbage, corrupted frames).
+    pub garbage_bytes: u64,
+    /// Datagrams dropped by the injected loss (both directions).
+    pub packets_dropped: u64,
+    /// Worst wall time of one control tick of the mission computer, µs.
+    pub max_tick_us: u64,
+    /// Control ticks slower than the 50 ms tick period.
+    pub deadline_misses: u64,
+    /// Times the computer entered the safe loiter.
+    pub loiter_entries: u64,
+    /// Times a vehicle entered its no-setpoint failsafe.
+    pub failsafe_events: u64,
+    /// Simulated time flown, s.
+    pub sim_time_s: f64,
+    /// Wall time of the run, ms.
+    pub wall_ms: f64,
+    /// Records in the tlog.
+    pub tlog_records: u64,
+}
+
+/// Run errors.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The scenario could not produce the episode.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The transport failed.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+}
+
+/// Everything a run leaves behind.
+pub struct RunResult {
+    /// The report.
+    pub report: Report,
+    /// The mission computer's tlog.
+    pub tlog: Tlog,
+    /// The computer's counters.
+    pub computer: ComputerStats,
+    /// Injected faults, (down, up).
+    pub faults: (FaultStats, FaultStats),
+    /// STATUSTEXT lines the computer received.
+    pub events: Vec<String>,
+}
+
+/// Flies one mission: scenario episode `seed`, `brain` on the mission computer, over `link`,
+/// mirroring every logged frame to `gcs` if given.
+pub fn run<B: Brain>(
+    cfg: &RunConfig,
+    brain: B,
+    link: &mut dyn Link,
+    gcs: Option<&UdpConn>,
+) -> Result<RunResult, SimError> {
+    let wall = Instant::now();
+    let ep = cfg.scenario.episode(cfg.seed)?;
+    let mut world = World::new(&ep.state, cfg.seed, cfg.env);
+    let brief = Briefing {
+        target: ep.state.target,
+        threats: ep.state.threats.clone(),
+    };
+    let mut mc = MissionComputer::new(Config::default(), brief, brain);
+    let mut tlog = Tlog::new();
+    let (mut rejected_frames, mut garbage) = (0u64, 0u64);
+    let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
+    let limit_ticks = (u64::from(MAX_STEPS) + 5) * 1_000_000 / TICK_US;
+    let mut now = 0;
+    for k in 0..=limit_ticks {
+        now = k * TICK_US;
+        if cfg.realtime {
+            let due = Duration::from_micros(now);
+            if let Some(wait) = due.checked_sub(wall.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let down = world.poll(now);
+        let arrived = link.carry(Direction::Down, down)?;
+        let tick = Instant::now();
+        let mut logged: Vec<Vec<u8>> = Vec::new();
+        for d in &arrived {
+            let dec = decode_datagram(d);
+            garbage += dec.skipped_bytes as u64;
+            rejected_frames += dec.rejected_frames as u64;
+            for f in &dec.frames {
+                mc.handle(f, now);
+            }
+            logged.extend(dec.frames.into_iter().map(|f| f.bytes));
+        }
+        let up = mc.poll(now);
+        let spent = tick.elapsed();
+        max_tick = max_tick.max(spent);
+        misses += u64::from(spent > Duration::from_micros(TICK_US));
+        logged.extend(up.iter().cloned());
+        for p in &logged {
+            tlog.record(now, p);
+        }
+        if let Some(g) = gcs {
+            // A ground station that is not listening must not stop the mission.
+            let _ = crate::link::send_frames(g, &logged);
+        }
+        let arrived = link.carry(Direction::Up, up)?;
+        for d in &arrived {
+            let dec = decode_datagram(d);
+            garbage += dec.skipped_bytes as u64;
+            rejected_frames += dec.rejected_frames as u64;
+            for f in &dec.frames {
+                world.handle(f, now);
+            }
+        }
+        if world.outcome().is_some() {
+            break;
+        }
+    }
+    let stats = world.stats().clone();
+    let cs = mc.stats();
+    let faults = link.fault_stats();
+    let report = Report {
+        scenario: cfg.scenario.name.clone(),
+        seed: cfg.seed,
+        transport: link.name().to_string(),
+        outcome: stats
+            .outcome
+            .map(|o| o.name().to_string())
+            .unwrap_or_else(|| "unfinished".into()),
+        steps: stats.steps,
+        exposed_steps: stats.exposed_steps,
+        ring_steps: stats.ring_steps,
+        fl_km: stats.fl_km,
+        setpoints_sent: cs.setpoints_sent,
+        packets_rejected: world.rejected() + cs.rejected + rejected_frames,
+        garbage_bytes: garbage,
+        packets_dropped: faults.0.dropped + faults.1.dropped,
+        max_tick_us: max_tick.as_micros() as u64,
+        deadline_misses: misses,
+        loiter_entries: cs.loiter_entries,
+        failsafe_events: world.failsafe_events(),
+        sim_time_s: now as f64 * 1e-6,
+        wall_ms: wall.elapsed().as_secs_f64() * 1e3,
+        tlog_records: tlog.records(),
+    };
+    Ok(RunResult {
+        report,
+        tlog,
+        computer: cs,
+        faults,
+        events: mc.vehicle_events().to_vec(),
+    })
+}

@@ -1,0 +1,313 @@
+//! MAVLink on the wire: the ids and field values of SPEC.md section 9, message builders that
+//! set every field explicitly, MAVLink 2 framing, and a datagram decoder that never panics.
+//!
+//! A datagram is any byte string: one frame, several frames, garbage between frames, a cut
+//! frame. [`decode_datagram`] returns the CRC-valid MAVLink 2 frames it finds (with their exact
+//! bytes, for the tlog) and counts what it had to skip. Frames whose payload does not parse
+//! (an unknown message id, an invalid enum value) and frames with a 32-bit system id (SPEC:
+//! every system id is at most 255) are counted as rejected, never trusted.
+
+use mavlink::dialects::common::{
+    MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavSeverity, MavState, MavType,
+    PositionTargetTypemask, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+};
+use mavlink::{
+    MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
+};
+
+/// The reconnaissance vehicle's system id.
+pub const RECON_SYSID: u8 = 1;
+/// The jammer vehicle's system id.
+pub const JAMMER_SYSID: u8 = 2;
+/// Component id of each vehicle's autopilot (`MAV_COMP_ID_AUTOPILOT1`).
+pub const AUTOPILOT_COMPID: u8 = 1;
+/// The mission computer's system id (it rides on the recon).
+pub const COMPANION_SYSID: u8 = 1;
+/// The mission computer's component id (`MAV_COMP_ID_ONBOARD_COMPUTER`).
+pub const COMPANION_COMPID: u8 = 191;
+/// `type_mask` of every setpoint: position and velocity valid; acceleration, yaw and yaw
+/// rate ignored (ArduPilot's documented pos+vel mask).
+pub const SETPOINT_TYPE_MASK: u16 = 0x0DC0;
+/// `MAVLINK_VERSION` field of HEARTBEAT.
+pub const MAVLINK_VERSION_FIELD: u8 = 3;
+
+/// One decoded frame: who sent it, what it says, and its exact bytes.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Sender system/component and sequence.
+    pub header: MavHeader,
+    /// The message.
+    pub msg: MavMessage,
+    /// The frame as it was on the wire (MAVLink 2, CRC-valid).
+    pub bytes: Vec<u8>,
+}
+
+/// What [`decode_datagram`] found in one datagram.
+#[derive(Clone, Debug, Default)]
+pub struct Decoded {
+    /// CRC-valid, parsed frames in order.
+    pub frames: Vec<Frame>,
+    /// Bytes that belonged to no valid frame (garbage, corrupted or cut frames).
+    pub skipped_bytes: usize,
+    /// CRC-valid frames that were refused: unknown id, bad payload, 32-bit system id.
+    pub rejected_frames: usize,
+}
+
+/// Encodes one MAVLink 2 frame (unsigned, no flags).
+pub fn encode(header: MavHeader, msg: &MavMessage) -> Vec<u8> {
+    let mut raw = MAVLinkV2MessageRaw::new();
+    raw.serialize_message(header, msg);
+    raw.raw_bytes().to_vec()
+}
+
+/// A header from this sender with this sequence number.
+pub fn header(system_id: u8, component_id: u8, sequence: u8) -> MavHeader {
+    MavHeader {
+        system_id: u32::from(system_id),
+        component_id,
+        sequence,
+    }
+}
+
+/// Decodes every CRC-valid MAVLink 2 frame in `bytes`. Never panics, whatever the input.
+pub fn decode_datagram(bytes: &[u8]) -> Decoded {
+    let mut out = Decoded::default();
+    let mut reader = MavlinkReader::new(bytes);
+    let mut used = 0usize;
+    loop {
+        // A read error on a byte slice can only be its end: stop there.
+        let Ok(raw) = reader.read_raw_message::<MavMessage>(MavlinkVersion::V2) else {
+            break;
+        };
+        let frame_bytes = raw_bytes(&raw);
+        used += frame_bytes.len();
+        if raw.system_id() > 255 {
+            out.rejected_frames += 1;
+            continue;
+        }
+        match MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload()) {
+            Ok(msg) => out.frames.push(Frame {
+                header: MavHeader {
+                    system_id: raw.system_id(),
+                    component_id: raw.component_id(),
+                    sequence: raw.sequence(),
+                },
+                msg,
+                bytes: frame_bytes.to_vec(),
+            }),
+            Err(_) => out.rejected_frames += 1,
+        }
+    }
+    out.skipped_bytes = bytes.len().saturating_sub(used);
+    out
+}
+
+/// The exact bytes of a raw frame of either version.
+pub fn raw_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
+    match raw {
+        MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
+        MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
+    }
+}
+
+/// The sender of a frame as `(system, component)`, or `None` for an id above 255.
+pub fn source(h: &MavHeader) -> Option<(u8, u8)> {
+    u8::try_from(h.system_id).ok().map(|s| (s, h.component_id))
+}
+
+/// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.
+pub fn companion_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: MAVLINK_VERSION_FIELD,
+    })
+}
+
+/// A vehicle's HEARTBEAT: a fixed-wing under a generic autopilot, armed, guided.
+pub fn vehicle_heartbeat(failsafe: bool) -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_FIXED_WING,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+            | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED,
+        system_status: if failsafe {
+            MavState::MAV_STATE_CRITICAL
+        } else {
+            MavState::MAV_STATE_ACTIVE
+        },
+        mavlink_version: MAVLINK_VERSION_FIELD,
+    })
+}
+
+/// A position + velocity setpoint in local NED, every field set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SetpointFields {
+    /// Time since the mission computer booted, ms.
+    pub time_boot_ms: u32,
+    /// Addressed vehicle.
+    pub target_system: u8,
+    /// North, east, down, m.
+    pub pos_ned_m: [f32; 3],
+    /// North, east, down velocity, m/s.
+    pub vel_ned_mps: [f32; 3],
+}
+
+/// SET_POSITION_TARGET_LOCAL_NED with frame MAV_FRAME_LOCAL_NED and type_mask 0x0DC0.
+pub fn setpoint(f: SetpointFields) -> MavMessage {
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms: f.time_boot_ms,
+        x: f.pos_ned_m[0],
+        y: f.pos_ned_m[1],
+        z: f.pos_ned_m[2],
+        vx: f.vel_ned_mps[0],
+        vy: f.vel_ned_mps[1],
+        vz: f.vel_ned_mps[2],
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.0,
+        yaw_rate: 0.0,
+        type_mask: PositionTargetTypemask::from_bits_retain(SETPOINT_TYPE_MASK),
+        target_system: f.target_system,
+        target_component: AUTOPILOT_COMPID,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+    })
+}
+
+/// LOCAL_POSITION_NED, every field set.
+pub fn local_position(time_boot_ms: u32, pos_ned_m: [f32; 3], vel_ned_mps: [f32; 3]) -> MavMessage {
+    MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms,
+        x: pos_ned_m[0],
+        y: pos_ned_m[1],
+        z: pos_ned_m[2],
+        vx: vel_ned_mps[0],
+        vy: vel_ned_mps[1],
+        vz: vel_ned_mps[2],
+    })
+}
+
+/// STATUSTEXT, truncated to the field's 50 bytes (at a character boundary).
+pub fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    let mut end = text.len().min(50);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: text[..end].into(),
+    })
+}
+
+/// The text of a STATUSTEXT (up to its first NUL), lossy.
+pub fn statustext_str(d: &STATUSTEXT_DATA) -> String {
+    let bytes: &[u8] = &d.text[..];
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn sp() -> MavMessage {
+        setpoint(SetpointFields {
+            time_boot_ms: 1234,
+            target_system: 2,
+            pos_ned_m: [20_200.0, 10_000.0, -5000.0],
+            vel_ned_mps: [200.0, 0.0, 0.0],
+        })
+    }
+
+    #[test]
+    fn setpoint_sets_frame_and_mask_explicitly() {
+        let MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) = sp() else {
+            unreachable!()
+        };
+        assert_eq!(d.type_mask.bits(), 3520);
+        assert_eq!(d.coordinate_frame as u32, 1);
+        assert_eq!((d.target_system, d.target_component), (2, 1));
+    }
+
+    #[test]
+    fn a_frame_round_trips_with_its_header() {
+        let bytes = encode(header(1, 191, 7), &sp());
+        assert_eq!(bytes[0], 0xFD, "MAVLink 2 marker");
+        let d = decode_datagram(&bytes);
+        assert_eq!(
+            (d.frames.len(), d.skipped_bytes, d.rejected_frames),
+            (1, 0, 0)
+        );
+        let f = &d.frames[0];
+        assert_eq!(source(&f.header), Some((1, 191)));
+        assert_eq!(f.header.sequence, 7);
+        assert_eq!(f.bytes, bytes);
+        assert_eq!(f.msg, sp());
+    }
+
+    #[test]
+    fn garbage_between_frames_is_skipped_and_counted() {
+        let a = encode(
+            header(1, 1, 0),
+            &local_position(5, [1.0, 2.0, -5000.0], [3.0, 4.0, 0.0]),
+        );
+        let b = encode(header(2, 1, 0), &vehicle_heartbeat(false));
+        let mut bytes = vec![0xFD, 0x00, 0x13, 0x37];
+        bytes.extend_from_slice(&a);
+        bytes.extend_from_slice(b"\xfe\xfdnoise");
+        bytes.extend_from_slice(&b);
+        let d = decode_datagram(&bytes);
+        assert_eq!(d.frames.len(), 2);
+        assert_eq!(d.skipped_bytes, 4 + 7);
+    }
+
+    #[test]
+    fn every_single_bit_flip_is_caught_or_harmless() {
+        let good = encode(header(1, 191, 3), &sp());
+        for i in 0..good.len() * 8 {
+            let mut bad = good.clone();
+            bad[i / 8] ^= 1 << (i % 8);
+            let d = decode_datagram(&bad);
+            // A flip may only survive by landing in a field the CRC does not cover: none.
+            assert!(d.frames.is_empty(), "bit {i} flipped and still decoded");
+        }
+    }
+
+    #[test]
+    fn statustext_truncates_at_fifty_bytes() {
+        let MavMessage::STATUSTEXT(d) = statustext(MavSeverity::MAV_SEVERITY_INFO, &"é".repeat(40))
+        else {
+            unreachable!()
+        };
+        assert_eq!(statustext_str(&d).len(), 50);
+    }
+
+    proptest! {
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
+            let d = decode_datagram(&bytes);
+            prop_assert!(d.skipped_bytes <= bytes.len());
+        }
+
+        #[test]
+        fn frames_survive_arbitrary_surrounding_garbage(
+            pre in proptest::collection::vec(any::<u8>(), 0..64),
+            post in proptest::collection::vec(any::<u8>(), 0..64),
+        ) {
+            let frame = encode(header(1, 191, 9), &sp());
+            let mut bytes = pre.clone();
+            bytes.extend_from_slice(&frame);
+            bytes.extend_from_slice(&post);
+            let d = decode_datagram(&bytes);
+            prop_assert!(d.frames.iter().any(|f| f.bytes == frame));
+        }
+    }
+}

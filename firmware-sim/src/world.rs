@@ -1,0 +1,252 @@
+//! The vehicles' side: two simulated fixed-wing vehicles, the environment (wind, sensor noise)
+//! and the judge. Sans-IO: [`World::handle`] takes received frames, [`World::poll`] advances
+//! physics to `now` and returns the frames the vehicles send.
+//!
+//! # The judge (ground truth)
+//!
+//! Once per decision period (at `k * 1 s`) the judge copies the vehicles' *true* positions,
+//! course and airspeed into its own [`MissionState`] and applies the runtime's mission rules
+//! with [`MissionState::after_move`]: exactly one decision counted, the same exposure, track,
+//! dwell and outcome order as in training. Metrics are recorded with the trainer's own
+//! [`EpisodeStats::record`], so `steps`, `exposed_steps`, `ring_steps` and `fl_km` have the
+//! trainer's definitions. The mission computer never sees the judge; it has only telemetry.
+//!
+//! The vehicles announce the judge's events in STATUSTEXT: recon exposure starting and ending
+//! (system 1), suppression of each threat starting and ending (system 2, the jammer), dwell
+//! complete and the outcome (system 1).
+
+use crate::vehicle::{Airframe, Outgoing, Vehicle};
+use crate::wire::Frame;
+use mavlink::dialects::common::MavSeverity;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
+use runtime::{Suppression, Vec2};
+use trainer::metrics::EpisodeStats;
+
+/// Environment options of the simulated vehicles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Environment {
+    /// Constant wind speed, m/s (direction drawn from the seed).
+    pub wind_mps: f32,
+    /// Standard deviation of the reported position noise, m (east and north independently).
+    pub noise_m: f32,
+    /// Seed of the wind direction and noise.
+    pub seed: u64,
+    /// Telemetry period (20 Hz).
+    pub telemetry_us: u64,
+    /// Decision period of the judge (1 s).
+    pub decision_us: u64,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Environment {
+            wind_mps: 0.0,
+            noise_m: 0.0,
+            seed: 0,
+            telemetry_us: 50_000,
+            decision_us: 1_000_000,
+        }
+    }
+}
+
+/// The two vehicles, the environment and the judge.
+pub struct World {
+    /// Recon (system 1) and jammer (system 2).
+    pub vehicles: [Vehicle; 2],
+    judge: MissionState,
+    stats: EpisodeStats,
+    env: Environment,
+    wind: Vec2,
+    rng: ChaCha8Rng,
+    last_us: u64,
+    next_decision_us: u64,
+    next_telemetry_us: u64,
+    next_heartbeat_us: u64,
+    prev_exposed: bool,
+    prev_suppression: Suppression,
+    failsafe_events: u64,
+}
+
+impl World {
+    /// Vehicles at the start of `start` (positions, headings, speeds) at time 0.
+    pub fn new(start: &MissionState, seed: u64, env: Environment) -> World {
+        let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x5eed_0f_f1e1d);
+        let dir: f32 = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
+        let wind = Vec2::from_heading(dir) * env.wind_mps;
+        let air = |u: &runtime::Uav| Airframe {
+            pos: u.pos,
+            psi: u.psi,
+            airspeed_mps: u.speed_mps,
+            turn_rate: 0.0,
+        };
+        World {
+            vehicles: [
+                Vehicle::new(crate::wire::RECON_SYSID, air(&start.recon), 0),
+                Vehicle::new(crate::wire::JAMMER_SYSID, air(&start.jammer), 0),
+            ],
+            stats: EpisodeStats::start(seed, start),
+            prev_suppression: start.suppression,
+            judge: start.clone(),
+            env,
+            wind,
+            rng,
+            last_us: 0,
+            next_decision_us: env.decision_us,
+            next_telemetry_us: 0,
+            next_heartbeat_us: 0,
+            prev_exposed: false,
+            failsafe_events: 0,
+        }
+    }
+
+    /// The judge's statistics so far (trainer definitions).
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+
+    /// The judge's mission state (true positions at the last decision).
+    pub fn judge(&self) -> &MissionState {
+        &self.judge
+    }
+
+    /// How the mission ended, once it has.
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.stats.outcome
+    }
+
+    /// The wind, m/s (east, north).
+    pub fn wind(&self) -> Vec2 {
+        self.wind
+    }
+
+    /// Times a vehicle entered its no-setpoint failsafe.
+    pub fn failsafe_events(&self) -> u64 {
+        self.failsafe_events
+    }
+
+    /// Frames refused by the vehicles.
+    pub fn rejected(&self) -> u64 {
+        self.vehicles.iter().map(|v| v.rejected).sum()
+    }
+
+    /// Delivers a received frame to both vehicles (each keeps what is addressed to it).
+    pub fn handle(&mut self, f: &Frame, now_us: u64) {
+        for v in &mut self.vehicles {
+            v.handle(f, now_us);
+        }
+    }
+
+    fn gauss(&mut self) -> f32 {
+        // Box-Muller from the seeded stream.
+        let u1: f32 = self.rng.gen_range(f32::EPSILON..1.0);
+        let u2: f32 = self.rng.gen_range(0.0..1.0);
+        (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    }
+
+    fn judge_decision(&mut self, out: &mut Vec<Outgoing>) {
+        let before = self.judge.recon.pos;
+        for (slot, v) in self.vehicles.iter().enumerate() {
+            let vel = v.air.ground_velocity(self.wind);
+            let u = runtime::Uav {
+                pos: v.air.pos,
+                psi: vel.heading(),
+                speed_mps: v.air.airspeed_mps,
+            };
+            if slot == 0 {
+                self.judge.recon = u;
+            } else {
+                self.judge.jammer = u;
+            }
+        }
+        let ev = self.judge.after_move();
+        self.stats.record(before, &self.judge, &ev, 0.0, RING_KM);
+        let step = self.judge.step;
+        let [recon, jammer] = &mut self.vehicles;
+        if ev.recon_exposed != self.prev_exposed {
+            out.push(if ev.recon_exposed {
+                recon.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("EXPOSED step {step} track {}/5", self.judge.recon_track),
+                )
+            } else {
+                recon.text(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    &format!("clear step {step}"),
+                )
+            });
+            self.prev_exposed = ev.recon_exposed;
+        }
+        for i in 0..self.judge.threats.all().len() {
+            let (was, is) = (self.prev_suppression.is(i), ev.suppression.is(i));
+            if was != is {
+                let name = if i == 0 {
+                    "SAM".to_string()
+                } else {
+                    format!("radar {i}")
+                };
+                let what = if is { "SUPPRESSED" } else { "released" };
+                out.push(jammer.text(
+                    MavSeverity::MAV_SEVERITY_INFO,
+                    &format!("{name} {what} step {step}"),
+                ));
+            }
+        }
+        self.prev_suppression = ev.suppression;
+        if ev.dwelled && self.judge.dwell == DWELL_STEPS {
+            out.push(recon.text(
+                MavSeverity::MAV_SEVERITY_NOTICE,
+                &format!("DWELL COMPLETE step {step}"),
+            ));
+        }
+        if let Some(o) = ev.outcome {
+            let sev = if o == Outcome::Success {
+                MavSeverity::MAV_SEVERITY_NOTICE
+            } else {
+                MavSeverity::MAV_SEVERITY_CRITICAL
+            };
+            out.push(recon.text(sev, &format!("MISSION END {} step {step}", o.name())));
+        }
+    }
+
+    /// Advances to `now_us` (a multiple of the telemetry period in lock-step) and returns the
+    /// frames the vehicles send: failsafe notices, the judge's events at a decision,
+    /// telemetry, heartbeats. Does nothing once the mission has ended.
+    pub fn poll(&mut self, now_us: u64) -> Vec<Outgoing> {
+        let mut out = Vec::new();
+        if self.outcome().is_some() {
+            return out;
+        }
+        let from = self.last_us;
+        for v in &mut self.vehicles {
+            let was = v.in_failsafe();
+            out.extend(v.advance(from, now_us, self.wind));
+            self.failsafe_events += u64::from(!was && v.in_failsafe());
+        }
+        self.last_us = now_us;
+        if now_us >= self.next_decision_us {
+            self.judge_decision(&mut out);
+            self.next_decision_us += self.env.decision_us;
+        }
+        if now_us >= self.next_telemetry_us {
+            for slot in 0..2 {
+                let noise = if self.env.noise_m > 0.0 {
+                    Vec2::new(self.gauss(), self.gauss()) * self.env.noise_m
+                } else {
+                    Vec2::new(0.0, 0.0)
+                };
+                let wind = self.wind;
+                out.push(self.vehicles[slot].telemetry(now_us, wind, noise));
+            }
+            self.next_telemetry_us += self.env.telemetry_us;
+        }
+        if now_us >= self.next_heartbeat_us {
+            for v in &mut self.vehicles {
+                out.push(v.heartbeat());
+            }
+            self.next_heartbeat_us += 1_000_000;
+        }
+        out
+    }
+}
