@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+"""Interop check of a firmware-sim .tlog with pymavlink, an independent MAVLink decoder.
+
+    tools/tlog_check.py FILE.tlog [--report RUN.json] [--json]
+
+Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
+  - no bad packets (pymavlink's BAD_DATA) and every packet is MAVLink 2;
+  - every expected message type is present: HEARTBEAT, LOCAL_POSITION_NED,
+    SET_POSITION_TARGET_LOCAL_NED, STATUSTEXT;
+  - fields within range (SPEC.md section 9): senders and ids, the mission computer's
+    heartbeat type/autopilot, setpoint frame 1 and type_mask 3520, finite values inside
+    the envelope, altitude 5000 m, timestamps from 2026-01-01 on and never going back;
+  - setpoint rate >= 10 Hz to each vehicle (1 and 2), telemetry >= 10 Hz from each;
+  - with --report (the JSON of `firmware-sim run --json`): the tlog agrees with the report
+    (setpoints sent, outcome and decision count of the MISSION END STATUSTEXT).
+Exits 0 when every check passes, 1 otherwise (2 for unusable input), listing the failures.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+from collections import Counter, defaultdict
+
+EPOCH_2026 = 1767225600.0
+MAP_M = 100_000.0
+MARGIN_M = 20_000.0
+EXPECTED = ["HEARTBEAT", "LOCAL_POSITION_NED", "SET_POSITION_TARGET_LOCAL_NED", "STATUSTEXT"]
+COMPANION = (1, 191)
+VEHICLES = {(1, 1), (2, 1)}
+
+
+def finite(*xs):
+    return all(isinstance(x, (int, float)) and math.isfinite(x) for x in xs)
+
+
+def rate_hz(times):
+    if len(times) < 2 or times[-1] <= times[0]:
+        return 0.0
+    return (len(times) - 1) / (times[-1] - times[0])
+
+
+def structure(path):
+    """Walks the records: 8-byte big-endian timestamp, then one MAVLink 2 packet."""
+    with open(path, "rb") as f:
+        b = f.read()
+    i = n = 0
+    while i < len(b):
+        p = i + 8
+        if p + 3 > len(b) or b[p] != 0xFD:
+            return n, f"record {n} at byte {i}: no MAVLink 2 packet after the timestamp"
+        ln = 10 + b[p + 1] + 2 + (13 if b[p + 2] & 1 else 0)
+        if p + ln > len(b):
+            return n, f"record {n} at byte {i}: truncated"
+        i, n = p + ln, n + 1
+    return n, None
+
+
+def check(path, report=None):
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil  # noqa: E402 (after MAVLINK20 is set)
+
+    failures = []
+    counts = Counter()
+    setpoint_times = defaultdict(list)
+    telemetry_times = defaultdict(list)
+    end_texts = []
+    bad = 0
+    last_t = None
+    first_t = None
+
+    def fail(msg):
+        if len(failures) < 50:
+            failures.append(msg)
+
+    conn = mavutil.mavlink_connection(path, dialect="common")
+    while True:
+        m = conn.recv_match()
+        if m is None:
+            break
+        t = m.get_type()
+        if t == "BAD_DATA":
+            bad += 1
+            continue
+        counts[t] += 1
+        ts = getattr(m, "_timestamp", None)
+        if ts is None or not finite(ts) or ts < EPOCH_2026:
+            fail(f"{t}: timestamp {ts} before 2026-01-01")
+        elif last_t is not None and ts < last_t:
+            fail(f"{t}: timestamp goes back from {last_t} to {ts}")
+        if ts is not None:
+            last_t = ts
+            first_t = ts if first_t is None else first_t
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        if src[0] > 255:
+            fail(f"{t}: system id {src[0]} > 255")
+        if t == "HEARTBEAT":
+            if src == COMPANION:
+                if m.type != 18 or m.autopilot != 8:
+                    fail(f"companion HEARTBEAT type {m.type} autopilot {m.autopilot}, want 18/8")
+            elif src not in VEHICLES:
+                fail(f"HEARTBEAT from unexpected sender {src}")
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            if src != COMPANION:
+                fail(f"setpoint from {src}, not the mission computer")
+            if m.coordinate_frame != 1 or m.type_mask != 3520:
+                fail(f"setpoint frame {m.coordinate_frame} type_mask {m.type_mask}, want 1/3520")
+            if m.target_system not in (1, 2) or m.target_component != 1:
+                fail(f"setpoint to {m.target_system}/{m.target_component}")
+            vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+            speed = math.hypot(m.vx, m.vy) if finite(m.vx, m.vy) else float("nan")
+            if not finite(*vals):
+                fail(f"non-finite setpoint {vals}")
+            elif not (-MARGIN_M < m.x < MAP_M + MARGIN_M and -MARGIN_M < m.y < MAP_M + MARGIN_M):
+                fail(f"setpoint position ({m.x}, {m.y}) outside the map + 20 km")
+            elif m.z != -5000.0 or m.vz != 0.0:
+                fail(f"setpoint altitude {m.z} / vz {m.vz}")
+            elif not (speed == 0.0 or 49.99 <= speed <= 200.01):
+                fail(f"setpoint speed {speed:.2f} m/s outside 0 or [50, 200]")
+            setpoint_times[m.target_system].append(ts)
+        elif t == "LOCAL_POSITION_NED":
+            if src not in VEHICLES:
+                fail(f"LOCAL_POSITION_NED from unexpected sender {src}")
+            vals = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+            if not finite(*vals):
+                fail(f"non-finite telemetry {vals}")
+            elif m.z != -5000.0 or math.hypot(m.vx, m.vy) > 300.0:
+                fail(f"telemetry altitude {m.z} or speed {math.hypot(m.vx, m.vy):.1f}")
+            telemetry_times[src[0]].append(ts)
+        elif t == "STATUSTEXT":
+            text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
+            if text.startswith("MISSION END"):
+                end_texts.append(text)
+
+    if bad:
+        fail(f"{bad} bad packets")
+    records, broken = structure(path)
+    if broken:
+        fail(f"tlog structure: {broken}")
+    elif records != sum(counts.values()):
+        fail(f"{records} records but pymavlink decoded {sum(counts.values())} messages")
+    for t in EXPECTED:
+        if counts[t] == 0:
+            fail(f"no {t}")
+    rates = {}
+    for sysid in (1, 2):
+        r = rate_hz(setpoint_times[sysid])
+        rates[f"setpoint_hz_{sysid}"] = round(r, 3)
+        if r < 10.0:
+            fail(f"setpoint rate to vehicle {sysid}: {r:.2f} Hz < 10 Hz")
+        r = rate_hz(telemetry_times[sysid])
+        rates[f"telemetry_hz_{sysid}"] = round(r, 3)
+        if r < 10.0:
+            fail(f"telemetry rate from vehicle {sysid}: {r:.2f} Hz < 10 Hz")
+
+    summary = {
+        "file": path,
+        "messages": dict(counts),
+        "bad_packets": bad,
+        "duration_s": round((last_t or 0) - (first_t or 0), 3),
+        **rates,
+        "mission_end": end_texts[-1] if end_texts else None,
+    }
+    if report is not None:
+        sent = counts["SET_POSITION_TARGET_LOCAL_NED"]
+        if report.get("setpoints_sent") != sent:
+            fail(f"report setpoints_sent {report.get('setpoints_sent')} != tlog {sent}")
+        if not end_texts:
+            fail("no MISSION END STATUSTEXT to compare with the report")
+        else:
+            words = end_texts[-1].split()
+            # "MISSION END <outcome> step <n>"
+            if len(words) < 5 or words[2] != report.get("outcome") or words[4] != str(report.get("steps")):
+                fail(f"tlog says `{end_texts[-1]}`, report says {report.get('outcome')} after {report.get('steps')}")
+    return failures, summary
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("tlog")
+    ap.add_argument("--report", help="JSON report of `firmware-sim run --json` to compare with")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    a = ap.parse_args()
+    if not os.path.isfile(a.tlog) or os.path.getsize(a.tlog) == 0:
+        print(f"tlog_check: {a.tlog}: no such file or empty", file=sys.stderr)
+        return 2
+    report = None
+    if a.report:
+        try:
+            with open(a.report) as f:
+                report = json.load(f)
+        except (OSError, ValueError) as e:
+            print(f"tlog_check: --report {a.report}: {e}", file=sys.stderr)
+            return 2
+    try:
+        failures, summary = check(a.tlog, report)
+    except Exception as e:  # pymavlink raising on input it cannot read is a failure too
+        print(f"tlog_check: {a.tlog}: pymavlink failed: {e!r}", file=sys.stderr)
+        return 1
+    summary["ok"] = not failures
+    summary["failures"] = failures
+    if a.json:
+        print(json.dumps(summary))
+    else:
+        print(f"tlog_check: {a.tlog}: {sum(summary['messages'].values())} messages {summary['messages']}, "
+              f"{summary['duration_s']} s, setpoints {summary['setpoint_hz_1']}/{summary['setpoint_hz_2']} Hz, "
+              f"telemetry {summary['telemetry_hz_1']}/{summary['telemetry_hz_2']} Hz; {summary['mission_end']}")
+        for f in failures:
+            print(f"  FAIL {f}")
+        print("tlog_check: OK" if not failures else f"tlog_check: {len(failures)} failure(s)")
+    return 0 if not failures else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
