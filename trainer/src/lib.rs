@@ -12,6 +12,7 @@
 //! It does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (that is
 //! `runtime`).
 
+pub mod baselines;
 pub mod checkpoint;
 pub mod env;
 pub mod eval;

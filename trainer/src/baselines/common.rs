@@ -1,0 +1,595 @@
+//! The baselines' entry point ([`train`]), their configs, and what every run writes.
+//!
+//! A run writes into its output directory the same files as a PPO run: `config.toml` (every
+//! value used, the run's algorithm, training set, budget and seed included), `curve.csv`
+//! (the learning curve), `last.ckpt` (the current policy, rewritten during training) and
+//! `policy.ckpt` (the final policy), both loadable with
+//! [`crate::checkpoint::load_policy`].
+//!
+//! The learning curve is the paper's Fig. 6 quantity: the mean return (unscaled) of the last
+//! `curve_window` *training* episodes, recorded every `curve_every` environment steps.
+//!
+//! `policy.ckpt` is chosen as PPO chooses it: every `eval_every` environment steps (and at
+//! the end) the deterministic policy flies `eval_episodes` episodes of every training
+//! scenario on the validation seeds [`crate::ppo::EVAL_SEED_BASE`]`..` (disjoint from the
+//! training seeds and from the reported evaluation's `0..999`); the best mean MCR (ties: best
+//! mean return) is kept. `last.ckpt` holds the current policy only (the baselines do not
+//! resume).
+
+use super::rollout::Finished;
+use super::{a2c, td3, trpo};
+use crate::checkpoint::PolicySnapshot;
+use crate::eval::evaluate;
+use crate::metrics::Summary;
+use crate::pilot::Pilot;
+use crate::ppo::{MeanPilot, EVAL_SEED_BASE};
+use crate::reward::RewardConfig;
+use crate::scenario::{Scenario, ScenarioError};
+use indicatif::ProgressBar;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// A baseline algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// Advantage actor-critic (synchronous, n-step).
+    A2c,
+    /// Trust-region policy optimisation.
+    Trpo,
+    /// Twin delayed deep deterministic policy gradient.
+    Td3,
+}
+
+impl Algo {
+    /// Every baseline.
+    pub const ALL: [Algo; 3] = [Algo::A2c, Algo::Trpo, Algo::Td3];
+
+    /// The lower-case name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::A2c => "a2c",
+            Algo::Trpo => "trpo",
+            Algo::Td3 => "td3",
+        }
+    }
+
+    /// Parses `a2c`, `trpo` or `td3`.
+    pub fn parse(s: &str) -> Result<Algo, BaselineError> {
+        Algo::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| BaselineError::UnknownAlgo(s.to_string()))
+    }
+}
+
+/// Settings every baseline shares (the `[common]` table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommonConfig {
+    /// Record a learning-curve point every this many environment steps.
+    pub curve_every: u64,
+    /// Training episodes in the curve's moving window.
+    pub curve_window: usize,
+    /// Rewrite `last.ckpt` and `curve.csv` every this many environment steps.
+    pub checkpoint_every: u64,
+    /// Validate the deterministic policy every this many environment steps (PPO: every 10
+    /// updates of 2048 steps).
+    pub eval_every: u64,
+    /// Validation episodes per training scenario (PPO's 50).
+    pub eval_episodes: usize,
+}
+
+impl Default for CommonConfig {
+    fn default() -> Self {
+        CommonConfig {
+            curve_every: 2048,
+            curve_window: 100,
+            checkpoint_every: 100_000,
+            eval_every: 20_480,
+            eval_episodes: 50,
+        }
+    }
+}
+
+/// A whole baseline config file: `[common]`, `[a2c]`, `[trpo]`, `[td3]` and `[reward]`.
+/// Unknown keys are errors; missing keys take the documented defaults.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaselineConfig {
+    /// Shared settings.
+    pub common: CommonConfig,
+    /// A2C hyperparameters.
+    pub a2c: a2c::A2cConfig,
+    /// TRPO hyperparameters.
+    pub trpo: trpo::TrpoConfig,
+    /// TD3 hyperparameters.
+    pub td3: td3::Td3Config,
+    /// Reward constants (the same table as PPO's).
+    pub reward: RewardConfig,
+}
+
+impl BaselineConfig {
+    /// Parses and validates a TOML config.
+    pub fn from_toml_str(text: &str) -> Result<BaselineConfig, BaselineError> {
+        let c: BaselineConfig =
+            toml::from_str(text).map_err(|e| BaselineError::Config(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Reads and validates a TOML config file.
+    pub fn from_file(path: &Path) -> Result<BaselineConfig, BaselineError> {
+        let text = std::fs::read_to_string(path).map_err(|source| BaselineError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text)
+            .map_err(|e| BaselineError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), BaselineError> {
+        let c = &self.common;
+        if c.curve_every == 0 {
+            return Err(invalid("common.curve_every", c.curve_every, "must be >= 1"));
+        }
+        if c.curve_window == 0 {
+            return Err(invalid(
+                "common.curve_window",
+                c.curve_window,
+                "must be >= 1",
+            ));
+        }
+        if c.checkpoint_every == 0 {
+            return Err(invalid(
+                "common.checkpoint_every",
+                c.checkpoint_every,
+                "must be >= 1",
+            ));
+        }
+        if c.eval_every == 0 {
+            return Err(invalid("common.eval_every", c.eval_every, "must be >= 1"));
+        }
+        if c.eval_episodes == 0 || c.eval_episodes > 100_000 {
+            return Err(invalid(
+                "common.eval_episodes",
+                c.eval_episodes,
+                "must be 1..=100000",
+            ));
+        }
+        self.a2c.validate()?;
+        self.trpo.validate()?;
+        self.td3.validate()
+    }
+}
+
+/// What to train.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spec {
+    /// The algorithm.
+    pub algo: Algo,
+    /// Training scenarios as `--scenario` takes them (e.g. `mix:random-1..4`).
+    pub scenarios: String,
+    /// Environment-step budget (rounded up to whole updates).
+    pub steps: u64,
+    /// The one seed of every random source of the run.
+    pub seed: u64,
+    /// Hyperparameters and reward.
+    pub config: BaselineConfig,
+}
+
+#[derive(Serialize)]
+struct SavedConfig<'a> {
+    algo: &'static str,
+    scenarios: &'a str,
+    steps: u64,
+    seed: u64,
+    #[serde(flatten)]
+    config: &'a BaselineConfig,
+}
+
+impl Spec {
+    /// The spec as TOML: the run's algorithm, set, budget and seed, then every table.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&SavedConfig {
+            algo: self.algo.name(),
+            scenarios: &self.scenarios,
+            steps: self.steps,
+            seed: self.seed,
+            config: &self.config,
+        })
+        .unwrap_or_else(|e| format!("# unserialisable config: {e}\n"))
+    }
+}
+
+/// Why a baseline run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BaselineError {
+    /// Not `a2c`, `trpo` or `td3`.
+    #[error("unknown algorithm `{0}`: expected a2c, trpo or td3")]
+    UnknownAlgo(String),
+    /// TOML syntax, unknown key or wrong type.
+    #[error("baseline config: {0}")]
+    Config(String),
+    /// A value outside its allowed range.
+    #[error("baseline config: `{field}` = {value}: {why}")]
+    Invalid {
+        /// The key.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        why: &'static str,
+    },
+    /// A scenario could not be had.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Writing an output failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The parameters became non-finite.
+    #[error("{algo}: training diverged (non-finite parameters) after {steps} steps")]
+    Diverged {
+        /// Algorithm name.
+        algo: &'static str,
+        /// Steps done.
+        steps: u64,
+    },
+}
+
+pub(crate) fn invalid(
+    field: &'static str,
+    value: impl std::fmt::Display,
+    why: &'static str,
+) -> BaselineError {
+    BaselineError::Invalid {
+        field,
+        value: value.to_string(),
+        why,
+    }
+}
+
+/// One learning-curve point.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CurvePoint {
+    /// Environment steps so far.
+    pub steps: u64,
+    /// Training episodes finished so far.
+    pub episodes: u64,
+    /// Mean unscaled return of the last `curve_window` training episodes.
+    pub mean_return: f64,
+    /// % of those episodes that succeeded.
+    pub success_pct: f64,
+}
+
+/// The curve as CSV: `steps,episodes,mean_return,success_pct`.
+pub fn curve_csv(points: &[CurvePoint]) -> String {
+    let mut s = String::from("steps,episodes,mean_return,success_pct\n");
+    for p in points {
+        let _ = writeln!(
+            s,
+            "{},{},{:.6},{:.2}",
+            p.steps, p.episodes, p.mean_return, p.success_pct
+        );
+    }
+    s
+}
+
+/// What a finished run returns (its files are in the output directory).
+#[derive(Clone, Debug)]
+pub struct TrainReport {
+    /// The algorithm.
+    pub algo: Algo,
+    /// The seed.
+    pub seed: u64,
+    /// Environment steps done.
+    pub steps: u64,
+    /// Training episodes finished.
+    pub episodes: u64,
+    /// The learning curve.
+    pub curve: Vec<CurvePoint>,
+    /// The best validation (the policy saved as `policy.ckpt`).
+    pub best: Option<Best>,
+    /// The final policy (also in `last.ckpt`).
+    pub last: PolicySnapshot,
+}
+
+/// The best validation so far.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Best {
+    /// Mean MCR % over the training scenarios.
+    pub mcr: f64,
+    /// Mean return (tie-break).
+    pub mean_return: f64,
+    /// At how many environment steps.
+    pub steps: u64,
+}
+
+/// Bookkeeping shared by the three trainers: progress, curve, validation, checkpoints.
+pub(crate) struct Recorder<'a> {
+    out: &'a Path,
+    bar: &'a ProgressBar,
+    cfg: CommonConfig,
+    scenarios: &'a [Scenario],
+    reward: &'a RewardConfig,
+    window: VecDeque<Finished>,
+    pub(crate) curve: Vec<CurvePoint>,
+    pub(crate) episodes: u64,
+    pub(crate) best: Option<Best>,
+    next_point: u64,
+    next_ckpt: u64,
+    next_eval: u64,
+}
+
+impl<'a> Recorder<'a> {
+    pub(crate) fn new(
+        out: &'a Path,
+        bar: &'a ProgressBar,
+        cfg: &CommonConfig,
+        scenarios: &'a [Scenario],
+        reward: &'a RewardConfig,
+    ) -> Recorder<'a> {
+        Recorder {
+            out,
+            bar,
+            cfg: cfg.clone(),
+            scenarios,
+            reward,
+            window: VecDeque::new(),
+            curve: Vec::new(),
+            episodes: 0,
+            best: None,
+            next_point: cfg.curve_every,
+            next_ckpt: cfg.checkpoint_every,
+            next_eval: cfg.eval_every,
+        }
+    }
+
+    /// Notes finished training episodes.
+    pub(crate) fn finished(&mut self, eps: &[Finished]) {
+        for e in eps {
+            self.episodes += 1;
+            self.window.push_back(*e);
+            if self.window.len() > self.cfg.curve_window {
+                self.window.pop_front();
+            }
+        }
+    }
+
+    fn point(&self, steps: u64) -> Option<CurvePoint> {
+        if self.window.is_empty() {
+            return None;
+        }
+        let n = self.window.len() as f64;
+        Some(CurvePoint {
+            steps,
+            episodes: self.episodes,
+            mean_return: self.window.iter().map(|e| e.ret as f64).sum::<f64>() / n,
+            success_pct: 100.0 * self.window.iter().filter(|e| e.success).count() as f64 / n,
+        })
+    }
+
+    /// Validates `snap` and keeps it as policy.ckpt when it is the best so far.
+    fn validate(&mut self, snap: &PolicySnapshot, steps: u64) -> Result<(), BaselineError> {
+        let actor = snap.actor.clone();
+        let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
+        let (mut mcr, mut ret) = (0.0, 0.0);
+        for s in self.scenarios {
+            let eps = evaluate(
+                s,
+                self.reward,
+                &make,
+                self.cfg.eval_episodes,
+                EVAL_SEED_BASE,
+                false,
+            )?;
+            let sum = Summary::of(&s.name, &eps);
+            mcr += sum.mcr_pct;
+            ret += sum.mean_return;
+        }
+        let k = self.scenarios.len().max(1) as f64;
+        let (mcr, ret) = (mcr / k, ret / k);
+        let better = match self.best {
+            None => true,
+            Some(b) => mcr > b.mcr || (mcr == b.mcr && ret > b.mean_return),
+        };
+        if better {
+            self.best = Some(Best {
+                mcr,
+                mean_return: ret,
+                steps,
+            });
+            save_snapshot(&self.out.join("policy.ckpt"), snap)?;
+        }
+        Ok(())
+    }
+
+    /// Called after each update with the steps done so far.
+    pub(crate) fn tick(
+        &mut self,
+        steps: u64,
+        snapshot: impl FnOnce() -> PolicySnapshot,
+    ) -> Result<(), BaselineError> {
+        self.bar.set_position(steps);
+        if steps >= self.next_point {
+            while self.next_point <= steps {
+                self.next_point += self.cfg.curve_every;
+            }
+            if let Some(p) = self.point(steps) {
+                self.curve.push(p);
+                self.bar.set_message(format!(
+                    "ret {:.1} train MCR {:.0}%",
+                    p.mean_return, p.success_pct
+                ));
+            }
+        }
+        let ckpt = steps >= self.next_ckpt;
+        let eval = steps >= self.next_eval;
+        if ckpt || eval {
+            let snap = snapshot();
+            if eval {
+                while self.next_eval <= steps {
+                    self.next_eval += self.cfg.eval_every;
+                }
+                self.validate(&snap, steps)?;
+            }
+            if ckpt {
+                while self.next_ckpt <= steps {
+                    self.next_ckpt += self.cfg.checkpoint_every;
+                }
+                self.write(&snap)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes `curve.csv` and `last.ckpt`.
+    pub(crate) fn write(&mut self, snap: &PolicySnapshot) -> Result<(), BaselineError> {
+        write_file(
+            &self.out.join("curve.csv"),
+            curve_csv(&self.curve).as_bytes(),
+        )?;
+        save_snapshot(&self.out.join("last.ckpt"), snap)
+    }
+
+    /// Ends the run: a final curve point and a final validation at `steps`, then the files.
+    pub(crate) fn finish(
+        &mut self,
+        steps: u64,
+        snap: &PolicySnapshot,
+    ) -> Result<(), BaselineError> {
+        if self.curve.last().map(|p| p.steps) != Some(steps) {
+            if let Some(p) = self.point(steps) {
+                self.curve.push(p);
+            }
+        }
+        if self.best.map(|b| b.steps) != Some(steps) {
+            self.validate(snap, steps)?;
+        }
+        self.write(snap)
+    }
+}
+
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), BaselineError> {
+    crate::write_atomic(path, bytes).map_err(|source| BaselineError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes a policy-only checkpoint (the format of [`crate::checkpoint`], kind 1).
+pub fn save_snapshot(path: &Path, snap: &PolicySnapshot) -> Result<(), BaselineError> {
+    write_file(path, &crate::checkpoint::encode_policy(snap))
+}
+
+pub(crate) fn snapshot(actor: &crate::nn::Mlp, log_std: &[f32]) -> PolicySnapshot {
+    PolicySnapshot {
+        encoder_version: runtime::observation::ENCODER_VERSION,
+        actor: actor.clone(),
+        log_std: log_std.to_vec(),
+    }
+}
+
+/// Trains `spec.algo` on `spec.scenarios` for `spec.steps` environment steps and writes
+/// `config.toml`, `curve.csv`, `last.ckpt` and `policy.ckpt` into `out_dir` (created if
+/// needed). `progress` counts environment steps (pass [`ProgressBar::hidden`] for none).
+/// The same spec gives the same files, whatever the number of threads.
+pub fn train(
+    spec: &Spec,
+    out_dir: &Path,
+    progress: &ProgressBar,
+) -> Result<TrainReport, BaselineError> {
+    spec.config.validate()?;
+    if spec.steps == 0 {
+        return Err(invalid("steps", spec.steps, "must be >= 1"));
+    }
+    let scenarios = Scenario::resolve_set(&spec.scenarios)?;
+    std::fs::create_dir_all(out_dir).map_err(|source| BaselineError::Io {
+        path: out_dir.to_path_buf(),
+        source,
+    })?;
+    write_file(&out_dir.join("config.toml"), spec.to_toml().as_bytes())?;
+    progress.set_length(spec.steps);
+    let mut rec = Recorder::new(
+        out_dir,
+        progress,
+        &spec.config.common,
+        &scenarios,
+        &spec.config.reward,
+    );
+    let (last, steps) = match spec.algo {
+        Algo::A2c => a2c::run(spec, &scenarios, &mut rec)?,
+        Algo::Trpo => trpo::run(spec, &scenarios, &mut rec)?,
+        Algo::Td3 => td3::run(spec, &scenarios, &mut rec)?,
+    };
+    rec.finish(steps, &last)?;
+    Ok(TrainReport {
+        algo: spec.algo,
+        seed: spec.seed,
+        steps,
+        episodes: rec.episodes,
+        curve: rec.curve.clone(),
+        best: rec.best,
+        last,
+    })
+}
+
+/// Whether every parameter of `m` (and `extra`) is finite.
+pub(crate) fn finite(m: &crate::nn::Mlp, extra: &[f32]) -> bool {
+    m.layers
+        .iter()
+        .all(|l| l.weights.iter().chain(&l.bias).all(|v| v.is_finite()))
+        && extra.iter().all(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_defaults_round_trip_and_bad_values_are_errors() {
+        let c = BaselineConfig::default();
+        let text = toml::to_string(&c).unwrap();
+        assert_eq!(BaselineConfig::from_toml_str(&text).unwrap(), c);
+        let p = BaselineConfig::from_toml_str("[trpo]\nmax_kl = 0.02\n").unwrap();
+        assert_eq!(p.trpo.max_kl, 0.02);
+        for bad in [
+            "[trpo]\nmax_kl = -1.0\n",
+            "[td3]\npolicy_delay = 0\n",
+            "[a2c]\nnum_envs = 0\n",
+            "[a2c]\nlearning_rate = 1.0\n",
+            "[common]\ncurve_every = 0\n",
+            "[td3]\nbatch = 0\n",
+        ] {
+            assert!(BaselineConfig::from_toml_str(bad).is_err(), "{bad}");
+        }
+        assert!(matches!(
+            Algo::parse("ddpg"),
+            Err(BaselineError::UnknownAlgo(_))
+        ));
+        assert_eq!(Algo::parse("td3").unwrap(), Algo::Td3);
+    }
+
+    #[test]
+    fn spec_toml_records_the_run() {
+        let s = Spec {
+            algo: Algo::Trpo,
+            scenarios: "mix:random-1..4".into(),
+            steps: 1000,
+            seed: 7,
+            config: BaselineConfig::default(),
+        };
+        let t = s.to_toml();
+        assert!(t.contains("algo = \"trpo\""), "{t}");
+        assert!(t.contains("seed = 7"));
+        assert!(t.contains("[trpo]"));
+    }
+}

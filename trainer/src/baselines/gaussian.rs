@@ -1,0 +1,369 @@
+//! What the baselines share on top of [`crate::nn`]: the diagonal-Gaussian policy math,
+//! flat parameter views of an [`Mlp`], and two kernels the `nn` module does not offer: a
+//! forward-mode Jacobian-vector product (TRPO's Fisher-vector product) and the gradient of
+//! a network's output with respect to its *input* (TD3's actor update through the critic).
+//! Both are built on the public [`Tape`] activations and checked against finite
+//! differences below.
+
+use crate::nn::batch::dot;
+use crate::nn::init::{orthogonal_mlp, InitGains};
+use crate::nn::{Grads, Mlp, Tape};
+use rand::Rng;
+use runtime::action::ACTION_DIM;
+use runtime::observation::OBS_DIM;
+
+/// `0.5 * ln(2 pi)`.
+pub const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// Layer widths `inputs, hidden.., outputs`.
+pub fn sizes(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
+    let mut s = vec![inputs];
+    s.extend_from_slice(hidden);
+    s.push(outputs);
+    s
+}
+
+/// An actor MLP (observation -> 4 action means), orthogonal, policy-head gain 0.01.
+pub fn new_actor<R: Rng + ?Sized>(hidden: &[usize], rng: &mut R) -> Mlp {
+    orthogonal_mlp(
+        &sizes(OBS_DIM, hidden, ACTION_DIM),
+        InitGains {
+            hidden: std::f32::consts::SQRT_2,
+            output: 0.01,
+        },
+        rng,
+    )
+}
+
+/// A value or Q network (`inputs` -> 1), orthogonal, value-head gain 1.
+pub fn new_critic<R: Rng + ?Sized>(inputs: usize, hidden: &[usize], rng: &mut R) -> Mlp {
+    orthogonal_mlp(
+        &sizes(inputs, hidden, 1),
+        InitGains {
+            hidden: std::f32::consts::SQRT_2,
+            output: 1.0,
+        },
+        rng,
+    )
+}
+
+/// Log-density of `a` under `N(mean, exp(log_std)^2)` (diagonal).
+pub fn log_prob(mean: &[f32], log_std: &[f32], a: &[f32]) -> f32 {
+    mean.iter()
+        .zip(log_std)
+        .zip(a)
+        .map(|((m, ls), a)| {
+            let z = (a - m) * (-ls).exp();
+            -0.5 * z * z - ls - HALF_LN_2PI
+        })
+        .sum()
+}
+
+/// Entropy of the diagonal Gaussian.
+pub fn entropy(log_std: &[f32]) -> f32 {
+    log_std.iter().map(|ls| ls + 0.5 + HALF_LN_2PI).sum()
+}
+
+/// `KL(N(m0, s0) || N(m1, s1))` for one state, diagonal, `s` as log standard deviations.
+pub fn kl(m0: &[f32], ls0: &[f32], m1: &[f32], ls1: &[f32]) -> f64 {
+    let mut k = 0.0f64;
+    for j in 0..m0.len() {
+        let (s0, s1) = (ls0[j] as f64, ls1[j] as f64);
+        let d = m0[j] as f64 - m1[j] as f64;
+        k += s1 - s0 + ((2.0 * s0).exp() + d * d) / (2.0 * (2.0 * s1).exp()) - 0.5;
+    }
+    k
+}
+
+/// Number of parameters of `m`.
+pub fn param_count(m: &Mlp) -> usize {
+    m.layers
+        .iter()
+        .map(|l| l.weights.len() + l.bias.len())
+        .sum()
+}
+
+/// The parameters of `m` as one vector, per layer weights then biases.
+pub fn flat(m: &Mlp) -> Vec<f32> {
+    let mut v = Vec::with_capacity(param_count(m));
+    for l in &m.layers {
+        v.extend_from_slice(&l.weights);
+        v.extend_from_slice(&l.bias);
+    }
+    v
+}
+
+/// Sets the parameters of `m` from a vector laid out as [`flat`]; returns the rest of `v`.
+pub fn set_flat<'v>(m: &mut Mlp, v: &'v [f32]) -> &'v [f32] {
+    let mut rest = v;
+    for l in &mut m.layers {
+        let (w, r) = rest.split_at(l.weights.len());
+        l.weights.copy_from_slice(w);
+        let (b, r) = r.split_at(l.bias.len());
+        l.bias.copy_from_slice(b);
+        rest = r;
+    }
+    rest
+}
+
+/// Gradients as one vector laid out as [`flat`].
+pub fn grads_flat(g: &Grads) -> Vec<f32> {
+    g.layers
+        .iter()
+        .flat_map(|(w, b)| w.iter().chain(b.iter()).copied())
+        .collect()
+}
+
+/// Gradients shaped like `m` from a vector laid out as [`flat`].
+pub fn grads_from_flat(m: &Mlp, v: &[f32]) -> Grads {
+    let mut g = Grads::zeros_like(m);
+    let mut rest = v;
+    for (w, b) in &mut g.layers {
+        let (a, r) = rest.split_at(w.len());
+        w.copy_from_slice(a);
+        let (c, r) = r.split_at(b.len());
+        b.copy_from_slice(c);
+        rest = r;
+    }
+    g
+}
+
+/// Scales `g` so that its global norm is at most `max_norm`; returns the norm before.
+pub fn clip_grad_norm(gs: &mut [&mut Grads], extra: &mut [f32], max_norm: f32) -> f32 {
+    let sq: f64 = gs.iter().map(|g| g.sq_norm()).sum::<f64>()
+        + extra.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>();
+    let norm = sq.sqrt() as f32;
+    if norm > max_norm && norm > 0.0 {
+        let s = max_norm / norm;
+        for g in gs.iter_mut() {
+            g.scale(s);
+        }
+        extra.iter_mut().for_each(|v| *v *= s);
+    }
+    norm
+}
+
+/// Parameter and gradient slices of `m` for [`crate::nn::Adam`], in [`flat`] order.
+pub fn param_slices(m: &mut Mlp) -> Vec<&mut [f32]> {
+    m.layers
+        .iter_mut()
+        .flat_map(|l| [l.weights.as_mut_slice(), l.bias.as_mut_slice()])
+        .collect()
+}
+
+/// Gradient slices in the order of [`param_slices`].
+pub fn grad_slices(g: &Grads) -> Vec<&[f32]> {
+    g.layers
+        .iter()
+        .flat_map(|(w, b)| [w.as_slice(), b.as_slice()])
+        .collect()
+}
+
+/// Slice lengths of `m` in the order of [`param_slices`] (for [`crate::nn::Adam::new`]).
+pub fn slice_lens(m: &Mlp) -> Vec<usize> {
+    m.layers
+        .iter()
+        .flat_map(|l| [l.weights.len(), l.bias.len()])
+        .collect()
+}
+
+/// Forward-mode Jacobian-vector product: for the last [`crate::nn::forward_batch`] of `m` on
+/// `tape`, the directional derivative of every output along the parameter direction `v`
+/// (shaped like `m`), `n * outputs` values.
+pub fn jvp(m: &Mlp, tape: &Tape, v: &Grads) -> Vec<f32> {
+    let n = tape.n;
+    let depth = m.layers.len();
+    // Tangent of layer k's input; the network input has none.
+    let mut t: Vec<f32> = vec![0.0; n * m.inputs()];
+    for (k, l) in m.layers.iter().enumerate() {
+        let h = &tape.acts[k];
+        let out = &tape.acts[k + 1];
+        let (dw, db) = &v.layers[k];
+        let hidden = k + 1 < depth;
+        let mut next = vec![0.0f32; n * l.outputs];
+        for b in 0..n {
+            let hb = &h[b * l.inputs..(b + 1) * l.inputs];
+            let tb = &t[b * l.inputs..(b + 1) * l.inputs];
+            for o in 0..l.outputs {
+                let w = &l.weights[o * l.inputs..(o + 1) * l.inputs];
+                let dwo = &dw[o * l.inputs..(o + 1) * l.inputs];
+                let mut dz = db[o] + dot(dwo, hb);
+                if k > 0 {
+                    dz += dot(w, tb);
+                }
+                if hidden {
+                    let y = out[b * l.outputs + o];
+                    dz *= 1.0 - y * y;
+                }
+                next[b * l.outputs + o] = dz;
+            }
+        }
+        t = next;
+    }
+    t
+}
+
+/// The gradient of `sum_b sum_o dout[b][o] * y[b][o]` with respect to the *inputs* of the
+/// last [`crate::nn::forward_batch`] of `m` on `tape`, `n * inputs` values.
+pub fn input_grad(m: &Mlp, tape: &Tape, dout: &[f32]) -> Vec<f32> {
+    let n = tape.n;
+    let mut delta = dout[..n * m.outputs()].to_vec();
+    for k in (0..m.layers.len()).rev() {
+        let l = &m.layers[k];
+        let mut prev = vec![0.0f32; n * l.inputs];
+        for b in 0..n {
+            let db = &delta[b * l.outputs..(b + 1) * l.outputs];
+            let pb = &mut prev[b * l.inputs..(b + 1) * l.inputs];
+            for (o, d) in db.iter().enumerate() {
+                let w = &l.weights[o * l.inputs..(o + 1) * l.inputs];
+                crate::nn::batch::axpy(pb, *d, w);
+            }
+            if k > 0 {
+                let h = &tape.acts[k][b * l.inputs..(b + 1) * l.inputs];
+                for (p, h) in pb.iter_mut().zip(h) {
+                    *p *= 1.0 - h * h;
+                }
+            }
+        }
+        delta = prev;
+    }
+    delta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{backward_batch, forward_batch};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn net(seed: u64) -> Mlp {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut m = orthogonal_mlp(
+            &[5, 6, 4, 3],
+            InitGains {
+                hidden: 1.3,
+                output: 0.9,
+            },
+            &mut rng,
+        );
+        for l in &mut m.layers {
+            l.bias
+                .iter_mut()
+                .for_each(|b| *b = rng.gen_range(-0.5..0.5));
+        }
+        m
+    }
+
+    fn vals(n: usize, seed: u64) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect()
+    }
+
+    fn out(m: &Mlp, x: &[f32]) -> Vec<f64> {
+        x.chunks_exact(m.inputs())
+            .flat_map(|xi| m.forward_reference(xi))
+            .map(|v| v as f64)
+            .collect()
+    }
+
+    #[test]
+    fn jvp_matches_finite_differences() {
+        let m = net(1);
+        let n = 3;
+        let x = vals(n * 5, 2);
+        let mut tape = Tape::default();
+        forward_batch(&m, &x, n, &mut tape);
+        let dir = vals(param_count(&m), 3);
+        let v = grads_from_flat(&m, &dir);
+        let got = jvp(&m, &tape, &v);
+        let h = 1e-2f32;
+        let base = flat(&m);
+        let shifted = |s: f32| {
+            let mut p = m.clone();
+            let w: Vec<f32> = base.iter().zip(&dir).map(|(a, d)| a + s * d).collect();
+            set_flat(&mut p, &w);
+            out(&p, &x)
+        };
+        let (up, dn) = (shifted(h), shifted(-h));
+        for (i, g) in got.iter().enumerate() {
+            let fd = (up[i] - dn[i]) / (2.0 * h as f64);
+            assert!(
+                (fd - *g as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                "{i}: {fd} vs {g}"
+            );
+        }
+    }
+
+    #[test]
+    fn jvp_is_the_transpose_of_backward() {
+        // <J v, u> = <v, J^T u> for any v, u: ties the forward-mode kernel to nn's backward.
+        let m = net(4);
+        let n = 5;
+        let x = vals(n * 5, 5);
+        let mut tape = Tape::default();
+        forward_batch(&m, &x, n, &mut tape);
+        let v = grads_from_flat(&m, &vals(param_count(&m), 6));
+        let u = vals(n * 3, 7);
+        let jv = jvp(&m, &tape, &v);
+        let mut jtu = Grads::zeros_like(&m);
+        backward_batch(&m, &mut tape, &u, &mut jtu);
+        let lhs: f64 = jv
+            .iter()
+            .zip(&u)
+            .map(|(a, b)| (*a as f64) * (*b as f64))
+            .sum();
+        let rhs: f64 = grads_flat(&v)
+            .iter()
+            .zip(grads_flat(&jtu))
+            .map(|(a, b)| (*a as f64) * (b as f64))
+            .sum();
+        assert!(
+            (lhs - rhs).abs() < 1e-4 * (1.0 + lhs.abs()),
+            "{lhs} vs {rhs}"
+        );
+    }
+
+    #[test]
+    fn input_grad_matches_finite_differences() {
+        let m = net(8);
+        let n = 2;
+        let x = vals(n * 5, 9);
+        let c = vals(n * 3, 10);
+        let mut tape = Tape::default();
+        forward_batch(&m, &x, n, &mut tape);
+        let g = input_grad(&m, &tape, &c);
+        let loss =
+            |x: &[f32]| -> f64 { out(&m, x).iter().zip(&c).map(|(y, c)| y * *c as f64).sum() };
+        let h = 1e-2f32;
+        for i in 0..x.len() {
+            let mut p = x.clone();
+            let mut q = x.clone();
+            p[i] += h;
+            q[i] -= h;
+            let fd = (loss(&p) - loss(&q)) / (2.0 * h as f64);
+            assert!(
+                (fd - g[i] as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                "{i}: {fd} vs {}",
+                g[i]
+            );
+        }
+    }
+
+    #[test]
+    fn flat_round_trips_and_kl_golden() {
+        let mut m = net(11);
+        let v = flat(&m);
+        let doubled: Vec<f32> = v.iter().map(|x| 2.0 * x).collect();
+        assert!(set_flat(&mut m, &doubled).is_empty());
+        assert_eq!(flat(&m), doubled);
+        // KL(N(0,1) || N(1, e^2)) = 1 + (1 + 1) / (2 e^2) - 0.5.
+        let want = 1.0 + 2.0 / (2.0 * (2.0f64).exp()) - 0.5;
+        assert!((kl(&[0.0], &[0.0], &[1.0], &[1.0]) - want).abs() < 1e-6);
+        assert_eq!(
+            kl(&[0.3, -0.2], &[-0.5, 0.1], &[0.3, -0.2], &[-0.5, 0.1]),
+            0.0
+        );
+        assert!((log_prob(&[0.0], &[0.0], &[0.0]) + HALF_LN_2PI).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,317 @@
+//! On-policy rollouts for A2C and TRPO, and the environment slots TD3 steps.
+//!
+//! Each slot owns one environment per training scenario and its own random stream, so the
+//! slots can run on any thread in any order and give the same bits (the policy is fixed
+//! during a rollout). Every episode picks its scenario uniformly from the training set and
+//! draws its seed from the slot's stream; training seeds start at [`TRAIN_SEED_BASE`],
+//! disjoint from the evaluation seeds `0..999`.
+//!
+//! This is a small rollout of the baselines' own, built like the PPO trainer's (same seed
+//! layout, same truncation bootstrap, same GAE): the PPO module was in flux while the
+//! baselines were written.
+
+use crate::env::Env;
+use crate::nn::init::normal;
+use crate::nn::{Forward, Mlp};
+use crate::reward::RewardConfig;
+use crate::scenario::{Scenario, ScenarioError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use runtime::action::ACTION_DIM;
+use runtime::observation::OBS_DIM;
+use runtime::{Action, Observation, Outcome};
+
+/// Training episode seeds are `TRAIN_SEED_BASE + (draw mod 2^48)`.
+pub const TRAIN_SEED_BASE: u64 = 1 << 32;
+
+/// Stream of a run's seed that initialises the networks (slots use streams `0..num_envs`).
+pub const NET_STREAM: u64 = 1 << 20;
+/// Stream of a run's seed for learner-side randomness (minibatch order, replay draws,
+/// target smoothing noise).
+pub const LEARN_STREAM: u64 = (1 << 20) + 1;
+
+/// The generator for stream `stream` of the run seeded by `seed` (every random source of a
+/// run is one stream of its seed).
+pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+/// A finished training episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Finished {
+    /// Unscaled episode return.
+    pub ret: f32,
+    /// Ended in success.
+    pub success: bool,
+}
+
+/// One step of a slot's environment.
+#[derive(Clone, Copy, Debug)]
+pub struct Transition {
+    /// Observation after the step (of the final state when the episode ended).
+    pub next_obs: Observation,
+    /// Unscaled reward.
+    pub reward: f32,
+    /// A terminal state (no bootstrapping).
+    pub terminated: bool,
+    /// Time limit reached (bootstrap from `next_obs`).
+    pub truncated: bool,
+    /// The finished episode, when this step ended one (the slot has already reset).
+    pub finished: Option<Finished>,
+}
+
+/// One environment slot: an environment per training scenario and a random stream.
+pub struct Slot {
+    envs: Vec<Env>,
+    /// The slot's random stream (episode draws and action noise).
+    pub rng: ChaCha8Rng,
+    cur: usize,
+}
+
+impl Slot {
+    /// A slot over `scenarios` with generator `rng`, starting its first episode.
+    pub fn new(
+        scenarios: &[Scenario],
+        reward: &RewardConfig,
+        rng: ChaCha8Rng,
+    ) -> Result<Slot, ScenarioError> {
+        let envs = scenarios
+            .iter()
+            .map(|s| Env::new(s.clone(), reward.clone(), 0))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut s = Slot { envs, rng, cur: 0 };
+        s.next_episode()?;
+        Ok(s)
+    }
+
+    fn next_episode(&mut self) -> Result<(), ScenarioError> {
+        self.cur = self.rng.gen_range(0..self.envs.len());
+        let seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
+        self.envs[self.cur].reset(seed)?;
+        Ok(())
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> Observation {
+        self.envs[self.cur].observation()
+    }
+
+    /// Applies `action` (clamped to `[-1, 1]` here); resets when the episode ends.
+    pub fn step(&mut self, action: [f32; ACTION_DIM]) -> Result<Transition, ScenarioError> {
+        let env = &mut self.envs[self.cur];
+        let r = env.step(Action(action).sanitized());
+        let mut finished = None;
+        if r.terminated || r.truncated {
+            finished = Some(Finished {
+                ret: env.stats().episode_return,
+                success: env.outcome() == Some(Outcome::Success),
+            });
+            self.next_episode()?;
+        }
+        Ok(Transition {
+            next_obs: r.obs,
+            reward: r.reward,
+            terminated: r.terminated,
+            truncated: r.truncated && !r.terminated,
+            finished,
+        })
+    }
+}
+
+/// Rollout settings shared by A2C and TRPO.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutCfg {
+    /// Steps per slot.
+    pub steps: usize,
+    /// Discount.
+    pub gamma: f32,
+    /// GAE lambda.
+    pub lambda: f32,
+    /// Learning-side reward multiplier.
+    pub reward_scale: f32,
+}
+
+/// One slot's rollout buffers, `T` steps.
+#[derive(Clone, Debug, Default)]
+pub struct Buffers {
+    /// Observations, `T * OBS_DIM`.
+    pub obs: Vec<f32>,
+    /// Unclipped sampled actions, `T * ACTION_DIM`.
+    pub act: Vec<f32>,
+    /// Log-probabilities at sampling time.
+    pub logp: Vec<f32>,
+    /// Scaled rewards, the truncation bootstrap folded in.
+    pub rew: Vec<f32>,
+    /// 1 where the episode ended at this step.
+    pub done: Vec<f32>,
+    /// Critic values at sampling time.
+    pub val: Vec<f32>,
+    /// GAE advantages.
+    pub adv: Vec<f32>,
+    /// Returns, advantage + value.
+    pub ret: Vec<f32>,
+    /// Episodes finished during the rollout.
+    pub finished: Vec<Finished>,
+}
+
+impl Buffers {
+    /// Generalised advantage estimation; `last_value` is the value of the state after the
+    /// last step (ignored when that step ended an episode).
+    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
+        let t = self.rew.len();
+        self.adv.clear();
+        self.adv.resize(t, 0.0);
+        let mut last = 0.0;
+        for i in (0..t).rev() {
+            let next_value = if i + 1 == t {
+                last_value
+            } else {
+                self.val[i + 1]
+            };
+            let nonterminal = 1.0 - self.done[i];
+            let delta = self.rew[i] + gamma * next_value * nonterminal - self.val[i];
+            last = delta + gamma * lambda * nonterminal * last;
+            self.adv[i] = last;
+        }
+        self.ret.clear();
+        self.ret
+            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
+    }
+}
+
+/// Flies `cfg.steps` steps of `slot` with the Gaussian policy `(actor, log_std)` and fills
+/// `buf`, GAE included.
+pub fn rollout(
+    slot: &mut Slot,
+    actor: &Mlp,
+    log_std: &[f32],
+    critic: &Mlp,
+    cfg: &RolloutCfg,
+    buf: &mut Buffers,
+) -> Result<(), ScenarioError> {
+    let mut fa = Forward::default();
+    let mut fc = Forward::default();
+    *buf = Buffers::default();
+    for _ in 0..cfg.steps {
+        let o = slot.observation();
+        buf.obs.extend_from_slice(&o.0);
+        let mean = fa.run(actor, &o.0);
+        let mut a = [0.0f32; ACTION_DIM];
+        for ((a, m), ls) in a.iter_mut().zip(mean).zip(log_std) {
+            *a = m + ls.exp() * normal(&mut slot.rng);
+        }
+        buf.logp.push(super::gaussian::log_prob(mean, log_std, &a));
+        buf.act.extend_from_slice(&a);
+        buf.val.push(fc.run(critic, &o.0)[0]);
+        let tr = slot.step(a)?;
+        let mut r = tr.reward * cfg.reward_scale;
+        if tr.truncated {
+            r += cfg.gamma * fc.run(critic, &tr.next_obs.0)[0];
+        }
+        buf.rew.push(r);
+        let ended = tr.terminated || tr.truncated;
+        buf.done.push(if ended { 1.0 } else { 0.0 });
+        if let Some(f) = tr.finished {
+            buf.finished.push(f);
+        }
+    }
+    let last = fc.run(critic, &slot.observation().0)[0];
+    buf.gae(cfg.gamma, cfg.lambda, last);
+    Ok(())
+}
+
+/// All slots' rollouts concatenated slot by slot (a fixed order, whatever the threads).
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Samples.
+    pub n: usize,
+    /// `n * OBS_DIM`.
+    pub obs: Vec<f32>,
+    /// `n * ACTION_DIM`.
+    pub act: Vec<f32>,
+    /// Log-probabilities at sampling time.
+    pub logp: Vec<f32>,
+    /// Advantages.
+    pub adv: Vec<f32>,
+    /// Value targets.
+    pub ret: Vec<f32>,
+    /// Finished episodes, slot by slot.
+    pub finished: Vec<Finished>,
+}
+
+/// Runs every slot's rollout (in parallel) and concatenates them.
+pub fn collect(
+    slots: &mut [Slot],
+    bufs: &mut [Buffers],
+    actor: &Mlp,
+    log_std: &[f32],
+    critic: &Mlp,
+    cfg: &RolloutCfg,
+) -> Result<Batch, ScenarioError> {
+    slots
+        .par_iter_mut()
+        .zip(bufs.par_iter_mut())
+        .map(|(s, b)| rollout(s, actor, log_std, critic, cfg, b))
+        .collect::<Result<Vec<()>, _>>()?;
+    let mut out = Batch::default();
+    for b in bufs.iter() {
+        out.n += b.rew.len();
+        out.obs.extend_from_slice(&b.obs);
+        out.act.extend_from_slice(&b.act);
+        out.logp.extend_from_slice(&b.logp);
+        out.adv.extend_from_slice(&b.adv);
+        out.ret.extend_from_slice(&b.ret);
+        out.finished.extend_from_slice(&b.finished);
+    }
+    debug_assert_eq!(out.obs.len(), out.n * OBS_DIM);
+    Ok(out)
+}
+
+/// Normalises `v` to zero mean and unit standard deviation (f64 sums, fixed order).
+pub fn normalize(v: &mut [f32]) {
+    let n = v.len();
+    if n < 2 {
+        return;
+    }
+    let mean = v.iter().map(|x| *x as f64).sum::<f64>() / n as f64;
+    let var = v.iter().map(|x| (*x as f64 - mean).powi(2)).sum::<f64>() / n as f64;
+    let sd = var.sqrt() + 1e-8;
+    v.iter_mut()
+        .for_each(|x| *x = ((*x as f64 - mean) / sd) as f32);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gae_golden_with_termination_cut() {
+        let mut b = Buffers {
+            rew: vec![1.0, 2.0, 3.0],
+            val: vec![0.5, 0.25, 1.0],
+            done: vec![0.0, 1.0, 0.0],
+            ..Buffers::default()
+        };
+        let (g, l) = (0.9f32, 0.8f32);
+        b.gae(g, l, 2.0);
+        let a2 = 3.0 + g * 2.0 - 1.0;
+        let a1 = 2.0 - 0.25;
+        let a0 = 1.0 + g * 0.25 - 0.5 + g * l * a1;
+        for (x, y) in b.adv.iter().zip([a0, a1, a2]) {
+            assert!((x - y).abs() < 1e-6, "{:?}", b.adv);
+        }
+        assert!((b.ret[2] - (a2 + 1.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn normalize_gives_zero_mean_unit_std() {
+        let mut v = vec![1.0, 2.0, 3.0, 10.0];
+        normalize(&mut v);
+        let m: f32 = v.iter().sum::<f32>() / 4.0;
+        let s: f32 = (v.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / 4.0).sqrt();
+        assert!(m.abs() < 1e-6 && (s - 1.0).abs() < 1e-5);
+    }
+}
