@@ -26,3 +26,6 @@ pub mod tlog;
 pub mod vehicle;
 pub mod wire;
 pub mod world;
+
+/// The `mavlink` crate as this crate uses it (common dialect), for tests and tools.
+pub use mavlink;

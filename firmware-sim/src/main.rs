@@ -183,7 +183,8 @@ fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
 
 fn run(a: RunArgs) -> Result<()> {
     let scenario = Scenario::resolve(&a.common.scenario)?;
-    let blob = load_blob(a.common.model.as_deref())?;
+    faults(a.common.loss)?;
+    let environment = env(&a.common, a.seed)?;
     let gcs = match &a.gcs {
         Some(addr) => {
             if !addr.starts_with("udpout:") {
@@ -196,10 +197,11 @@ fn run(a: RunArgs) -> Result<()> {
         }
         None => None,
     };
+    let blob = load_blob(a.common.model.as_deref())?;
     let cfg = RunConfig {
         scenario,
         seed: a.seed,
-        env: env(&a.common, a.seed)?,
+        env: environment,
         realtime: a.realtime,
     };
     let r = fly(&a.common, blob.as_deref(), &cfg, gcs.as_ref())?;
@@ -220,6 +222,8 @@ fn eval(a: EvalArgs) -> Result<()> {
         bail!("--episodes must be at least 1");
     }
     let scenario = Scenario::resolve(&a.common.scenario)?;
+    faults(a.common.loss)?;
+    env(&a.common, a.seed)?;
     let blob = load_blob(a.common.model.as_deref())?;
     let mut outcomes = std::collections::BTreeMap::<String, u64>::new();
     let (mut steps, mut exposed, mut ring) = (0u64, 0u64, 0u64);

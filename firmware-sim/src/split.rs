@@ -69,6 +69,9 @@ pub struct CompanionArgs {
     /// Write the companion's MAVLink log here (.tlog, written atomically).
     #[arg(long)]
     tlog: Option<PathBuf>,
+    /// Seconds to wait for the vehicles' first frame.
+    #[arg(long, default_value_t = 30.0)]
+    wait: f64,
 }
 
 fn check_speedup(s: f64) -> Result<()> {
@@ -195,12 +198,32 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
         a.seed.wrapping_mul(2).wrapping_add(0x12),
     );
     let mut tlog = Tlog::new();
+    // Say hello until the vehicles answer (they start their clock on our first frame), then
+    // start ours: the two clocks then agree to within about a tick.
+    let waited = Instant::now();
+    let hello = wire::encode(
+        wire::header(wire::COMPANION_SYSID, wire::COMPANION_COMPID, 0),
+        &wire::companion_heartbeat(),
+    );
+    let mut first = loop {
+        send_frames(&conn, std::slice::from_ref(&hello))?;
+        let got = drain(&conn);
+        if !got.is_empty() {
+            break got;
+        }
+        if waited.elapsed().as_secs_f64() > a.wait {
+            bail!("no vehicles heard at {} within {} s", a.connect, a.wait);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
     let start = Instant::now();
     let mut now = 0;
     let mut ended = None;
     while now <= limit && ended.is_none() {
         pace(start, now, a.speedup);
-        for d in drain(&conn) {
+        let mut got = std::mem::take(&mut first);
+        got.extend(drain(&conn));
+        for d in got {
             for f in decode_datagram(&d).frames {
                 tlog.record(now, &f.bytes);
                 mc.handle(&f, now);

@@ -70,10 +70,17 @@ pub fn header(system_id: u8, component_id: u8, sequence: u8) -> MavHeader {
     }
 }
 
+/// Zeros read after a datagram's end (one maximal frame): a frame candidate cut by the end
+/// of the datagram is then completed with zeros, fails its CRC and is skipped, instead of
+/// making the stream reader wait for bytes that will never come and lose the frames after
+/// its marker. Zeros contain no frame marker, so nothing is found in the padding itself.
+const PAD: [u8; 280] = [0; 280];
+
 /// Decodes every CRC-valid MAVLink 2 frame in `bytes`. Never panics, whatever the input.
 pub fn decode_datagram(bytes: &[u8]) -> Decoded {
+    use std::io::Read;
     let mut out = Decoded::default();
-    let mut reader = MavlinkReader::new(bytes);
+    let mut reader = MavlinkReader::new(bytes.chain(&PAD[..]));
     let mut used = 0usize;
     loop {
         // A read error on a byte slice can only be its end: stop there.
@@ -267,6 +274,18 @@ mod tests {
         let d = decode_datagram(&bytes);
         assert_eq!(d.frames.len(), 2);
         assert_eq!(d.skipped_bytes, 4 + 7);
+    }
+
+    #[test]
+    fn a_cut_candidate_before_a_frame_does_not_swallow_it() {
+        // A marker announcing a long signed frame that the datagram ends before (found by
+        // proptest): the real frame after it must still be decoded.
+        let frame = encode(header(1, 191, 9), &sp());
+        let mut bytes = vec![0xFD, 96, 3];
+        bytes.extend_from_slice(&frame);
+        let d = decode_datagram(&bytes);
+        assert_eq!(d.frames.len(), 1);
+        assert_eq!(d.skipped_bytes, 3);
     }
 
     #[test]

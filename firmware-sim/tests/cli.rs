@@ -1,0 +1,208 @@
+//! The `firmware-sim` binary: tiny runs, JSON output, atomic tlog, clear errors on bad input.
+
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_firmware-sim"));
+    c.env_remove("RUST_BACKTRACE")
+        .env_remove("RUST_LIB_BACKTRACE");
+    c
+}
+
+fn open_sky() -> &'static str {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml")
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("spawn firmware-sim")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("firmware-sim-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+#[test]
+fn run_json_prints_one_object_with_the_report_fields_and_writes_the_tlog() {
+    let tlog = tmp("run.tlog");
+    let o = run(&[
+        "run",
+        "--model",
+        "homing",
+        "--scenario",
+        open_sky(),
+        "--seed",
+        "2",
+        "--json",
+        "--tlog",
+        tlog.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert_eq!(out.lines().count(), 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for k in [
+        "outcome",
+        "steps",
+        "exposed_steps",
+        "ring_steps",
+        "fl_km",
+        "setpoints_sent",
+        "packets_rejected",
+        "max_tick_us",
+        "deadline_misses",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {out}");
+    }
+    assert_eq!(v["outcome"], "success");
+    assert_eq!(v["transport"], "udp");
+    let bytes = std::fs::read(&tlog).unwrap();
+    let records = firmware_sim::tlog::parse(&bytes).unwrap();
+    assert_eq!(records.len() as u64, v["tlog_records"].as_u64().unwrap());
+    // Atomic write: no temporary left beside it.
+    let dir = tlog.parent().unwrap();
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+}
+
+#[test]
+fn the_readable_summary_names_the_outcome() {
+    let o = run(&[
+        "run",
+        "--model",
+        "homing",
+        "--scenario",
+        open_sky(),
+        "--transport",
+        "memory",
+        "--loss",
+        "0.1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert!(out.contains("-> success after"), "{out}");
+    assert!(out.contains("setpoints sent"), "{out}");
+}
+
+#[test]
+fn the_default_run_flies_the_embedded_policy_or_says_why_not() {
+    let o = run(&["run", "--json"]);
+    if firmware_sim::brain::DEFAULT_MODEL.is_empty() {
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains("models/default.bin"), "{}", stderr(&o));
+    } else {
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["scenario"], "paper-3");
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let garbage = tmp("garbage.bin");
+    std::fs::write(&garbage, b"definitely not a model").unwrap();
+    let cases: [(&[&str], &str); 7] = [
+        (&["run", "--loss", "1.5"], "outside [0, 1]"),
+        (&["run", "--loss", "nan"], "outside [0, 1]"),
+        (&["run", "--scenario", "paper-9"], "unknown scenario"),
+        (
+            &["run", "--model", "/nonexistent/model.bin"],
+            "reading model",
+        ),
+        (
+            &["run", "--model", garbage.to_str().unwrap()],
+            "model rejected",
+        ),
+        (&["run", "--model", "homing", "--wind=-3"], "--wind"),
+        (
+            &["run", "--model", "homing", "--gcs", "tcp:1.2.3.4:5"],
+            "udpout",
+        ),
+    ];
+    for (args, want) in cases {
+        let o = run(args);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(e.contains(want), "{args:?}: {e}");
+        assert!(!e.contains("panicked"), "{args:?} panicked: {e}");
+    }
+}
+
+#[test]
+fn split_mode_vehicles_and_companion_talk_over_udp() {
+    // Real time sped up 20x for 4 simulated seconds: a smoke test of the two processes.
+    let port = {
+        let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        s.local_addr().unwrap().port()
+    };
+    let addr = format!("127.0.0.1:{port}");
+    let vehicles = bin()
+        .args([
+            "vehicles",
+            "--listen",
+            &addr,
+            "--model",
+            "homing",
+            "--scenario",
+            open_sky(),
+            "--speedup",
+            "20",
+            "--duration",
+            "4",
+            "--json",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let tlog = tmp("split.tlog");
+    let companion = run(&[
+        "companion",
+        "--connect",
+        &addr,
+        "--model",
+        "homing",
+        "--scenario",
+        open_sky(),
+        "--speedup",
+        "20",
+        "--duration",
+        "4.5",
+        "--tlog",
+        tlog.to_str().unwrap(),
+    ]);
+    assert!(companion.status.success(), "{}", stderr(&companion));
+    let v = vehicles.wait_with_output().unwrap();
+    assert!(v.status.success(), "{}", stderr(&v));
+    let report: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
+    assert!(
+        report["setpoints_accepted"].as_u64().unwrap() > 50,
+        "{report}"
+    );
+    assert_eq!(report["packets_rejected"], 0);
+    let bytes = std::fs::read(&tlog).unwrap();
+    let telemetry = firmware_sim::tlog::parse(&bytes)
+        .unwrap()
+        .into_iter()
+        .flat_map(|(_, p)| firmware_sim::wire::decode_datagram(p).frames)
+        .filter(|f| {
+            matches!(
+                f.msg,
+                firmware_sim::mavlink::dialects::common::MavMessage::LOCAL_POSITION_NED(_)
+            )
+        })
+        .count();
+    assert!(
+        telemetry > 50,
+        "companion heard {telemetry} telemetry frames"
+    );
+}

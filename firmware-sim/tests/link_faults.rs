@@ -1,0 +1,304 @@
+//! The mission loop over links with faults: determinism, loss, duplication, reordering,
+//! corruption, garbage, spoofing, blackouts both ways, and fuzzed bytes on both parsers.
+
+use firmware_sim::brain::Homing;
+use firmware_sim::computer::{setpoint_in_envelope, Briefing, Config, MissionComputer};
+use firmware_sim::link::{Direction, FaultStats, Faults, Link, LinkError, MemoryLink, UdpLink};
+use firmware_sim::mavlink::dialects::common::MavMessage;
+use firmware_sim::sim::{run, RunConfig, RunResult, TICK_US};
+use firmware_sim::wire::{self, decode_datagram, SetpointFields};
+use firmware_sim::world::{Environment, World};
+use proptest::prelude::*;
+use trainer::scenario::Scenario;
+
+fn open_sky() -> Scenario {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
+    Scenario::resolve(path).expect("open-sky scenario")
+}
+
+fn cfg(seed: u64) -> RunConfig {
+    RunConfig {
+        scenario: open_sky(),
+        seed,
+        env: Environment {
+            seed,
+            ..Environment::default()
+        },
+        realtime: false,
+    }
+}
+
+fn fly(link: &mut dyn Link, seed: u64) -> RunResult {
+    run(&cfg(seed), Homing, link, None).expect("run")
+}
+
+fn frames(tlog: &[u8]) -> Vec<wire::Frame> {
+    firmware_sim::tlog::parse(tlog)
+        .expect("tlog structure")
+        .into_iter()
+        .flat_map(|(_, p)| decode_datagram(p).frames)
+        .collect()
+}
+
+fn sent_setpoints(tlog: &[u8]) -> Vec<SetpointFields> {
+    frames(tlog)
+        .into_iter()
+        .filter_map(|f| match f.msg {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => Some(SetpointFields {
+                time_boot_ms: d.time_boot_ms,
+                target_system: d.target_system,
+                pos_ned_m: [d.x, d.y, d.z],
+                vel_ned_mps: [d.vx, d.vy, d.vz],
+            }),
+            _ => None,
+        })
+        .collect()
+}
+
+fn texts(tlog: &[u8]) -> Vec<String> {
+    frames(tlog)
+        .into_iter()
+        .filter_map(|f| match &f.msg {
+            MavMessage::STATUSTEXT(d) => Some(wire::statustext_str(d)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn the_same_seed_gives_a_byte_identical_tlog_over_memory_and_udp() {
+    let a = fly(&mut MemoryLink::new(Faults::loss(0.1), 3).unwrap(), 3);
+    let b = fly(&mut MemoryLink::new(Faults::loss(0.1), 3).unwrap(), 3);
+    let c = fly(&mut UdpLink::new(Faults::loss(0.1), 3).unwrap(), 3);
+    assert_eq!(a.tlog.bytes(), b.tlog.bytes());
+    assert_eq!(a.tlog.bytes(), c.tlog.bytes(), "UDP and memory differ");
+    assert_eq!(c.report.transport, "udp");
+    let d = fly(&mut MemoryLink::new(Faults::loss(0.1), 4).unwrap(), 4);
+    assert_ne!(
+        a.tlog.bytes(),
+        d.tlog.bytes(),
+        "another seed flies another mission"
+    );
+}
+
+#[test]
+fn a_clean_link_completes_the_mission_and_the_tlog_matches_the_report() {
+    let r = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
+    assert_eq!(r.report.outcome, "success");
+    assert_eq!(r.report.ring_steps, 90);
+    assert_eq!(r.report.packets_rejected, 0);
+    let sps = sent_setpoints(r.tlog.bytes());
+    assert_eq!(sps.len() as u64, r.report.setpoints_sent);
+    // 20 Hz to each vehicle over the whole mission (t = 0 .. steps s inclusive).
+    let per_vehicle = |s| sps.iter().filter(|f| f.target_system == s).count() as u64;
+    let ticks = u64::from(r.report.steps) * 1_000_000 / TICK_US + 1;
+    assert_eq!((per_vehicle(1), per_vehicle(2)), (ticks, ticks));
+    let end = format!("MISSION END success step {}", r.report.steps);
+    assert!(texts(r.tlog.bytes()).contains(&end));
+}
+
+#[test]
+fn loss_both_ways_still_flies_and_never_sends_a_bad_setpoint() {
+    let r = fly(&mut MemoryLink::new(Faults::loss(0.2), 11).unwrap(), 11);
+    assert!(r.report.packets_dropped > 0);
+    assert_eq!(r.report.outcome, "success", "{:?}", r.report);
+    let sps = sent_setpoints(r.tlog.bytes());
+    assert!(!sps.is_empty());
+    assert!(sps.iter().all(setpoint_in_envelope));
+}
+
+#[test]
+fn duplicates_reordering_corruption_and_garbage_are_survived() {
+    let faults = Faults {
+        loss: 0.05,
+        duplicate: 0.1,
+        reorder: 0.1,
+        corrupt: 0.05,
+        garbage: 0.1,
+    };
+    let r = fly(&mut MemoryLink::new(faults, 5).unwrap(), 5);
+    let (down, up) = (r.faults.0, r.faults.1);
+    for f in [down, up] {
+        assert!(f.duplicated > 0 && f.reordered > 0 && f.corrupted > 0 && f.garbaged > 0);
+    }
+    assert!(r.report.garbage_bytes > 0);
+    assert!(r.computer.stale > 0, "duplicated telemetry is recognised");
+    assert_eq!(r.report.outcome, "success", "{:?}", r.report);
+    assert!(sent_setpoints(r.tlog.bytes())
+        .iter()
+        .all(setpoint_in_envelope));
+}
+
+/// Wraps a link: adds spoofed setpoints on the way up, and blacks out one direction in a
+/// window of ticks.
+struct Hostile {
+    inner: MemoryLink,
+    tick: u64,
+    spoof: bool,
+    blackout: Option<(Direction, u64, u64)>,
+    spoofed: u64,
+}
+
+impl Hostile {
+    fn new(spoof: bool, blackout: Option<(Direction, u64, u64)>) -> Hostile {
+        Hostile {
+            inner: MemoryLink::new(Faults::default(), 0).unwrap(),
+            tick: 0,
+            spoof,
+            blackout,
+            spoofed: 0,
+        }
+    }
+}
+
+impl Link for Hostile {
+    fn carry(
+        &mut self,
+        dir: Direction,
+        mut datagrams: Vec<Vec<u8>>,
+    ) -> Result<Vec<Vec<u8>>, LinkError> {
+        if dir == Direction::Down {
+            self.tick += 1;
+        }
+        if let Some((d, from, to)) = self.blackout {
+            if d == dir && (from..to).contains(&self.tick) {
+                datagrams.clear();
+            }
+        }
+        if self.spoof && dir == Direction::Up {
+            // A ground station, the recon's autopilot id and the jammer's own id all try to
+            // steer vehicle 2 out of the map.
+            for (sys, comp) in [(255u8, 190u8), (1, 1), (2, 1)] {
+                let msg = wire::setpoint(SetpointFields {
+                    time_boot_ms: 0,
+                    target_system: 2,
+                    pos_ned_m: [0.0, 0.0, -5000.0],
+                    vel_ned_mps: [-200.0, 0.0, 0.0],
+                });
+                datagrams.push(wire::encode(wire::header(sys, comp, 0), &msg));
+                self.spoofed += 1;
+            }
+        }
+        self.inner.carry(dir, datagrams)
+    }
+
+    fn fault_stats(&self) -> (FaultStats, FaultStats) {
+        self.inner.fault_stats()
+    }
+
+    fn name(&self) -> &'static str {
+        "hostile"
+    }
+}
+
+#[test]
+fn spoofed_setpoints_are_counted_and_change_nothing() {
+    let clean = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
+    let mut link = Hostile::new(true, None);
+    let r = fly(&mut link, 0);
+    assert_eq!(r.report.packets_rejected, link.spoofed);
+    assert!(link.spoofed > 1000);
+    assert_eq!(
+        r.tlog.bytes(),
+        clean.tlog.bytes(),
+        "the flight is unchanged"
+    );
+}
+
+#[test]
+fn a_telemetry_blackout_commands_the_safe_loiter_and_says_so() {
+    // Ticks 1200..1300: t = 60 s .. 65 s without telemetry (timeout 2 s).
+    let mut link = Hostile::new(false, Some((Direction::Down, 1200, 1300)));
+    let r = fly(&mut link, 0);
+    assert_eq!(r.report.loiter_entries, 1);
+    let t = texts(r.tlog.bytes());
+    assert!(
+        t.iter().any(|s| s == "MC telemetry lost: safe loiter"),
+        "{t:?}"
+    );
+    assert!(
+        t.iter().any(|s| s.starts_with("MC telemetry restored")),
+        "{t:?}"
+    );
+    assert_eq!(
+        r.report.failsafe_events, 0,
+        "the loiter kept setpoints flowing"
+    );
+    // During the loiter, setpoints are stationary at the last known positions.
+    let sps = sent_setpoints(r.tlog.bytes());
+    let loiter: Vec<_> = sps
+        .iter()
+        .filter(|f| (62_500..64_000).contains(&f.time_boot_ms))
+        .collect();
+    assert!(!loiter.is_empty());
+    assert!(loiter
+        .iter()
+        .all(|f| f.vel_ned_mps == [0.0, 0.0, 0.0] && setpoint_in_envelope(f)));
+    assert_eq!(r.report.outcome, "success", "{:?}", r.report);
+}
+
+#[test]
+fn an_uplink_blackout_puts_the_vehicles_in_failsafe_and_they_say_so() {
+    // t = 60 s .. 65 s without setpoints: failsafe at 63 s (3 s), released at 65 s.
+    let mut link = Hostile::new(false, Some((Direction::Up, 1200, 1300)));
+    let r = fly(&mut link, 0);
+    assert_eq!(r.report.failsafe_events, 2, "both vehicles");
+    let t = texts(r.tlog.bytes());
+    assert_eq!(t.iter().filter(|s| s.starts_with("FAILSAFE")).count(), 2);
+    assert_eq!(
+        t.iter()
+            .filter(|s| s.starts_with("setpoints restored"))
+            .count(),
+        2
+    );
+}
+
+/// A recorded stream of real frames, both directions.
+fn recorded() -> &'static [u8] {
+    static STREAM: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    STREAM.get_or_init(|| {
+        let r = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
+        firmware_sim::tlog::parse(r.tlog.bytes())
+            .unwrap()
+            .into_iter()
+            .take(600)
+            .flat_map(|(_, p)| p.to_vec())
+            .collect()
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn mutated_bytes_never_panic_either_side(
+        flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..40),
+        junk in proptest::collection::vec(any::<u8>(), 0..200),
+        cut in any::<usize>(),
+    ) {
+        let mut stream: Vec<u8> = recorded().to_vec();
+        for (i, b) in flips {
+            let n = stream.len();
+            stream[i % n] ^= b;
+        }
+        let at = cut % stream.len();
+        stream.splice(at..at, junk);
+        let s = open_sky();
+        let ep = s.episode(0).unwrap();
+        let mut world = World::new(&ep.state, 0, Environment::default());
+        let brief = Briefing { target: ep.state.target, threats: ep.state.threats.clone() };
+        let mut mc = MissionComputer::new(Config::default(), brief, Homing);
+        for (k, chunk) in stream.chunks(97).enumerate() {
+            let now = k as u64 * TICK_US;
+            let d = decode_datagram(chunk);
+            for f in &d.frames {
+                mc.handle(f, now);
+                world.handle(f, now);
+            }
+            for f in mc.poll(now) {
+                prop_assert!(!f.is_empty());
+            }
+            world.poll(now);
+        }
+    }
+}
