@@ -8,10 +8,11 @@
 //!   term keeps the int32 bias within ±2^30, the third keeps an all-zero row valid);
 //! - weights `q[o][j] = round(W[o][j] / s[o])` in `-127..=127` (symmetric, no zero point);
 //! - bias `bq[o] = round(b[o] * 4096 / s[o])` (units of the accumulator: the inputs are
-//!   Q4.12, so one accumulator step is `s[o] * 2^-12`);
+//!   Q4.12, so one accumulator step is `s[o] * 2^-12`), plus `0.5 / s[o]` in hidden layers
+//!   (half a Q4.12 step: the runtime's requantisation truncates);
 //! - hidden layers: requantisation multiplier `m[o] = round(s[o] * 2^shift[o])` normalised
-//!   into `[2^30, 2^31)`: the runtime computes `z = round(acc * m * 2^-shift)`, which is the
-//!   pre-activation in Q4.12, and applies a table tanh.
+//!   into `[2^30, 2^31)`, `shift` in 32..=63: the runtime computes
+//!   `z = floor(acc * m * 2^-shift)`, the pre-activation in Q4.12, and applies a table tanh.
 
 use crate::checkpoint::PolicySnapshot;
 use crate::env::Env;
@@ -145,7 +146,11 @@ pub fn quantize_layer(l: &Dense, hidden: bool, layer: usize) -> Result<QuantLaye
             row.iter()
                 .map(|&w| ((w as f64 / s as f64).round().clamp(-127.0, 127.0)) as i8),
         );
-        q.bias.push((b as f64 * one / s as f64).round() as i32);
+        // Hidden layers: + half a Q4.12 step (0.5 / s accumulator units), so that the
+        // runtime's truncating requantisation rounds to nearest.
+        let half = if hidden { 0.5 / s as f64 } else { 0.0 };
+        q.bias
+            .push((b as f64 * one / s as f64 + half).round() as i32);
         q.scales.push(s);
         if hidden {
             let (m, sh) = fixed_multiplier(s);

@@ -89,9 +89,9 @@ pub struct Header {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LayerRecord<'a> {
     /// f32: row-major `[outputs][inputs]`, 4 bytes each. int8 (1 byte each, -127..=127):
-    /// rows in blocks of four, each block column-interleaved (`[j][row in block]`, so the
-    /// four weights of input `j` are adjacent), then the `outputs % 4` remaining rows
-    /// row-major; see [`int8_weight_index`].
+    /// rows in blocks of [`INT8_ROW_BLOCK`], each block column-interleaved (the block's
+    /// weights of input `j` adjacent), then the remaining rows row-major; see
+    /// [`int8_weight_index`].
     #[serde(borrow)]
     pub weights: &'a [u8],
     /// `[outputs]`: f32, or int32 in units of `scale[o] * 2^-ACT_FRAC_BITS`.
@@ -123,12 +123,18 @@ pub fn checksum_verdict(blob: &[u8]) -> Option<(u32, u32)> {
     Some((stored, crc32(body)))
 }
 
+/// Rows per interleaved block of int8 weights (see [`int8_weight_index`]).
+pub const INT8_ROW_BLOCK: usize = 8;
+
 /// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in
-/// [`LayerRecord::weights`] (the 4-row interleaved layout).
+/// [`LayerRecord::weights`]: rows in blocks of [`INT8_ROW_BLOCK`], each block stored
+/// column-interleaved (the block's weights of input `col` are adjacent), then the
+/// `outputs % INT8_ROW_BLOCK` remaining rows row-major.
 pub const fn int8_weight_index(row: usize, col: usize, inputs: usize, outputs: usize) -> usize {
-    let blocked = outputs / 4 * 4;
+    const B: usize = INT8_ROW_BLOCK;
+    let blocked = outputs / B * B;
     if row < blocked {
-        (row / 4) * 4 * inputs + col * 4 + row % 4
+        (row / B) * B * inputs + col * B + row % B
     } else {
         row * inputs + col
     }
@@ -136,9 +142,10 @@ pub const fn int8_weight_index(row: usize, col: usize, inputs: usize, outputs: u
 
 /// The row of the int8 weight at byte offset `i` (inverse of [`int8_weight_index`]).
 pub const fn int8_weight_row(i: usize, inputs: usize, outputs: usize) -> usize {
-    let blocked = outputs / 4 * 4;
+    const B: usize = INT8_ROW_BLOCK;
+    let blocked = outputs / B * B;
     if i < blocked * inputs {
-        (i / (4 * inputs)) * 4 + i % 4
+        (i / (B * inputs)) * B + i % B
     } else {
         i / inputs
     }

@@ -6,7 +6,7 @@
 //! saturating instructions, which `tools/mcu-check` confirms by counting instructions
 //! under QEMU `-icount` for many inputs.
 
-use super::format::{ACT_FRAC_BITS, ACT_ONE};
+use super::format::{ACT_FRAC_BITS, ACT_ONE, INT8_ROW_BLOCK};
 
 /// Clamps to `[-1, 1]`; NaN reads as 0.
 #[inline(always)]
@@ -45,35 +45,33 @@ fn le_f32(c: &[u8]) -> f32 {
     f32::from_le_bytes([c[0], c[1], c[2], c[3]])
 }
 
-/// `out = W x + b` for int8 `W` in the 4-row interleaved layout of
+/// `out = W x + b` for int8 `W` in the row-block interleaved layout of
 /// [`super::format::int8_weight_index`] (`out.len()` rows of `x.len()` inputs) and int32 `b`,
 /// accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 64 inputs,
-/// |b| <= 2^30). Each block of four rows walks one pointer through its weights and shares
-/// each activation load, which keeps all accumulators in registers on a Cortex-M4.
+/// |b| <= 2^30). A block of [`INT8_ROW_BLOCK`] rows walks one pointer through its weights
+/// and shares each activation load; its accumulators stay in registers on a Cortex-M4
+/// (one `ldrsb` and one `mla` per multiply-accumulate).
 pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
+    const B: usize = INT8_ROW_BLOCK;
     let n = x.len();
-    let blocks = out.len() / 4;
-    let (w4, w1) = w.split_at(4 * n * blocks);
-    let (o4, o1) = out.split_at_mut(4 * blocks);
-    let (b4, b1) = bias.split_at(16 * blocks);
-    for ((blk, acc), b) in w4
-        .chunks_exact(4 * n)
-        .zip(o4.chunks_exact_mut(4))
-        .zip(b4.chunks_exact(16))
+    let blocks = out.len() / B;
+    let (wb, w1) = w.split_at(B * n * blocks);
+    let (ob, o1) = out.split_at_mut(B * blocks);
+    let (bb, b1) = bias.split_at(4 * B * blocks);
+    for ((blk, acc), b) in wb
+        .chunks_exact(B * n)
+        .zip(ob.chunks_exact_mut(B))
+        .zip(bb.chunks_exact(4 * B))
     {
-        let (mut s0, mut s1, mut s2, mut s3) = (0i32, 0i32, 0i32, 0i32);
-        for (q, &xv) in blk.chunks_exact(4).zip(x) {
-            // One 32-bit load of the four weights of input j, four sign extractions.
-            let w = u32::from_le_bytes([q[0], q[1], q[2], q[3]]);
-            s0 += ((w << 24) as i32 >> 24) * xv;
-            s1 += ((w << 16) as i32 >> 24) * xv;
-            s2 += ((w << 8) as i32 >> 24) * xv;
-            s3 += (w as i32 >> 24) * xv;
+        let mut s = [0i32; B];
+        for (q, &xv) in blk.chunks_exact(B).zip(x) {
+            for k in 0..B {
+                s[k] += q[k] as i8 as i32 * xv;
+            }
         }
-        acc[0] = s0 + le_i32(&b[0..4]);
-        acc[1] = s1 + le_i32(&b[4..8]);
-        acc[2] = s2 + le_i32(&b[8..12]);
-        acc[3] = s3 + le_i32(&b[12..16]);
+        for ((a, s), b) in acc.iter_mut().zip(s).zip(b.chunks_exact(4)) {
+            *a = s + le_i32(b);
+        }
     }
     for ((row, acc), b) in w1.chunks_exact(n).zip(o1).zip(b1.chunks_exact(4)) {
         let s: i32 = x.iter().zip(row).map(|(&xv, &a)| a as i8 as i32 * xv).sum();
@@ -102,15 +100,15 @@ pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
 pub const TANH_ARG_MAX: i32 = 8 * ACT_ONE - 1;
 
 /// Requantises int8-path accumulators to Q4.12 and applies tanh, in place:
-/// `z = round(acc * m * 2^-shift)` (round half up) with `shift = 32 + r`, `r` in `0..=31`,
-/// computed as `((acc * m + 2^(31 + r)) >> 32) >> r`: one 32x32+64 multiply-accumulate
-/// and two shifts of 32-bit words. [`tanh_q12`] clamps `z` to its table.
+/// `z = floor(acc * m * 2^-shift)` with `shift = 32 + r`, `r` in `0..=31`, computed as
+/// `((acc * m) >> 32) >> r` (one 32x32->64 multiply, one shift). The exporter adds half a
+/// Q4.12 step to every hidden-layer bias, so the floor rounds to nearest.
+/// [`tanh_q12`] saturates `z` to its table.
 pub fn requantize_tanh(multipliers: &[u8], shifts: &[u8], acc: &mut [i32]) {
     for ((a, m), &sh) in acc.iter_mut().zip(multipliers.chunks_exact(4)).zip(shifts) {
-        let r = (sh as u32).wrapping_sub(32) & 31;
-        let round = ((1u32 << r) as i64) << 31;
-        let p = round + *a as i64 * le_i32(m) as i64;
-        let z = ((p >> 32) as i32) >> r;
+        // shift is validated to 32..=63, so `shift & 31` is `shift - 32`.
+        let r = (sh & 31) as u32;
+        let z = ((*a as i64 * le_i32(m) as i64) >> 32) as i32 >> r;
         *a = tanh_q12(z);
     }
 }
@@ -135,18 +133,32 @@ pub const TANH_TABLE: [i16; 257] = [
     4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096,
 ];
 
-/// tanh in Q4.12: odd symmetry, then linear interpolation between the knots of
-/// [`TANH_TABLE`] (step 1/32; error against tanh at most 1.5 Q4.12 steps, 3.7e-4).
-/// `z` must lie in `[-TANH_ARG_MAX, TANH_ARG_MAX]` (it is clamped again anyway).
+/// [`TANH_TABLE`] packed for [`tanh_q12`]: entry `i` holds `128 * T[i] + 64` in bits 0..20
+/// and `T[i + 1] - T[i]` (0..=128) from bit 20.
+pub const TANH_PACKED: [u32; 256] = {
+    let mut p = [0u32; 256];
+    let mut i = 0;
+    while i < 256 {
+        let lo = TANH_TABLE[i] as u32;
+        let d = (TANH_TABLE[i + 1] - TANH_TABLE[i]) as u32;
+        p[i] = (d << 20) | (lo * 128 + 64);
+        i += 1;
+    }
+    p
+};
+
+/// tanh in Q4.12: the argument saturates to 16 bits, then linear interpolation between
+/// the knots of [`TANH_TABLE`] (step 1/32) on the magnitude, rounded to nearest; error
+/// against tanh at most 2 Q4.12 steps (4.9e-4). The magnitude of a negative argument is
+/// taken as its ones' complement (`-z - 1`), so `tanh_q12(-z) = -tanh_q12(z - 1)`: odd up
+/// to one input step, without a data-dependent branch or an overflow at `i16::MIN`.
 #[inline(always)]
 pub fn tanh_q12(z: i32) -> i32 {
+    let z = z.clamp(-TANH_ARG_MAX - 1, TANH_ARG_MAX); // ssat #16
     let sign = z >> 31; // 0 or -1
-    let az = ((z ^ sign) - sign).min(TANH_ARG_MAX);
-    let idx = ((az >> 7) & 255) as usize;
-    let frac = az & 127;
-    let lo = TANH_TABLE[idx] as i32;
-    let hi = TANH_TABLE[idx + 1] as i32;
-    let t = lo + (((hi - lo) * frac + 64) >> 7);
+    let az = z ^ sign; // |z| for z >= 0, -z - 1 for z < 0; 0..=TANH_ARG_MAX
+    let e = TANH_PACKED[((az >> 7) & 255) as usize];
+    let t = ((e >> 20) as i32 * (az & 127) + (e & 0xF_FFFF) as i32) >> 7;
     (t ^ sign) - sign
 }
 
@@ -194,15 +206,21 @@ mod tests {
     }
 
     #[test]
-    fn tanh_q12_is_within_one_and_a_half_steps_and_odd() {
-        for z in -TANH_ARG_MAX..=TANH_ARG_MAX {
+    fn tanh_q12_is_within_two_steps_and_nearly_odd() {
+        for z in -TANH_ARG_MAX - 1..=TANH_ARG_MAX {
             let got = tanh_q12(z);
             let want = libm::tanh(z as f64 / 4096.0) * 4096.0;
-            assert!((got as f64 - want).abs() <= 1.5, "z {z}: {got} vs {want}");
-            assert_eq!(tanh_q12(-z), -got);
+            assert!((got as f64 - want).abs() <= 2.0, "z {z}: {got} vs {want}");
+            if z > -TANH_ARG_MAX {
+                assert_eq!(tanh_q12(-z), -tanh_q12(z - 1), "z {z}");
+            }
         }
         assert_eq!(tanh_q12(0), 0);
         assert_eq!(tanh_q12(TANH_ARG_MAX), 4096);
+        assert_eq!(tanh_q12(i32::MAX), 4096);
+        assert_eq!(tanh_q12(i32::MIN), -4096);
+        // Knots are exact.
+        assert_eq!(tanh_q12(32 * 128), TANH_TABLE[32] as i32);
     }
 
     #[test]
@@ -237,21 +255,20 @@ mod tests {
 
     #[test]
     fn requantisation_golden() {
-        // m = 2^30, shift 32: z = round(acc / 4); shift 33: round(acc / 8).
+        // m = 2^30, shift 32: z = floor(acc / 4); shift 33: floor(acc / 8).
         let m = (1i32 << 30).to_le_bytes();
-        let mut acc = [6, -6, 4 * 4096, 8 * 4096, -8 * 4096 - 4];
+        let mut acc = [7, -6, 4 * 4096, 8 * 4096 + 7, -8 * 4096 - 4];
         let mut ms = [0u8; 20];
         for c in ms.chunks_exact_mut(4) {
             c.copy_from_slice(&m);
         }
         requantize_tanh(&ms, &[32, 32, 32, 33, 33], &mut acc);
-        // round(1.5) = 2, round(-1.5) = -1 (half up), tanh(1.0) * 4096 = 3119.3,
-        // round(-4096.5) = -4096
-        assert_eq!(acc[0], tanh_q12(2));
-        assert_eq!(acc[1], tanh_q12(-1));
+        // floor(1.75) = 1, floor(-1.5) = -2, tanh(1.0) * 4096 = 3119.3, floor(-4096.5) = -4097
+        assert_eq!(acc[0], tanh_q12(1));
+        assert_eq!(acc[1], tanh_q12(-2));
         assert_eq!(acc[2], 3119);
         assert_eq!(acc[3], 3119);
-        assert_eq!(acc[4], -3119);
+        assert_eq!(acc[4], tanh_q12(-4097));
     }
 
     #[test]
@@ -272,21 +289,41 @@ mod tests {
 
     #[test]
     fn matvec_i8_golden_and_remainder_rows() {
-        // 5 rows x 2 inputs: the first four take the blocked path, the fifth the tail.
-        let rows: [[i8; 2]; 5] = [[1, 2], [-1, 0], [127, -127], [0, 0], [3, -4]];
-        let mut w = [0u8; 10];
+        // 9 rows x 2 inputs: the first eight take the blocked path, the ninth the tail.
+        let rows: [[i8; 2]; 9] = [
+            [1, 2],
+            [-1, 0],
+            [127, -127],
+            [0, 0],
+            [3, -4],
+            [5, 5],
+            [-2, -3],
+            [9, 1],
+            [-6, 7],
+        ];
+        let mut w = [0u8; 18];
         for (r, row) in rows.iter().enumerate() {
             for (c, &v) in row.iter().enumerate() {
-                w[crate::model::format::int8_weight_index(r, c, 2, 5)] = v as u8;
+                w[crate::model::format::int8_weight_index(r, c, 2, 9)] = v as u8;
             }
         }
-        assert_eq!(w.map(|b| b as i8), [1, -1, 127, 0, 2, 0, -127, 0, 3, -4]);
-        let mut bias = [0u8; 20];
+        // Column 0 of the block, then column 1, then the tail row.
+        assert_eq!(
+            w.map(|b| b as i8),
+            [1, -1, 127, 0, 3, 5, -2, 9, 2, 0, -127, 0, -4, 5, -3, 1, -6, 7]
+        );
+        let mut bias = [0u8; 36];
         for (i, c) in bias.chunks_exact_mut(4).enumerate() {
             c.copy_from_slice(&(i as i32 * 10).to_le_bytes());
         }
-        let mut out = [0i32; 5];
+        let mut out = [0i32; 9];
         matvec_i8(&w, &bias, &[100, -7], &mut out);
-        assert_eq!(out, [86, -90, 13609, 30, 368]);
+        let want: Vec<i32> = rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| r[0] as i32 * 100 - 7 * r[1] as i32 + 10 * i as i32)
+            .collect();
+        assert_eq!(&out[..], &want[..]);
+        assert_eq!(out[..3], [86, -90, 13609]);
     }
 }
