@@ -283,8 +283,11 @@ impl UdpLink {
         let addrs = (a.local_addr()?, b.local_addr()?);
         a.connect(addrs.1)?;
         b.connect(addrs.0)?;
+        // Non-blocking: `recv_raw` then returns WouldBlock at once when nothing is queued.
+        a.set_nonblocking(true)?;
+        b.set_nonblocking(true)?;
         let open = |s: UdpSocket| -> Result<UdpConn, LinkError> {
-            let cfg = UdpConfig::from_socket(s, UdpMode::Udpout)?.read_timeout(UDP_TIMEOUT);
+            let cfg = UdpConfig::from_socket(s, UdpMode::Udpout)?;
             Ok(mavlink::Connectable::connect::<MavMessage>(&cfg)?)
         };
         Ok(UdpLink {
@@ -297,18 +300,17 @@ impl UdpLink {
     }
 }
 
-/// Receives exactly `n` frames: non-blocking reads with a yield in between (a blocked
-/// `recvfrom` pays the scheduler's wake-up latency on a loaded machine), giving up after
-/// [`UDP_TIMEOUT`]. Frames are re-encoded from the parsed message and header, which gives
-/// the sender's exact bytes (MAVLink 2 serialisation is deterministic).
+/// Receives exactly `n` frames from a non-blocking socket, yielding between empty reads
+/// (a blocked `recvfrom` pays the scheduler's wake-up latency on a loaded machine), giving up
+/// after [`UDP_TIMEOUT`].
 fn receive_exactly(conn: &UdpConn, n: usize) -> Result<Vec<Vec<u8>>, LinkError> {
     let mut got = Vec::with_capacity(n);
     let mut seen = 0;
     let deadline = Instant::now() + UDP_TIMEOUT;
     while seen < n {
-        match conn.try_recv() {
-            Ok((h, msg)) => {
-                got.push(crate::wire::encode(h, &msg));
+        match conn.recv_raw() {
+            Ok(raw) => {
+                got.push(crate::wire::raw_bytes(&raw).to_vec());
                 seen += 1;
             }
             // A CRC-valid frame that does not parse still arrived.

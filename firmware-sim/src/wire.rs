@@ -80,7 +80,8 @@ const PAD: [u8; 280] = [0; 280];
 pub fn decode_datagram(bytes: &[u8]) -> Decoded {
     use std::io::Read;
     let mut out = Decoded::default();
-    let mut reader = MavlinkReader::new(bytes.chain(&PAD[..]));
+    // A small read-ahead buffer: the default (16 KiB, zeroed) costs more than the decoding.
+    let mut reader = MavlinkReader::with_capacity(2 * PAD.len(), bytes.chain(&PAD[..]));
     let mut used = 0usize;
     loop {
         // A read error on a byte slice can only be its end: stop there.
