@@ -446,7 +446,8 @@ fn unframe<'a>(path: &str, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), Checkpoin
     if &bytes[..8] != MAGIC {
         return Err(CheckpointError::BadMagic { path: path.into() });
     }
-    let u32_at = |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+    let u32_at =
+        |o: usize| u32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
     let version = u32_at(8);
     if version != FORMAT_VERSION {
         return Err(CheckpointError::Version {
@@ -668,8 +669,7 @@ pub fn decode_state(path: &str, bytes: &[u8]) -> Result<TrainState, CheckpointEr
     if kind != KIND_STATE {
         return Err(CheckpointError::Kind {
             path: path.into(),
-            why: "a policy-only checkpoint has no training state to resume (use last.ckpt)"
-                .into(),
+            why: "a policy-only checkpoint has no training state to resume (use last.ckpt)".into(),
         });
     }
     dec_state(&mut Dec { b: payload, at: 0 }).map_err(malformed(path))
@@ -768,7 +768,10 @@ mod tests {
         let msg = decode_state("p.ckpt", &b).unwrap_err().to_string();
         assert!(msg.contains("last.ckpt"), "{msg}");
         b[8] = 9;
-        assert!(decode_policy("p", &b).unwrap_err().to_string().contains("version 9"));
+        assert!(decode_policy("p", &b)
+            .unwrap_err()
+            .to_string()
+            .contains("version 9"));
         b[0] = b'X';
         assert!(matches!(
             decode_policy("p", &b),

@@ -74,5 +74,7 @@ fn blob_factory(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
     let bytes = std::fs::read(arg).map_err(|e| load(e.to_string()))?;
     let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
     let policy = runtime::Policy::from_bytes(bytes).map_err(|e| load(e.to_string()))?;
-    Ok(Box::new(move || Box::new(BlobPilot(policy)) as Box<dyn Pilot>))
+    Ok(Box::new(move || {
+        Box::new(BlobPilot(policy)) as Box<dyn Pilot>
+    }))
 }

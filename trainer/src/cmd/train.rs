@@ -89,11 +89,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         return Ok(());
     }
     let total = trainer.total_updates() * trainer.spec.config.ppo.rollout_steps as u64;
-    let bar = trainer::eval::progress_bar(
-        total,
-        "train",
-        !a.quiet && std::io::stderr().is_terminal(),
-    );
+    let bar =
+        trainer::eval::progress_bar(total, "train", !a.quiet && std::io::stderr().is_terminal());
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{msg} [{bar:25}] {pos}/{len} steps {per_sec} eta {eta}",

@@ -58,6 +58,7 @@ fn axpy4(y: &mut [f32], a: [f32; 4], x: [&[f32]; 4]) {
 /// 1e-6 of `f32::tanh` everywhere (tested). Every kernel here uses it, so the fast paths
 /// agree with each other bit for bit and with the reference to rounding.
 #[inline]
+#[allow(clippy::excessive_precision)] // Eigen's coefficients, verbatim.
 pub fn tanh(x: f32) -> f32 {
     const C: f32 = 7.905_311;
     let x = x.clamp(-C, C);
@@ -230,7 +231,14 @@ impl Prepared {
         for (k, (wt, bias, ni, no)) in self.layers.iter().enumerate() {
             scratch.b.clear();
             scratch.b.resize(*no, 0.0);
-            dense_forward_t(wt, bias, &scratch.a, &mut scratch.b, (1, *ni, *no), k + 1 < depth);
+            dense_forward_t(
+                wt,
+                bias,
+                &scratch.a,
+                &mut scratch.b,
+                (1, *ni, *no),
+                k + 1 < depth,
+            );
             std::mem::swap(&mut scratch.a, &mut scratch.b);
         }
         &scratch.a
@@ -311,8 +319,8 @@ pub fn backward_batch(m: &Mlp, tape: &mut Tape, dout: &[f32], grads: &mut Grads)
                 axpy4(dp, [di[o], di[o + 1], di[o + 2], di[o + 3]], w);
                 o += 4;
             }
-            for o in o..no {
-                axpy(dp, di[o], &l.weights[o * ni..(o + 1) * ni]);
+            for (d, w) in di[o..].iter().zip(l.weights[o * ni..].chunks_exact(ni)) {
+                axpy(dp, *d, w);
             }
             for (v, h) in dp.iter_mut().zip(hi) {
                 *v *= 1.0 - h * h;

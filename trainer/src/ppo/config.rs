@@ -259,7 +259,10 @@ impl TrainConfig {
         if !pos(p.adam_eps) {
             return bad("adam_eps", &p.adam_eps, "must be > 0");
         }
-        for (f, h) in [("actor_hidden", &p.actor_hidden), ("critic_hidden", &p.critic_hidden)] {
+        for (f, h) in [
+            ("actor_hidden", &p.actor_hidden),
+            ("critic_hidden", &p.critic_hidden),
+        ] {
             if h.len() > 8 || h.iter().any(|&w| w == 0 || w > 4096) {
                 return bad(f, &format!("{h:?}"), "at most 8 layers of width 1..=4096");
             }
@@ -308,7 +311,10 @@ mod tests {
 
     #[test]
     fn partial_config_fills_defaults_and_bad_values_are_errors() {
-        let c = TrainConfig::from_toml_str("[ppo]\nlr = 1e-3\nactor_hidden = [48, 48]\n[reward]\napproach = \"shaped\"\n").unwrap();
+        let c = TrainConfig::from_toml_str(
+            "[ppo]\nlr = 1e-3\nactor_hidden = [48, 48]\n[reward]\napproach = \"shaped\"\n",
+        )
+        .unwrap();
         assert_eq!(c.ppo.lr, 1e-3);
         assert_eq!(c.ppo.actor_hidden, vec![48, 48]);
         assert_eq!(c.ppo.minibatch, PpoConfig::default().minibatch);

@@ -180,6 +180,15 @@ mod tests {
         let head = ac.actor.layers.last().unwrap();
         let row0: f32 = head.weights[..32].iter().map(|w| w * w).sum::<f32>().sqrt();
         assert!((row0 - 0.01).abs() < 1e-5, "{row0}");
-        assert_eq!(ac.param_count(), (50 * 64 + 64) + (64 * 32 + 32) + (32 * 4 + 4) + (50 * 64 + 64) + (64 * 64 + 64) + (64 + 1) + 4);
+        assert_eq!(
+            ac.param_count(),
+            (50 * 64 + 64)
+                + (64 * 32 + 32)
+                + (32 * 4 + 4)
+                + (50 * 64 + 64)
+                + (64 * 64 + 64)
+                + (64 + 1)
+                + 4
+        );
     }
 }

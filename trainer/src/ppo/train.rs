@@ -301,7 +301,11 @@ impl Trainer {
                 "checkpoint optimiser state does not match its networks".into(),
             ));
         }
-        if st.slots.iter().any(|s| s.scenario as usize >= scenarios.len()) {
+        if st
+            .slots
+            .iter()
+            .any(|s| s.scenario as usize >= scenarios.len())
+        {
             return Err(TrainError::Invalid(
                 "checkpoint refers to a scenario outside its set".into(),
             ));
@@ -498,7 +502,6 @@ impl Trainer {
         Ok(())
     }
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -145,7 +145,11 @@ impl ActorSide {
             }
             // d(min(s1, s2))/d logp: ratio * adv where the unclipped term is the active one
             // (s1 <= s2, or the ratio is inside the clip range), else 0.
-            let g = if s1 <= s2 || !outside { ratio * adv } else { 0.0 };
+            let g = if s1 <= s2 || !outside {
+                ratio * adv
+            } else {
+                0.0
+            };
             // Loss is -mean(min): dL/dlogp = -g / n.
             let dlogp = -g / n as f32;
             for k in 0..ACTION_DIM {
@@ -216,6 +220,7 @@ pub fn adam_lens(ac: &ActorCritic) -> Vec<usize> {
 
 impl Learner {
     /// Runs the epochs of one update over `b`, shuffling with `rng`.
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         ac: &mut ActorCritic,
@@ -228,7 +233,8 @@ impl Learner {
     ) -> UpdateStats {
         let n = b.len();
         let mut st = UpdateStats::default();
-        let (mut pl, mut vl, mut mbs, mut clipped, mut seen) = (0.0f64, 0.0f64, 0usize, 0usize, 0usize);
+        let (mut pl, mut vl, mut mbs, mut clipped, mut seen) =
+            (0.0f64, 0.0f64, 0usize, 0usize, 0usize);
         for epoch in 0..cfg.epochs {
             self.idx.clear();
             self.idx.extend(0..n);
@@ -242,7 +248,8 @@ impl Learner {
             for chunk in idx.chunks(cfg.minibatch) {
                 self.obs.clear();
                 for &i in chunk {
-                    self.obs.extend_from_slice(&b.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
+                    self.obs
+                        .extend_from_slice(&b.obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
                 }
                 let mb = Mb {
                     obs: &self.obs,
@@ -251,8 +258,10 @@ impl Learner {
                 };
                 let (actor, critic) = (&mut self.actor, &mut self.critic);
                 let acr: &ActorCritic = ac;
-                let (ao, vloss) =
-                    rayon::join(|| actor.run(acr, &mb, clip, cfg), || critic.run(acr, &mb, clip, cfg));
+                let (ao, vloss) = rayon::join(
+                    || actor.run(acr, &mb, clip, cfg),
+                    || critic.run(acr, &mb, clip, cfg),
+                );
                 pl += ao.loss as f64;
                 vl += vloss as f64;
                 kl_sum += ao.kl as f64;
@@ -282,9 +291,8 @@ impl Learner {
             return;
         };
         let gl = &mut self.actor.dlog_std;
-        let sq = ga.sq_norm()
-            + gc.sq_norm()
-            + gl.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
+        let sq =
+            ga.sq_norm() + gc.sq_norm() + gl.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
         let norm = sq.sqrt() as f32;
         if norm > cfg.max_grad_norm {
             let s = cfg.max_grad_norm / (norm + 1e-6);
@@ -293,7 +301,12 @@ impl Learner {
             gl.iter_mut().for_each(|v| *v *= s);
         }
         let mut params: Vec<&mut [f32]> = Vec::new();
-        for l in ac.actor.layers.iter_mut().chain(ac.critic.layers.iter_mut()) {
+        for l in ac
+            .actor
+            .layers
+            .iter_mut()
+            .chain(ac.critic.layers.iter_mut())
+        {
             params.push(&mut l.weights);
             params.push(&mut l.bias);
         }
@@ -318,8 +331,8 @@ mod tests {
     fn loss(ac: &ActorCritic, b: &Batch, cfg: &PpoConfig, clip: f32) -> f64 {
         let n = b.len();
         let m = b.adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
-        let sd = (b.adv.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / (n - 1) as f64)
-            .sqrt();
+        let sd =
+            (b.adv.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
         let mut pl = 0.0;
         let mut vl = 0.0;
         for i in 0..n {
@@ -391,7 +404,11 @@ mod tests {
             p.log_std[k] += h;
             q.log_std[k] -= h;
             let num = (loss(&p, &b, &cfg, clip) - loss(&q, &b, &cfg, clip)) / (2.0 * h as f64);
-            assert!((num - a.dlog_std[k] as f64).abs() < 2e-3 * (1.0 + num.abs()), "log_std {k}: {num} vs {}", a.dlog_std[k]);
+            assert!(
+                (num - a.dlog_std[k] as f64).abs() < 2e-3 * (1.0 + num.abs()),
+                "log_std {k}: {num} vs {}",
+                a.dlog_std[k]
+            );
             checked += 1;
         }
         // A sample of actor and critic weights and biases.
@@ -410,7 +427,10 @@ mod tests {
                     let num =
                         (loss(&p, &b, &cfg, clip) - loss(&q, &b, &cfg, clip)) / (2.0 * h as f64);
                     let an = g.layers[li].0[i] as f64;
-                    assert!((num - an).abs() < 3e-3 * (1.0 + num.abs()), "net {which} layer {li} w{i}: {num} vs {an}");
+                    assert!(
+                        (num - an).abs() < 3e-3 * (1.0 + num.abs()),
+                        "net {which} layer {li} w{i}: {num} vs {an}"
+                    );
                     checked += 1;
                 }
             }
