@@ -1,1 +1,43 @@
-fn main(){}
+//! ns per inference on the host, for the int8 and f32 paths, over the shipped blobs
+//! (`cargo bench -p runtime`). The MCU numbers come from `tools/mcu-check`.
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use runtime::{Observation, Policy, OBS_DIM};
+
+const BLOBS: [(&str, &[u8]); 3] = [
+    (
+        "int8 50-64-32-4",
+        include_bytes!("../tests/data/synthetic-64-32-int8.bin"),
+    ),
+    (
+        "int8 50-48-48-4",
+        include_bytes!("../tests/data/synthetic-48-48-int8.bin"),
+    ),
+    (
+        "f32 50-16-4",
+        include_bytes!("../tests/data/synthetic-16-f32.bin"),
+    ),
+];
+
+fn observation() -> Observation {
+    let mut o = [0.0f32; OBS_DIM];
+    for (i, x) in o.iter_mut().enumerate() {
+        *x = ((i * 37 % 101) as f32 / 50.0) - 1.0;
+    }
+    Observation(o)
+}
+
+fn bench(c: &mut Criterion) {
+    let obs = observation();
+    for (name, blob) in BLOBS {
+        let p = Policy::from_bytes(blob).expect("shipped blob loads");
+        c.bench_function(&format!("act {name} ({} MACs)", p.macs()), |b| {
+            b.iter(|| black_box(&p).act(black_box(&obs)))
+        });
+    }
+    c.bench_function("from_bytes int8 50-64-32-4 (CRC + validation)", |b| {
+        b.iter(|| Policy::from_bytes(black_box(BLOBS[0].1)).is_ok())
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -513,6 +513,26 @@ mod tests {
     }
 
     #[test]
+    fn exporter_reproduces_the_shipped_blobs() {
+        // runtime's corruption tests and benches use these files; regenerate with
+        // `trainer export --synthetic H --seed S --quantize Q --out runtime/tests/data/F`.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/tests/data");
+        let cases: [(&str, &[usize], u64, Quantization); 3] = [
+            ("synthetic-64-32-int8.bin", &[64, 32], 1, Quantization::Int8),
+            ("synthetic-48-48-int8.bin", &[48, 48], 3, Quantization::Int8),
+            ("synthetic-16-f32.bin", &[16], 2, Quantization::F32),
+        ];
+        for (file, hidden, seed, q) in cases {
+            let want = std::fs::read(dir.join(file)).unwrap();
+            let got = export_blob(&synthetic_snapshot(hidden, seed), q).unwrap();
+            assert!(
+                got == want,
+                "{file}: exporter output changed (format or quantisation drift)"
+            );
+        }
+    }
+
+    #[test]
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();

@@ -1,0 +1,426 @@
+//! Model blobs at the boundary: shipped blobs load; every single-bit flip, every truncation
+//! and every hand-made malformed blob is rejected with the documented `LoadError`, and
+//! nothing panics. Arbitrary and mutated bytes (with a repaired checksum, so they reach the
+//! header and layer checks) are fed to `from_bytes` by proptest with a large case count.
+
+use proptest::prelude::*;
+use runtime::model::format::{self, Header, LayerRecord, ACT_FRAC_BITS};
+use runtime::model::{Activation, Field, LoadError, Policy, Quantization, MAX_WIDTH};
+use runtime::{Observation, ENCODER_VERSION, OBS_DIM};
+
+/// Blobs written by `trainer export --synthetic` (trainer's tests check that the exporter
+/// still produces exactly these bytes).
+const SHIPPED: [(&str, &[u8]); 3] = [
+    (
+        "synthetic-64-32-int8",
+        include_bytes!("data/synthetic-64-32-int8.bin"),
+    ),
+    (
+        "synthetic-48-48-int8",
+        include_bytes!("data/synthetic-48-48-int8.bin"),
+    ),
+    (
+        "synthetic-16-f32",
+        include_bytes!("data/synthetic-16-f32.bin"),
+    ),
+];
+
+fn with_crc(mut body: Vec<u8>) -> Vec<u8> {
+    let crc = format::crc32(&body);
+    body.extend(crc.to_le_bytes());
+    body
+}
+
+fn ser<T: serde::Serialize>(v: &T) -> Vec<u8> {
+    let mut buf = vec![0u8; 1 << 16];
+    let n = postcard::to_slice(v, &mut buf).unwrap().len();
+    buf.truncate(n);
+    buf
+}
+
+fn header(q: Quantization, dims: &[u16]) -> Header {
+    Header {
+        magic: format::MAGIC,
+        format_version: format::FORMAT_VERSION,
+        encoder_version: ENCODER_VERSION,
+        quantization: q,
+        hidden_activation: Activation::Tanh,
+        activation_frac_bits: ACT_FRAC_BITS,
+        dims: heapless::Vec::from_slice(dims).unwrap(),
+        action_scale: [1.0; 4],
+        action_offset: [0.0; 4],
+    }
+}
+
+/// Owned fields of one int8 layer (weights 1, bias 0, scale 0.01, requant for hidden).
+struct Int8Layer {
+    w: Vec<u8>,
+    b: Vec<u8>,
+    s: Vec<u8>,
+    m: Vec<u8>,
+    sh: Vec<u8>,
+}
+
+fn int8_layer(inputs: usize, outputs: usize, hidden: bool) -> Int8Layer {
+    let scale = 0.01f32; // = 1374389535 * 2^-37
+    Int8Layer {
+        w: vec![1u8; inputs * outputs],
+        b: vec![0u8; 4 * outputs],
+        s: (0..outputs).flat_map(|_| scale.to_le_bytes()).collect(),
+        m: if hidden {
+            (0..outputs)
+                .flat_map(|_| 1_374_389_535i32.to_le_bytes())
+                .collect()
+        } else {
+            vec![]
+        },
+        sh: if hidden { vec![37; outputs] } else { vec![] },
+    }
+}
+
+impl Int8Layer {
+    fn record(&self) -> LayerRecord<'_> {
+        LayerRecord {
+            weights: &self.w,
+            bias: &self.b,
+            scales: &self.s,
+            multipliers: &self.m,
+            shifts: &self.sh,
+        }
+    }
+}
+
+/// A hand-assembled int8 blob with the given dims (all layers well formed).
+fn int8_blob(dims: &[u16], h: Header) -> Vec<u8> {
+    let mut body = ser(&h);
+    let n = dims.len() - 1;
+    for k in 0..n {
+        let l = int8_layer(dims[k] as usize, dims[k + 1] as usize, k + 1 < n);
+        body.extend(ser(&l.record()));
+    }
+    with_crc(body)
+}
+
+fn probe_observations() -> Vec<Observation> {
+    let mut v = vec![Observation::default()];
+    for fill in [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        1e30,
+        -1.0,
+        1.0,
+        0.5,
+    ] {
+        v.push(Observation([fill; OBS_DIM]));
+    }
+    let mut ramp = [0.0f32; OBS_DIM];
+    for (i, x) in ramp.iter_mut().enumerate() {
+        *x = (i as f32 / OBS_DIM as f32) * 2.0 - 1.0;
+    }
+    v.push(Observation(ramp));
+    v
+}
+
+fn assert_unit_actions(p: &Policy<'_>) {
+    for o in probe_observations() {
+        for a in p.act(&o).0 {
+            assert!(a.is_finite() && (-1.0..=1.0).contains(&a), "{a}");
+        }
+    }
+}
+
+#[test]
+fn shipped_blobs_load_and_act_in_range() {
+    for (name, blob) in SHIPPED {
+        let p = Policy::from_bytes(blob).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(p.dims()[0], OBS_DIM);
+        assert!(blob.len() <= 8192, "{name}: {} bytes", blob.len());
+        assert_unit_actions(&p);
+    }
+}
+
+#[test]
+fn every_single_bit_flip_is_rejected() {
+    for (name, blob) in SHIPPED {
+        let mut b = blob.to_vec();
+        for i in 0..b.len() {
+            for bit in 0..8 {
+                b[i] ^= 1 << bit;
+                assert!(
+                    Policy::from_bytes(&b).is_err(),
+                    "{name}: flip of byte {i} bit {bit} accepted"
+                );
+                b[i] ^= 1 << bit;
+            }
+        }
+        assert!(Policy::from_bytes(&b).is_ok());
+    }
+}
+
+#[test]
+fn every_truncation_and_extension_is_rejected() {
+    for (name, blob) in SHIPPED {
+        for len in 0..blob.len() {
+            assert!(
+                Policy::from_bytes(&blob[..len]).is_err(),
+                "{name}: truncation to {len} accepted"
+            );
+        }
+        let mut longer = blob.to_vec();
+        longer.push(0);
+        assert!(Policy::from_bytes(&longer).is_err());
+    }
+}
+
+#[test]
+fn envelope_errors_by_phase() {
+    assert_eq!(
+        Policy::from_bytes(b"").unwrap_err(),
+        LoadError::EnvelopeTooShort { len: 0 }
+    );
+    assert_eq!(
+        Policy::from_bytes(b"PK\x03\x04 a zip file").unwrap_err(),
+        LoadError::EnvelopeBadMagic
+    );
+    let blob = SHIPPED[0].1;
+    let mut v2 = blob.to_vec();
+    v2[4] = 2; // format version 2
+    assert_eq!(
+        Policy::from_bytes(&v2).unwrap_err(),
+        LoadError::EnvelopeUnsupportedVersion { found: 2 }
+    );
+    let mut bad = blob.to_vec();
+    let last = bad.len() - 1;
+    bad[last] ^= 0x80;
+    assert!(matches!(
+        Policy::from_bytes(&bad).unwrap_err(),
+        LoadError::EnvelopeChecksum { .. }
+    ));
+}
+
+#[test]
+fn hand_made_blob_is_accepted_and_computes_the_documented_value() {
+    // 50 -> 4, int8, all weights 1 with scale 0.01, bias 0: out = 0.01 * sum(x) for
+    // Q4.12 inputs, so x = 0.5 everywhere gives 0.01 * 50 * 0.5 = 0.25.
+    let blob = int8_blob(&[50, 4], header(Quantization::Int8, &[50, 4]));
+    let p = Policy::from_bytes(&blob).unwrap();
+    let a = p.act(&Observation([0.5; OBS_DIM]));
+    for v in a.0 {
+        assert!((v - 0.25).abs() < 1e-6, "{v}");
+    }
+    // And one hidden layer: tanh(0.01 * 25) = 0.2449, then 0.01 * 4 * 0.2449 ~ 0.0098.
+    let blob = int8_blob(&[50, 4, 4], header(Quantization::Int8, &[50, 4, 4]));
+    let p = Policy::from_bytes(&blob).unwrap();
+    let a = p.act(&Observation([0.5; OBS_DIM]));
+    for v in a.0 {
+        assert!((v - 0.01 * 4.0 * 0.25f32.tanh()).abs() < 1e-4, "{v}");
+    }
+}
+
+#[test]
+fn header_and_capacity_errors_by_phase() {
+    let q = Quantization::Int8;
+    let mut h = header(q, &[50, 4]);
+    h.encoder_version = ENCODER_VERSION + 1;
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 4], h)).unwrap_err(),
+        LoadError::HeaderEncoderVersion {
+            found: ENCODER_VERSION + 1,
+            expected: ENCODER_VERSION
+        }
+    );
+    let mut h = header(q, &[50, 4]);
+    h.activation_frac_bits = 8;
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 4], h)).unwrap_err(),
+        LoadError::HeaderActivationBits { found: 8 }
+    );
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[49, 4], header(q, &[49, 4]))).unwrap_err(),
+        LoadError::HeaderInputWidth { found: 49 }
+    );
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 3], header(q, &[50, 3]))).unwrap_err(),
+        LoadError::HeaderOutputWidth { found: 3 }
+    );
+    let deep = [50, 8, 8, 8, 8, 4];
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&deep, header(q, &deep))).unwrap_err(),
+        LoadError::CapacityLayers { found: 5 }
+    );
+    let wide = [50, MAX_WIDTH as u16 + 1, 4];
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&wide, header(q, &wide))).unwrap_err(),
+        LoadError::CapacityWidth {
+            layer: 0,
+            found: MAX_WIDTH as u16 + 1
+        }
+    );
+    let zero = [50, 0, 4];
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&zero, header(q, &zero))).unwrap_err(),
+        LoadError::CapacityWidth { layer: 0, found: 0 }
+    );
+    let mut h = header(q, &[50, 4]);
+    h.action_scale[2] = f32::NAN;
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 4], h)).unwrap_err(),
+        LoadError::HeaderActionScaling { component: 2 }
+    );
+    // Widest supported shape: three hidden layers of MAX_WIDTH.
+    let max = [50, 64, 64, 64, 4];
+    let blob = int8_blob(&max, header(q, &max));
+    let p = Policy::from_bytes(&blob).unwrap();
+    assert_eq!(p.macs(), 50 * 64 + 2 * 64 * 64 + 64 * 4);
+    assert_unit_actions(&p);
+}
+
+#[test]
+fn layer_errors_by_phase() {
+    let q = Quantization::Int8;
+    let dims = [50u16, 8, 4];
+    let build = |edit: &dyn Fn(&mut Int8Layer)| {
+        let mut body = ser(&header(q, &dims));
+        let mut l0 = int8_layer(50, 8, true);
+        edit(&mut l0);
+        body.extend(ser(&l0.record()));
+        body.extend(ser(&int8_layer(8, 4, false).record()));
+        with_crc(body)
+    };
+    let err = |edit: &dyn Fn(&mut Int8Layer)| Policy::from_bytes(&build(edit)).unwrap_err();
+    assert!(Policy::from_bytes(&build(&|_| {})).is_ok());
+    assert_eq!(
+        err(&|l| {
+            l.w.pop();
+        }),
+        LoadError::LayerFieldSize {
+            layer: 0,
+            field: Field::Weights
+        }
+    );
+    assert_eq!(
+        err(&|l| l.w[3 * 8 + 5] = 0x80),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Weights,
+            channel: 5
+        }
+    );
+    assert_eq!(
+        err(&|l| l.b[4..8].copy_from_slice(&((1 << 30) + 1i32).to_le_bytes())),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Bias,
+            channel: 1
+        }
+    );
+    for bad in [f32::NAN, 0.0, -0.01, f32::INFINITY] {
+        assert_eq!(
+            err(&|l| l.s[8..12].copy_from_slice(&bad.to_le_bytes())),
+            LoadError::LayerValue {
+                layer: 0,
+                field: Field::Scales,
+                channel: 2
+            }
+        );
+    }
+    assert_eq!(
+        err(&|l| l.m[0..4].copy_from_slice(&1000i32.to_le_bytes())),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Multipliers,
+            channel: 0
+        }
+    );
+    assert_eq!(
+        err(&|l| l.sh[7] = 64),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Shifts,
+            channel: 7
+        }
+    );
+    // A multiplier that is in range but does not match the scale.
+    assert_eq!(
+        err(&|l| l.sh[7] = 38),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Multipliers,
+            channel: 7
+        }
+    );
+    // Trailing bytes inside the checksummed body.
+    let mut body = ser(&header(q, &[50, 4]));
+    body.extend(ser(&int8_layer(50, 4, false).record()));
+    body.push(0);
+    assert_eq!(
+        Policy::from_bytes(&with_crc(body)).unwrap_err(),
+        LoadError::TrailingBytes { count: 1 }
+    );
+    // A missing layer.
+    let body = ser(&header(q, &[50, 8, 4]));
+    assert_eq!(
+        Policy::from_bytes(&with_crc(body)).unwrap_err(),
+        LoadError::LayerMalformed { layer: 0 }
+    );
+}
+
+#[test]
+fn errors_display_as_one_line() {
+    let errs = [
+        LoadError::EnvelopeTooShort { len: 3 },
+        LoadError::EnvelopeBadMagic,
+        LoadError::EnvelopeChecksum {
+            stored: 1,
+            computed: 2,
+        },
+        LoadError::CapacityWidth {
+            layer: 1,
+            found: 99,
+        },
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Scales,
+            channel: 3,
+        },
+    ];
+    for e in errs {
+        let s = e.to_string();
+        assert!(!s.is_empty() && !s.contains('\n'), "{s}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 20_000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
+        let _ = Policy::from_bytes(&bytes);
+        let mut magic = b"UAVM\x01".to_vec();
+        magic.extend(&bytes);
+        let _ = Policy::from_bytes(&with_crc(magic));
+    }
+
+    #[test]
+    fn mutated_blobs_with_repaired_checksum_never_panic(
+        which in 0usize..SHIPPED.len(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6),
+        cut in any::<prop::sample::Index>(),
+        truncate in any::<bool>(),
+    ) {
+        let blob = SHIPPED[which].1;
+        let mut body = blob[..blob.len() - 4].to_vec();
+        for (i, v) in &edits {
+            let i = i.index(body.len());
+            body[i] = *v;
+        }
+        if truncate {
+            body.truncate(cut.index(body.len()));
+        }
+        if let Ok(p) = Policy::from_bytes(&with_crc(body)) {
+            // Whatever passes validation must still act safely.
+            assert_unit_actions(&p);
+        }
+    }
+}
