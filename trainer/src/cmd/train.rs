@@ -101,6 +101,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     bar.set_position(trainer.steps);
     bar.reset_eta();
     let start = Instant::now();
+    let steps_before = trainer.steps;
     let clock = move || start.elapsed().as_secs_f64();
     let mut on_update = |p: trainer::ppo::train::Progress| {
         bar.set_position(p.row.steps);
@@ -129,9 +130,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
         .map(|b| format!("best eval MCR {:.1}% at update {}", b.mcr, b.update))
         .unwrap_or_default();
     eprintln!(
-        "trained {} steps in {secs:.1} s ({:.0} steps/s); {best}; wrote {}/{{policy.ckpt,last.ckpt,curve.csv,config.toml}}",
+        "trained to {} steps ({} in this session, {secs:.1} s, {:.0} steps/s including evaluations); {best}; wrote {}/{{policy.ckpt,last.ckpt,curve.csv,config.toml}}",
         trainer.steps,
-        trainer.steps as f64 / secs.max(1e-9),
+        trainer.steps - steps_before,
+        (trainer.steps - steps_before) as f64 / secs.max(1e-9),
         a.out.display()
     );
     Ok(())

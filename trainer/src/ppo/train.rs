@@ -100,7 +100,7 @@ impl CurveRow {
     /// The CSV line (no newline).
     pub fn csv(&self) -> String {
         format!(
-            "{},{},{},{:.4},{:.2},{:.6},{:.6},{:.5},{:.6},{:.4},{:.3e},{:.4},{},{:.0}",
+            "{},{},{},{:.6},{:.2},{:.6},{:.6},{:.5},{:.6},{:.4},{:.3e},{:.4},{},{:.0}",
             self.update,
             self.steps,
             self.episodes,
