@@ -173,8 +173,8 @@ fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
         r.setpoints_sent, r.packets_rejected, r.packets_dropped, r.garbage_bytes
     );
     println!(
-        "  worst control tick {} us ({} deadline misses of 50 ms), loiter entries {}, vehicle failsafes {}",
-        r.max_tick_us, r.deadline_misses, r.loiter_entries, r.failsafe_events
+        "  control tick: worst {} us, p99 {} us ({} deadline misses of 50 ms); loiter entries {}, vehicle failsafes {}",
+        r.max_tick_us, r.p99_tick_us, r.deadline_misses, r.loiter_entries, r.failsafe_events
     );
     if let Some(p) = tlog {
         println!("  tlog: {} ({} records)", p.display(), r.tlog_records);

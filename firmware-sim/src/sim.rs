@@ -72,6 +72,9 @@ pub struct Report {
     pub packets_dropped: u64,
     /// Worst wall time of one control tick of the mission computer, µs.
     pub max_tick_us: u64,
+    /// 99th percentile of the control tick wall time, µs (`max_tick_us` is dominated by the
+    /// operating system preempting the process on a busy machine).
+    pub p99_tick_us: u64,
     /// Control ticks slower than the 50 ms tick period.
     pub deadline_misses: u64,
     /// Times the computer entered the safe loiter.
@@ -130,6 +133,7 @@ pub fn run<B: Brain>(
     let mut tlog = Tlog::new();
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
+    let mut ticks_us: Vec<u32> = Vec::with_capacity(10_100);
     let limit_ticks = (u64::from(MAX_STEPS) + 5) * 1_000_000 / TICK_US;
     let mut now = 0;
     for k in 0..=limit_ticks {
@@ -156,6 +160,7 @@ pub fn run<B: Brain>(
         let up = mc.poll(now);
         let spent = tick.elapsed();
         max_tick = max_tick.max(spent);
+        ticks_us.push(spent.as_micros().min(u128::from(u32::MAX)) as u32);
         misses += u64::from(spent > Duration::from_micros(TICK_US));
         logged.extend(up.iter().cloned());
         for p in &logged {
@@ -178,6 +183,11 @@ pub fn run<B: Brain>(
             break;
         }
     }
+    ticks_us.sort_unstable();
+    let p99 = ticks_us
+        .get(ticks_us.len().saturating_sub(1) * 99 / 100)
+        .copied()
+        .unwrap_or(0);
     let stats = world.stats().clone();
     let cs = mc.stats();
     let faults = link.fault_stats();
@@ -198,6 +208,7 @@ pub fn run<B: Brain>(
         garbage_bytes: garbage,
         packets_dropped: faults.0.dropped + faults.1.dropped,
         max_tick_us: max_tick.as_micros() as u64,
+        p99_tick_us: u64::from(p99),
         deadline_misses: misses,
         loiter_entries: cs.loiter_entries,
         failsafe_events: world.failsafe_events(),

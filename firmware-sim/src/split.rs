@@ -4,8 +4,9 @@
 //!
 //! Each process owns its clock and paces the same 50 ms tick to the wall clock, sped up by
 //! `--speedup` (the same factor on both sides). The vehicles' clock starts with the first
-//! frame from the companion, which starts with its first heartbeat, so the two clocks agree
-//! to within about a tick. Split mode is real time, not lock-step: it is not byte-for-byte
+//! frame from the companion (it says hello with heartbeats until they answer); the companion
+//! then sets its clock from the vehicles' `time_boot_ms`, so both agree to within a tick or
+//! two and the mission computer decides on the vehicles' whole seconds. Split mode is real time, not lock-step: it is not byte-for-byte
 //! reproducible. The judge (vehicle side) prints the report; the companion writes the tlog.
 
 use crate::{env, load_blob, Common};
@@ -216,8 +217,19 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    let start = Instant::now();
-    let mut now = 0;
+    // Slave our clock to the vehicles' (their time_boot_ms), so decisions fall on their whole
+    // seconds even if we heard them late.
+    let t0_ms = first
+        .iter()
+        .flat_map(|d| decode_datagram(d).frames)
+        .filter_map(|f| match f.msg {
+            MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    let mut now = u64::from(t0_ms) * 1000 / TICK_US * TICK_US;
+    let start = Instant::now() - Duration::from_secs_f64(now as f64 * 1e-6 / a.speedup);
     let mut ended = None;
     while now <= limit && ended.is_none() {
         pace(start, now, a.speedup);

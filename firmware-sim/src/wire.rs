@@ -83,11 +83,8 @@ pub fn decode_datagram(bytes: &[u8]) -> Decoded {
     // A small read-ahead buffer: the default (16 KiB, zeroed) costs more than the decoding.
     let mut reader = MavlinkReader::with_capacity(2 * PAD.len(), bytes.chain(&PAD[..]));
     let mut used = 0usize;
-    loop {
-        // A read error on a byte slice can only be its end: stop there.
-        let Ok(raw) = reader.read_raw_message::<MavMessage>(MavlinkVersion::V2) else {
-            break;
-        };
+    // A read error on a byte slice can only be its end: stop there.
+    while let Ok(raw) = reader.read_raw_message::<MavMessage>(MavlinkVersion::V2) {
         let frame_bytes = raw_bytes(&raw);
         used += frame_bytes.len();
         if raw.system_id() > 255 {

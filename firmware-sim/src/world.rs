@@ -72,7 +72,7 @@ pub struct World {
 impl World {
     /// Vehicles at the start of `start` (positions, headings, speeds) at time 0.
     pub fn new(start: &MissionState, seed: u64, env: Environment) -> World {
-        let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x5eed_0f_f1e1d);
+        let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x05ee_d0ff_1e1d);
         let dir: f32 = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
         let wind = Vec2::from_heading(dir) * env.wind_mps;
         let air = |u: &runtime::Uav| Airframe {

@@ -139,7 +139,8 @@ fn bad_input_is_a_clear_error_not_a_panic() {
 
 #[test]
 fn split_mode_vehicles_and_companion_talk_over_udp() {
-    // Real time sped up 20x for 4 simulated seconds: a smoke test of the two processes.
+    // Real time sped up 20x for a few simulated seconds: a smoke test of the two processes
+    // (how much of that time overlaps depends on process start-up, so the bounds are loose).
     let port = {
         let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         s.local_addr().unwrap().port()
@@ -157,7 +158,7 @@ fn split_mode_vehicles_and_companion_talk_over_udp() {
             "--speedup",
             "20",
             "--duration",
-            "4",
+            "6",
             "--json",
         ])
         .stdout(std::process::Stdio::piped())
@@ -176,7 +177,7 @@ fn split_mode_vehicles_and_companion_talk_over_udp() {
         "--speedup",
         "20",
         "--duration",
-        "4.5",
+        "6",
         "--tlog",
         tlog.to_str().unwrap(),
     ]);
