@@ -207,3 +207,35 @@ fn split_mode_vehicles_and_companion_talk_over_udp() {
         "companion heard {telemetry} telemetry frames"
     );
 }
+
+#[test]
+fn gcs_mirror_sends_every_logged_frame_to_a_ground_station() {
+    let gcs = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = format!("udpout:{}", gcs.local_addr().unwrap());
+    let o = run(&[
+        "run",
+        "--model",
+        "homing",
+        "--scenario",
+        open_sky(),
+        "--transport",
+        "memory",
+        "--gcs",
+        &addr,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The run has finished: whatever the socket buffer kept is queued. Read it all.
+    gcs.set_nonblocking(true).unwrap();
+    let mut buf = [0u8; 2048];
+    let (mut frames, mut senders) = (0, std::collections::BTreeSet::new());
+    while let Ok(n) = gcs.recv(&mut buf) {
+        for f in firmware_sim::wire::decode_datagram(&buf[..n]).frames {
+            frames += 1;
+            senders.insert(firmware_sim::wire::source(&f.header));
+        }
+    }
+    assert!(frames >= 50, "the GCS got {frames} frames");
+    assert!(senders.contains(&Some((1, 191))), "{senders:?}");
+    assert!(senders.contains(&Some((2, 1))), "{senders:?}");
+}
