@@ -1,5 +1,6 @@
 //! ns per inference on the host, for the int8 and f32 paths, over the shipped blobs
 //! (`cargo bench -p runtime`). The MCU numbers come from `tools/mcu-check`.
+#![allow(missing_docs)] // criterion_group! generates undocumented items
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use runtime::{Observation, Policy, OBS_DIM};
 

@@ -122,8 +122,82 @@ pub fn fixed_multiplier(s: f32) -> (i32, u8) {
     (m as i32, shift as u8)
 }
 
-/// Quantises one layer.
+/// The inverse-Hessian factor GPTQ rounds with: `U` upper triangular with
+/// `U^T U = (X^T X / N + damp I)^-1` over the calibration inputs `xs` (rows of `n`).
+#[allow(clippy::needless_range_loop)] // dense matrix code reads best with indices
+fn gptq_factor(xs: &[Vec<f32>], n: usize) -> Option<Vec<Vec<f64>>> {
+    let mut h = vec![vec![0.0f64; n]; n];
+    for x in xs {
+        for i in 0..n {
+            for j in 0..=i {
+                h[i][j] += x[i] as f64 * x[j] as f64;
+            }
+        }
+    }
+    let inv_n = 1.0 / xs.len().max(1) as f64;
+    let mean_diag = (0..n).map(|i| h[i][i] * inv_n).sum::<f64>() / n as f64;
+    for i in 0..n {
+        for j in 0..=i {
+            h[i][j] *= inv_n;
+            h[j][i] = h[i][j];
+        }
+        h[i][i] += 0.01 * mean_diag + 1e-9;
+    }
+    let chol = |a: &Vec<Vec<f64>>| -> Option<Vec<Vec<f64>>> {
+        let mut l = vec![vec![0.0f64; n]; n];
+        for i in 0..n {
+            for j in 0..=i {
+                let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+                if i == j {
+                    let d = a[i][i] - s;
+                    if d <= 0.0 {
+                        return None;
+                    }
+                    l[i][i] = d.sqrt();
+                } else {
+                    l[i][j] = (a[i][j] - s) / l[j][j];
+                }
+            }
+        }
+        Some(l)
+    };
+    // H^-1 from the Cholesky factor of H, then the upper factor of H^-1.
+    let l = chol(&h)?;
+    let mut linv = vec![vec![0.0f64; n]; n];
+    for i in 0..n {
+        linv[i][i] = 1.0 / l[i][i];
+        for j in 0..i {
+            let s: f64 = (j..i).map(|k| l[i][k] * linv[k][j]).sum();
+            linv[i][j] = -s / l[i][i];
+        }
+    }
+    let mut hinv = vec![vec![0.0f64; n]; n];
+    for i in 0..n {
+        for j in 0..n {
+            hinv[i][j] = (i.max(j)..n).map(|k| linv[k][i] * linv[k][j]).sum();
+        }
+    }
+    let lh = chol(&hinv)?;
+    Some((0..n).map(|i| (0..n).map(|j| lh[j][i]).collect()).collect())
+}
+
+/// Quantises one layer with plain rounding to nearest.
 pub fn quantize_layer(l: &Dense, hidden: bool, layer: usize) -> Result<QuantLayer, ExportError> {
+    quantize_layer_calibrated(l, hidden, layer, None)
+}
+
+/// Quantises one layer. With calibration inputs (this layer's f32 inputs on observations
+/// from evaluation episodes) the weights are rounded GPTQ-style: column by column, each
+/// rounding error is compensated on the row's remaining weights through the inverse of the
+/// inputs' second-moment matrix, which minimises the expected output error rather than
+/// the weight error. Scales and biases are the same either way.
+pub fn quantize_layer_calibrated(
+    l: &Dense,
+    hidden: bool,
+    layer: usize,
+    calib: Option<&[Vec<f32>]>,
+) -> Result<QuantLayer, ExportError> {
+    let factor = calib.and_then(|xs| gptq_factor(xs, l.inputs));
     let mut q = QuantLayer {
         weights: Vec::with_capacity(l.weights.len()),
         bias: Vec::with_capacity(l.outputs),
@@ -136,16 +210,29 @@ pub fn quantize_layer(l: &Dense, hidden: bool, layer: usize) -> Result<QuantLaye
         let s = (amax / 127.0)
             .max(b.abs() * (2f32).powi(-18))
             .max((2f32).powi(-30));
-        if !(s <= format::SCALE_LIMIT) {
+        if s.is_nan() || s > format::SCALE_LIMIT {
             return Err(ExportError::Value {
                 layer,
                 what: format!("weights or bias too large to quantise (scale {s})"),
             });
         }
-        q.weights.extend(
-            row.iter()
-                .map(|&w| ((w as f64 / s as f64).round().clamp(-127.0, 127.0)) as i8),
-        );
+        match &factor {
+            None => q.weights.extend(
+                row.iter()
+                    .map(|&w| ((w as f64 / s as f64).round().clamp(-127.0, 127.0)) as i8),
+            ),
+            Some(u) => {
+                let mut w: Vec<f64> = row.iter().map(|&w| w as f64).collect();
+                for j in 0..w.len() {
+                    let qj = (w[j] / s as f64).round().clamp(-127.0, 127.0);
+                    let err = (w[j] - qj * s as f64) / u[j][j];
+                    for k in j + 1..w.len() {
+                        w[k] -= err * u[j][k];
+                    }
+                    q.weights.push(qj as i8);
+                }
+            }
+        }
         // Hidden layers: + half a Q4.12 step (0.5 / s accumulator units), so that the
         // runtime's truncating requantisation rounds to nearest.
         let half = if hidden { 0.5 / s as f64 } else { 0.0 };
@@ -181,9 +268,38 @@ fn le_bytes<T: Copy, const N: usize>(v: &[T], f: impl Fn(T) -> [u8; N]) -> Vec<u
     v.iter().flat_map(|&x| f(x)).collect()
 }
 
-/// Exports `snap` as a model blob with the given quantisation. The blob is loaded back
-/// with [`Policy::from_bytes`] before it is returned.
+/// Exports `snap` as a model blob with the given quantisation (int8: plain rounding). The
+/// blob is loaded back with [`Policy::from_bytes`] before it is returned.
 pub fn export_blob(snap: &PolicySnapshot, q: Quantization) -> Result<Vec<u8>, ExportError> {
+    export_blob_calibrated(snap, q, &[])
+}
+
+/// Each layer's f32 inputs on `obs` (the reference forward pass up to that layer).
+pub fn layer_inputs(mlp: &Mlp, obs: &[Observation], layer: usize) -> Vec<Vec<f32>> {
+    obs.iter()
+        .map(|o| {
+            let mut cur = o.0.to_vec();
+            for l in &mlp.layers[..layer] {
+                let mut next = l.bias.clone();
+                for (r, n) in next.iter_mut().enumerate() {
+                    let row = &l.weights[r * l.inputs..(r + 1) * l.inputs];
+                    *n += row.iter().zip(&cur).map(|(w, v)| w * v).sum::<f32>();
+                }
+                next.iter_mut().for_each(|v| *v = v.tanh());
+                cur = next;
+            }
+            cur
+        })
+        .collect()
+}
+
+/// As [`export_blob`], with int8 weights rounded GPTQ-style against calibration
+/// observations (`calib`, e.g. from [`record_observations`]; empty: plain rounding).
+pub fn export_blob_calibrated(
+    snap: &PolicySnapshot,
+    q: Quantization,
+    calib: &[Observation],
+) -> Result<Vec<u8>, ExportError> {
     if snap.encoder_version != ENCODER_VERSION {
         return Err(ExportError::EncoderVersion {
             found: snap.encoder_version,
@@ -219,7 +335,8 @@ pub fn export_blob(snap: &PolicySnapshot, q: Quantization) -> Result<Vec<u8>, Ex
                 vec![],
             ],
             Quantization::Int8 => {
-                let ql = quantize_layer(l, k < last, k)?;
+                let xs = (!calib.is_empty()).then(|| layer_inputs(mlp, calib, k));
+                let ql = quantize_layer_calibrated(l, k < last, k, xs.as_deref())?;
                 [
                     interleave(&ql.weights, l.inputs, l.outputs),
                     le_bytes(&ql.bias, i32::to_le_bytes),

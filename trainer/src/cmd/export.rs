@@ -50,6 +50,11 @@ pub struct ExportArgs {
     /// Fail when the parity check's max absolute action difference exceeds this.
     #[arg(long, default_value_t = 0.02)]
     pub max_diff: f32,
+    /// int8: round the weights GPTQ-style against this many observations recorded from
+    /// evaluation episodes (seeds 1000.., disjoint from the parity check's 0..); 0 rounds
+    /// to nearest.
+    #[arg(long, default_value_t = 4000)]
+    pub calibration_obs: usize,
     /// Also write firmware test vectors into this directory: `obs.bin` (recorded plus
     /// adversarial observations, f32 LE) and `expected.bin` (this blob's actions, f32 LE).
     #[arg(long)]
@@ -88,7 +93,12 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
         QuantizeArg::Int8 => Quantization::Int8,
         QuantizeArg::None => Quantization::F32,
     };
-    let blob = ex::export_blob(&snap, q)?;
+    let calib = if q == Quantization::Int8 && a.calibration_obs > 0 {
+        ex::record_observations(&snap.actor, &check_scenarios()?, a.calibration_obs, 1000)?
+    } else {
+        Vec::new()
+    };
+    let blob = ex::export_blob_calibrated(&snap, q, &calib)?;
     write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
     let policy = Policy::from_bytes(&blob).map_err(|e| anyhow::anyhow!("{e}"))?;
     println!(
