@@ -4,7 +4,7 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use runtime::{Observation, Policy, OBS_DIM};
 
-const BLOBS: [(&str, &[u8]); 3] = [
+const BLOBS: [(&str, &[u8]); 4] = [
     (
         "int8 50-64-32-4",
         include_bytes!("../tests/data/synthetic-64-32-int8.bin"),
@@ -13,6 +13,7 @@ const BLOBS: [(&str, &[u8]); 3] = [
         "int8 50-48-48-4",
         include_bytes!("../tests/data/synthetic-48-48-int8.bin"),
     ),
+    ("f32 50-64-32-4", include_bytes!("synthetic-64-32-f32.bin")),
     (
         "f32 50-16-4",
         include_bytes!("../tests/data/synthetic-16-f32.bin"),
