@@ -32,6 +32,8 @@ enum Command {
     Export(cmd::export::ExportArgs),
     /// Print a model blob's header and sizes and verify it as the runtime would.
     Inspect(cmd::export::InspectArgs),
+    /// The paper's comparison: learning curves (Fig. 6), metrics and trajectories (Figs. 8, 9).
+    Experiment(cmd::experiment::ExperimentArgs),
 }
 
 #[derive(Args)]
@@ -145,5 +147,6 @@ fn main() -> Result<()> {
         Command::Train(a) => cmd::train::run(a),
         Command::Export(a) => cmd::export::run_export(a),
         Command::Inspect(a) => cmd::export::run_inspect(a),
+        Command::Experiment(a) => cmd::experiment::run(a),
     }
 }

@@ -142,14 +142,14 @@ pub(crate) fn pg_grads(
     let n = w.len();
     let inv_n = 1.0 / n as f32;
     let mut dout = vec![0.0f32; n * ACTION_DIM];
-    for b in 0..n {
+    for (b, wb) in w.iter().enumerate() {
         for j in 0..ACTION_DIM {
             let k = b * ACTION_DIM + j;
             let inv_var = (-2.0 * log_std[j]).exp();
             let d = act[k] - means[k];
             // d logp / d mu = d / var;  d logp / d ls = d^2 / var - 1.
-            dout[k] = -w[b] * inv_n * d * inv_var;
-            dls[j] += -w[b] * inv_n * (d * d * inv_var - 1.0);
+            dout[k] = -wb * inv_n * d * inv_var;
+            dls[j] += -wb * inv_n * (d * d * inv_var - 1.0);
         }
     }
     dout
@@ -240,6 +240,7 @@ pub(crate) fn run(
         .map(|k| {
             Slot::new(
                 scenarios,
+                &spec.config.common.mix_weights,
                 &spec.config.reward,
                 stream_rng(spec.seed, k as u64),
             )

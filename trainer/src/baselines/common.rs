@@ -80,6 +80,8 @@ pub struct CommonConfig {
     pub eval_every: u64,
     /// Validation episodes per training scenario (PPO's 50).
     pub eval_episodes: usize,
+    /// Relative weight of each training scenario (empty = equal), as PPO's `mix_weights`.
+    pub mix_weights: Vec<f32>,
 }
 
 impl Default for CommonConfig {
@@ -90,6 +92,7 @@ impl Default for CommonConfig {
             checkpoint_every: 100_000,
             eval_every: 20_480,
             eval_episodes: 50,
+            mix_weights: Vec::new(),
         }
     }
 }
@@ -158,6 +161,15 @@ impl BaselineConfig {
                 "common.eval_episodes",
                 c.eval_episodes,
                 "must be 1..=100000",
+            ));
+        }
+        if c.mix_weights.iter().any(|w| !w.is_finite() || *w < 0.0)
+            || (!c.mix_weights.is_empty() && c.mix_weights.iter().all(|w| *w == 0.0))
+        {
+            return Err(invalid(
+                "common.mix_weights",
+                format!("{:?}", c.mix_weights),
+                "finite, >= 0, not all zero",
             ));
         }
         self.a2c.validate()?;
@@ -591,5 +603,105 @@ mod tests {
         assert!(t.contains("algo = \"trpo\""), "{t}");
         assert!(t.contains("seed = 7"));
         assert!(t.contains("[trpo]"));
+    }
+
+    fn tiny(algo: Algo) -> Spec {
+        let mut c = BaselineConfig::default();
+        c.common.curve_every = 256;
+        c.common.eval_every = 1024;
+        c.common.eval_episodes = 2;
+        c.common.checkpoint_every = 512;
+        c.a2c.num_envs = 2;
+        c.trpo.num_envs = 2;
+        c.trpo.rollout_steps = 512;
+        c.trpo.vf_epochs = 2;
+        c.td3.num_envs = 2;
+        c.td3.learning_starts = 512;
+        c.td3.batch = 32;
+        c.td3.buffer = 4096;
+        Spec {
+            algo,
+            scenarios: "mix:paper-1,random-2".into(),
+            steps: 1536,
+            seed: 3,
+            config: c,
+        }
+    }
+
+    fn run_in_pool(threads: usize, spec: &Spec, dir: &Path) -> TrainReport {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| train(spec, dir, &ProgressBar::hidden()).unwrap())
+    }
+
+    #[test]
+    fn tiny_runs_write_loadable_files_and_repeat_bit_for_bit_on_any_thread_count() {
+        let root = std::env::temp_dir().join(format!("baselines-smoke-{}", std::process::id()));
+        for algo in Algo::ALL {
+            let spec = tiny(algo);
+            let (a, b) = (
+                root.join(format!("{}-1", algo.name())),
+                root.join(format!("{}-2", algo.name())),
+            );
+            let ra = run_in_pool(1, &spec, &a);
+            let rb = run_in_pool(2, &spec, &b);
+            assert!(
+                ra.steps >= spec.steps,
+                "{}: {} steps",
+                algo.name(),
+                ra.steps
+            );
+            assert!(!ra.curve.is_empty(), "{}: no curve", algo.name());
+            for f in ["policy.ckpt", "last.ckpt", "curve.csv", "config.toml"] {
+                let (x, y) = (
+                    std::fs::read(a.join(f)).unwrap(),
+                    std::fs::read(b.join(f)).unwrap(),
+                );
+                assert_eq!(x, y, "{}: {f} differs between 1 and 2 threads", algo.name());
+            }
+            let p = crate::checkpoint::load_policy(&a.join("policy.ckpt")).unwrap();
+            assert_eq!(p.actor.inputs(), runtime::observation::OBS_DIM);
+            assert_eq!(p.actor.outputs(), runtime::action::ACTION_DIM);
+            let last = crate::checkpoint::load_policy(&a.join("last.ckpt")).unwrap();
+            assert_eq!(last, ra.last);
+            assert_eq!(ra.curve, rb.curve);
+            let cfg = std::fs::read_to_string(a.join("config.toml")).unwrap();
+            assert!(
+                cfg.contains(&format!("algo = \"{}\"", algo.name())),
+                "{cfg}"
+            );
+            let csv = std::fs::read_to_string(a.join("curve.csv")).unwrap();
+            assert!(csv.starts_with("steps,episodes,mean_return,success_pct\n"));
+        }
+        // A different seed gives a different run.
+        let mut other = tiny(Algo::A2c);
+        other.seed = 4;
+        let r = run_in_pool(2, &other, &root.join("a2c-seed4"));
+        let r3 = run_in_pool(2, &tiny(Algo::A2c), &root.join("a2c-again"));
+        assert_ne!(r.last, r3.last);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn bad_specs_are_errors_not_panics() {
+        let dir = std::env::temp_dir().join(format!("baselines-bad-{}", std::process::id()));
+        let mut s = tiny(Algo::Trpo);
+        s.steps = 0;
+        assert!(train(&s, &dir, &ProgressBar::hidden()).is_err());
+        let mut s = tiny(Algo::Td3);
+        s.scenarios = "paper-9".into();
+        assert!(matches!(
+            train(&s, &dir, &ProgressBar::hidden()),
+            Err(BaselineError::Scenario(_))
+        ));
+        let mut s = tiny(Algo::A2c);
+        s.config.trpo.rollout_steps = 7;
+        assert!(matches!(
+            train(&s, &dir, &ProgressBar::hidden()),
+            Err(BaselineError::Invalid { .. })
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -66,15 +66,19 @@ pub struct Transition {
 /// One environment slot: an environment per training scenario and a random stream.
 pub struct Slot {
     envs: Vec<Env>,
+    weights: Vec<f32>,
     /// The slot's random stream (episode draws and action noise).
     pub rng: ChaCha8Rng,
     cur: usize,
 }
 
 impl Slot {
-    /// A slot over `scenarios` with generator `rng`, starting its first episode.
+    /// A slot over `scenarios` with generator `rng`, starting its first episode. Each
+    /// episode picks scenario `i` with probability proportional to `weights[i]` (missing
+    /// weights are 1; empty = uniform), as PPO's `mix_weights`.
     pub fn new(
         scenarios: &[Scenario],
+        weights: &[f32],
         reward: &RewardConfig,
         rng: ChaCha8Rng,
     ) -> Result<Slot, ScenarioError> {
@@ -82,13 +86,34 @@ impl Slot {
             .iter()
             .map(|s| Env::new(s.clone(), reward.clone(), 0))
             .collect::<Result<Vec<_>, _>>()?;
-        let mut s = Slot { envs, rng, cur: 0 };
+        let weights = (0..envs.len())
+            .map(|i| weights.get(i).copied().unwrap_or(1.0))
+            .collect();
+        let mut s = Slot {
+            envs,
+            weights,
+            rng,
+            cur: 0,
+        };
         s.next_episode()?;
         Ok(s)
     }
 
+    fn pick(&mut self) -> usize {
+        let total: f32 = self.weights.iter().sum();
+        let u = self.rng.gen::<f32>() * total;
+        let mut acc = 0.0;
+        for (i, w) in self.weights.iter().enumerate() {
+            acc += w;
+            if u < acc && *w > 0.0 {
+                return i;
+            }
+        }
+        self.weights.iter().rposition(|w| *w > 0.0).unwrap_or(0)
+    }
+
     fn next_episode(&mut self) -> Result<(), ScenarioError> {
-        self.cur = self.rng.gen_range(0..self.envs.len());
+        self.cur = self.pick();
         let seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
         self.envs[self.cur].reset(seed)?;
         Ok(())
@@ -304,6 +329,25 @@ mod tests {
             assert!((x - y).abs() < 1e-6, "{:?}", b.adv);
         }
         assert!((b.ret[2] - (a2 + 1.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn weighted_picks_follow_the_weights() {
+        let s = Scenario::by_name("paper-1").unwrap();
+        let scen = [s.clone(), s.clone(), s];
+        let mut slot = Slot::new(
+            &scen,
+            &[1.0, 0.0, 3.0],
+            &RewardConfig::default(),
+            stream_rng(1, 0),
+        )
+        .unwrap();
+        let mut n = [0usize; 3];
+        for _ in 0..4000 {
+            n[slot.pick()] += 1;
+        }
+        assert_eq!(n[1], 0);
+        assert!((n[2] as f64 / n[0] as f64 - 3.0).abs() < 0.4, "{n:?}");
     }
 
     #[test]

@@ -483,6 +483,7 @@ pub(crate) fn run(
         .map(|k| {
             Slot::new(
                 scenarios,
+                &spec.config.common.mix_weights,
                 &spec.config.reward,
                 stream_rng(spec.seed, k as u64),
             )
