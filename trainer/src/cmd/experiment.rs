@@ -75,8 +75,8 @@ pub struct ConvergenceArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
-    /// Keep runs that already finished in `OUT/runs` (same steps, scenario and seed)
-    /// instead of training them again.
+    /// Keep runs that already finished in `OUT/runs` (same steps, scenario, seed and
+    /// config) instead of training them again.
     #[arg(long)]
     reuse: bool,
     /// Tiny budgets for CI; checks the outputs.
@@ -277,8 +277,14 @@ fn done_marker(dir: &Path) -> PathBuf {
     dir.join("done.txt")
 }
 
-fn marker_text(scenario: &str, steps: u64, seed: u64) -> String {
-    format!("scenario={scenario}\nsteps={steps}\nseed={seed}\n")
+/// What a finished run's `done.txt` starts with: `--reuse` keeps a run only if this matches
+/// (scenario, budget, seed and an FNV-1a hash of the full config).
+fn marker_text(scenario: &str, steps: u64, seed: u64, config: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in config.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("scenario={scenario}\nsteps={steps}\nseed={seed}\nconfig={h:016x}\n")
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -295,7 +301,11 @@ fn train_one(
         Learner::Base(Algo::Td3) => a.td3_steps.unwrap_or(a.steps),
         _ => a.steps,
     };
-    let marker = marker_text(&a.scenario, budget, seed);
+    let config_text = match algo {
+        Learner::Ppo => ppo_cfg.to_toml(),
+        Learner::Base(_) => toml::to_string(base_cfg).unwrap_or_default(),
+    };
+    let marker = marker_text(&a.scenario, budget, seed, &config_text);
     if a.reuse {
         if let Ok(text) = std::fs::read_to_string(done_marker(dir)) {
             if text.starts_with(&marker) {
