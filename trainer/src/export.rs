@@ -141,7 +141,7 @@ fn gptq_factor(xs: &[Vec<f32>], n: usize) -> Option<Vec<Vec<f64>>> {
             h[i][j] *= inv_n;
             h[j][i] = h[i][j];
         }
-        h[i][i] += 0.01 * mean_diag + 1e-9;
+        h[i][i] += 0.001 * mean_diag + 1e-9;
     }
     let chol = |a: &Vec<Vec<f64>>| -> Option<Vec<Vec<f64>>> {
         let mut l = vec![vec![0.0f64; n]; n];

@@ -47,6 +47,9 @@ pub struct ExportArgs {
     /// (flown by the f32 policy); 0 skips the check.
     #[arg(long, default_value_t = 0)]
     pub parity_obs: usize,
+    /// First episode seed of the parity check's observations.
+    #[arg(long, default_value_t = 0)]
+    pub parity_seed: u64,
     /// Fail when the parity check's max absolute action difference exceeds this.
     #[arg(long, default_value_t = 0.02)]
     pub max_diff: f32,
@@ -110,7 +113,12 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
         policy.macs()
     );
     if a.parity_obs > 0 {
-        let obs = ex::record_observations(&snap.actor, &check_scenarios()?, a.parity_obs, 0)?;
+        let obs = ex::record_observations(
+            &snap.actor,
+            &check_scenarios()?,
+            a.parity_obs,
+            a.parity_seed,
+        )?;
         let r = ex::parity(
             |o| policy.act(o),
             |o| ex::reference_action(&snap.actor, o),
