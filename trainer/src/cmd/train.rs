@@ -10,7 +10,7 @@ use trainer::ppo::{RunOptions, RunSpec, TrainConfig, Trainer};
 /// Arguments of `trainer train`.
 #[derive(Args)]
 pub struct TrainArgs {
-    /// Algorithm (only `ppo`).
+    /// Algorithm: `ppo`, or the paper's baselines `a2c`, `trpo`, `td3` (no `--resume` for those).
     #[arg(long, default_value = "ppo")]
     pub algo: String,
     /// Scenario: a name (`paper-3`, `random-2`), a `.toml` file, or a mixture `mix:random-1..4`.
@@ -39,7 +39,7 @@ pub struct TrainArgs {
 /// Runs `trainer train`.
 pub fn run(a: TrainArgs) -> Result<()> {
     if a.algo != "ppo" {
-        bail!("--algo {}: only `ppo` is implemented", a.algo);
+        return run_baseline(&a);
     }
     let mut trainer = if a.resume {
         let path = a.out.join("last.ckpt");
@@ -134,6 +134,46 @@ pub fn run(a: TrainArgs) -> Result<()> {
         trainer.steps,
         trainer.steps - steps_before,
         (trainer.steps - steps_before) as f64 / secs.max(1e-9),
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// A2C, TRPO or TD3 (`trainer::baselines`): the same output files as PPO, no resume.
+fn run_baseline(a: &TrainArgs) -> Result<()> {
+    let algo = trainer::baselines::Algo::parse(&a.algo).map_err(|_| {
+        anyhow::anyhow!(
+            "unknown --algo `{}`: expected ppo, a2c, trpo or td3",
+            a.algo
+        )
+    })?;
+    if a.resume {
+        bail!("--resume is only supported for --algo ppo ({} checkpoints hold the policy, not the training state)", a.algo);
+    }
+    let config = match &a.config {
+        Some(c) => trainer::baselines::BaselineConfig::from_file(c)?,
+        None => trainer::baselines::BaselineConfig::default(),
+    };
+    let spec = trainer::baselines::Spec {
+        algo,
+        scenarios: a.scenario.clone(),
+        steps: a.steps,
+        seed: a.seed,
+        config,
+    };
+    let bar = trainer::eval::progress_bar(
+        a.steps,
+        &format!("train {}", a.algo),
+        !a.quiet && std::io::stderr().is_terminal(),
+    );
+    let start = Instant::now();
+    let report = trainer::baselines::train(&spec, &a.out, &bar)?;
+    bar.finish_and_clear();
+    eprintln!(
+        "trained {} to {} steps in {:.1} s; wrote {}/{{policy.ckpt,last.ckpt,curve.csv,config.toml}}",
+        a.algo,
+        report.steps,
+        start.elapsed().as_secs_f64(),
         a.out.display()
     );
     Ok(())
