@@ -10,7 +10,7 @@ use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Spec};
 use super::gaussian::{
     clip_grad_norm, grad_slices, new_actor, new_critic, param_slices, slice_lens,
 };
-use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::rollout::{collect, make_slots, normalize, stream_rng, Buffers, RolloutCfg};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use crate::scenario::Scenario;
@@ -236,16 +236,13 @@ pub(crate) fn run(
 ) -> Result<(PolicySnapshot, u64), BaselineError> {
     let cfg = &spec.config.a2c;
     let mut learner = A2c::new(cfg, spec.seed);
-    let mut slots = (0..cfg.num_envs)
-        .map(|k| {
-            Slot::new(
-                scenarios,
-                &spec.config.common.mix_weights,
-                &spec.config.reward,
-                stream_rng(spec.seed, k as u64),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut slots = make_slots(
+        scenarios,
+        &spec.config.common.mix_weights,
+        &spec.config.reward,
+        spec.seed,
+        cfg.num_envs,
+    )?;
     let mut bufs = vec![Buffers::default(); cfg.num_envs];
     let rc = RolloutCfg {
         steps: cfg.n_steps,

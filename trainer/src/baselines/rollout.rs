@@ -72,6 +72,20 @@ pub struct Slot {
     cur: usize,
 }
 
+/// `n` slots over `scenarios`, slot `k` drawing from random stream `k` of `seed`: the one
+/// way every baseline builds its environments.
+pub fn make_slots(
+    scenarios: &[Scenario],
+    weights: &[f32],
+    reward: &RewardConfig,
+    seed: u64,
+    n: usize,
+) -> Result<Vec<Slot>, ScenarioError> {
+    (0..n)
+        .map(|k| Slot::new(scenarios, weights, reward, stream_rng(seed, k as u64)))
+        .collect()
+}
+
 impl Slot {
     /// A slot over `scenarios` with generator `rng`, starting its first episode. Each
     /// episode picks scenario `i` with probability proportional to `weights[i]` (missing

@@ -21,7 +21,7 @@ use super::gaussian::{
     clip_grad_norm, grad_slices, input_grad, new_actor, new_critic, param_slices, slice_lens,
 };
 use super::replay::{Replay, Sample};
-use super::rollout::{stream_rng, Slot};
+use super::rollout::{make_slots, stream_rng};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
@@ -340,16 +340,13 @@ pub(crate) fn run(
 ) -> Result<(PolicySnapshot, u64), BaselineError> {
     let cfg = &spec.config.td3;
     let mut learner = Td3::new(cfg, spec.seed);
-    let mut slots = (0..cfg.num_envs)
-        .map(|k| {
-            Slot::new(
-                scenarios,
-                &spec.config.common.mix_weights,
-                &spec.config.reward,
-                stream_rng(spec.seed, k as u64),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut slots = make_slots(
+        scenarios,
+        &spec.config.common.mix_weights,
+        &spec.config.reward,
+        spec.seed,
+        cfg.num_envs,
+    )?;
     let mut replay = Replay::new(cfg.buffer);
     let mut f = Forward::default();
     let mut steps = 0u64;

@@ -17,7 +17,7 @@ use super::gaussian::{
     self, flat, grad_slices, grads_flat, grads_from_flat, jvp, new_actor, new_critic, param_slices,
     set_flat, slice_lens,
 };
-use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::rollout::{collect, make_slots, normalize, stream_rng, Buffers, RolloutCfg};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use crate::scenario::Scenario;
@@ -479,16 +479,13 @@ pub(crate) fn run(
 ) -> Result<(PolicySnapshot, u64), BaselineError> {
     let cfg = &spec.config.trpo;
     let mut learner = Trpo::new(cfg, spec.seed);
-    let mut slots = (0..cfg.num_envs)
-        .map(|k| {
-            Slot::new(
-                scenarios,
-                &spec.config.common.mix_weights,
-                &spec.config.reward,
-                stream_rng(spec.seed, k as u64),
-            )
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut slots = make_slots(
+        scenarios,
+        &spec.config.common.mix_weights,
+        &spec.config.reward,
+        spec.seed,
+        cfg.num_envs,
+    )?;
     let mut bufs = vec![Buffers::default(); cfg.num_envs];
     let rc = RolloutCfg {
         steps: cfg.rollout_steps / cfg.num_envs,
