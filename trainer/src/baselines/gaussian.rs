@@ -13,7 +13,7 @@ use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 
 /// `0.5 * ln(2 pi)`.
-pub const HALF_LN_2PI: f32 = 0.918_938_5;
+pub use crate::ppo::policy::HALF_LN_2PI;
 
 /// Layer widths `inputs, hidden.., outputs`.
 pub fn sizes(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
@@ -47,22 +47,8 @@ pub fn new_critic<R: Rng + ?Sized>(inputs: usize, hidden: &[usize], rng: &mut R)
     )
 }
 
-/// Log-density of `a` under `N(mean, exp(log_std)^2)` (diagonal).
-pub fn log_prob(mean: &[f32], log_std: &[f32], a: &[f32]) -> f32 {
-    mean.iter()
-        .zip(log_std)
-        .zip(a)
-        .map(|((m, ls), a)| {
-            let z = (a - m) * (-ls).exp();
-            -0.5 * z * z - ls - HALF_LN_2PI
-        })
-        .sum()
-}
-
-/// Entropy of the diagonal Gaussian.
-pub fn entropy(log_std: &[f32]) -> f32 {
-    log_std.iter().map(|ls| ls + 0.5 + HALF_LN_2PI).sum()
-}
+// The Gaussian density and entropy are PPO's: one definition for every learner.
+pub use crate::ppo::policy::{entropy, log_prob};
 
 /// `KL(N(m0, s0) || N(m1, s1))` for one state, diagonal, `s` as log standard deviations.
 pub fn kl(m0: &[f32], ls0: &[f32], m1: &[f32], ls1: &[f32]) -> f64 {
