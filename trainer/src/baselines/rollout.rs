@@ -200,21 +200,15 @@ impl Buffers {
     /// Generalised advantage estimation; `last_value` is the value of the state after the
     /// last step (ignored when that step ended an episode).
     pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
-        let t = self.rew.len();
-        self.adv.clear();
-        self.adv.resize(t, 0.0);
-        let mut last = 0.0;
-        for i in (0..t).rev() {
-            let next_value = if i + 1 == t {
-                last_value
-            } else {
-                self.val[i + 1]
-            };
-            let nonterminal = 1.0 - self.done[i];
-            let delta = self.rew[i] + gamma * next_value * nonterminal - self.val[i];
-            last = delta + gamma * lambda * nonterminal * last;
-            self.adv[i] = last;
-        }
+        crate::ppo::rollout::gae(
+            &self.rew,
+            &self.val,
+            &self.done,
+            gamma,
+            lambda,
+            last_value,
+            &mut self.adv,
+        );
         self.ret.clear();
         self.ret
             .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));

@@ -252,24 +252,44 @@ impl Slot {
     /// Generalised advantage estimation over the buffers; `last_value` is the value of the
     /// state after the last step (ignored when that step ended an episode).
     pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
-        let t = self.rew.len();
-        self.adv.clear();
-        self.adv.resize(t, 0.0);
-        let mut last = 0.0;
-        for i in (0..t).rev() {
-            let next_value = if i + 1 == t {
-                last_value
-            } else {
-                self.val[i + 1]
-            };
-            let nonterminal = 1.0 - self.done[i];
-            let delta = self.rew[i] + gamma * next_value * nonterminal - self.val[i];
-            last = delta + gamma * lambda * nonterminal * last;
-            self.adv[i] = last;
-        }
+        gae(
+            &self.rew,
+            &self.val,
+            &self.done,
+            gamma,
+            lambda,
+            last_value,
+            &mut self.adv,
+        );
         self.ret.clear();
         self.ret
             .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
+    }
+}
+
+/// Generalised advantage estimation (Schulman et al., 2016) over one stream of steps, the
+/// one implementation every learner uses: fills `adv`; `done[i]` is 1 where step `i` ended
+/// an episode (by termination, or by truncation with the bootstrap already folded into
+/// `rew[i]`); `last_value` is the value of the state after the last step.
+pub fn gae(
+    rew: &[f32],
+    val: &[f32],
+    done: &[f32],
+    gamma: f32,
+    lambda: f32,
+    last_value: f32,
+    adv: &mut Vec<f32>,
+) {
+    let t = rew.len();
+    adv.clear();
+    adv.resize(t, 0.0);
+    let mut last = 0.0;
+    for i in (0..t).rev() {
+        let next_value = if i + 1 == t { last_value } else { val[i + 1] };
+        let nonterminal = 1.0 - done[i];
+        let delta = rew[i] + gamma * next_value * nonterminal - val[i];
+        last = delta + gamma * lambda * nonterminal * last;
+        adv[i] = last;
     }
 }
 
