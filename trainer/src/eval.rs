@@ -20,6 +20,7 @@ pub fn run_episode(
     seed: u64,
 ) -> Result<EpisodeStats, ScenarioError> {
     let mut env = Env::new(scenario.clone(), reward.clone(), seed)?;
+    let start = env.state().recon.pos;
     let mut pilot = make();
     pilot.reset(&env);
     while !env.done() {
@@ -35,10 +36,8 @@ pub fn run_episode(
             radius_km: r.radius_km,
         })
         .collect();
-    let start = Env::new(scenario.clone(), reward.clone(), seed)?;
     stats.shortest_safe_km =
-        shortest_path_to_ring(start.state().recon.pos, &discs, scenario.target, RING_KM)
-            .map(|p| p.length_km);
+        shortest_path_to_ring(start, &discs, scenario.target, RING_KM).map(|p| p.length_km);
     Ok(stats)
 }
 

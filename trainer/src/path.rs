@@ -210,13 +210,14 @@ pub fn shortest_path_to_ring(
             }
             let pv = nodes[v];
             let len = pu.dist(pv);
-            if du + len >= dist[v] && ring_entry(pu, pv, target, ring_km).is_none() {
+            let entry = ring_entry(pu, pv, target, ring_km);
+            if du + len >= dist[v] && entry.is_none() {
                 continue;
             }
             if !clear(pu, pv, discs) {
                 continue;
             }
-            if let Some(t) = ring_entry(pu, pv, target, ring_km) {
+            if let Some(t) = entry {
                 let g = du + t * len;
                 if goal.is_none_or(|(best, _, _)| g < best) {
                     goal = Some((g, u, pu + (pv - pu) * t));
