@@ -39,29 +39,66 @@ impl Adam {
     /// One step: `params[k] -= lr * mhat / (sqrt(vhat) + eps)`. `params` and `grads` must
     /// have the lengths given to [`Adam::new`], in the same order.
     pub fn step(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]], lr: f32) {
-        self.t += 1;
-        let bc1 = 1.0 - (self.beta1 as f64).powi(self.t as i32);
-        let bc2 = 1.0 - (self.beta2 as f64).powi(self.t as i32);
-        let step = (lr as f64 / bc1) as f32;
-        let bc2_sqrt = bc2.sqrt() as f32;
-        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
+        let step = self.next_step(lr, 1.0);
         for (((p, g), m), v) in params
             .iter_mut()
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
-            for (((p, g), m), v) in p
-                .iter_mut()
-                .zip(g.iter())
-                .zip(m.iter_mut())
-                .zip(v.iter_mut())
-            {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= step * *m / (v.sqrt() / bc2_sqrt + eps);
-            }
+            step.apply(p, g, m, v);
         }
+    }
+
+    /// Counts one step and returns its coefficients, to be applied to every parameter slice
+    /// with [`AdamStep::apply`] (possibly on several threads, each owning some slices).
+    /// Gradients are multiplied by `grad_scale` first (the global-norm clip).
+    pub fn next_step(&mut self, lr: f32, grad_scale: f32) -> AdamStep {
+        self.t += 1;
+        let bc1 = 1.0 - (self.beta1 as f64).powi(self.t as i32);
+        let bc2 = 1.0 - (self.beta2 as f64).powi(self.t as i32);
+        AdamStep {
+            step: (lr as f64 / bc1) as f32,
+            bc2_sqrt: bc2.sqrt() as f32,
+            beta1: self.beta1,
+            beta2: self.beta2,
+            eps: self.eps,
+            grad_scale,
+        }
+    }
+}
+
+/// The coefficients of one Adam step, the same for every parameter slice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdamStep {
+    step: f32,
+    bc2_sqrt: f32,
+    beta1: f32,
+    beta2: f32,
+    eps: f32,
+    grad_scale: f32,
+}
+
+impl AdamStep {
+    /// Updates one parameter slice `p` from its gradient `g` and moments `m`, `v`.
+    pub fn apply(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+        apply_step(self, p, g, m, v);
+    }
+}
+
+/// [`AdamStep::apply`], vectorised with AVX2 where the CPU has it (same bits either way:
+/// nothing here is a fused operation).
+#[multiversion::multiversion(targets("x86_64+avx2"))]
+fn apply_step(s: &AdamStep, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+    let (b1, b2, eps) = (s.beta1, s.beta2, s.eps);
+    // torch divides by sqrt(bc2); multiplying by its reciprocal saves a division per
+    // parameter (the costliest operation here) and differs only in rounding.
+    let (step, inv_bc2_sqrt, scale) = (s.step, 1.0 / s.bc2_sqrt, s.grad_scale);
+    for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let g = g * scale;
+        *m = b1 * *m + (1.0 - b1) * g;
+        *v = b2 * *v + (1.0 - b2) * g * g;
+        *p -= step * *m / (v.sqrt() * inv_bc2_sqrt + eps);
     }
 }
 

@@ -1,14 +1,16 @@
 //! Fast batched forward and backward passes over [`Mlp`], and the single-sample forward used
 //! for rollout inference.
 //!
-//! Data is row-major: a batch of `n` inputs of width `d` is `n * d` contiguous floats. The
-//! kernels are plain safe Rust written so that LLVM vectorises them: the forward pass is a dot
-//! product per output (eight independent accumulators), the backward passes are `axpy`
-//! updates over contiguous rows. Summation order differs from
-//! [`Mlp::forward_reference`], so results agree to rounding (tested), not bit for bit.
+//! Data is row-major: a batch of `n` inputs of width `d` is `n * d` contiguous floats. All
+//! three products of a layer (forward, weight gradient, input gradient) go through one
+//! register-tiled kernel, [`gemm_acc`], plain safe Rust that LLVM vectorises. Summation order
+//! differs from [`Mlp::forward_reference`], so results agree to rounding (tested), not bit
+//! for bit.
 //! Every kernel is deterministic: the same inputs give the same bits on every run and thread.
 
 use super::Mlp;
+use multiversion::multiversion;
+use multiversion::target::target_cfg_f;
 
 /// Dot product with eight independent accumulators (vectorises; fixed summation order).
 #[inline]
@@ -43,16 +45,6 @@ pub fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
     }
 }
 
-/// `y += a0 x0 + a1 x1 + a2 x2 + a3 x3` (one pass over `y`).
-#[inline]
-fn axpy4(y: &mut [f32], a: [f32; 4], x: [&[f32]; 4]) {
-    let n = y.len();
-    let (x0, x1, x2, x3) = (&x[0][..n], &x[1][..n], &x[2][..n], &x[3][..n]);
-    for i in 0..n {
-        y[i] += ((a[0] * x0[i] + a[1] * x1[i]) + a[2] * x2[i]) + a[3] * x3[i];
-    }
-}
-
 /// tanh as a [13/6] rational function on `[-7.9053, 7.9053]` (the approximation Eigen
 /// uses), exact to a few ulp and branch-free so that it vectorises; `tanh(x)` is within
 /// 1e-6 of `f32::tanh` everywhere (tested). Every kernel here uses it, so the fast paths
@@ -76,12 +68,31 @@ pub fn tanh(x: f32) -> f32 {
     p / q
 }
 
-/// [`tanh`] in place over a slice.
-#[inline]
+/// [`tanh`] in place over a slice (vectorised with AVX2 where the CPU has it; the same bits
+/// either way).
+#[multiversion(targets("x86_64+avx2"))]
 pub fn tanh_slice(v: &mut [f32]) {
     for x in v {
         *x = tanh(*x);
     }
+}
+
+/// Sum of squares in f64 over four lanes (fixed order): one running sum would be a
+/// chain of dependent additions as long as the slice.
+pub fn sq_sum(v: &[f32]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let tail: f64 = chunks
+        .remainder()
+        .iter()
+        .map(|&x| (x as f64) * (x as f64))
+        .sum();
+    for c in chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a += (x as f64) * (x as f64);
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// Activations of one batched forward pass, kept for the backward pass.
@@ -134,11 +145,7 @@ impl Grads {
 
     /// Sum of squares of every entry (f64 accumulator, fixed order).
     pub fn sq_norm(&self) -> f64 {
-        self.layers
-            .iter()
-            .flat_map(|(w, b)| w.iter().chain(b.iter()))
-            .map(|&v| (v as f64) * (v as f64))
-            .sum()
+        self.layers.iter().map(|(w, b)| sq_sum(w) + sq_sum(b)).sum()
     }
 
     /// Multiplies every entry by `s`.
@@ -149,49 +156,268 @@ impl Grads {
     }
 }
 
-/// One dense layer over a batch from transposed weights `wt` (`[inputs][outputs]`):
-/// `out[b] = bias + sum_i x[b][i] * wt[i]`, four inputs per pass over `out[b]` (then tanh
-/// if `hidden`). The per-sample arithmetic does not depend on `n`.
-fn dense_forward_t(
-    wt: &[f32],
+/// Layers narrower than this compute their outputs as dot products over the weights as they
+/// are (`[outputs][inputs]`); wider ones transpose them for the tiled product.
+const NARROW: usize = 8;
+
+/// The weights of `l` in the layout [`dense_forward`] wants: transposed to
+/// `[inputs][outputs]` for wide layers, as they are for narrow ones.
+fn forward_layout(l: &crate::nn::Dense, w: &mut Vec<f32>) {
+    w.clear();
+    if l.outputs < NARROW {
+        w.extend_from_slice(&l.weights);
+        return;
+    }
+    w.resize(l.inputs * l.outputs, 0.0);
+    for (o, row) in l.weights.chunks_exact(l.inputs).enumerate() {
+        for (i, x) in row.iter().enumerate() {
+            w[i * l.outputs + o] = *x;
+        }
+    }
+}
+
+/// One dense layer over a batch, weights `w` in [`forward_layout`]:
+/// `out[b] = bias + W x[b]` (then tanh if `hidden`). The per-sample arithmetic does not
+/// depend on `n`.
+fn dense_forward(
+    w: &[f32],
     bias: &[f32],
     input: &[f32],
     out: &mut [f32],
     (n, ni, no): (usize, usize, usize),
     hidden: bool,
 ) {
-    for (x, y) in input[..n * ni]
-        .chunks_exact(ni)
-        .zip(out[..n * no].chunks_exact_mut(no))
-    {
-        y.copy_from_slice(bias);
-        let mut i = 0;
-        while i + 4 <= ni {
-            let w = [0, 1, 2, 3].map(|s| &wt[(i + s) * no..(i + s + 1) * no]);
-            axpy4(y, [x[i], x[i + 1], x[i + 2], x[i + 3]], w);
-            i += 4;
+    if no < NARROW {
+        narrow_forward(w, bias, input, out, (n, ni, no));
+    } else {
+        for y in out[..n * no].chunks_exact_mut(no) {
+            y.copy_from_slice(bias);
         }
-        for i in i..ni {
-            axpy(y, x[i], &wt[i * no..(i + 1) * no]);
-        }
+        gemm_acc(
+            out,
+            &Product {
+                a: input,
+                a_rs: ni,
+                a_ks: 1,
+                b: w,
+                ldb: no,
+                ldc: no,
+                m: n,
+                p: no,
+                depth: ni,
+            },
+        );
     }
     if hidden {
         tanh_slice(&mut out[..n * no]);
     }
 }
 
-/// Writes the transpose of `l`'s weights (`[inputs][outputs]`) into `wt`.
-fn transpose_into(l: &crate::nn::Dense, wt: &mut Vec<f32>) {
-    wt.clear();
-    wt.resize(l.inputs * l.outputs, 0.0);
-    for (o, row) in l.weights.chunks_exact(l.inputs).enumerate() {
-        for (i, w) in row.iter().enumerate() {
-            wt[i * l.outputs + o] = *w;
+/// `out[b][o] = bias[o] + w[o] . x[b]`, each dot product over eight lanes summed in a fixed
+/// order: for the policy and value heads (4 and 1 outputs), where a tile of outputs would
+/// be mostly empty. Four dot products run interleaved so that their dependency chains
+/// overlap; each one's arithmetic does not depend on which others it runs beside.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn narrow_forward(
+    w: &[f32],
+    bias: &[f32],
+    input: &[f32],
+    out: &mut [f32],
+    (n, ni, no): (usize, usize, usize),
+) {
+    if target_cfg_f!(target_feature = "fma") {
+        narrow::<true>(w, bias, input, out, (n, ni, no));
+    } else {
+        narrow::<false>(w, bias, input, out, (n, ni, no));
+    }
+}
+
+#[inline(always)]
+fn narrow<const FUSED: bool>(
+    w: &[f32],
+    bias: &[f32],
+    input: &[f32],
+    out: &mut [f32],
+    (n, ni, no): (usize, usize, usize),
+) {
+    let total = n * no;
+    let operands = |q: usize| (&input[(q / no) * ni..][..ni], &w[(q % no) * ni..][..ni]);
+    let mut q = 0;
+    while q + 4 <= total {
+        let ops = [0, 1, 2, 3].map(|t| operands(q + t));
+        let sums = dots::<4, FUSED>(ops, ni);
+        for t in 0..4 {
+            out[q + t] = bias[(q + t) % no] + sums[t];
+        }
+        q += 4;
+    }
+    while q < total {
+        out[q] = bias[q % no] + dots::<1, FUSED>([operands(q)], ni)[0];
+        q += 1;
+    }
+}
+
+/// `G` dot products of length `len`, each in eight lanes reduced pairwise.
+#[inline(always)]
+fn dots<const G: usize, const FUSED: bool>(ops: [(&[f32], &[f32]); G], len: usize) -> [f32; G] {
+    let mut acc = [[0.0f32; 8]; G];
+    let full = len - len % 8;
+    let ops = ops.map(|(x, w)| (&x[..len], &w[..len]));
+    for c in (0..full).step_by(8) {
+        for (t, (x, w)) in ops.iter().enumerate() {
+            let xs: &[f32; 8] = x[c..c + 8].try_into().expect("eight lanes");
+            let ws: &[f32; 8] = w[c..c + 8].try_into().expect("eight lanes");
+            for ((a, x), w) in acc[t].iter_mut().zip(xs).zip(ws) {
+                *a = madd(FUSED, *x, *w, *a);
+            }
+        }
+    }
+    for (t, (x, w)) in ops.iter().enumerate() {
+        for l in 0..len - full {
+            acc[t][l] = madd(FUSED, x[full + l], w[full + l], acc[t][l]);
+        }
+    }
+    acc.map(|a| ((a[0] + a[4]) + (a[1] + a[5])) + ((a[2] + a[6]) + (a[3] + a[7])))
+}
+
+/// `a * b + c`, fused into one rounding where the CPU has FMA (decided per compiled
+/// version, so the branch folds away).
+#[inline(always)]
+fn madd(fused: bool, a: f32, b: f32, c: f32) -> f32 {
+    if fused {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Rows of `c` per register tile.
+const TILE_ROWS: usize = 6;
+
+/// The operands of one accumulating product `c += a * b` over row-major buffers:
+/// `c[r * ldc + j] += sum_k a[r * a_rs + k * a_ks] * b[k * ldb + j]` for `r < m`, `j < p`,
+/// `k < depth`. `a` is addressed through two strides so that the same kernel serves
+/// `x * W^T` (forward, `delta_prev`) and `delta^T * x` (weight gradients) without copies.
+struct Product<'a> {
+    a: &'a [f32],
+    a_rs: usize,
+    a_ks: usize,
+    b: &'a [f32],
+    ldb: usize,
+    ldc: usize,
+    m: usize,
+    p: usize,
+    depth: usize,
+}
+
+/// `c += a * b` (see [`Product`]). Every element of `c` is summed in the same order,
+/// `((c + a0 b0) + a1 b1) + ...` over `k`, whatever the tiling or the batch size, so the
+/// batched and single-sample passes agree bit for bit.
+///
+/// The work is cut into register tiles of `TILE_ROWS` (then 4, then 1) rows by `WIDE`, 8, 4
+/// or 1 columns: each row of `b` loaded serves six rows of `c`, which keeps the loop bound by
+/// arithmetic rather than by loads. `multiversion` compiles it twice and picks at run time:
+/// with AVX2 and FMA a 6 x 16 tile (12 accumulators) fits the sixteen 256-bit registers and
+/// each multiply-add is one fused instruction (measured 1.3x over separate multiply and add
+/// on this Zen 1 machine, `cargo bench -p trainer --bench nn_kernels`); on the baseline
+/// x86-64 (SSE2) the tile stops at 8 columns and rounds twice. A run is therefore
+/// reproducible bit for bit on one machine, and across machines of the same kind (with or
+/// without FMA), not between the two kinds.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn gemm_acc(c: &mut [f32], pr: &Product) {
+    if target_cfg_f!(target_feature = "fma") {
+        rows::<16, true>(c, pr);
+    } else {
+        rows::<8, false>(c, pr);
+    }
+}
+
+#[inline(always)]
+fn rows<const WIDE: usize, const FUSED: bool>(c: &mut [f32], pr: &Product) {
+    // The rows of `a` for one block, gathered as `[k][r]` so that the inner loop reads one
+    // contiguous group of `TILE_ROWS` values per `k` whatever the strides of `a`.
+    let mut panel = vec![0.0f32; TILE_ROWS * pr.depth];
+    let mut r0 = 0;
+    while r0 + TILE_ROWS <= pr.m {
+        gather::<TILE_ROWS>(&mut panel, pr, r0);
+        columns::<TILE_ROWS, WIDE, FUSED>(c, pr, &panel, r0);
+        r0 += TILE_ROWS;
+    }
+    while r0 + 4 <= pr.m {
+        gather::<4>(&mut panel, pr, r0);
+        columns::<4, WIDE, FUSED>(c, pr, &panel, r0);
+        r0 += 4;
+    }
+    for r in r0..pr.m {
+        gather::<1>(&mut panel, pr, r);
+        columns::<1, WIDE, FUSED>(c, pr, &panel, r);
+    }
+}
+
+#[inline(always)]
+fn gather<const R: usize>(panel: &mut [f32], pr: &Product, r0: usize) {
+    for (k, group) in panel[..R * pr.depth].chunks_exact_mut(R).enumerate() {
+        for (r, v) in group.iter_mut().enumerate() {
+            *v = pr.a[(r0 + r) * pr.a_rs + k * pr.a_ks];
         }
     }
 }
 
-/// An [`Mlp`] prepared for fast inference (weights transposed once). Build it when the
+#[inline(always)]
+fn columns<const R: usize, const WIDE: usize, const FUSED: bool>(
+    c: &mut [f32],
+    pr: &Product,
+    panel: &[f32],
+    r0: usize,
+) {
+    let mut j0 = 0;
+    while j0 + WIDE <= pr.p {
+        tile::<R, WIDE, FUSED>(c, pr, panel, r0, j0);
+        j0 += WIDE;
+    }
+    if WIDE > 8 && j0 + 8 <= pr.p {
+        tile::<R, 8, FUSED>(c, pr, panel, r0, j0);
+        j0 += 8;
+    }
+    if j0 + 4 <= pr.p {
+        tile::<R, 4, FUSED>(c, pr, panel, r0, j0);
+        j0 += 4;
+    }
+    while j0 < pr.p {
+        tile::<R, 1, FUSED>(c, pr, panel, r0, j0);
+        j0 += 1;
+    }
+}
+
+/// One `R x W` tile of `c`, accumulated in registers over the whole depth.
+#[inline(always)]
+fn tile<const R: usize, const W: usize, const FUSED: bool>(
+    c: &mut [f32],
+    pr: &Product,
+    panel: &[f32],
+    r0: usize,
+    j0: usize,
+) {
+    let mut acc = [[0.0f32; W]; R];
+    for (r, row) in acc.iter_mut().enumerate() {
+        row.copy_from_slice(&c[(r0 + r) * pr.ldc + j0..][..W]);
+    }
+    let brows = pr.b[j0..].chunks(pr.ldb);
+    for (group, brow) in panel[..R * pr.depth].chunks_exact(R).zip(brows) {
+        let brow: &[f32; W] = brow[..W].try_into().expect("tile width");
+        for r in 0..R {
+            let av = group[r];
+            for j in 0..W {
+                acc[r][j] = madd(FUSED, av, brow[j], acc[r][j]);
+            }
+        }
+    }
+    for (r, row) in acc.iter().enumerate() {
+        c[(r0 + r) * pr.ldc + j0..][..W].copy_from_slice(row);
+    }
+}
+
+/// An [`Mlp`] prepared for fast inference (weights laid out once). Build it when the
 /// weights change (once per rollout), then call [`Prepared::run`] per sample.
 #[derive(Clone, Debug, Default)]
 pub struct Prepared {
@@ -210,7 +436,7 @@ impl Prepared {
     pub fn update(&mut self, m: &Mlp) {
         self.layers.resize_with(m.layers.len(), Default::default);
         for (dst, l) in self.layers.iter_mut().zip(&m.layers) {
-            transpose_into(l, &mut dst.0);
+            forward_layout(l, &mut dst.0);
             dst.1.clear();
             dst.1.extend_from_slice(&l.bias);
             dst.2 = l.inputs;
@@ -231,7 +457,7 @@ impl Prepared {
         for (k, (wt, bias, ni, no)) in self.layers.iter().enumerate() {
             scratch.b.clear();
             scratch.b.resize(*no, 0.0);
-            dense_forward_t(
+            dense_forward(
                 wt,
                 bias,
                 &scratch.a,
@@ -254,11 +480,11 @@ pub fn forward_batch(m: &Mlp, x: &[f32], n: usize, tape: &mut Tape) {
     tape.acts[0].extend_from_slice(&x[..n * m.inputs()]);
     let mut wt = std::mem::take(&mut tape.wt);
     for (k, l) in m.layers.iter().enumerate() {
-        transpose_into(l, &mut wt);
+        forward_layout(l, &mut wt);
         let (prev, rest) = tape.acts.split_at_mut(k + 1);
         let out = &mut rest[0];
         out.resize(n * l.outputs, 0.0);
-        dense_forward_t(
+        dense_forward(
             &wt,
             &l.bias,
             &prev[k],
@@ -284,47 +510,48 @@ pub fn backward_batch(m: &Mlp, tape: &mut Tape, dout: &[f32], grads: &mut Grads)
         let l = &m.layers[k];
         let input = &tape.acts[k];
         let (gw, gb) = &mut grads.layers[k];
-        // dW[o] += sum_b delta[b][o] * x[b]; db[o] += sum_b delta[b][o]. Samples in
-        // blocks of four: one pass over dW[o] per block.
+        // dW[o][i] += sum_b delta[b][o] * x[b][i]; db[o] += sum_b delta[b][o].
         let (ni, no) = (l.inputs, l.outputs);
-        for (o, (grow, g)) in gw.chunks_exact_mut(ni).zip(gb.iter_mut()).enumerate() {
-            let mut b = 0;
-            while b + 4 <= n {
-                let d = [0, 1, 2, 3].map(|s| delta[(b + s) * no + o]);
-                *g += ((d[0] + d[1]) + d[2]) + d[3];
-                let x = [0, 1, 2, 3].map(|s| &input[(b + s) * ni..(b + s + 1) * ni]);
-                axpy4(grow, d, x);
-                b += 4;
-            }
-            for b in b..n {
-                let d = delta[b * no + o];
-                *g += d;
-                axpy(grow, d, &input[b * ni..(b + 1) * ni]);
-            }
+        gemm_acc(
+            gw,
+            &Product {
+                a: &delta,
+                a_rs: 1,
+                a_ks: no,
+                b: input,
+                ldb: ni,
+                ldc: ni,
+                m: no,
+                p: ni,
+                depth: n,
+            },
+        );
+        for d in delta[..n * no].chunks_exact(no) {
+            axpy(gb, 1.0, d);
         }
         if k == 0 {
             break;
         }
-        // delta_prev[b] = (sum_o delta[b][o] * W[o]) * (1 - h^2), h = tanh output of layer k-1.
+        // delta_prev[b][i] = (sum_o delta[b][o] * W[o][i]) * (1 - h^2), h = tanh output of
+        // layer k-1.
         delta_prev.clear();
         delta_prev.resize(n * ni, 0.0);
-        for ((dp, di), hi) in delta_prev
-            .chunks_exact_mut(ni)
-            .zip(delta.chunks_exact(no))
-            .zip(input.chunks_exact(ni))
-        {
-            let mut o = 0;
-            while o + 4 <= no {
-                let w = [0, 1, 2, 3].map(|s| &l.weights[(o + s) * ni..(o + s + 1) * ni]);
-                axpy4(dp, [di[o], di[o + 1], di[o + 2], di[o + 3]], w);
-                o += 4;
-            }
-            for (d, w) in di[o..].iter().zip(l.weights[o * ni..].chunks_exact(ni)) {
-                axpy(dp, *d, w);
-            }
-            for (v, h) in dp.iter_mut().zip(hi) {
-                *v *= 1.0 - h * h;
-            }
+        gemm_acc(
+            &mut delta_prev,
+            &Product {
+                a: &delta,
+                a_rs: no,
+                a_ks: 1,
+                b: &l.weights,
+                ldb: ni,
+                ldc: ni,
+                m: n,
+                p: ni,
+                depth: no,
+            },
+        );
+        for (v, h) in delta_prev.iter_mut().zip(&input[..n * ni]) {
+            *v *= 1.0 - h * h;
         }
         std::mem::swap(&mut delta, &mut delta_prev);
     }
@@ -517,6 +744,133 @@ mod tests {
             for (u, v) in w1.iter().chain(b1).zip(w2.iter().chain(b2)) {
                 assert!((u - v).abs() < 1e-6);
             }
+        }
+    }
+
+    /// Whether `multiversion` picks the fused version on this CPU.
+    fn dispatches_fused() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// The sequential sum the tiled kernel promises, element by element.
+    fn naive_product(c: &mut [f32], pr: &Product, fused: bool) {
+        for r in 0..pr.m {
+            for j in 0..pr.p {
+                let mut acc = c[r * pr.ldc + j];
+                for k in 0..pr.depth {
+                    acc = madd(
+                        fused,
+                        pr.a[r * pr.a_rs + k * pr.a_ks],
+                        pr.b[k * pr.ldb + j],
+                        acc,
+                    );
+                }
+                c[r * pr.ldc + j] = acc;
+            }
+        }
+    }
+
+    #[test]
+    fn tiled_product_equals_the_sequential_sum_bit_for_bit() {
+        // Every tile shape (6, 4 and 1 rows; 16, 8, 4 and 1 columns), both strides of `a`,
+        // and both compiled variants (fused 16 wide, unfused 8 wide) against the plain loop.
+        for &(m, p, depth) in &[
+            (1, 1, 1),
+            (6, 16, 3),
+            (13, 29, 7),
+            (64, 50, 64),
+            (5, 4, 64),
+            (64, 1, 9),
+        ] {
+            for transposed_a in [false, true] {
+                let a = inputs(m, depth, 21);
+                let b = inputs(depth, p, 22);
+                let c0 = inputs(m, p, 23);
+                let (a_rs, a_ks) = if transposed_a { (1, m) } else { (depth, 1) };
+                let pr = Product {
+                    a: &a,
+                    a_rs,
+                    a_ks,
+                    b: &b,
+                    ldb: p,
+                    ldc: p,
+                    m,
+                    p,
+                    depth,
+                };
+                for fused in [true, false] {
+                    let mut want = c0.clone();
+                    naive_product(&mut want, &pr, fused);
+                    let mut got = c0.clone();
+                    if fused {
+                        rows::<16, true>(&mut got, &pr);
+                    } else {
+                        rows::<8, false>(&mut got, &pr);
+                    }
+                    assert_eq!(
+                        got, want,
+                        "{m}x{p}x{depth} transposed {transposed_a} fused {fused}"
+                    );
+                    if fused == dispatches_fused() {
+                        let mut dispatched = c0.clone();
+                        gemm_acc(&mut dispatched, &pr);
+                        assert_eq!(dispatched, want, "dispatched version");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn narrow_layers_equal_their_dot_products() {
+        // Interleaved groups of four and the single tail give each output the same bits.
+        for &(n, ni, no) in &[(1, 64, 4), (3, 50, 1), (7, 13, 3), (64, 64, 4)] {
+            let w = inputs(no, ni, 31);
+            let bias = inputs(1, no, 32);
+            let x = inputs(n, ni, 33);
+            for fused in [true, false] {
+                let mut out = vec![0.0; n * no];
+                if fused {
+                    narrow::<true>(&w, &bias, &x, &mut out, (n, ni, no));
+                } else {
+                    narrow::<false>(&w, &bias, &x, &mut out, (n, ni, no));
+                }
+                for b in 0..n {
+                    for o in 0..no {
+                        let xs = &x[b * ni..(b + 1) * ni];
+                        let ws = &w[o * ni..(o + 1) * ni];
+                        let want = bias[o]
+                            + if fused {
+                                dots::<1, true>([(xs, ws)], ni)[0]
+                            } else {
+                                dots::<1, false>([(xs, ws)], ni)[0]
+                            };
+                        assert_eq!(out[b * no + o], want);
+                        let exact: f64 = xs
+                            .iter()
+                            .zip(ws)
+                            .map(|(u, v)| (*u as f64) * (*v as f64))
+                            .sum();
+                        assert!((want as f64 - bias[o] as f64 - exact).abs() < 1e-4);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sq_sum_matches_f64_on_odd_lengths() {
+        for len in [0, 1, 3, 4, 5, 64, 67] {
+            let v = inputs(1, len, 41);
+            let want: f64 = v.iter().map(|&x| (x as f64) * (x as f64)).sum();
+            assert!((sq_sum(&v) - want).abs() < 1e-12, "len {len}");
         }
     }
 }

@@ -13,6 +13,6 @@ pub mod adam;
 pub mod batch;
 pub mod init;
 mod mlp;
-pub use adam::Adam;
+pub use adam::{Adam, AdamStep};
 pub use batch::{backward_batch, forward_batch, Forward, Grads, Prepared, Tape};
 pub use mlp::{Dense, Mlp};

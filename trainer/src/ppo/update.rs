@@ -3,11 +3,14 @@
 //!
 //! Per minibatch the actor side (surrogate, entropy, log-std) and the critic side (value
 //! loss) run on two threads (`rayon::join`); each side's arithmetic is sequential, so the
-//! result does not depend on the number of threads.
+//! result does not depend on the number of threads. Each side also owns its parameters'
+//! share of Adam: the step decided after minibatch `i` (it needs both sides' gradient norms
+//! for the global clip) is applied by each side at the start of minibatch `i + 1`, so one
+//! join per minibatch does all the work and no core waits while the other runs Adam.
 
 use super::config::PpoConfig;
 use super::policy::{entropy, ActorCritic};
-use crate::nn::{backward_batch, forward_batch, Adam, Grads, Tape};
+use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
@@ -94,16 +97,59 @@ struct ActorOut {
     loss: f32,
     kl: f32,
     clipped: usize,
+    /// Squared norm of this minibatch's actor and log-std gradients.
+    sq_norm: f64,
+}
+
+/// One side's slices of the Adam moments, in the order of [`adam_lens`].
+struct Moments<'a> {
+    m: &'a mut [Vec<f32>],
+    v: &'a mut [Vec<f32>],
+}
+
+/// Applies `step` to `net` from `grads` (weights then bias per layer, as [`adam_lens`]).
+fn adam_mlp(step: &AdamStep, net: &mut Mlp, grads: &Grads, mo: &mut Moments) {
+    for (k, (l, (gw, gb))) in net.layers.iter_mut().zip(&grads.layers).enumerate() {
+        step.apply(&mut l.weights, gw, &mut mo.m[2 * k], &mut mo.v[2 * k]);
+        step.apply(&mut l.bias, gb, &mut mo.m[2 * k + 1], &mut mo.v[2 * k + 1]);
+    }
 }
 
 impl ActorSide {
-    fn run(&mut self, ac: &ActorCritic, mb: &Mb, clip: f32, cfg: &PpoConfig) -> ActorOut {
+    /// Applies Adam's `pending` step to the actor and log-std (from the gradients this side
+    /// kept from the previous minibatch).
+    fn apply(
+        &mut self,
+        pending: Option<AdamStep>,
+        (net, log_std): (&mut Mlp, &mut [f32]),
+        mut net_mo: Moments,
+        log_std_mo: Moments,
+    ) {
+        let (Some(step), Some(grads)) = (pending, self.grads.as_ref()) else {
+            return;
+        };
+        adam_mlp(&step, net, grads, &mut net_mo);
+        step.apply(
+            log_std,
+            &self.dlog_std,
+            &mut log_std_mo.m[0],
+            &mut log_std_mo.v[0],
+        );
+    }
+
+    /// Gradients of the clipped surrogate and entropy bonus on `mb`.
+    fn run(
+        &mut self,
+        actor: &Mlp,
+        log_std: &[f32],
+        mb: &Mb,
+        clip: f32,
+        cfg: &PpoConfig,
+    ) -> ActorOut {
         let n = mb.idx.len();
-        let grads = self
-            .grads
-            .get_or_insert_with(|| Grads::zeros_like(&ac.actor));
+        let grads = self.grads.get_or_insert_with(|| Grads::zeros_like(actor));
         grads.clear();
-        forward_batch(&ac.actor, mb.obs, n, &mut self.tape);
+        forward_batch(actor, mb.obs, n, &mut self.tape);
         // Advantage normalisation over the minibatch (unbiased std, as torch's .std()).
         let advs: Vec<f32> = mb.idx.iter().map(|&i| mb.b.adv[i]).collect();
         let (mean, std) = if cfg.norm_adv && n > 1 {
@@ -113,7 +159,7 @@ impl ActorSide {
         } else {
             (0.0, 1.0)
         };
-        let inv_std: Vec<f32> = ac.log_std.iter().map(|l| (-l).exp()).collect();
+        let inv_std: Vec<f32> = log_std.iter().map(|l| (-l).exp()).collect();
         self.dmean.clear();
         self.dmean.resize(n * ACTION_DIM, 0.0);
         self.dlog_std = [0.0; ACTION_DIM];
@@ -126,7 +172,7 @@ impl ActorSide {
             let mut z = [0.0f32; ACTION_DIM];
             for k in 0..ACTION_DIM {
                 z[k] = (a[k] - mu[k]) * inv_std[k];
-                logp += -0.5 * z[k] * z[k] - ac.log_std[k] - super::policy::HALF_LN_2PI;
+                logp += -0.5 * z[k] * z[k] - log_std[k] - super::policy::HALF_LN_2PI;
             }
             let log_ratio = logp - mb.b.logp[i];
             let ratio = log_ratio.exp();
@@ -162,23 +208,31 @@ impl ActorSide {
         for d in &mut self.dlog_std {
             *d -= cfg.ent_coef;
         }
-        backward_batch(&ac.actor, &mut self.tape, &self.dmean, grads);
+        backward_batch(actor, &mut self.tape, &self.dmean, grads);
+        let sq_norm = grads.sq_norm() + crate::nn::batch::sq_sum(&self.dlog_std);
         ActorOut {
             loss: (loss / n as f64) as f32,
             kl: (kl / n as f64) as f32,
             clipped,
+            sq_norm,
         }
     }
 }
 
 impl CriticSide {
-    fn run(&mut self, ac: &ActorCritic, mb: &Mb, clip: f32, cfg: &PpoConfig) -> f32 {
+    /// Applies Adam's `pending` step to the critic.
+    fn apply(&mut self, pending: Option<AdamStep>, net: &mut Mlp, mut mo: Moments) {
+        if let (Some(step), Some(grads)) = (pending, self.grads.as_ref()) {
+            adam_mlp(&step, net, grads, &mut mo);
+        }
+    }
+
+    /// Gradients of the value loss on `mb`: the loss and the gradients' squared norm.
+    fn run(&mut self, critic: &Mlp, mb: &Mb, clip: f32, cfg: &PpoConfig) -> (f32, f64) {
         let n = mb.idx.len();
-        let grads = self
-            .grads
-            .get_or_insert_with(|| Grads::zeros_like(&ac.critic));
+        let grads = self.grads.get_or_insert_with(|| Grads::zeros_like(critic));
         grads.clear();
-        forward_batch(&ac.critic, mb.obs, n, &mut self.tape);
+        forward_batch(critic, mb.obs, n, &mut self.tape);
         self.dv.clear();
         let mut loss = 0.0f64;
         for (j, &i) in mb.idx.iter().enumerate() {
@@ -201,8 +255,8 @@ impl CriticSide {
             loss += l as f64;
             self.dv.push(cfg.vf_coef * g / n as f32);
         }
-        backward_batch(&ac.critic, &mut self.tape, &self.dv, grads);
-        (loss / n as f64) as f32
+        backward_batch(critic, &mut self.tape, &self.dv, grads);
+        ((loss / n as f64) as f32, grads.sq_norm())
     }
 }
 
@@ -235,6 +289,7 @@ impl Learner {
         let mut st = UpdateStats::default();
         let (mut pl, mut vl, mut mbs, mut clipped, mut seen) =
             (0.0f64, 0.0f64, 0usize, 0usize, 0usize);
+        let mut pending: Option<AdamStep> = None;
         for epoch in 0..cfg.epochs {
             self.idx.clear();
             self.idx.extend(0..n);
@@ -256,11 +311,28 @@ impl Learner {
                     idx: chunk,
                     b,
                 };
-                let (actor, critic) = (&mut self.actor, &mut self.critic);
-                let acr: &ActorCritic = ac;
-                let (ao, vloss) = rayon::join(
-                    || actor.run(acr, &mb, clip, cfg),
-                    || critic.run(acr, &mb, clip, cfg),
+                let (a_side, c_side) = (&mut self.actor, &mut self.critic);
+                let (am, cm, lm) = split_moments(&mut adam.m, ac);
+                let (av, cv, lv) = split_moments(&mut adam.v, ac);
+                let ActorCritic {
+                    actor,
+                    critic,
+                    log_std,
+                } = &mut *ac;
+                let (ao, (vloss, c_sq)) = rayon::join(
+                    || {
+                        a_side.apply(
+                            pending,
+                            (actor, log_std),
+                            Moments { m: am, v: av },
+                            Moments { m: lm, v: lv },
+                        );
+                        a_side.run(actor, log_std, &mb, clip, cfg)
+                    },
+                    || {
+                        c_side.apply(pending, critic, Moments { m: cm, v: cv });
+                        c_side.run(critic, &mb, clip, cfg)
+                    },
                 );
                 pl += ao.loss as f64;
                 vl += vloss as f64;
@@ -269,7 +341,14 @@ impl Learner {
                 clipped += ao.clipped;
                 seen += chunk.len();
                 mbs += 1;
-                self.step(ac, adam, cfg, lr);
+                // Global gradient-norm clip over actor, critic and log-std together.
+                let norm = (ao.sq_norm + c_sq).sqrt() as f32;
+                let scale = if norm > cfg.max_grad_norm {
+                    cfg.max_grad_norm / (norm + 1e-6)
+                } else {
+                    1.0
+                };
+                pending = Some(adam.next_step(lr, scale));
             }
             self.idx = idx;
             st.approx_kl = (kl_sum / kl_n.max(1) as f64) as f32;
@@ -278,6 +357,7 @@ impl Learner {
                 break;
             }
         }
+        self.flush(pending, ac, adam);
         st.policy_loss = (pl / mbs.max(1) as f64) as f32;
         st.value_loss = (vl / mbs.max(1) as f64) as f32;
         st.clip_frac = clipped as f32 / seen.max(1) as f32;
@@ -285,40 +365,37 @@ impl Learner {
         st
     }
 
-    /// Global gradient-norm clip, then one Adam step over every parameter.
-    fn step(&mut self, ac: &mut ActorCritic, adam: &mut Adam, cfg: &PpoConfig, lr: f32) {
-        let (Some(ga), Some(gc)) = (self.actor.grads.as_mut(), self.critic.grads.as_mut()) else {
-            return;
-        };
-        let gl = &mut self.actor.dlog_std;
-        let sq =
-            ga.sq_norm() + gc.sq_norm() + gl.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>();
-        let norm = sq.sqrt() as f32;
-        if norm > cfg.max_grad_norm {
-            let s = cfg.max_grad_norm / (norm + 1e-6);
-            ga.scale(s);
-            gc.scale(s);
-            gl.iter_mut().for_each(|v| *v *= s);
-        }
-        let mut params: Vec<&mut [f32]> = Vec::new();
-        for l in ac
-            .actor
-            .layers
-            .iter_mut()
-            .chain(ac.critic.layers.iter_mut())
-        {
-            params.push(&mut l.weights);
-            params.push(&mut l.bias);
-        }
-        params.push(&mut ac.log_std);
-        let mut grads: Vec<&[f32]> = Vec::new();
-        for (w, b) in ga.layers.iter().chain(&gc.layers) {
-            grads.push(w);
-            grads.push(b);
-        }
-        grads.push(&gl[..]);
-        adam.step(&mut params, &grads, lr);
+    /// Applies a step decided after the last minibatch (each side on its own parameters).
+    fn flush(&mut self, pending: Option<AdamStep>, ac: &mut ActorCritic, adam: &mut Adam) {
+        let (am, cm, lm) = split_moments(&mut adam.m, ac);
+        let (av, cv, lv) = split_moments(&mut adam.v, ac);
+        let ActorCritic {
+            actor,
+            critic,
+            log_std,
+        } = ac;
+        self.actor.apply(
+            pending,
+            (actor, log_std),
+            Moments { m: am, v: av },
+            Moments { m: lm, v: lv },
+        );
+        self.critic.apply(pending, critic, Moments { m: cm, v: cv });
     }
+}
+
+/// Per-slice optimiser state (one vector per parameter slice).
+type Slices<'a> = &'a mut [Vec<f32>];
+
+/// Splits per-slice optimiser state laid out as [`adam_lens`] into the actor's layers, the
+/// critic's layers and the log-std.
+fn split_moments<'a>(
+    all: &'a mut [Vec<f32>],
+    ac: &ActorCritic,
+) -> (Slices<'a>, Slices<'a>, Slices<'a>) {
+    let (actor, rest) = all.split_at_mut(2 * ac.actor.layers.len());
+    let (critic, log_std) = rest.split_at_mut(2 * ac.critic.layers.len());
+    (actor, critic, log_std)
 }
 
 #[cfg(test)]
@@ -391,8 +468,8 @@ mod tests {
         };
         let mut a = ActorSide::default();
         let mut c = CriticSide::default();
-        a.run(&ac, &mb, clip, &cfg);
-        c.run(&ac, &mb, clip, &cfg);
+        a.run(&ac.actor, &ac.log_std, &mb, clip, &cfg);
+        c.run(&ac.critic, &mb, clip, &cfg);
         let ga = a.grads.unwrap();
         let gc = c.grads.unwrap();
         let h = 1e-3f32;
@@ -459,5 +536,89 @@ mod tests {
         assert_eq!(s1, s2);
         assert!(loss(&a1, &b, &cfg, 0.2) < loss(&ac0, &b, &cfg, 0.2));
         assert_eq!(s1.epochs, 4);
+    }
+
+    #[test]
+    fn pipelined_adam_equals_the_plain_sequence() {
+        // The learner applies each Adam step one minibatch late, split across the two
+        // sides. Here the same epochs run the textbook way: gradients, global clip, one Adam
+        // step over every parameter, next minibatch. The parameters must agree bit for bit.
+        let (ac0, b) = setup();
+        let cfg = PpoConfig {
+            minibatch: 2,
+            epochs: 3,
+            // Small enough that some minibatches are clipped and some are not.
+            max_grad_norm: 2.0,
+            ..PpoConfig::default()
+        };
+        let (lr, clip) = (1e-3, 0.2);
+        let mut ac1 = ac0.clone();
+        let mut adam1 = Adam::new(&adam_lens(&ac1), 0.9, 0.999, 1e-5);
+        let mut rng1 = ChaCha8Rng::seed_from_u64(3);
+        Learner::default().update(&mut ac1, &mut adam1, &b, &cfg, lr, clip, &mut rng1);
+
+        let mut ac2 = ac0.clone();
+        let mut adam2 = Adam::new(&adam_lens(&ac2), 0.9, 0.999, 1e-5);
+        let mut rng2 = ChaCha8Rng::seed_from_u64(3);
+        let (mut a, mut c) = (ActorSide::default(), CriticSide::default());
+        let (mut clipped_steps, mut plain_steps) = (0, 0);
+        for _ in 0..cfg.epochs {
+            let mut idx: Vec<usize> = (0..b.len()).collect();
+            for i in (1..idx.len()).rev() {
+                let j = rng2.gen_range(0..=i);
+                idx.swap(i, j);
+            }
+            for chunk in idx.chunks(cfg.minibatch) {
+                let obs: Vec<f32> = chunk
+                    .iter()
+                    .flat_map(|&i| b.obs[i * OBS_DIM..(i + 1) * OBS_DIM].to_vec())
+                    .collect();
+                let mb = Mb {
+                    obs: &obs,
+                    idx: chunk,
+                    b: &b,
+                };
+                a.run(&ac2.actor, &ac2.log_std, &mb, clip, &cfg);
+                c.run(&ac2.critic, &mb, clip, &cfg);
+                let mut ga = a.grads.clone().unwrap();
+                let mut gc = c.grads.clone().unwrap();
+                let mut gl = a.dlog_std;
+                let sq: f64 = ga.sq_norm() + gc.sq_norm() + crate::nn::batch::sq_sum(&gl);
+                let norm = sq.sqrt() as f32;
+                if norm > cfg.max_grad_norm {
+                    let s = cfg.max_grad_norm / (norm + 1e-6);
+                    ga.scale(s);
+                    gc.scale(s);
+                    gl.iter_mut().for_each(|v| *v *= s);
+                    clipped_steps += 1;
+                } else {
+                    plain_steps += 1;
+                }
+                let mut params: Vec<&mut [f32]> = Vec::new();
+                for l in ac2
+                    .actor
+                    .layers
+                    .iter_mut()
+                    .chain(ac2.critic.layers.iter_mut())
+                {
+                    params.push(&mut l.weights);
+                    params.push(&mut l.bias);
+                }
+                params.push(&mut ac2.log_std);
+                let mut grads: Vec<&[f32]> = Vec::new();
+                for (w, bias) in ga.layers.iter().chain(&gc.layers) {
+                    grads.push(w);
+                    grads.push(bias);
+                }
+                grads.push(&gl);
+                adam2.step(&mut params, &grads, lr);
+            }
+        }
+        assert!(
+            clipped_steps > 0 && plain_steps > 0,
+            "{clipped_steps} {plain_steps}"
+        );
+        assert_eq!(adam1, adam2);
+        assert_eq!(ac1, ac2);
     }
 }
