@@ -4,7 +4,9 @@
 //! evaluation use ([`load_policy`]). The trainer also saves its whole state
 //! ([`TrainState`]: networks, Adam moments, every random generator's position, the
 //! environments' current episodes, counters, the curve) so that `--resume` continues an
-//! interrupted run bit for bit.
+//! interrupted run bit for bit. The baselines (A2C, TRPO, TD3) save theirs in the same frame
+//! under their own kind (3, [`KIND_BASELINE_STATE`]; layout in [`crate::baselines::state`]),
+//! written and read with the same `Enc` / `Dec` helpers.
 //!
 //! # Format (all integers little-endian)
 //!
@@ -12,12 +14,12 @@
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `UAVPPOCK` |
 //! | 8 | 4 | format version, `1` |
-//! | 12 | 4 | kind: `1` policy only (policy.ckpt), `2` full training state (last.ckpt) |
+//! | 12 | 4 | kind: `1` policy only (policy.ckpt), `2` PPO training state (PPO's last.ckpt), `3` baseline training state (an A2C / TRPO / TD3 last.ckpt) |
 //! | 16 | 8 | payload length in bytes |
 //! | 24 | 4 | CRC-32 (IEEE) of the payload |
 //! | 28 | .. | payload |
 //!
-//! Payload, kind 1 and the start of kind 2: encoder version (u16), the actor (an MLP: u32
+//! Payload, kind 1 and the start of kinds 2 and 3: encoder version (u16), the actor (an MLP: u32
 //! layer count, then per layer u32 inputs, u32 outputs, `inputs * outputs` f32 weights
 //! row-major `[out][in]`, `outputs` f32 biases), the log-std (u32 count, f32s). Kind 2 goes on
 //! with the run spec (scenario string, seed, step budget, the config as TOML), the critic,
@@ -56,6 +58,9 @@ pub const FORMAT_VERSION: u32 = 1;
 pub const KIND_POLICY: u32 = 1;
 /// Kind tag: full training state.
 pub const KIND_STATE: u32 = 2;
+/// Kind tag: a baseline's (A2C, TRPO, TD3) full training state: the policy, then the
+/// algorithm's name, then its state ([`crate::baselines::state`]).
+pub const KIND_BASELINE_STATE: u32 = 3;
 const HEADER: usize = 28;
 
 /// Why a checkpoint could not be read.
@@ -150,43 +155,45 @@ pub struct TrainState {
 
 // ---------------------------------------------------------------- writing
 
+/// The payload writer: little-endian scalars, `u32`-counted vectors and strings, MLPs,
+/// generators, Adam states and slots, in the layout the readers of [`Dec`] take back.
 #[derive(Default)]
-struct Enc(Vec<u8>);
+pub(crate) struct Enc(pub(crate) Vec<u8>);
 
 impl Enc {
-    fn u8(&mut self, v: u8) {
+    pub(crate) fn u8(&mut self, v: u8) {
         self.0.push(v);
     }
-    fn u16(&mut self, v: u16) {
+    pub(crate) fn u16(&mut self, v: u16) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn u32(&mut self, v: u32) {
+    pub(crate) fn u32(&mut self, v: u32) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn u64(&mut self, v: u64) {
+    pub(crate) fn u64(&mut self, v: u64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn u128(&mut self, v: u128) {
+    pub(crate) fn u128(&mut self, v: u128) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn f32(&mut self, v: f32) {
+    pub(crate) fn f32(&mut self, v: f32) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn f64(&mut self, v: f64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
-    fn len(&mut self, n: usize) {
+    pub(crate) fn len(&mut self, n: usize) {
         self.u32(n as u32);
     }
-    fn f32s(&mut self, v: &[f32]) {
+    pub(crate) fn f32s(&mut self, v: &[f32]) {
         self.len(v.len());
         v.iter().for_each(|&x| self.f32(x));
     }
-    fn str(&mut self, s: &str) {
+    pub(crate) fn str(&mut self, s: &str) {
         self.len(s.len());
         self.0.extend_from_slice(s.as_bytes());
     }
-    fn mlp(&mut self, m: &Mlp) {
+    pub(crate) fn mlp(&mut self, m: &Mlp) {
         self.len(m.layers.len());
         for l in &m.layers {
             self.u32(l.inputs as u32);
@@ -195,14 +202,43 @@ impl Enc {
             l.bias.iter().for_each(|&x| self.f32(x));
         }
     }
-    fn rng(&mut self, r: &RngState) {
+    pub(crate) fn rng(&mut self, r: &RngState) {
         self.0.extend_from_slice(&r.seed);
         self.u64(r.stream);
         self.u128(r.word_pos);
     }
+    pub(crate) fn adam(&mut self, a: &Adam) {
+        self.f32(a.beta1);
+        self.f32(a.beta2);
+        self.f32(a.eps);
+        self.u64(a.t);
+        self.len(a.m.len());
+        for (m, v) in a.m.iter().zip(&a.v) {
+            self.f32s(m);
+            self.f32s(v);
+        }
+    }
+    pub(crate) fn slot(&mut self, sl: &SlotState) {
+        self.rng(&sl.rng);
+        self.u32(sl.scenario);
+        self.u64(sl.episode_seed);
+        self.len(sl.actions.len());
+        for a in &sl.actions {
+            a.iter().for_each(|&x| self.f32(x));
+        }
+    }
+    /// A curve window of (return, success).
+    pub(crate) fn window(&mut self, w: &[(f32, bool)]) {
+        self.len(w.len());
+        for &(r, ok) in w {
+            self.f32(r);
+            self.u8(ok as u8);
+        }
+    }
 }
 
-fn frame(kind: u32, payload: Vec<u8>) -> Vec<u8> {
+/// The header (magic, version, kind, length, CRC-32) and `payload`.
+pub(crate) fn frame(kind: u32, payload: Vec<u8>) -> Vec<u8> {
     let mut out = Vec::with_capacity(HEADER + payload.len());
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -213,7 +249,7 @@ fn frame(kind: u32, payload: Vec<u8>) -> Vec<u8> {
     out
 }
 
-fn enc_policy(e: &mut Enc, p: &PolicySnapshot) {
+pub(crate) fn enc_policy(e: &mut Enc, p: &PolicySnapshot) {
     e.u16(p.encoder_version);
     e.mlp(&p.actor);
     e.f32s(&p.log_std);
@@ -242,34 +278,14 @@ pub fn encode_state(s: &TrainState) -> Vec<u8> {
     e.u64(s.spec.total_steps);
     e.str(&s.spec.config.to_toml());
     e.mlp(&s.ac.critic);
-    e.f32(s.adam.beta1);
-    e.f32(s.adam.beta2);
-    e.f32(s.adam.eps);
-    e.u64(s.adam.t);
-    e.len(s.adam.m.len());
-    for (m, v) in s.adam.m.iter().zip(&s.adam.v) {
-        e.f32s(m);
-        e.f32s(v);
-    }
+    e.adam(&s.adam);
     e.rng(&s.rng);
     e.len(s.slots.len());
-    for sl in &s.slots {
-        e.rng(&sl.rng);
-        e.u32(sl.scenario);
-        e.u64(sl.episode_seed);
-        e.len(sl.actions.len());
-        for a in &sl.actions {
-            a.iter().for_each(|&x| e.f32(x));
-        }
-    }
+    s.slots.iter().for_each(|sl| e.slot(sl));
     e.u64(s.updates);
     e.u64(s.steps);
     e.u64(s.episodes);
-    e.len(s.window.len());
-    for &(r, ok) in &s.window {
-        e.f32(r);
-        e.u8(ok as u8);
-    }
+    e.window(&s.window);
     match s.best {
         None => e.u8(0),
         Some(b) => {
@@ -311,15 +327,28 @@ pub fn encode_state(s: &TrainState) -> Vec<u8> {
 
 // ---------------------------------------------------------------- reading
 
-struct Dec<'a> {
+/// The payload reader: every read is checked against the bytes left; errors are plain
+/// messages, wrapped into [`CheckpointError::Malformed`] by the caller.
+pub(crate) struct Dec<'a> {
     b: &'a [u8],
     at: usize,
 }
 
-type R<T> = Result<T, String>;
+pub(crate) type R<T> = Result<T, String>;
 
 impl<'a> Dec<'a> {
-    fn take(&mut self, n: usize, what: &str) -> R<&'a [u8]> {
+    /// A reader at the start of `payload`.
+    pub(crate) fn new(payload: &'a [u8]) -> Dec<'a> {
+        Dec { b: payload, at: 0 }
+    }
+    /// Fails unless every byte has been read.
+    pub(crate) fn end(&self) -> R<()> {
+        if self.at != self.b.len() {
+            return Err(format!("{} bytes left over", self.b.len() - self.at));
+        }
+        Ok(())
+    }
+    pub(crate) fn take(&mut self, n: usize, what: &str) -> R<&'a [u8]> {
         if self.b.len() - self.at < n {
             return Err(format!("payload ends inside {what}"));
         }
@@ -327,37 +356,37 @@ impl<'a> Dec<'a> {
         self.at += n;
         Ok(s)
     }
-    fn arr<const N: usize>(&mut self, what: &str) -> R<[u8; N]> {
+    pub(crate) fn arr<const N: usize>(&mut self, what: &str) -> R<[u8; N]> {
         let mut a = [0u8; N];
         a.copy_from_slice(self.take(N, what)?);
         Ok(a)
     }
-    fn u8(&mut self, what: &str) -> R<u8> {
+    pub(crate) fn u8(&mut self, what: &str) -> R<u8> {
         Ok(self.arr::<1>(what)?[0])
     }
-    fn flag(&mut self, what: &str) -> R<bool> {
+    pub(crate) fn flag(&mut self, what: &str) -> R<bool> {
         match self.u8(what)? {
             0 => Ok(false),
             1 => Ok(true),
             v => Err(format!("{what}: flag byte {v}, expected 0 or 1")),
         }
     }
-    fn u16(&mut self, what: &str) -> R<u16> {
+    pub(crate) fn u16(&mut self, what: &str) -> R<u16> {
         Ok(u16::from_le_bytes(self.arr(what)?))
     }
-    fn u32(&mut self, what: &str) -> R<u32> {
+    pub(crate) fn u32(&mut self, what: &str) -> R<u32> {
         Ok(u32::from_le_bytes(self.arr(what)?))
     }
-    fn u64(&mut self, what: &str) -> R<u64> {
+    pub(crate) fn u64(&mut self, what: &str) -> R<u64> {
         Ok(u64::from_le_bytes(self.arr(what)?))
     }
-    fn u128(&mut self, what: &str) -> R<u128> {
+    pub(crate) fn u128(&mut self, what: &str) -> R<u128> {
         Ok(u128::from_le_bytes(self.arr(what)?))
     }
-    fn f32(&mut self, what: &str) -> R<f32> {
+    pub(crate) fn f32(&mut self, what: &str) -> R<f32> {
         Ok(f32::from_le_bytes(self.arr(what)?))
     }
-    fn finite(&mut self, what: &str) -> R<f32> {
+    pub(crate) fn finite(&mut self, what: &str) -> R<f32> {
         let v = self.f32(what)?;
         if v.is_finite() {
             Ok(v)
@@ -365,33 +394,33 @@ impl<'a> Dec<'a> {
             Err(format!("{what}: non-finite value"))
         }
     }
-    fn f64(&mut self, what: &str) -> R<f64> {
+    pub(crate) fn f64(&mut self, what: &str) -> R<f64> {
         Ok(f64::from_le_bytes(self.arr(what)?))
     }
     /// A count of items of `item_bytes` each, checked against the bytes left.
-    fn count(&mut self, item_bytes: usize, what: &str) -> R<usize> {
+    pub(crate) fn count(&mut self, item_bytes: usize, what: &str) -> R<usize> {
         let n = self.u32(what)? as usize;
         if n.saturating_mul(item_bytes.max(1)) > self.b.len() - self.at {
             return Err(format!("{what}: count {n} exceeds the payload"));
         }
         Ok(n)
     }
-    fn f32s(&mut self, n: usize, what: &str) -> R<Vec<f32>> {
+    pub(crate) fn f32s(&mut self, n: usize, what: &str) -> R<Vec<f32>> {
         if n.saturating_mul(4) > self.b.len() - self.at {
             return Err(format!("{what}: {n} values exceed the payload"));
         }
         (0..n).map(|_| self.finite(what)).collect()
     }
-    fn vec_f32(&mut self, what: &str) -> R<Vec<f32>> {
+    pub(crate) fn vec_f32(&mut self, what: &str) -> R<Vec<f32>> {
         let n = self.count(4, what)?;
         self.f32s(n, what)
     }
-    fn str(&mut self, what: &str) -> R<String> {
+    pub(crate) fn str(&mut self, what: &str) -> R<String> {
         let n = self.count(1, what)?;
         let s = self.take(n, what)?;
         String::from_utf8(s.to_vec()).map_err(|_| format!("{what}: not UTF-8"))
     }
-    fn mlp(&mut self, what: &str) -> R<Mlp> {
+    pub(crate) fn mlp(&mut self, what: &str) -> R<Mlp> {
         let n = self.count(8, what)?;
         if n == 0 || n > 16 {
             return Err(format!("{what}: {n} layers, expected 1..=16"));
@@ -423,16 +452,77 @@ impl<'a> Dec<'a> {
         }
         Ok(Mlp { layers })
     }
-    fn rng(&mut self, what: &str) -> R<RngState> {
+    pub(crate) fn rng(&mut self, what: &str) -> R<RngState> {
         Ok(RngState {
             seed: self.arr(what)?,
             stream: self.u64(what)?,
             word_pos: self.u128(what)?,
         })
     }
+    pub(crate) fn adam(&mut self, what: &str) -> R<Adam> {
+        let beta1 = self.finite(what)?;
+        let beta2 = self.finite(what)?;
+        let eps = self.finite(what)?;
+        let t = self.u64(what)?;
+        let k = self.count(8, what)?;
+        let (mut m, mut v) = (Vec::with_capacity(k), Vec::with_capacity(k));
+        for _ in 0..k {
+            let a = self.vec_f32(what)?;
+            let b = self.vec_f32(what)?;
+            if a.len() != b.len() {
+                return Err(format!("{what}: moments differ in length"));
+            }
+            m.push(a);
+            v.push(b);
+        }
+        Ok(Adam {
+            beta1,
+            beta2,
+            eps,
+            t,
+            m,
+            v,
+        })
+    }
+    /// A slot count, checked against the bytes left.
+    pub(crate) fn slot_count(&mut self) -> R<usize> {
+        self.count(32 + 8 + 16 + 4 + 8 + 4, "slots")
+    }
+    pub(crate) fn slot(&mut self) -> R<SlotState> {
+        let rng = self.rng("slot rng")?;
+        let scenario = self.u32("slot")?;
+        let episode_seed = self.u64("slot")?;
+        let na = self.count(16, "slot actions")?;
+        if na > runtime::mission::MAX_STEPS as usize {
+            return Err(format!("slot has {na} actions in one episode"));
+        }
+        let mut actions = Vec::with_capacity(na);
+        for _ in 0..na {
+            let mut a = [0.0; ACTION_DIM];
+            for x in &mut a {
+                *x = self.finite("slot action")?;
+            }
+            actions.push(a);
+        }
+        Ok(SlotState {
+            rng,
+            scenario,
+            episode_seed,
+            actions,
+        })
+    }
+    pub(crate) fn window(&mut self) -> R<Vec<(f32, bool)>> {
+        let nw = self.count(5, "window")?;
+        let mut window = Vec::with_capacity(nw);
+        for _ in 0..nw {
+            window.push((self.f32("window")?, self.flag("window")?));
+        }
+        Ok(window)
+    }
 }
 
-fn unframe<'a>(path: &str, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), CheckpointError> {
+/// Checks the header and CRC of a checkpoint of any known kind: its kind and payload.
+pub(crate) fn unframe<'a>(path: &str, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), CheckpointError> {
     if bytes.len() < HEADER {
         if bytes.len() >= 8 && &bytes[..8] != MAGIC {
             return Err(CheckpointError::BadMagic { path: path.into() });
@@ -456,7 +546,7 @@ fn unframe<'a>(path: &str, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), Checkpoin
         });
     }
     let kind = u32_at(12);
-    if kind != KIND_POLICY && kind != KIND_STATE {
+    if ![KIND_POLICY, KIND_STATE, KIND_BASELINE_STATE].contains(&kind) {
         return Err(CheckpointError::Kind {
             path: path.into(),
             why: format!("unknown kind {kind}"),
@@ -486,7 +576,7 @@ fn unframe<'a>(path: &str, bytes: &'a [u8]) -> Result<(u32, &'a [u8]), Checkpoin
     Ok((kind, payload))
 }
 
-fn dec_policy(d: &mut Dec) -> R<PolicySnapshot> {
+pub(crate) fn dec_policy(d: &mut Dec) -> R<PolicySnapshot> {
     let encoder_version = d.u16("encoder version")?;
     let actor = d.mlp("actor")?;
     let log_std = d.vec_f32("log_std")?;
@@ -510,7 +600,7 @@ fn dec_policy(d: &mut Dec) -> R<PolicySnapshot> {
     })
 }
 
-fn malformed(path: &str) -> impl Fn(String) -> CheckpointError + '_ {
+pub(crate) fn malformed(path: &str) -> impl Fn(String) -> CheckpointError + '_ {
     move |what| CheckpointError::Malformed {
         path: path.into(),
         what,
@@ -520,7 +610,24 @@ fn malformed(path: &str) -> impl Fn(String) -> CheckpointError + '_ {
 /// Decodes the policy of a checkpoint of either kind; `path` only names it in errors.
 pub fn decode_policy(path: &str, bytes: &[u8]) -> Result<PolicySnapshot, CheckpointError> {
     let (_, payload) = unframe(path, bytes)?;
-    dec_policy(&mut Dec { b: payload, at: 0 }).map_err(malformed(path))
+    dec_policy(&mut Dec::new(payload)).map_err(malformed(path))
+}
+
+/// Which learner's training state a checkpoint holds: `ppo` (kind 2), the algorithm a
+/// baseline state names (kind 3), or `None` for a policy-only checkpoint.
+pub fn state_algo(path: &str, bytes: &[u8]) -> Result<Option<String>, CheckpointError> {
+    let (kind, payload) = unframe(path, bytes)?;
+    match kind {
+        KIND_STATE => Ok(Some("ppo".into())),
+        KIND_BASELINE_STATE => {
+            let mut d = Dec::new(payload);
+            dec_policy(&mut d)
+                .and_then(|_| d.str("algorithm"))
+                .map(Some)
+                .map_err(malformed(path))
+        }
+        _ => Ok(None),
+    }
 }
 
 fn dec_state(d: &mut Dec) -> R<TrainState> {
@@ -538,55 +645,14 @@ fn dec_state(d: &mut Dec) -> R<TrainState> {
             critic.outputs()
         ));
     }
-    let beta1 = d.finite("adam")?;
-    let beta2 = d.finite("adam")?;
-    let eps = d.finite("adam")?;
-    let t = d.u64("adam")?;
-    let k = d.count(8, "adam")?;
-    let (mut m, mut v) = (Vec::with_capacity(k), Vec::with_capacity(k));
-    for _ in 0..k {
-        let a = d.vec_f32("adam m")?;
-        let b = d.vec_f32("adam v")?;
-        if a.len() != b.len() {
-            return Err("adam moments differ in length".into());
-        }
-        m.push(a);
-        v.push(b);
-    }
+    let adam = d.adam("adam")?;
     let rng = d.rng("rng")?;
-    let ns = d.count(32 + 8 + 16 + 4 + 8 + 4, "slots")?;
-    let mut slots = Vec::with_capacity(ns);
-    for _ in 0..ns {
-        let rng = d.rng("slot rng")?;
-        let scenario = d.u32("slot")?;
-        let episode_seed = d.u64("slot")?;
-        let na = d.count(16, "slot actions")?;
-        if na > runtime::mission::MAX_STEPS as usize {
-            return Err(format!("slot has {na} actions in one episode"));
-        }
-        let mut actions = Vec::with_capacity(na);
-        for _ in 0..na {
-            let mut a = [0.0; ACTION_DIM];
-            for x in &mut a {
-                *x = d.finite("slot action")?;
-            }
-            actions.push(a);
-        }
-        slots.push(SlotState {
-            rng,
-            scenario,
-            episode_seed,
-            actions,
-        });
-    }
+    let ns = d.slot_count()?;
+    let slots = (0..ns).map(|_| d.slot()).collect::<R<Vec<_>>>()?;
     let updates = d.u64("counters")?;
     let steps = d.u64("counters")?;
     let episodes = d.u64("counters")?;
-    let nw = d.count(5, "window")?;
-    let mut window = Vec::with_capacity(nw);
-    for _ in 0..nw {
-        window.push((d.f32("window")?, d.flag("window")?));
-    }
+    let window = d.window()?;
     let best = if d.flag("best")? {
         Some(Best {
             mcr: d.f64("best")?,
@@ -629,9 +695,7 @@ fn dec_state(d: &mut Dec) -> R<TrainState> {
             steps_per_s,
         });
     }
-    if d.at != d.b.len() {
-        return Err(format!("{} bytes left over", d.b.len() - d.at));
-    }
+    d.end()?;
     Ok(TrainState {
         spec: RunSpec {
             scenario,
@@ -644,14 +708,7 @@ fn dec_state(d: &mut Dec) -> R<TrainState> {
             critic,
             log_std: p.log_std,
         },
-        adam: Adam {
-            beta1,
-            beta2,
-            eps,
-            t,
-            m,
-            v,
-        },
+        adam,
         rng,
         slots,
         updates,
@@ -666,16 +723,25 @@ fn dec_state(d: &mut Dec) -> R<TrainState> {
 /// Decodes a full training state; `path` only names it in errors.
 pub fn decode_state(path: &str, bytes: &[u8]) -> Result<TrainState, CheckpointError> {
     let (kind, payload) = unframe(path, bytes)?;
+    if kind == KIND_BASELINE_STATE {
+        let algo = state_algo(path, bytes)?.unwrap_or_default();
+        return Err(CheckpointError::Kind {
+            path: path.into(),
+            why: format!(
+                "holds the training state of an --algo {algo} run, not --algo ppo: resume it with --algo {algo}"
+            ),
+        });
+    }
     if kind != KIND_STATE {
         return Err(CheckpointError::Kind {
             path: path.into(),
             why: "a policy-only checkpoint has no training state to resume (use last.ckpt)".into(),
         });
     }
-    dec_state(&mut Dec { b: payload, at: 0 }).map_err(malformed(path))
+    dec_state(&mut Dec::new(payload)).map_err(malformed(path))
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
+pub(crate) fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
     std::fs::read(path).map_err(|source| CheckpointError::Read {
         path: path.display().to_string(),
         source,

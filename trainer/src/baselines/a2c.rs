@@ -6,14 +6,14 @@
 //! The networks, initialisation and optimiser are PPO's ([`crate::nn`]); Adam instead of
 //! RMSprop (SB3's default) so that all learners share one optimiser.
 
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Spec};
+use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
 use super::gaussian::{
     clip_grad_norm, grad_slices, new_actor, new_critic, param_slices, slice_lens,
 };
-use super::rollout::{collect, make_slots, normalize, stream_rng, Buffers, RolloutCfg};
-use crate::checkpoint::PolicySnapshot;
+use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::state::{check_adam, check_net};
+use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
-use crate::scenario::Scenario;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use serde::{Deserialize, Serialize};
@@ -174,17 +174,37 @@ impl A2c {
         let mut rng = stream_rng(seed, super::NET_STREAM);
         let actor = new_actor(&cfg.actor_hidden, &mut rng);
         let critic = new_critic(OBS_DIM, &cfg.critic_hidden, &mut rng);
-        let mut lens = slice_lens(&actor);
-        lens.extend(slice_lens(&critic));
-        lens.push(ACTION_DIM);
         A2c {
-            opt: Adam::new(&lens, 0.9, 0.999, 1e-5),
+            opt: Adam::new(&adam_lens(&actor, &critic), 0.9, 0.999, 1e-5),
             actor,
             critic,
             log_std: vec![cfg.log_std_init; ACTION_DIM],
             tape_a: Tape::default(),
             tape_c: Tape::default(),
         }
+    }
+
+    /// Reads A2C's part of a training state ([`super::state`]): the critic and Adam.
+    pub(crate) fn load(d: &mut Dec, policy: PolicySnapshot, cfg: &A2cConfig) -> R<A2c> {
+        let critic = d.mlp("critic")?;
+        let opt = d.adam("adam")?;
+        check_net(
+            "actor",
+            &policy.actor,
+            OBS_DIM,
+            &cfg.actor_hidden,
+            ACTION_DIM,
+        )?;
+        check_net("critic", &critic, OBS_DIM, &cfg.critic_hidden, 1)?;
+        check_adam("a2c", &opt, &adam_lens(&policy.actor, &critic))?;
+        Ok(A2c {
+            actor: policy.actor,
+            log_std: policy.log_std,
+            critic,
+            opt,
+            tape_a: Tape::default(),
+            tape_c: Tape::default(),
+        })
     }
 
     /// One gradient step on a batch of `n` samples.
@@ -229,46 +249,73 @@ impl A2c {
     }
 }
 
-pub(crate) fn run(
-    spec: &Spec,
-    scenarios: &[Scenario],
-    rec: &mut Recorder,
-) -> Result<(PolicySnapshot, u64), BaselineError> {
-    let cfg = &spec.config.a2c;
-    let mut learner = A2c::new(cfg, spec.seed);
-    let mut slots = make_slots(
-        scenarios,
-        &spec.config.common.mix_weights,
-        &spec.config.reward,
-        spec.seed,
-        cfg.num_envs,
-    )?;
-    let mut bufs = vec![Buffers::default(); cfg.num_envs];
-    let rc = RolloutCfg {
-        steps: cfg.n_steps,
-        gamma: cfg.gamma,
-        lambda: cfg.gae_lambda,
-        reward_scale: cfg.reward_scale,
-    };
-    let mut steps = 0u64;
-    while steps < spec.steps {
+/// Adam's slices: the actor's, the critic's, then the log-std.
+fn adam_lens(actor: &Mlp, critic: &Mlp) -> Vec<usize> {
+    let mut lens = slice_lens(actor);
+    lens.extend(slice_lens(critic));
+    lens.push(ACTION_DIM);
+    lens
+}
+
+/// An A2C run: the learner, its environment slots and their rollout buffers.
+pub(crate) struct A2cRun {
+    learner: A2c,
+    slots: Vec<Slot>,
+    bufs: Vec<Buffers>,
+    cfg: A2cConfig,
+}
+
+impl A2cRun {
+    pub(crate) fn new(cfg: &A2cConfig, learner: A2c, slots: Vec<Slot>) -> A2cRun {
+        A2cRun {
+            bufs: vec![Buffers::default(); slots.len()],
+            learner,
+            slots,
+            cfg: cfg.clone(),
+        }
+    }
+}
+
+impl Resumable for A2cRun {
+    fn snapshot(&self) -> PolicySnapshot {
+        self.learner.snapshot()
+    }
+
+    fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    fn save(&self, e: &mut Enc) {
+        e.mlp(&self.learner.critic);
+        e.adam(&self.learner.opt);
+    }
+
+    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
+        let (cfg, l) = (&self.cfg, &mut self.learner);
+        let rc = RolloutCfg {
+            steps: cfg.n_steps,
+            gamma: cfg.gamma,
+            lambda: cfg.gae_lambda,
+            reward_scale: cfg.reward_scale,
+        };
         let b = collect(
-            &mut slots,
-            &mut bufs,
-            &learner.actor,
-            &learner.log_std,
-            &learner.critic,
+            &mut self.slots,
+            &mut self.bufs,
+            &l.actor,
+            &l.log_std,
+            &l.critic,
             &rc,
         )?;
-        steps += b.n as u64;
         rec.finished(&b.finished);
-        learner.update(cfg, &b.obs, &b.act, &b.adv, &b.ret);
-        if !finite(&learner.actor, &learner.log_std) || !finite(&learner.critic, &[]) {
-            return Err(BaselineError::Diverged { algo: "a2c", steps });
+        l.update(cfg, &b.obs, &b.act, &b.adv, &b.ret);
+        if !finite(&l.actor, &l.log_std) || !finite(&l.critic, &[]) {
+            return Err(BaselineError::Diverged {
+                algo: "a2c",
+                steps: steps + b.n as u64,
+            });
         }
-        rec.tick(steps, || learner.snapshot())?;
+        Ok(b.n as u64)
     }
-    Ok((learner.snapshot(), steps))
 }
 
 #[cfg(test)]

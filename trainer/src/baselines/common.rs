@@ -2,9 +2,9 @@
 //!
 //! A run writes into its output directory the same files as a PPO run: `config.toml` (every
 //! value used, the run's algorithm, training set, budget and seed included), `curve.csv`
-//! (the learning curve), `last.ckpt` (the current policy, rewritten during training) and
-//! `policy.ckpt` (the final policy), both loadable with
-//! [`crate::checkpoint::load_policy`].
+//! (the learning curve), `last.ckpt` (the run's full training state, rewritten every
+//! `checkpoint_every` steps and at the end) and `policy.ckpt` (the best policy), both
+//! loadable with [`crate::checkpoint::load_policy`] (a `last.ckpt` starts with its policy).
 //!
 //! The learning curve is the paper's Fig. 6 quantity: the mean return (unscaled) of the last
 //! `curve_window` *training* episodes, recorded every `curve_every` environment steps.
@@ -13,12 +13,16 @@
 //! the end) the deterministic policy flies `eval_episodes` episodes of every training
 //! scenario on the validation seeds [`crate::ppo::EVAL_SEED_BASE`]`..` (disjoint from the
 //! training seeds and from the reported evaluation's `0..999`); the best mean MCR (ties: best
-//! mean return) is kept. `last.ckpt` holds the current policy only (the baselines do not
-//! resume).
+//! mean return) is kept.
+//!
+//! `last.ckpt` is a baseline training state (checkpoint kind 3, layout in [`super::state`]):
+//! the current policy, then everything a run needs to continue exactly as if it had never
+//! stopped, which [`train_with`] with [`TrainOptions::resume`] does (`trainer train --resume`).
+//! For TD3 that includes the filled part of the replay buffer (424 bytes per transition).
 
-use super::rollout::Finished;
-use super::{a2c, td3, trpo};
-use crate::checkpoint::PolicySnapshot;
+use super::rollout::{make_slots, Finished, Slot};
+use super::{a2c, state, td3, trpo};
+use crate::checkpoint::{CheckpointError, Enc, PolicySnapshot};
 use crate::eval::evaluate;
 use crate::metrics::Summary;
 use crate::pilot::Pilot;
@@ -115,6 +119,20 @@ pub struct BaselineConfig {
 }
 
 impl BaselineConfig {
+    /// The config as TOML (every table).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# unserialisable config: {e}\n"))
+    }
+
+    /// The number of environment slots `algo` runs.
+    pub fn num_envs(&self, algo: Algo) -> usize {
+        match algo {
+            Algo::A2c => self.a2c.num_envs,
+            Algo::Trpo => self.trpo.num_envs,
+            Algo::Td3 => self.td3.num_envs,
+        }
+    }
+
     /// Parses and validates a TOML config.
     pub fn from_toml_str(text: &str) -> Result<BaselineConfig, BaselineError> {
         let c: BaselineConfig =
@@ -247,6 +265,12 @@ pub enum BaselineError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// A `last.ckpt` could not be read, or holds another algorithm's state.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// `--resume` was asked for something other than the saved run.
+    #[error("--resume: {0}")]
+    Resume(String),
     /// The parameters became non-finite.
     #[error("{algo}: training diverged (non-finite parameters) after {steps} steps")]
     Diverged {
@@ -312,6 +336,37 @@ pub struct TrainReport {
     pub best: Option<Best>,
     /// The final policy (also in `last.ckpt`).
     pub last: PolicySnapshot,
+    /// Whether the run is complete (false after [`TrainOptions::stop_after`]).
+    pub complete: bool,
+    /// The environment steps the run was resumed at, if it was.
+    pub resumed_at: Option<u64>,
+}
+
+/// Options of [`train_with`].
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct TrainOptions {
+    /// Continue the interrupted run in the output directory from its `last.ckpt`, exactly.
+    /// Its algorithm, scenarios, budget and seed must be the spec's.
+    pub resume: bool,
+    /// With `resume`: also require the spec's config to equal the saved one (the CLI sets
+    /// this when `--config` is given). Either way the run goes on with the saved config.
+    pub check_config: bool,
+    /// Stop, as if interrupted (after writing `last.ckpt` and `curve.csv`), after the first
+    /// update that reaches this many environment steps.
+    pub stop_after: Option<u64>,
+}
+
+/// A learner's run as the driver sees it: what it saves and how it advances.
+pub(crate) trait Resumable {
+    /// The current policy.
+    fn snapshot(&self) -> PolicySnapshot;
+    /// The environment slots.
+    fn slots(&self) -> &[Slot];
+    /// Appends the algorithm's own part of the training state ([`super::state`]).
+    fn save(&self, e: &mut Enc);
+    /// One round (rollout or environment steps, then learning) after `steps` steps; returns
+    /// the environment steps it took. Finished episodes go to `rec`.
+    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError>;
 }
 
 /// The best validation so far.
@@ -329,32 +384,31 @@ pub struct Best {
 pub(crate) struct Recorder<'a> {
     out: &'a Path,
     bar: &'a ProgressBar,
-    cfg: CommonConfig,
+    pub(crate) spec: &'a Spec,
+    cfg: &'a CommonConfig,
     scenarios: &'a [Scenario],
     reward: &'a RewardConfig,
-    window: VecDeque<Finished>,
+    pub(crate) p: RecorderState,
+}
+
+/// The recorder's part of a training state.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct RecorderState {
+    /// The curve's moving window: (return, success).
+    pub(crate) window: VecDeque<(f32, bool)>,
     pub(crate) curve: Vec<CurvePoint>,
     pub(crate) episodes: u64,
     pub(crate) best: Option<Best>,
-    next_point: u64,
-    next_ckpt: u64,
-    next_eval: u64,
+    pub(crate) next_point: u64,
+    pub(crate) next_ckpt: u64,
+    pub(crate) next_eval: u64,
+    /// The final point, validation and files are done.
+    pub(crate) complete: bool,
 }
 
-impl<'a> Recorder<'a> {
-    pub(crate) fn new(
-        out: &'a Path,
-        bar: &'a ProgressBar,
-        cfg: &CommonConfig,
-        scenarios: &'a [Scenario],
-        reward: &'a RewardConfig,
-    ) -> Recorder<'a> {
-        Recorder {
-            out,
-            bar,
-            cfg: cfg.clone(),
-            scenarios,
-            reward,
+impl RecorderState {
+    pub(crate) fn fresh(cfg: &CommonConfig) -> RecorderState {
+        RecorderState {
             window: VecDeque::new(),
             curve: Vec::new(),
             episodes: 0,
@@ -362,30 +416,53 @@ impl<'a> Recorder<'a> {
             next_point: cfg.curve_every,
             next_ckpt: cfg.checkpoint_every,
             next_eval: cfg.eval_every,
+            complete: false,
+        }
+    }
+}
+
+impl<'a> Recorder<'a> {
+    pub(crate) fn new(
+        out: &'a Path,
+        bar: &'a ProgressBar,
+        spec: &'a Spec,
+        scenarios: &'a [Scenario],
+        p: RecorderState,
+    ) -> Recorder<'a> {
+        Recorder {
+            out,
+            bar,
+            spec,
+            cfg: &spec.config.common,
+            scenarios,
+            reward: &spec.config.reward,
+            p,
         }
     }
 
     /// Notes finished training episodes.
     pub(crate) fn finished(&mut self, eps: &[Finished]) {
+        let p = &mut self.p;
         for e in eps {
-            self.episodes += 1;
-            self.window.push_back(*e);
-            if self.window.len() > self.cfg.curve_window {
-                self.window.pop_front();
+            p.episodes += 1;
+            p.window.push_back((e.ret, e.success));
+            if p.window.len() > self.cfg.curve_window {
+                p.window.pop_front();
             }
         }
     }
 
     fn point(&self, steps: u64) -> Option<CurvePoint> {
-        if self.window.is_empty() {
+        let w = &self.p.window;
+        if w.is_empty() {
             return None;
         }
-        let n = self.window.len() as f64;
+        let n = w.len() as f64;
         Some(CurvePoint {
             steps,
-            episodes: self.episodes,
-            mean_return: self.window.iter().map(|e| e.ret as f64).sum::<f64>() / n,
-            success_pct: 100.0 * self.window.iter().filter(|e| e.success).count() as f64 / n,
+            episodes: self.p.episodes,
+            mean_return: w.iter().map(|e| e.0 as f64).sum::<f64>() / n,
+            success_pct: 100.0 * w.iter().filter(|e| e.1).count() as f64 / n,
         })
     }
 
@@ -409,12 +486,12 @@ impl<'a> Recorder<'a> {
         }
         let k = self.scenarios.len().max(1) as f64;
         let (mcr, ret) = (mcr / k, ret / k);
-        let better = match self.best {
+        let better = match self.p.best {
             None => true,
             Some(b) => mcr > b.mcr || (mcr == b.mcr && ret > b.mean_return),
         };
         if better {
-            self.best = Some(Best {
+            self.p.best = Some(Best {
                 mcr,
                 mean_return: ret,
                 steps,
@@ -425,68 +502,60 @@ impl<'a> Recorder<'a> {
     }
 
     /// Called after each update with the steps done so far.
-    pub(crate) fn tick(
-        &mut self,
-        steps: u64,
-        snapshot: impl FnOnce() -> PolicySnapshot,
-    ) -> Result<(), BaselineError> {
+    pub(crate) fn tick(&mut self, steps: u64, run: &dyn Resumable) -> Result<(), BaselineError> {
         self.bar.set_position(steps);
-        if steps >= self.next_point {
-            while self.next_point <= steps {
-                self.next_point += self.cfg.curve_every;
+        if steps >= self.p.next_point {
+            while self.p.next_point <= steps {
+                self.p.next_point += self.cfg.curve_every;
             }
             if let Some(p) = self.point(steps) {
-                self.curve.push(p);
+                self.p.curve.push(p);
                 self.bar.set_message(format!(
                     "ret {:.1} train MCR {:.0}%",
                     p.mean_return, p.success_pct
                 ));
             }
         }
-        let ckpt = steps >= self.next_ckpt;
-        let eval = steps >= self.next_eval;
-        if ckpt || eval {
-            let snap = snapshot();
-            if eval {
-                while self.next_eval <= steps {
-                    self.next_eval += self.cfg.eval_every;
-                }
-                self.validate(&snap, steps)?;
+        let ckpt = steps >= self.p.next_ckpt;
+        if steps >= self.p.next_eval {
+            while self.p.next_eval <= steps {
+                self.p.next_eval += self.cfg.eval_every;
             }
-            if ckpt {
-                while self.next_ckpt <= steps {
-                    self.next_ckpt += self.cfg.checkpoint_every;
-                }
-                self.write(&snap)?;
+            self.validate(&run.snapshot(), steps)?;
+        }
+        if ckpt {
+            while self.p.next_ckpt <= steps {
+                self.p.next_ckpt += self.cfg.checkpoint_every;
             }
+            self.write(steps, run)?;
         }
         Ok(())
     }
 
-    /// Writes `curve.csv` and `last.ckpt`.
-    pub(crate) fn write(&mut self, snap: &PolicySnapshot) -> Result<(), BaselineError> {
+    /// Writes `curve.csv` and `last.ckpt` (the full training state).
+    pub(crate) fn write(&self, steps: u64, run: &dyn Resumable) -> Result<(), BaselineError> {
         write_file(
             &self.out.join("curve.csv"),
-            curve_csv(&self.curve).as_bytes(),
+            curve_csv(&self.p.curve).as_bytes(),
         )?;
-        save_snapshot(&self.out.join("last.ckpt"), snap)
+        write_file(
+            &self.out.join("last.ckpt"),
+            &state::encode(self, steps, run),
+        )
     }
 
     /// Ends the run: a final curve point and a final validation at `steps`, then the files.
-    pub(crate) fn finish(
-        &mut self,
-        steps: u64,
-        snap: &PolicySnapshot,
-    ) -> Result<(), BaselineError> {
-        if self.curve.last().map(|p| p.steps) != Some(steps) {
+    pub(crate) fn finish(&mut self, steps: u64, run: &dyn Resumable) -> Result<(), BaselineError> {
+        if self.p.curve.last().map(|p| p.steps) != Some(steps) {
             if let Some(p) = self.point(steps) {
-                self.curve.push(p);
+                self.p.curve.push(p);
             }
         }
-        if self.best.map(|b| b.steps) != Some(steps) {
-            self.validate(snap, steps)?;
+        if self.p.best.map(|b| b.steps) != Some(steps) {
+            self.validate(&run.snapshot(), steps)?;
         }
-        self.write(snap)
+        self.p.complete = true;
+        self.write(steps, run)
     }
 }
 
@@ -519,38 +588,118 @@ pub fn train(
     out_dir: &Path,
     progress: &ProgressBar,
 ) -> Result<TrainReport, BaselineError> {
+    train_with(spec, out_dir, progress, &TrainOptions::default())
+}
+
+/// [`train`], or with [`TrainOptions::resume`] its continuation from `out_dir/last.ckpt`:
+/// an interrupted run, resumed, writes the same files as a run that never stopped.
+pub fn train_with(
+    spec: &Spec,
+    out_dir: &Path,
+    progress: &ProgressBar,
+    opts: &TrainOptions,
+) -> Result<TrainReport, BaselineError> {
     spec.config.validate()?;
     if spec.steps == 0 {
         return Err(invalid("steps", spec.steps, "must be >= 1"));
     }
+    if opts.resume {
+        let state::Saved {
+            spec: saved,
+            steps,
+            rec,
+            slots,
+            learner,
+        } = state::load(&out_dir.join("last.ckpt"), spec, opts.check_config)?;
+        return drive(&saved, out_dir, progress, opts, |spec, scenarios| {
+            Ok((
+                state::into_run(spec, scenarios, &slots, learner)?,
+                steps,
+                rec,
+            ))
+        });
+    }
+    drive(spec, out_dir, progress, opts, |spec, scenarios| {
+        let slots = make_slots(
+            scenarios,
+            &spec.config.common.mix_weights,
+            &spec.config.reward,
+            spec.seed,
+            spec.config.num_envs(spec.algo),
+        )?;
+        let c = &spec.config;
+        let run: Box<dyn Resumable> = match spec.algo {
+            Algo::A2c => Box::new(a2c::A2cRun::new(
+                &c.a2c,
+                a2c::A2c::new(&c.a2c, spec.seed),
+                slots,
+            )),
+            Algo::Trpo => Box::new(trpo::TrpoRun::new(
+                &c.trpo,
+                trpo::Trpo::new(&c.trpo, spec.seed),
+                slots,
+            )),
+            Algo::Td3 => Box::new(td3::Td3Run::new(
+                &c.td3,
+                td3::Td3::new(&c.td3, spec.seed),
+                slots,
+                super::replay::Replay::new(c.td3.buffer),
+                0,
+            )),
+        };
+        Ok((run, 0, RecorderState::fresh(&c.common)))
+    })
+}
+
+type Start = (Box<dyn Resumable>, u64, RecorderState);
+
+/// Builds the run with `start` (fresh or restored) and runs it to the end of the budget, or
+/// to `opts.stop_after`.
+fn drive(
+    spec: &Spec,
+    out_dir: &Path,
+    progress: &ProgressBar,
+    opts: &TrainOptions,
+    start: impl FnOnce(&Spec, &[Scenario]) -> Result<Start, BaselineError>,
+) -> Result<TrainReport, BaselineError> {
     let scenarios = Scenario::resolve_set(&spec.scenarios)?;
+    let (mut run, mut steps, p) = start(spec, &scenarios)?;
+    let resumed_at = opts.resume.then_some(steps);
     std::fs::create_dir_all(out_dir).map_err(|source| BaselineError::Io {
         path: out_dir.to_path_buf(),
         source,
     })?;
     write_file(&out_dir.join("config.toml"), spec.to_toml().as_bytes())?;
     progress.set_length(spec.steps);
-    let mut rec = Recorder::new(
-        out_dir,
-        progress,
-        &spec.config.common,
-        &scenarios,
-        &spec.config.reward,
-    );
-    let (last, steps) = match spec.algo {
-        Algo::A2c => a2c::run(spec, &scenarios, &mut rec)?,
-        Algo::Trpo => trpo::run(spec, &scenarios, &mut rec)?,
-        Algo::Td3 => td3::run(spec, &scenarios, &mut rec)?,
-    };
-    rec.finish(steps, &last)?;
+    progress.set_position(steps);
+    let mut rec = Recorder::new(out_dir, progress, spec, &scenarios, p);
+    let mut complete = rec.p.complete;
+    if !complete {
+        let mut stopped = false;
+        while steps < spec.steps {
+            steps += run.round(steps, &mut rec)?;
+            rec.tick(steps, &*run)?;
+            if opts.stop_after.is_some_and(|k| steps >= k) {
+                rec.write(steps, &*run)?;
+                stopped = true;
+                break;
+            }
+        }
+        if !stopped {
+            rec.finish(steps, &*run)?;
+            complete = true;
+        }
+    }
     Ok(TrainReport {
         algo: spec.algo,
         seed: spec.seed,
         steps,
-        episodes: rec.episodes,
-        curve: rec.curve.clone(),
-        best: rec.best,
-        last,
+        episodes: rec.p.episodes,
+        curve: rec.p.curve.clone(),
+        best: rec.p.best,
+        last: run.snapshot(),
+        complete,
+        resumed_at,
     })
 }
 
@@ -681,6 +830,213 @@ mod tests {
         let r = run_in_pool(2, &other, &root.join("a2c-seed4"));
         let r3 = run_in_pool(2, &tiny(Algo::A2c), &root.join("a2c-again"));
         assert_ne!(r.last, r3.last);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    fn read_outputs(dir: &Path) -> Vec<Vec<u8>> {
+        ["curve.csv", "policy.ckpt", "last.ckpt", "config.toml"]
+            .iter()
+            .map(|f| std::fs::read(dir.join(f)).unwrap())
+            .collect()
+    }
+
+    /// Interrupts a tiny run after `stop` steps (as PPO's test does, with the stop hook that
+    /// writes last.ckpt as a kill would find it), resumes it from its last.ckpt, and compares
+    /// every output with a run that never stopped.
+    fn resume_equals_an_uninterrupted_run(algo: Algo, stop: u64) {
+        let root = std::env::temp_dir().join(format!(
+            "baselines-resume-{}-{}",
+            algo.name(),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&root);
+        let (a, b) = (root.join("whole"), root.join("split"));
+        let spec = tiny(algo);
+        let hidden = ProgressBar::hidden();
+        let whole = train(&spec, &a, &hidden).unwrap();
+        assert!(whole.complete && whole.resumed_at.is_none());
+        let stop_opts = TrainOptions {
+            stop_after: Some(stop),
+            ..TrainOptions::default()
+        };
+        let first = train_with(&spec, &b, &hidden, &stop_opts).unwrap();
+        assert!(!first.complete, "{}", algo.name());
+        assert!(
+            first.steps >= stop && first.steps < spec.steps,
+            "{}",
+            first.steps
+        );
+        assert_ne!(
+            std::fs::read(a.join("curve.csv")).unwrap(),
+            std::fs::read(b.join("curve.csv")).unwrap(),
+            "{}: the interrupted run already wrote the whole curve",
+            algo.name()
+        );
+        let resume = TrainOptions {
+            resume: true,
+            check_config: true,
+            stop_after: None,
+        };
+        let resumed = train_with(&spec, &b, &hidden, &resume).unwrap();
+        assert_eq!(resumed.resumed_at, Some(first.steps));
+        assert!(resumed.complete);
+        assert_eq!(resumed.steps, whole.steps);
+        assert_eq!(resumed.episodes, whole.episodes);
+        assert_eq!(resumed.curve, whole.curve);
+        assert_eq!(resumed.best, whole.best);
+        assert_eq!(resumed.last, whole.last);
+        let (wa, wb) = (read_outputs(&a), read_outputs(&b));
+        for (f, (x, y)) in ["curve.csv", "policy.ckpt", "last.ckpt", "config.toml"]
+            .iter()
+            .zip(wa.iter().zip(&wb))
+        {
+            assert!(x == y, "{}: {f} differs after resume", algo.name());
+        }
+        // `trainer eval --policy last.ckpt` reads the state's policy.
+        let p = crate::checkpoint::load_policy(&b.join("last.ckpt")).unwrap();
+        assert_eq!(p, whole.last);
+        // Resuming a complete run trains nothing and changes nothing.
+        let again = train_with(&spec, &b, &hidden, &resume).unwrap();
+        assert_eq!(again.resumed_at, Some(whole.steps));
+        assert_eq!(read_outputs(&b), wb);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn a2c_resume_after_an_interruption_equals_an_uninterrupted_run() {
+        resume_equals_an_uninterrupted_run(Algo::A2c, 700);
+    }
+
+    #[test]
+    fn trpo_resume_after_an_interruption_equals_an_uninterrupted_run() {
+        resume_equals_an_uninterrupted_run(Algo::Trpo, 600);
+    }
+
+    #[test]
+    fn td3_resume_after_an_interruption_equals_an_uninterrupted_run() {
+        resume_equals_an_uninterrupted_run(Algo::Td3, 777);
+    }
+
+    #[test]
+    fn resume_with_other_arguments_or_another_algorithm_is_an_error() {
+        let root =
+            std::env::temp_dir().join(format!("baselines-resume-bad-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let dir = root.join("a2c");
+        let spec = tiny(Algo::A2c);
+        let hidden = ProgressBar::hidden();
+        let stop = TrainOptions {
+            stop_after: Some(300),
+            ..TrainOptions::default()
+        };
+        train_with(&spec, &dir, &hidden, &stop).unwrap();
+        let before = std::fs::read(dir.join("last.ckpt")).unwrap();
+        let resume = TrainOptions {
+            resume: true,
+            check_config: true,
+            stop_after: Some(400),
+        };
+        let err = |s: &Spec, d: &Path| train_with(s, d, &hidden, &resume).unwrap_err();
+        for (what, s) in [
+            (
+                "seed",
+                Spec {
+                    seed: 4,
+                    ..spec.clone()
+                },
+            ),
+            (
+                "steps",
+                Spec {
+                    steps: 2048,
+                    ..spec.clone()
+                },
+            ),
+            (
+                "scenario",
+                Spec {
+                    scenarios: "paper-1".into(),
+                    ..spec.clone()
+                },
+            ),
+        ] {
+            let e = err(&s, &dir);
+            assert!(matches!(e, BaselineError::Resume(_)), "{what}: {e}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains("--seed 3") && msg.contains("--steps 1536"),
+                "{msg}"
+            );
+        }
+        let mut other = spec.clone();
+        other.config.a2c.lr = 1e-3;
+        let e = err(&other, &dir);
+        assert!(e.to_string().contains("config differs"), "{e}");
+        // Another algorithm: a one-line error naming both.
+        for algo in [Algo::Td3, Algo::Trpo] {
+            let e = err(
+                &Spec {
+                    algo,
+                    ..spec.clone()
+                },
+                &dir,
+            );
+            let msg = e.to_string();
+            assert!(
+                matches!(e, BaselineError::Checkpoint(CheckpointError::Kind { .. })),
+                "{msg}"
+            );
+            assert!(
+                msg.contains("--algo a2c") && msg.contains(&format!("--algo {}", algo.name())),
+                "{msg}"
+            );
+            assert!(!msg.contains('\n'), "{msg}");
+        }
+        // PPO refuses the baseline state, naming both; a baseline refuses a PPO state.
+        let msg = crate::checkpoint::load_state(&dir.join("last.ckpt"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("--algo a2c") && msg.contains("--algo ppo"),
+            "{msg}"
+        );
+        let ppo_dir = root.join("ppo");
+        let mut ppo = crate::ppo::RunSpec {
+            scenario: "paper-1".into(),
+            seed: 3,
+            total_steps: 1536,
+            config: crate::ppo::TrainConfig::default(),
+        };
+        ppo.config.ppo.num_envs = 2;
+        let t = crate::ppo::Trainer::new(ppo).unwrap();
+        std::fs::create_dir_all(&ppo_dir).unwrap();
+        std::fs::write(
+            ppo_dir.join("last.ckpt"),
+            crate::checkpoint::encode_state(&t.state()),
+        )
+        .unwrap();
+        let msg = err(&spec, &ppo_dir).to_string();
+        assert!(
+            msg.contains("--algo ppo") && msg.contains("--algo a2c"),
+            "{msg}"
+        );
+        // A policy-only file, a missing file and a truncated file are errors too.
+        let bad = root.join("bad");
+        std::fs::create_dir_all(&bad).unwrap();
+        let policy = crate::checkpoint::load_policy(&dir.join("last.ckpt")).unwrap();
+        save_snapshot(&bad.join("last.ckpt"), &policy).unwrap();
+        assert!(err(&spec, &bad).to_string().contains("policy-only"));
+        std::fs::write(bad.join("last.ckpt"), &before[..before.len() / 2]).unwrap();
+        assert!(err(&spec, &bad).to_string().contains("truncated"));
+        assert!(matches!(
+            err(&spec, &root.join("none")),
+            BaselineError::Checkpoint(CheckpointError::Read { .. })
+        ));
+        // None of the refused attempts touched the run; it still resumes.
+        assert_eq!(std::fs::read(dir.join("last.ckpt")).unwrap(), before);
+        let r = train_with(&spec, &dir, &hidden, &resume).unwrap();
+        assert_eq!(r.resumed_at, Some(320));
+        assert!(r.steps >= 400 && !r.complete);
         let _ = std::fs::remove_dir_all(&root);
     }
 

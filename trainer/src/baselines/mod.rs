@@ -9,16 +9,18 @@
 //!   kernels on top of [`crate::nn`].
 //! - [`rollout`]: environment slots, on-policy rollouts and GAE.
 //! - [`a2c`], [`trpo`], [`td3`]: the learners; [`replay`]: TD3's replay buffer.
+//! - [`state`]: the training state in `last.ckpt`, for an exact `--resume` ([`train_with`]).
 pub mod a2c;
 pub mod common;
 pub mod gaussian;
 pub mod replay;
 pub mod rollout;
+pub mod state;
 pub mod td3;
 pub mod trpo;
 
 pub use common::{
-    curve_csv, save_snapshot, train, Algo, BaselineConfig, BaselineError, Best, CommonConfig,
-    CurvePoint, Spec, TrainReport,
+    curve_csv, save_snapshot, train, train_with, Algo, BaselineConfig, BaselineError, Best,
+    CommonConfig, CurvePoint, Spec, TrainOptions, TrainReport,
 };
 pub use rollout::{LEARN_STREAM, NET_STREAM};

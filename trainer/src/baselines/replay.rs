@@ -1,11 +1,17 @@
 //! A fixed-capacity replay buffer of transitions (ring buffer: the oldest is overwritten).
+//!
+//! In a TD3 resume state ([`super::state`]) the buffer is saved compactly: capacity, fill
+//! and write position (u64 each), then only the filled rows of the five arrays (observations,
+//! actions, rewards, next observations, terminal flags), each a `u32` count and that many
+//! little-endian f32s: `len * (2 * OBS_DIM + ACTION_DIM + 2) * 4` bytes, 424 per transition.
 
+use crate::checkpoint::{Dec, Enc, R};
 use rand::Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 
 /// Transitions in flat arrays, oldest overwritten once full.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Replay {
     cap: usize,
     len: usize,
@@ -77,6 +83,55 @@ impl Replay {
         self.len = (self.len + 1).min(self.cap);
     }
 
+    /// Appends the buffer's filled part to a checkpoint payload (module docs).
+    pub(crate) fn save(&self, e: &mut Enc) {
+        e.u64(self.cap as u64);
+        e.u64(self.len as u64);
+        e.u64(self.pos as u64);
+        e.f32s(&self.obs[..self.len * OBS_DIM]);
+        e.f32s(&self.act[..self.len * ACTION_DIM]);
+        e.f32s(&self.rew[..self.len]);
+        e.f32s(&self.next[..self.len * OBS_DIM]);
+        e.f32s(&self.terminal[..self.len]);
+    }
+
+    /// Reads what [`Replay::save`] wrote, for a buffer of capacity `cap` (the run's config).
+    pub(crate) fn load(d: &mut Dec, cap: usize) -> R<Replay> {
+        let saved = d.u64("replay capacity")?;
+        let len = d.u64("replay length")?;
+        let pos = d.u64("replay position")?;
+        if saved != cap.max(1) as u64 {
+            return Err(format!(
+                "replay buffer of capacity {saved}, the config says {cap}"
+            ));
+        }
+        if len > saved || pos >= saved || (len < saved && pos != len) {
+            return Err(format!(
+                "replay buffer fill {len} / position {pos} impossible for capacity {saved}"
+            ));
+        }
+        let len = len as usize;
+        let mut column = |width: usize, what: &str| -> R<Vec<f32>> {
+            let n = d.count(4, what)?;
+            if n != len * width {
+                return Err(format!("{what}: {n} values, expected {}", len * width));
+            }
+            let mut v = d.f32s(n, what)?;
+            v.resize(saved as usize * width, 0.0);
+            Ok(v)
+        };
+        Ok(Replay {
+            cap: saved as usize,
+            len,
+            pos: pos as usize,
+            obs: column(OBS_DIM, "replay observations")?,
+            act: column(ACTION_DIM, "replay actions")?,
+            rew: column(1, "replay rewards")?,
+            next: column(OBS_DIM, "replay next observations")?,
+            terminal: column(1, "replay terminal flags")?,
+        })
+    }
+
     /// Draws `n` transitions uniformly with replacement into `out` (nothing when empty).
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, n: usize, out: &mut Sample) {
         out.n = 0;
@@ -137,5 +192,31 @@ mod tests {
             seen.insert(v as i32);
         }
         assert_eq!(seen.len(), 3);
+    }
+
+    #[test]
+    fn save_keeps_only_the_filled_rows_and_loads_back_exactly() {
+        let row = 4 * (2 * OBS_DIM + ACTION_DIM + 2);
+        for (cap, pushed) in [(8usize, 0usize), (8, 5), (8, 8), (8, 13)] {
+            let mut r = Replay::new(cap);
+            for k in 0..pushed {
+                let v = k as f32 * 0.25;
+                r.push(&obs(v), &[v; ACTION_DIM], -v, &obs(v + 1.0), k % 3 == 0);
+            }
+            let mut e = Enc::default();
+            r.save(&mut e);
+            // Capacity, fill, position, five counts, and the filled rows only.
+            assert_eq!(e.0.len(), 24 + 5 * 4 + r.len() * row, "{cap} {pushed}");
+            let mut d = Dec::new(&e.0);
+            assert_eq!(Replay::load(&mut d, cap).unwrap(), r);
+            assert!(d.end().is_ok());
+            // Another capacity, or a position the fill makes impossible, is refused.
+            assert!(Replay::load(&mut Dec::new(&e.0), cap + 1).is_err());
+            if pushed > 0 && pushed < cap {
+                let mut bad = e.0.clone();
+                bad[16] ^= 1;
+                assert!(Replay::load(&mut Dec::new(&bad), cap).is_err());
+            }
+        }
     }
 }

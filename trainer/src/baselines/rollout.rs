@@ -6,6 +6,10 @@
 //! draws its seed from the slot's stream; training seeds start at [`TRAIN_SEED_BASE`],
 //! disjoint from the evaluation seeds `0..999`.
 //!
+//! A slot remembers its current episode's scenario, seed and the actions flown in it so far
+//! ([`Slot::state`], PPO's [`SlotState`]): [`Slot::restore`] replays them (the environment is
+//! deterministic) to continue a run exactly.
+//!
 //! This is a small rollout of the baselines' own, built like the PPO trainer's (same seed
 //! layout, same truncation bootstrap, same GAE): the PPO module was in flux while the
 //! baselines were written.
@@ -13,6 +17,7 @@
 use crate::env::Env;
 use crate::nn::init::normal;
 use crate::nn::{Forward, Mlp};
+use crate::ppo::rollout::{RngState, SlotState};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
 use rand::{Rng, SeedableRng};
@@ -70,6 +75,8 @@ pub struct Slot {
     /// The slot's random stream (episode draws and action noise).
     pub rng: ChaCha8Rng,
     cur: usize,
+    episode_seed: u64,
+    actions: Vec<[f32; ACTION_DIM]>,
 }
 
 /// `n` slots over `scenarios`, slot `k` drawing from random stream `k` of `seed`: the one
@@ -86,6 +93,13 @@ pub fn make_slots(
         .collect()
 }
 
+fn envs_for(scenarios: &[Scenario], reward: &RewardConfig) -> Result<Vec<Env>, ScenarioError> {
+    scenarios
+        .iter()
+        .map(|s| Env::new(s.clone(), reward.clone(), 0))
+        .collect()
+}
+
 impl Slot {
     /// A slot over `scenarios` with generator `rng`, starting its first episode. Each
     /// episode picks scenario `i` with probability proportional to `weights[i]` (missing
@@ -96,20 +110,59 @@ impl Slot {
         reward: &RewardConfig,
         rng: ChaCha8Rng,
     ) -> Result<Slot, ScenarioError> {
-        let envs = scenarios
-            .iter()
-            .map(|s| Env::new(s.clone(), reward.clone(), 0))
-            .collect::<Result<Vec<_>, _>>()?;
+        let mut s = Slot::empty(scenarios, weights, reward, rng)?;
+        s.next_episode()?;
+        Ok(s)
+    }
+
+    fn empty(
+        scenarios: &[Scenario],
+        weights: &[f32],
+        reward: &RewardConfig,
+        rng: ChaCha8Rng,
+    ) -> Result<Slot, ScenarioError> {
+        let envs = envs_for(scenarios, reward)?;
         let weights = (0..envs.len())
             .map(|i| weights.get(i).copied().unwrap_or(1.0))
             .collect();
-        let mut s = Slot {
+        Ok(Slot {
             envs,
             weights,
             rng,
             cur: 0,
-        };
-        s.next_episode()?;
+            episode_seed: 0,
+            actions: Vec::new(),
+        })
+    }
+
+    /// What rebuilds this slot exactly: its generator, the current episode's scenario and
+    /// seed, and the (clamped) actions flown in it so far.
+    pub fn state(&self) -> SlotState {
+        SlotState {
+            rng: RngState::of(&self.rng),
+            scenario: self.cur as u32,
+            episode_seed: self.episode_seed,
+            actions: self.actions.clone(),
+        }
+    }
+
+    /// Rebuilds a slot from [`Slot::state`] by replaying its current episode. The caller
+    /// checks `st.scenario` against the set (an index outside it takes the last scenario).
+    pub fn restore(
+        scenarios: &[Scenario],
+        weights: &[f32],
+        reward: &RewardConfig,
+        st: &SlotState,
+    ) -> Result<Slot, ScenarioError> {
+        let mut s = Slot::empty(scenarios, weights, reward, st.rng.restore())?;
+        s.cur = (st.scenario as usize).min(s.envs.len().saturating_sub(1));
+        s.episode_seed = st.episode_seed;
+        let env = &mut s.envs[s.cur];
+        env.reset(st.episode_seed)?;
+        for a in &st.actions {
+            env.step(Action(*a));
+        }
+        s.actions = st.actions.clone();
         Ok(s)
     }
 
@@ -128,8 +181,9 @@ impl Slot {
 
     fn next_episode(&mut self) -> Result<(), ScenarioError> {
         self.cur = self.pick();
-        let seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
-        self.envs[self.cur].reset(seed)?;
+        self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
+        self.envs[self.cur].reset(self.episode_seed)?;
+        self.actions.clear();
         Ok(())
     }
 
@@ -141,7 +195,9 @@ impl Slot {
     /// Applies `action` (clamped to `[-1, 1]` here); resets when the episode ends.
     pub fn step(&mut self, action: [f32; ACTION_DIM]) -> Result<Transition, ScenarioError> {
         let env = &mut self.envs[self.cur];
-        let r = env.step(Action(action).sanitized());
+        let applied = Action(action).sanitized();
+        let r = env.step(applied);
+        self.actions.push(applied.0);
         let mut finished = None;
         if r.terminated || r.truncated {
             finished = Some(Finished {

@@ -16,16 +16,17 @@
 //! where the clamp has no gradient.
 
 use super::a2c::{check_hidden, check_nonneg, check_pos, check_unit};
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Spec};
+use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
 use super::gaussian::{
     clip_grad_norm, grad_slices, input_grad, new_actor, new_critic, param_slices, slice_lens,
 };
 use super::replay::{Replay, Sample};
-use super::rollout::{make_slots, stream_rng};
-use crate::checkpoint::PolicySnapshot;
+use super::rollout::{stream_rng, Finished, Slot};
+use super::state::{check_adam, check_net};
+use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
-use crate::scenario::Scenario;
+use crate::ppo::rollout::RngState;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
@@ -238,6 +239,53 @@ impl Td3 {
         }
     }
 
+    /// Reads TD3's part of a training state ([`super::state`]): targets, critics, the three
+    /// Adam states, counters, the learner generator; then the steps since the last training
+    /// round and the replay buffer.
+    pub(crate) fn load(
+        d: &mut Dec,
+        policy: PolicySnapshot,
+        cfg: &Td3Config,
+    ) -> R<(Td3, Replay, u64)> {
+        let actor_t = d.mlp("target actor")?;
+        let q = [d.mlp("critic 1")?, d.mlp("critic 2")?];
+        let q_t = [d.mlp("target critic 1")?, d.mlp("target critic 2")?];
+        let opt_a = d.adam("actor adam")?;
+        let opt_q = [d.adam("critic 1 adam")?, d.adam("critic 2 adam")?];
+        let counts = Counts {
+            critic: d.u64("counters")?,
+            actor: d.u64("counters")?,
+            target: d.u64("counters")?,
+        };
+        let rng = d.rng("learner rng")?.restore();
+        let since_train = d.u64("steps since training")?;
+        let replay = Replay::load(d, cfg.buffer)?;
+        for (what, m) in [("actor", &policy.actor), ("target actor", &actor_t)] {
+            check_net(what, m, OBS_DIM, &cfg.actor_hidden, ACTION_DIM)?;
+        }
+        for m in q.iter().chain(&q_t) {
+            check_net("critic", m, Q_IN, &cfg.critic_hidden, 1)?;
+        }
+        check_adam("td3 actor", &opt_a, &slice_lens(&policy.actor))?;
+        for (o, m) in opt_q.iter().zip(&q) {
+            check_adam("td3 critic", o, &slice_lens(m))?;
+        }
+        let l = Td3 {
+            actor: policy.actor,
+            actor_t,
+            q,
+            q_t,
+            opt_a,
+            opt_q,
+            counts,
+            rng,
+            tapes: Default::default(),
+            sample: Sample::default(),
+            x: Vec::new(),
+        };
+        Ok((l, replay, since_train))
+    }
+
     /// One critic update from a minibatch of `replay`, and every `policy_delay`-th time an
     /// actor update and target soft updates.
     pub fn update(&mut self, cfg: &Td3Config, replay: &Replay) {
@@ -333,28 +381,69 @@ impl Td3 {
     }
 }
 
-pub(crate) fn run(
-    spec: &Spec,
-    scenarios: &[Scenario],
-    rec: &mut Recorder,
-) -> Result<(PolicySnapshot, u64), BaselineError> {
-    let cfg = &spec.config.td3;
-    let mut learner = Td3::new(cfg, spec.seed);
-    let mut slots = make_slots(
-        scenarios,
-        &spec.config.common.mix_weights,
-        &spec.config.reward,
-        spec.seed,
-        cfg.num_envs,
-    )?;
-    let mut replay = Replay::new(cfg.buffer);
-    let mut f = Forward::default();
-    let mut steps = 0u64;
-    let mut since_train = 0u64;
-    let mut finished = Vec::new();
-    while steps < spec.steps {
-        finished.clear();
-        for slot in slots.iter_mut() {
+/// A TD3 run: the learner, its environment slots, the replay buffer and the steps taken
+/// since the last training round.
+pub(crate) struct Td3Run {
+    learner: Td3,
+    slots: Vec<Slot>,
+    replay: Replay,
+    since_train: u64,
+    cfg: Td3Config,
+    f: Forward,
+    finished: Vec<Finished>,
+}
+
+impl Td3Run {
+    pub(crate) fn new(
+        cfg: &Td3Config,
+        learner: Td3,
+        slots: Vec<Slot>,
+        replay: Replay,
+        since_train: u64,
+    ) -> Td3Run {
+        Td3Run {
+            learner,
+            slots,
+            replay,
+            since_train,
+            cfg: cfg.clone(),
+            f: Forward::default(),
+            finished: Vec::new(),
+        }
+    }
+}
+
+impl Resumable for Td3Run {
+    fn snapshot(&self) -> PolicySnapshot {
+        self.learner.snapshot(&self.cfg)
+    }
+
+    fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    fn save(&self, e: &mut Enc) {
+        let l = &self.learner;
+        for m in [&l.actor_t, &l.q[0], &l.q[1], &l.q_t[0], &l.q_t[1]] {
+            e.mlp(m);
+        }
+        for o in [&l.opt_a, &l.opt_q[0], &l.opt_q[1]] {
+            e.adam(o);
+        }
+        e.u64(l.counts.critic);
+        e.u64(l.counts.actor);
+        e.u64(l.counts.target);
+        e.rng(&RngState::of(&l.rng));
+        e.u64(self.since_train);
+        self.replay.save(e);
+    }
+
+    /// One environment step per slot, then the training rounds that are due.
+    fn round(&mut self, start: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
+        let (cfg, learner) = (&self.cfg, &mut self.learner);
+        let mut steps = start;
+        self.finished.clear();
+        for slot in self.slots.iter_mut() {
             let o = slot.observation();
             let mut a = [0.0f32; ACTION_DIM];
             if steps < cfg.learning_starts {
@@ -362,13 +451,13 @@ pub(crate) fn run(
                     *v = slot.rng.gen_range(-1.0..=1.0);
                 }
             } else {
-                let mu = f.run(&learner.actor, &o.0);
+                let mu = self.f.run(&learner.actor, &o.0);
                 for (v, m) in a.iter_mut().zip(mu) {
                     *v = (m + cfg.expl_noise * normal(&mut slot.rng)).clamp(-1.0, 1.0);
                 }
             }
             let tr = slot.step(a)?;
-            replay.push(
+            self.replay.push(
                 &o.0,
                 &a,
                 tr.reward * cfg.reward_scale,
@@ -376,17 +465,17 @@ pub(crate) fn run(
                 tr.terminated,
             );
             if let Some(e) = tr.finished {
-                finished.push(e);
+                self.finished.push(e);
             }
             steps += 1;
-            since_train += 1;
+            self.since_train += 1;
         }
-        rec.finished(&finished);
-        if steps >= cfg.learning_starts && since_train >= cfg.train_every {
-            let rounds = since_train / cfg.train_every;
-            since_train %= cfg.train_every;
+        rec.finished(&self.finished);
+        if steps >= cfg.learning_starts && self.since_train >= cfg.train_every {
+            let rounds = self.since_train / cfg.train_every;
+            self.since_train %= cfg.train_every;
             for _ in 0..rounds as usize * cfg.gradient_steps {
-                learner.update(cfg, &replay);
+                learner.update(cfg, &self.replay);
             }
             if !finite(&learner.actor, &[])
                 || !finite(&learner.q[0], &[])
@@ -395,9 +484,8 @@ pub(crate) fn run(
                 return Err(BaselineError::Diverged { algo: "td3", steps });
             }
         }
-        rec.tick(steps, || learner.snapshot(cfg))?;
+        Ok(steps - start)
     }
-    Ok((learner.snapshot(cfg), steps))
 }
 
 #[cfg(test)]

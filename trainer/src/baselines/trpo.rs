@@ -12,15 +12,16 @@
 //! 4. the critic by Adam on the squared error to the GAE returns.
 
 use super::a2c::{check_hidden, check_nonneg, check_pos, check_unit, pg_grads};
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Spec};
+use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
 use super::gaussian::{
     self, flat, grad_slices, grads_flat, grads_from_flat, jvp, new_actor, new_critic, param_slices,
     set_flat, slice_lens,
 };
-use super::rollout::{collect, make_slots, normalize, stream_rng, Buffers, RolloutCfg};
-use crate::checkpoint::PolicySnapshot;
+use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::state::{check_adam, check_net};
+use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
-use crate::scenario::Scenario;
+use crate::ppo::rollout::RngState;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
@@ -355,6 +356,31 @@ impl Trpo {
         }
     }
 
+    /// Reads TRPO's part of a training state ([`super::state`]): the critic, its Adam and
+    /// the learner generator.
+    pub(crate) fn load(d: &mut Dec, policy: PolicySnapshot, cfg: &TrpoConfig) -> R<Trpo> {
+        let critic = d.mlp("critic")?;
+        let vf_opt = d.adam("critic adam")?;
+        let rng = d.rng("learner rng")?.restore();
+        check_net(
+            "actor",
+            &policy.actor,
+            OBS_DIM,
+            &cfg.actor_hidden,
+            ACTION_DIM,
+        )?;
+        check_net("critic", &critic, OBS_DIM, &cfg.critic_hidden, 1)?;
+        check_adam("trpo critic", &vf_opt, &slice_lens(&critic))?;
+        Ok(Trpo {
+            actor: policy.actor,
+            log_std: policy.log_std,
+            critic,
+            vf_opt,
+            rng,
+            tape: Tape::default(),
+        })
+    }
+
     /// The natural-gradient policy step with the KL line search on a batch.
     pub fn policy_step(
         &mut self,
@@ -472,54 +498,71 @@ impl Trpo {
     }
 }
 
-pub(crate) fn run(
-    spec: &Spec,
-    scenarios: &[Scenario],
-    rec: &mut Recorder,
-) -> Result<(PolicySnapshot, u64), BaselineError> {
-    let cfg = &spec.config.trpo;
-    let mut learner = Trpo::new(cfg, spec.seed);
-    let mut slots = make_slots(
-        scenarios,
-        &spec.config.common.mix_weights,
-        &spec.config.reward,
-        spec.seed,
-        cfg.num_envs,
-    )?;
-    let mut bufs = vec![Buffers::default(); cfg.num_envs];
-    let rc = RolloutCfg {
-        steps: cfg.rollout_steps / cfg.num_envs,
-        gamma: cfg.gamma,
-        lambda: cfg.gae_lambda,
-        reward_scale: cfg.reward_scale,
-    };
-    let mut steps = 0u64;
-    while steps < spec.steps {
+/// A TRPO run: the learner, its environment slots and their rollout buffers.
+pub(crate) struct TrpoRun {
+    learner: Trpo,
+    slots: Vec<Slot>,
+    bufs: Vec<Buffers>,
+    cfg: TrpoConfig,
+}
+
+impl TrpoRun {
+    pub(crate) fn new(cfg: &TrpoConfig, learner: Trpo, slots: Vec<Slot>) -> TrpoRun {
+        TrpoRun {
+            bufs: vec![Buffers::default(); slots.len()],
+            learner,
+            slots,
+            cfg: cfg.clone(),
+        }
+    }
+}
+
+impl Resumable for TrpoRun {
+    fn snapshot(&self) -> PolicySnapshot {
+        self.learner.snapshot()
+    }
+
+    fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    fn save(&self, e: &mut Enc) {
+        e.mlp(&self.learner.critic);
+        e.adam(&self.learner.vf_opt);
+        e.rng(&RngState::of(&self.learner.rng));
+    }
+
+    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
+        let (cfg, l) = (&self.cfg, &mut self.learner);
+        let rc = RolloutCfg {
+            steps: cfg.rollout_steps / cfg.num_envs,
+            gamma: cfg.gamma,
+            lambda: cfg.gae_lambda,
+            reward_scale: cfg.reward_scale,
+        };
         let mut b = collect(
-            &mut slots,
-            &mut bufs,
-            &learner.actor,
-            &learner.log_std,
-            &learner.critic,
+            &mut self.slots,
+            &mut self.bufs,
+            &l.actor,
+            &l.log_std,
+            &l.critic,
             &rc,
         )?;
-        steps += b.n as u64;
         rec.finished(&b.finished);
         let mut adv = std::mem::take(&mut b.adv);
         if cfg.norm_adv {
             normalize(&mut adv);
         }
-        learner.policy_step(cfg, &b.obs, &b.act, &b.logp, &adv);
-        learner.value_step(cfg, &b.obs, &b.ret);
-        if !finite(&learner.actor, &learner.log_std) || !finite(&learner.critic, &[]) {
+        l.policy_step(cfg, &b.obs, &b.act, &b.logp, &adv);
+        l.value_step(cfg, &b.obs, &b.ret);
+        if !finite(&l.actor, &l.log_std) || !finite(&l.critic, &[]) {
             return Err(BaselineError::Diverged {
                 algo: "trpo",
-                steps,
+                steps: steps + b.n as u64,
             });
         }
-        rec.tick(steps, || learner.snapshot())?;
+        Ok(b.n as u64)
     }
-    Ok((learner.snapshot(), steps))
 }
 
 #[cfg(test)]

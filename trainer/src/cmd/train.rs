@@ -10,7 +10,7 @@ use trainer::ppo::{RunOptions, RunSpec, TrainConfig, Trainer};
 /// Arguments of `trainer train`.
 #[derive(Args)]
 pub struct TrainArgs {
-    /// Algorithm: `ppo`, or the paper's baselines `a2c`, `trpo`, `td3` (no `--resume` for those).
+    /// Algorithm: `ppo`, or the paper's baselines `a2c`, `trpo`, `td3`.
     #[arg(long, default_value = "ppo")]
     pub algo: String,
     /// Scenario: a name (`paper-3`, `random-2`), a `.toml` file, or a mixture `mix:random-1..4`.
@@ -139,7 +139,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// A2C, TRPO or TD3 (`trainer::baselines`): the same output files as PPO, no resume.
+/// A2C, TRPO or TD3 (`trainer::baselines`): the same output files as PPO, and `--resume`
+/// from the training state in `last.ckpt` (with the saved config unless `--config` is given,
+/// which must then equal it).
 fn run_baseline(a: &TrainArgs) -> Result<()> {
     let algo = trainer::baselines::Algo::parse(&a.algo).map_err(|_| {
         anyhow::anyhow!(
@@ -147,9 +149,6 @@ fn run_baseline(a: &TrainArgs) -> Result<()> {
             a.algo
         )
     })?;
-    if a.resume {
-        bail!("--resume is only supported for --algo ppo ({} checkpoints hold the policy, not the training state)", a.algo);
-    }
     let config = match &a.config {
         Some(c) => trainer::baselines::BaselineConfig::from_file(c)?,
         None => trainer::baselines::BaselineConfig::default(),
@@ -167,10 +166,23 @@ fn run_baseline(a: &TrainArgs) -> Result<()> {
         !a.quiet && std::io::stderr().is_terminal(),
     );
     let start = Instant::now();
-    let report = trainer::baselines::train(&spec, &a.out, &bar)?;
+    let opts = trainer::baselines::TrainOptions {
+        resume: a.resume,
+        check_config: a.config.is_some(),
+        stop_after: None,
+    };
+    let report = trainer::baselines::train_with(&spec, &a.out, &bar, &opts)?;
     bar.finish_and_clear();
+    let resumed = match report.resumed_at {
+        Some(at) if at >= report.steps => {
+            eprintln!("{}: run already complete", a.out.display());
+            return Ok(());
+        }
+        Some(at) => format!(" (resumed at {at})"),
+        None => String::new(),
+    };
     eprintln!(
-        "trained {} to {} steps in {:.1} s; wrote {}/{{policy.ckpt,last.ckpt,curve.csv,config.toml}}",
+        "trained {} to {} steps{resumed} in {:.1} s; wrote {}/{{policy.ckpt,last.ckpt,curve.csv,config.toml}}",
         a.algo,
         report.steps,
         start.elapsed().as_secs_f64(),
