@@ -6,52 +6,28 @@
 //! draws its seed from the slot's stream; training seeds start at [`TRAIN_SEED_BASE`],
 //! disjoint from the evaluation seeds `0..999`.
 //!
-//! A slot remembers its current episode's scenario, seed and the actions flown in it so far
-//! ([`Slot::state`], PPO's [`SlotState`]): [`Slot::restore`] replays them (the environment is
-//! deterministic) to continue a run exactly.
-//!
-//! This is a small rollout of the baselines' own, built like the PPO trainer's (same seed
-//! layout, same truncation bootstrap, same GAE): the PPO module was in flux while the
-//! baselines were written.
+//! A slot flies through PPO's [`Course`] (the environments, the stream and the record of the
+//! episode in flight that [`Slot::restore`] replays) and picks episodes with PPO's
+//! [`pick_weighted`]; seeds, [`Finished`] and GAE are PPO's too. What is the baselines' own
+//! is the rollout loop over their actor and critic.
 
-use crate::env::Env;
 use crate::nn::init::normal;
 use crate::nn::{Forward, Mlp};
-use crate::ppo::rollout::{RngState, SlotState};
+use crate::ppo::rollout::{pick_weighted, Course, SlotState};
+pub use crate::ppo::rollout::{stream_rng, Finished, TRAIN_SEED_BASE};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
-use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
-use runtime::{Action, Observation, Outcome};
-
-/// Training episode seeds are `TRAIN_SEED_BASE + (draw mod 2^48)`.
-pub const TRAIN_SEED_BASE: u64 = 1 << 32;
+use runtime::{Observation, Outcome};
 
 /// Stream of a run's seed that initialises the networks (slots use streams `0..num_envs`).
 pub const NET_STREAM: u64 = 1 << 20;
 /// Stream of a run's seed for learner-side randomness (minibatch order, replay draws,
 /// target smoothing noise).
 pub const LEARN_STREAM: u64 = (1 << 20) + 1;
-
-/// The generator for stream `stream` of the run seeded by `seed` (every random source of a
-/// run is one stream of its seed).
-pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut r = ChaCha8Rng::seed_from_u64(seed);
-    r.set_stream(stream);
-    r
-}
-
-/// A finished training episode.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Finished {
-    /// Unscaled episode return.
-    pub ret: f32,
-    /// Ended in success.
-    pub success: bool,
-}
 
 /// One step of a slot's environment.
 #[derive(Clone, Copy, Debug)]
@@ -70,13 +46,8 @@ pub struct Transition {
 
 /// One environment slot: an environment per training scenario and a random stream.
 pub struct Slot {
-    envs: Vec<Env>,
+    course: Course,
     weights: Vec<f32>,
-    /// The slot's random stream (episode draws and action noise).
-    pub rng: ChaCha8Rng,
-    cur: usize,
-    episode_seed: u64,
-    actions: Vec<[f32; ACTION_DIM]>,
 }
 
 /// `n` slots over `scenarios`, slot `k` drawing from random stream `k` of `seed`: the one
@@ -93,13 +64,6 @@ pub fn make_slots(
         .collect()
 }
 
-fn envs_for(scenarios: &[Scenario], reward: &RewardConfig) -> Result<Vec<Env>, ScenarioError> {
-    scenarios
-        .iter()
-        .map(|s| Env::new(s.clone(), reward.clone(), 0))
-        .collect()
-}
-
 impl Slot {
     /// A slot over `scenarios` with generator `rng`, starting its first episode. Each
     /// episode picks scenario `i` with probability proportional to `weights[i]` (missing
@@ -110,40 +74,22 @@ impl Slot {
         reward: &RewardConfig,
         rng: ChaCha8Rng,
     ) -> Result<Slot, ScenarioError> {
-        let mut s = Slot::empty(scenarios, weights, reward, rng)?;
+        let mut s = Slot::around(Course::new(scenarios, reward, rng)?, weights);
         s.next_episode()?;
         Ok(s)
     }
 
-    fn empty(
-        scenarios: &[Scenario],
-        weights: &[f32],
-        reward: &RewardConfig,
-        rng: ChaCha8Rng,
-    ) -> Result<Slot, ScenarioError> {
-        let envs = envs_for(scenarios, reward)?;
-        let weights = (0..envs.len())
+    fn around(course: Course, weights: &[f32]) -> Slot {
+        let weights = (0..course.scenarios())
             .map(|i| weights.get(i).copied().unwrap_or(1.0))
             .collect();
-        Ok(Slot {
-            envs,
-            weights,
-            rng,
-            cur: 0,
-            episode_seed: 0,
-            actions: Vec::new(),
-        })
+        Slot { course, weights }
     }
 
     /// What rebuilds this slot exactly: its generator, the current episode's scenario and
     /// seed, and the (clamped) actions flown in it so far.
     pub fn state(&self) -> SlotState {
-        SlotState {
-            rng: RngState::of(&self.rng),
-            scenario: self.cur as u32,
-            episode_seed: self.episode_seed,
-            actions: self.actions.clone(),
-        }
+        self.course.state()
     }
 
     /// Rebuilds a slot from [`Slot::state`] by replaying its current episode. The caller
@@ -154,52 +100,34 @@ impl Slot {
         reward: &RewardConfig,
         st: &SlotState,
     ) -> Result<Slot, ScenarioError> {
-        let mut s = Slot::empty(scenarios, weights, reward, st.rng.restore())?;
-        s.cur = (st.scenario as usize).min(s.envs.len().saturating_sub(1));
-        s.episode_seed = st.episode_seed;
-        let env = &mut s.envs[s.cur];
-        env.reset(st.episode_seed)?;
-        for a in &st.actions {
-            env.step(Action(*a));
-        }
-        s.actions = st.actions.clone();
-        Ok(s)
+        Ok(Slot::around(
+            Course::restore(scenarios, reward, st)?,
+            weights,
+        ))
     }
 
-    fn pick(&mut self) -> usize {
-        let total: f32 = self.weights.iter().sum();
-        let u = self.rng.gen::<f32>() * total;
-        let mut acc = 0.0;
-        for (i, w) in self.weights.iter().enumerate() {
-            acc += w;
-            if u < acc && *w > 0.0 {
-                return i;
-            }
-        }
-        self.weights.iter().rposition(|w| *w > 0.0).unwrap_or(0)
+    /// The slot's random stream (episode draws and action noise).
+    pub fn rng(&mut self) -> &mut ChaCha8Rng {
+        &mut self.course.rng
     }
 
     fn next_episode(&mut self) -> Result<(), ScenarioError> {
-        self.cur = self.pick();
-        self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
-        self.envs[self.cur].reset(self.episode_seed)?;
-        self.actions.clear();
-        Ok(())
+        let w = &self.weights;
+        let k = pick_weighted(&mut self.course.rng, w.len(), |i| w[i]);
+        self.course.start(k)
     }
 
     /// The current observation.
     pub fn observation(&self) -> Observation {
-        self.envs[self.cur].observation()
+        self.course.env().observation()
     }
 
     /// Applies `action` (clamped to `[-1, 1]` here); resets when the episode ends.
     pub fn step(&mut self, action: [f32; ACTION_DIM]) -> Result<Transition, ScenarioError> {
-        let env = &mut self.envs[self.cur];
-        let applied = Action(action).sanitized();
-        let r = env.step(applied);
-        self.actions.push(applied.0);
+        let r = self.course.step(action);
         let mut finished = None;
         if r.terminated || r.truncated {
+            let env = self.course.env();
             finished = Some(Finished {
                 ret: env.stats().episode_return,
                 success: env.outcome() == Some(Outcome::Success),
@@ -290,7 +218,7 @@ pub fn rollout(
         let mean = fa.run(actor, &o.0);
         let mut a = [0.0f32; ACTION_DIM];
         for ((a, m), ls) in a.iter_mut().zip(mean).zip(log_std) {
-            *a = m + ls.exp() * normal(&mut slot.rng);
+            *a = m + ls.exp() * normal(slot.rng());
         }
         buf.logp.push(super::gaussian::log_prob(mean, log_std, &a));
         buf.act.extend_from_slice(&a);
@@ -406,9 +334,10 @@ mod tests {
             stream_rng(1, 0),
         )
         .unwrap();
+        let w = slot.weights.clone();
         let mut n = [0usize; 3];
         for _ in 0..4000 {
-            n[slot.pick()] += 1;
+            n[pick_weighted(slot.rng(), w.len(), |i| w[i])] += 1;
         }
         assert_eq!(n[1], 0);
         assert!((n[2] as f64 / n[0] as f64 - 3.0).abs() < 0.4, "{n:?}");

@@ -448,12 +448,12 @@ impl Resumable for Td3Run {
             let mut a = [0.0f32; ACTION_DIM];
             if steps < cfg.learning_starts {
                 for v in a.iter_mut() {
-                    *v = slot.rng.gen_range(-1.0..=1.0);
+                    *v = slot.rng().gen_range(-1.0..=1.0);
                 }
             } else {
                 let mu = self.f.run(&learner.actor, &o.0);
                 for (v, m) in a.iter_mut().zip(mu) {
-                    *v = (m + cfg.expl_noise * normal(&mut slot.rng)).clamp(-1.0, 1.0);
+                    *v = (m + cfg.expl_noise * normal(slot.rng())).clamp(-1.0, 1.0);
                 }
             }
             let tr = slot.step(a)?;

@@ -4,7 +4,7 @@
 
 use super::config::{Curriculum, PpoConfig};
 use super::policy::{Inference, Sampler};
-use crate::env::Env;
+use crate::env::{Env, StepResult};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
 use rand::{Rng, SeedableRng};
@@ -79,11 +79,7 @@ pub struct SlotState {
 
 /// One environment slot and its rollout buffers.
 pub struct Slot {
-    envs: Vec<Env>,
-    rng: ChaCha8Rng,
-    scenario: usize,
-    episode_seed: u64,
-    actions: Vec<[f32; ACTION_DIM]>,
+    course: Course,
     sampler: Sampler,
     /// Observations, `T * OBS_DIM`.
     pub obs: Vec<f32>,
@@ -114,17 +110,114 @@ fn pick(rng: &mut ChaCha8Rng, cfg: &PpoConfig, k: usize, progress: f32) -> usize
             (1 + (p * (k.saturating_sub(1)) as f32).floor() as usize).min(k)
         }
     };
-    let w = |i: usize| cfg.mix_weights.get(i).copied().unwrap_or(1.0);
-    let total: f32 = (0..in_play).map(w).sum();
+    pick_weighted(rng, in_play, |i| {
+        cfg.mix_weights.get(i).copied().unwrap_or(1.0)
+    })
+}
+
+/// Index `i < n` drawn with probability proportional to `w(i)` (one uniform draw from
+/// `rng`); the last positive weight when rounding leaves the draw past the total, 0 when
+/// every weight is 0. PPO's mixture and the baselines' slots both pick episodes with it.
+pub fn pick_weighted(rng: &mut ChaCha8Rng, n: usize, w: impl Fn(usize) -> f32) -> usize {
+    let total: f32 = (0..n).map(&w).sum();
     let u: f32 = rng.gen::<f32>() * total;
     let mut acc = 0.0;
-    for i in 0..in_play {
+    for i in 0..n {
         acc += w(i);
         if u < acc && w(i) > 0.0 {
             return i;
         }
     }
-    (0..in_play).rev().find(|&i| w(i) > 0.0).unwrap_or(0)
+    (0..n).rev().find(|&i| w(i) > 0.0).unwrap_or(0)
+}
+
+/// A slot's environments (one per training scenario), its random stream, and the episode
+/// in flight: its scenario, its seed and every action flown in it, so that
+/// [`Course::state`] and [`Course::restore`] rebuild it exactly (the environment is
+/// deterministic). PPO's slots and the baselines' slots both fly through one.
+pub struct Course {
+    envs: Vec<Env>,
+    /// The slot's random stream (scenario picks, episode seeds, action noise).
+    pub rng: ChaCha8Rng,
+    scenario: usize,
+    episode_seed: u64,
+    actions: Vec<[f32; ACTION_DIM]>,
+}
+
+impl Course {
+    /// The environments for `scenarios`, no episode started yet ([`Course::start`]).
+    pub fn new(
+        scenarios: &[Scenario],
+        reward: &RewardConfig,
+        rng: ChaCha8Rng,
+    ) -> Result<Course, ScenarioError> {
+        let envs = scenarios
+            .iter()
+            .map(|s| Env::new(s.clone(), reward.clone(), 0))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Course {
+            envs,
+            rng,
+            scenario: 0,
+            episode_seed: 0,
+            actions: Vec::new(),
+        })
+    }
+
+    /// Starts an episode of scenario `scenario` with a seed drawn from the stream.
+    pub fn start(&mut self, scenario: usize) -> Result<(), ScenarioError> {
+        self.scenario = scenario;
+        self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
+        self.envs[scenario].reset(self.episode_seed)?;
+        self.actions.clear();
+        Ok(())
+    }
+
+    /// Number of training scenarios.
+    pub fn scenarios(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// The environment of the episode in flight.
+    pub fn env(&self) -> &Env {
+        &self.envs[self.scenario]
+    }
+
+    /// Flies `action`, clamped to `[-1, 1]` as the environment receives it, and records it.
+    pub fn step(&mut self, action: [f32; ACTION_DIM]) -> StepResult {
+        let applied = Action(action).sanitized();
+        self.actions.push(applied.0);
+        self.envs[self.scenario].step(applied)
+    }
+
+    /// What rebuilds this course exactly.
+    pub fn state(&self) -> SlotState {
+        SlotState {
+            rng: RngState::of(&self.rng),
+            scenario: self.scenario as u32,
+            episode_seed: self.episode_seed,
+            actions: self.actions.clone(),
+        }
+    }
+
+    /// Rebuilds a course from [`Course::state`] by replaying its episode. The caller checks
+    /// `st.scenario` against the set (an index outside it takes the last scenario).
+    pub fn restore(
+        scenarios: &[Scenario],
+        reward: &RewardConfig,
+        st: &SlotState,
+    ) -> Result<Course, ScenarioError> {
+        let mut c = Course::new(scenarios, reward, st.rng.restore())?;
+        c.scenario = (st.scenario as usize).min(scenarios.len().saturating_sub(1));
+        c.episode_seed = st.episode_seed;
+        let env = &mut c.envs[c.scenario];
+        env.reset(st.episode_seed)?;
+        for a in &st.actions {
+            env.step(Action(*a));
+        }
+        c.actions = st.actions.clone();
+        Ok(c)
+    }
 }
 
 impl Slot {
@@ -133,27 +226,18 @@ impl Slot {
         scenarios: &[Scenario],
         reward: &RewardConfig,
         cfg: &PpoConfig,
-        mut rng: ChaCha8Rng,
+        rng: ChaCha8Rng,
         progress: f32,
     ) -> Result<Slot, ScenarioError> {
-        let envs = scenarios
-            .iter()
-            .map(|s| Env::new(s.clone(), reward.clone(), 0))
-            .collect::<Result<Vec<_>, _>>()?;
-        let scenario = pick(&mut rng, cfg, scenarios.len(), progress);
-        let episode_seed = TRAIN_SEED_BASE + (rng.gen::<u64>() >> 16);
-        let mut s = Slot::empty(envs, rng, scenario, episode_seed);
-        s.envs[scenario].reset(episode_seed)?;
-        Ok(s)
+        let mut course = Course::new(scenarios, reward, rng)?;
+        let k = pick(&mut course.rng, cfg, scenarios.len(), progress);
+        course.start(k)?;
+        Ok(Slot::around(course))
     }
 
-    fn empty(envs: Vec<Env>, rng: ChaCha8Rng, scenario: usize, episode_seed: u64) -> Slot {
+    fn around(course: Course) -> Slot {
         Slot {
-            envs,
-            rng,
-            scenario,
-            episode_seed,
-            actions: Vec::new(),
+            course,
             sampler: Sampler::default(),
             obs: Vec::new(),
             act: Vec::new(),
@@ -169,12 +253,7 @@ impl Slot {
 
     /// The slot's state for a checkpoint.
     pub fn state(&self) -> SlotState {
-        SlotState {
-            rng: RngState::of(&self.rng),
-            scenario: self.scenario as u32,
-            episode_seed: self.episode_seed,
-            actions: self.actions.clone(),
-        }
+        self.course.state()
     }
 
     /// Rebuilds a slot from its saved state by replaying the current episode.
@@ -183,18 +262,7 @@ impl Slot {
         reward: &RewardConfig,
         st: &SlotState,
     ) -> Result<Slot, ScenarioError> {
-        let envs = scenarios
-            .iter()
-            .map(|s| Env::new(s.clone(), reward.clone(), 0))
-            .collect::<Result<Vec<_>, _>>()?;
-        let k = (st.scenario as usize).min(scenarios.len().saturating_sub(1));
-        let mut s = Slot::empty(envs, st.rng.restore(), k, st.episode_seed);
-        s.envs[k].reset(st.episode_seed)?;
-        for a in &st.actions {
-            s.envs[k].step(Action(*a));
-        }
-        s.actions = st.actions.clone();
-        Ok(s)
+        Ok(Slot::around(Course::restore(scenarios, reward, st)?))
     }
 
     /// Flies `t` steps with the current policy, then computes GAE.
@@ -212,18 +280,15 @@ impl Slot {
         self.done.clear();
         self.val.clear();
         self.finished.clear();
-        let k = self.envs.len();
+        let k = self.course.scenarios();
         for _ in 0..t {
-            let env = &mut self.envs[self.scenario];
-            let o = env.observation();
+            let o = self.course.env().observation();
             self.obs.extend_from_slice(&o.0);
-            let d = self.sampler.decide(ac, &o.0, &mut self.rng);
+            let d = self.sampler.decide(ac, &o.0, &mut self.course.rng);
             self.act.extend_from_slice(&d.action);
             self.logp.push(d.log_prob);
             self.val.push(d.value);
-            let applied = Action(d.action).sanitized();
-            let r = env.step(applied);
-            self.actions.push(applied.0);
+            let r = self.course.step(d.action);
             let mut rew = r.reward * cfg.reward_scale;
             if r.truncated && !r.terminated {
                 // Time limit: the state still had a future; bootstrap from its value.
@@ -233,17 +298,16 @@ impl Slot {
             let ended = r.terminated || r.truncated;
             self.done.push(if ended { 1.0 } else { 0.0 });
             if ended {
+                let env = self.course.env();
                 self.finished.push(Finished {
                     ret: env.stats().episode_return,
                     success: env.outcome() == Some(Outcome::Success),
                 });
-                self.scenario = pick(&mut self.rng, cfg, k, progress);
-                self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
-                self.envs[self.scenario].reset(self.episode_seed)?;
-                self.actions.clear();
+                let next = pick(&mut self.course.rng, cfg, k, progress);
+                self.course.start(next)?;
             }
         }
-        let last_obs = self.envs[self.scenario].observation();
+        let last_obs = self.course.env().observation();
         let last_value = self.sampler.value(ac, &last_obs.0);
         self.gae(cfg.gamma, cfg.gae_lambda, last_value);
         Ok(())
@@ -299,7 +363,8 @@ mod tests {
 
     #[test]
     fn gae_golden_with_termination_cut() {
-        let mut s = Slot::empty(Vec::new(), stream_rng(0, 0), 0, 0);
+        let course = Course::new(&[], &RewardConfig::default(), stream_rng(0, 0)).unwrap();
+        let mut s = Slot::around(course);
         // Three steps, the second ends an episode.
         s.rew = vec![1.0, 2.0, 3.0];
         s.val = vec![0.5, 0.25, 1.0];
