@@ -4,13 +4,17 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use runtime::{Observation, Policy, OBS_DIM};
 
-const BLOBS: [(&str, &[u8]); 4] = [
+const BLOBS: [(&str, &[u8]); 5] = [
     (
-        "int8 50-64-32-4",
+        "int8 v2 50-64-32-4",
+        include_bytes!("../tests/data/synthetic-64-32-int8-v2.bin"),
+    ),
+    (
+        "int8 v1 50-64-32-4",
         include_bytes!("../tests/data/synthetic-64-32-int8.bin"),
     ),
     (
-        "int8 50-48-48-4",
+        "int8 v1 50-48-48-4",
         include_bytes!("../tests/data/synthetic-48-48-int8.bin"),
     ),
     ("f32 50-64-32-4", include_bytes!("synthetic-64-32-f32.bin")),
@@ -36,7 +40,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(&p).act(black_box(&obs)))
         });
     }
-    c.bench_function("from_bytes int8 50-64-32-4 (CRC + validation)", |b| {
+    c.bench_function("from_bytes int8 v2 50-64-32-4 (CRC + validation)", |b| {
         b.iter(|| Policy::from_bytes(black_box(BLOBS[0].1)).is_ok())
     });
 }

@@ -4,13 +4,13 @@
 //! header and layer checks) are fed to `from_bytes` by proptest with a large case count.
 
 use proptest::prelude::*;
-use runtime::model::format::{self, Header, LayerRecord, ACT_FRAC_BITS};
+use runtime::model::format::{self, Header, LayerRecord, WeightLayout, ACT_FRAC_BITS};
 use runtime::model::{Activation, Field, LoadError, Policy, Quantization, MAX_WIDTH};
 use runtime::{Observation, ENCODER_VERSION, OBS_DIM};
 
 /// Blobs written by `trainer export --synthetic` (trainer's tests check that the exporter
-/// still produces exactly these bytes).
-const SHIPPED: [(&str, &[u8]); 3] = [
+/// still produces exactly these bytes): format version 1 (the first three) and 2.
+const SHIPPED: [(&str, &[u8]); 5] = [
     (
         "synthetic-64-32-int8",
         include_bytes!("data/synthetic-64-32-int8.bin"),
@@ -22,6 +22,14 @@ const SHIPPED: [(&str, &[u8]); 3] = [
     (
         "synthetic-16-f32",
         include_bytes!("data/synthetic-16-f32.bin"),
+    ),
+    (
+        "synthetic-64-32-int8-v2",
+        include_bytes!("data/synthetic-64-32-int8-v2.bin"),
+    ),
+    (
+        "synthetic-63-33-int8-v2",
+        include_bytes!("data/synthetic-63-33-int8-v2.bin"),
     ),
 ];
 
@@ -61,10 +69,19 @@ struct Int8Layer {
     sh: Vec<u8>,
 }
 
+/// The weight layout of `format::FORMAT_VERSION`, which [`header`] writes.
+const LAYOUT: WeightLayout = WeightLayout::PairedWords;
+
 fn int8_layer(inputs: usize, outputs: usize, hidden: bool) -> Int8Layer {
     let scale = 0.01f32; // = 1374389535 * 2^-37
+    let mut w = vec![0u8; format::int8_weights_len(LAYOUT, inputs, outputs)];
+    for r in 0..outputs {
+        for c in 0..inputs {
+            w[format::int8_weight_index(LAYOUT, r, c, inputs, outputs)] = 1;
+        }
+    }
     Int8Layer {
-        w: vec![1u8; inputs * outputs],
+        w,
         b: vec![0u8; 4 * outputs],
         s: (0..outputs).flat_map(|_| scale.to_le_bytes()).collect(),
         m: if hidden {
@@ -184,11 +201,15 @@ fn envelope_errors_by_phase() {
         LoadError::EnvelopeBadMagic
     );
     let blob = SHIPPED[0].1;
-    let mut v2 = blob.to_vec();
-    v2[4] = 2; // format version 2
+    let mut v3 = blob.to_vec();
+    v3[4] = 3; // format version 3
     assert_eq!(
-        Policy::from_bytes(&v2).unwrap_err(),
-        LoadError::EnvelopeUnsupportedVersion { found: 2 }
+        Policy::from_bytes(&v3).unwrap_err(),
+        LoadError::EnvelopeUnsupportedVersion { found: 3 }
+    );
+    assert_eq!(
+        LoadError::EnvelopeUnsupportedVersion { found: 3 }.to_string(),
+        "envelope: format version 3 is not supported (this runtime reads 1 to 2)"
     );
     let mut bad = blob.to_vec();
     let last = bad.len() - 1;
@@ -300,7 +321,7 @@ fn layer_errors_by_phase() {
         }
     );
     assert_eq!(
-        err(&|l| l.w[3 * 8 + 5] = 0x80),
+        err(&|l| l.w[format::int8_weight_index(LAYOUT, 5, 3, 50, 8)] = 0x80),
         LoadError::LayerValue {
             layer: 0,
             field: Field::Weights,
@@ -350,6 +371,27 @@ fn layer_errors_by_phase() {
             channel: 7
         }
     );
+    // A padding byte of the paired layout that is not 0 (7 rows: row 7 is padding and
+    // reports as channel 7).
+    let odd = [50u16, 7, 4];
+    let mut body = ser(&header(q, &odd));
+    let mut l0 = int8_layer(50, 7, true);
+    let pad = (0..l0.w.len())
+        .find(|&i| format::paired_word_is_padding(i, 50, 7))
+        .unwrap();
+    assert_eq!(format::int8_weight_row(LAYOUT, pad, 50, 7), 7);
+    l0.w[pad] = 1;
+    body.extend(ser(&l0.record()));
+    body.extend(ser(&int8_layer(7, 4, false).record()));
+    assert_eq!(
+        Policy::from_bytes(&with_crc(body)).unwrap_err(),
+        LoadError::LayerValue {
+            layer: 0,
+            field: Field::Weights,
+            channel: 7
+        }
+    );
+    assert!(Policy::from_bytes(&int8_blob(&odd, header(q, &odd))).is_ok());
     // Trailing bytes inside the checksummed body.
     let mut body = ser(&header(q, &[50, 4]));
     body.extend(ser(&int8_layer(50, 4, false).record()));

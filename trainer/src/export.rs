@@ -1,5 +1,5 @@
-//! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format v1,
-//! `docs/model-format.md`), plus the host-side checks that go with it: int8-vs-f32 parity
+//! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format version 2 by
+//! default, version 1 on request; `docs/model-format.md`), plus the host-side checks that go with it: int8-vs-f32 parity
 //! over observations recorded from evaluation episodes, and test vectors for the firmware.
 //!
 //! Quantisation (`Quantization::Int8`), per layer and output channel `o`:
@@ -21,7 +21,7 @@ use crate::reward::RewardConfig;
 use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use runtime::action::ACTION_DIM;
-use runtime::model::format::{self, ACT_FRAC_BITS, WIRE_MAX_DIMS};
+use runtime::model::format::{self, WeightLayout, ACT_FRAC_BITS, WIRE_MAX_DIMS};
 use runtime::model::{
     Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH,
 };
@@ -47,6 +47,9 @@ pub enum ExportError {
         /// What is wrong.
         what: String,
     },
+    /// A format version the exporter does not write.
+    #[error("format version {0} is not one this build writes ({} to {})", format::SUPPORTED_VERSIONS[0], format::FORMAT_VERSION)]
+    FormatVersion(u16),
     /// The blob written does not load (a bug in the exporter; never expected).
     #[error("the written blob does not load: {0}")]
     SelfCheck(runtime::LoadError),
@@ -98,8 +101,8 @@ pub fn check_shape(mlp: &Mlp) -> Result<(), ExportError> {
 /// The per-channel quantisation of one layer (see the module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuantLayer {
-    /// int8 weights, row-major (the blob stores them in the 4-row interleaved layout of
-    /// `runtime::model::format::int8_weight_index`).
+    /// int8 weights, row-major (the blob stores them in its version's
+    /// `runtime::model::format::WeightLayout`).
     pub weights: Vec<i8>,
     /// int32 biases.
     pub bias: Vec<i32>,
@@ -255,11 +258,11 @@ pub fn quantize_layer_calibrated(
     Ok(q)
 }
 
-/// Row-major int8 weights in the blob's 4-row interleaved layout.
-pub fn interleave(w: &[i8], inputs: usize, outputs: usize) -> Vec<u8> {
-    let mut out = vec![0u8; w.len()];
+/// Row-major int8 weights in `layout` (padding bytes 0).
+pub fn interleave(layout: WeightLayout, w: &[i8], inputs: usize, outputs: usize) -> Vec<u8> {
+    let mut out = vec![0u8; format::int8_weights_len(layout, inputs, outputs)];
     for (i, &v) in w.iter().enumerate() {
-        out[format::int8_weight_index(i / inputs, i % inputs, inputs, outputs)] = v as u8;
+        out[format::int8_weight_index(layout, i / inputs, i % inputs, inputs, outputs)] = v as u8;
     }
     out
 }
@@ -300,6 +303,20 @@ pub fn export_blob_calibrated(
     q: Quantization,
     calib: &[Observation],
 ) -> Result<Vec<u8>, ExportError> {
+    export_blob_as(snap, q, calib, format::FORMAT_VERSION)
+}
+
+/// As [`export_blob_calibrated`], in a chosen format version (one of
+/// `runtime::model::SUPPORTED_VERSIONS`: version 1 for runtimes built before version 2;
+/// the two differ only in the order of int8 weights and compute identical actions).
+pub fn export_blob_as(
+    snap: &PolicySnapshot,
+    q: Quantization,
+    calib: &[Observation],
+    format_version: u16,
+) -> Result<Vec<u8>, ExportError> {
+    let layout = WeightLayout::of_version(format_version)
+        .ok_or(ExportError::FormatVersion(format_version))?;
     if snap.encoder_version != ENCODER_VERSION {
         return Err(ExportError::EncoderVersion {
             found: snap.encoder_version,
@@ -314,7 +331,7 @@ pub fn export_blob_calibrated(
     }
     let header = Header {
         magic: format::MAGIC,
-        format_version: format::FORMAT_VERSION,
+        format_version,
         encoder_version: snap.encoder_version,
         quantization: q,
         hidden_activation: Activation::Tanh,
@@ -338,7 +355,7 @@ pub fn export_blob_calibrated(
                 let xs = (!calib.is_empty()).then(|| layer_inputs(mlp, calib, k));
                 let ql = quantize_layer_calibrated(l, k < last, k, xs.as_deref())?;
                 [
-                    interleave(&ql.weights, l.inputs, l.outputs),
+                    interleave(layout, &ql.weights, l.inputs, l.outputs),
                     le_bytes(&ql.bias, i32::to_le_bytes),
                     le_bytes(&ql.scales, f32::to_le_bytes),
                     ql.requant.iter().flat_map(|r| r.0.to_le_bytes()).collect(),
@@ -634,14 +651,41 @@ mod tests {
         // runtime's corruption tests and benches use these files; regenerate with
         // `trainer export --synthetic H --seed S --quantize Q --out runtime/tests/data/F`.
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/tests/data");
-        let cases: [(&str, &[usize], u64, Quantization); 3] = [
-            ("synthetic-64-32-int8.bin", &[64, 32], 1, Quantization::Int8),
-            ("synthetic-48-48-int8.bin", &[48, 48], 3, Quantization::Int8),
-            ("synthetic-16-f32.bin", &[16], 2, Quantization::F32),
+        // (file, hidden widths, seed, quantisation, format version: `--format-version`)
+        let cases: [(&str, &[usize], u64, Quantization, u16); 5] = [
+            (
+                "synthetic-64-32-int8.bin",
+                &[64, 32],
+                1,
+                Quantization::Int8,
+                1,
+            ),
+            (
+                "synthetic-48-48-int8.bin",
+                &[48, 48],
+                3,
+                Quantization::Int8,
+                1,
+            ),
+            ("synthetic-16-f32.bin", &[16], 2, Quantization::F32, 1),
+            (
+                "synthetic-64-32-int8-v2.bin",
+                &[64, 32],
+                1,
+                Quantization::Int8,
+                2,
+            ),
+            (
+                "synthetic-63-33-int8-v2.bin",
+                &[63, 33],
+                4,
+                Quantization::Int8,
+                2,
+            ),
         ];
-        for (file, hidden, seed, q) in cases {
+        for (file, hidden, seed, q, version) in cases {
             let want = std::fs::read(dir.join(file)).unwrap();
-            let got = export_blob(&synthetic_snapshot(hidden, seed), q).unwrap();
+            let got = export_blob_as(&synthetic_snapshot(hidden, seed), q, &[], version).unwrap();
             assert!(
                 got == want,
                 "{file}: exporter output changed (format or quantisation drift)"
@@ -650,13 +694,41 @@ mod tests {
     }
 
     #[test]
+    fn both_format_versions_compute_identical_actions() {
+        // Same quantised weights in either layout: the runtime's two int8 paths must agree
+        // bit for bit (odd widths exercise the paired layout's padding), and the paired
+        // layout is what the default blob ships in.
+        let shapes: [&[usize]; 5] = [&[64, 32], &[63, 33], &[7], &[1, 3, 5], &[64, 64, 64]];
+        let mut obs = obs_samples(200);
+        obs.extend(adversarial_observations());
+        for (i, hidden) in shapes.into_iter().enumerate() {
+            let snap = synthetic_snapshot(hidden, 10 + i as u64);
+            let v1 = export_blob_as(&snap, Quantization::Int8, &[], 1).unwrap();
+            let v2 = export_blob_as(&snap, Quantization::Int8, &[], 2).unwrap();
+            let (p1, p2) = (
+                Policy::from_bytes(&v1).unwrap(),
+                Policy::from_bytes(&v2).unwrap(),
+            );
+            assert_eq!((p1.format_version(), p2.format_version()), (1, 2));
+            for o in &obs {
+                let (a1, a2) = (p1.act(o).0, p2.act(o).0);
+                assert_eq!(a1.map(f32::to_bits), a2.map(f32::to_bits), "{hidden:?}");
+            }
+        }
+        assert!(matches!(
+            export_blob_as(&synthetic_snapshot(&[8], 0), Quantization::Int8, &[], 3),
+            Err(ExportError::FormatVersion(3))
+        ));
+    }
+
+    #[test]
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
-        // magic, version 1, encoder 1, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 50 8 4,
+        // magic, version 2, encoder 1, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 50 8 4,
         // then action scale 1.0 x4 (00 00 80 3f) and offset 0.0 x4.
         let mut want = b"UAVM".to_vec();
-        want.extend([1, 1, 1, 0, 12, 3, 50, 8, 4]);
+        want.extend([2, 1, 1, 0, 12, 3, 50, 8, 4]);
         for _ in 0..4 {
             want.extend(1.0f32.to_le_bytes());
         }

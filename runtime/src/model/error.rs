@@ -132,8 +132,9 @@ impl fmt::Display for LoadError {
             LoadError::EnvelopeBadMagic => write!(f, "envelope: bad magic (not a UAVM model blob)"),
             LoadError::EnvelopeUnsupportedVersion { found } => write!(
                 f,
-                "envelope: format version {found} is not supported (this runtime reads {})",
-                super::format::FORMAT_VERSION
+                "envelope: format version {found} is not supported (this runtime reads {} to {})",
+                super::format::SUPPORTED_VERSIONS[0],
+                super::format::SUPPORTED_VERSIONS[super::format::SUPPORTED_VERSIONS.len() - 1]
             ),
             LoadError::EnvelopeChecksum { stored, computed } => write!(
                 f,

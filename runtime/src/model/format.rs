@@ -1,4 +1,4 @@
-//! The wire format of a model blob, version 1 (specified in `docs/model-format.md`).
+//! The wire format of a model blob, versions 1 and 2 (specified in `docs/model-format.md`).
 //!
 //! ```text
 //! blob   = body crc32
@@ -8,21 +8,30 @@
 //!
 //! These types are the single definition of the format: the trainer serialises them with
 //! postcard, the runtime deserialises them (borrowing the byte fields, no copy).
+//!
+//! The two versions differ in one thing only, the order of int8 weights ([`WeightLayout`]):
+//! version 1 interleaves blocks of 8 rows input by input (one byte load per
+//! multiply-accumulate), version 2 packs two rows x two inputs per 32-bit word, the operand
+//! shape of the Cortex-M4 dual 16-bit multiply-accumulate (`smlad`). Header, records, f32
+//! layers and the arithmetic are the same, so a policy exported in both versions computes
+//! bit-identical actions.
 
 use crate::action::ACTION_DIM;
 use serde::{Deserialize, Serialize};
 
 /// The first four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"UAVM";
-/// The format version this runtime reads (and the trainer writes).
-pub const FORMAT_VERSION: u16 = 1;
+/// The format version the trainer writes by default (the newest).
+pub const FORMAT_VERSION: u16 = 2;
+/// Every format version this runtime reads.
+pub const SUPPORTED_VERSIONS: [u16; 2] = [1, 2];
 /// Bytes of the trailing checksum.
 pub const CRC_LEN: usize = 4;
 /// Largest number of entries in [`Header::dims`] the wire format admits (8 layers). The
 /// runtime's own capacity ([`crate::model::MAX_LAYERS`]) is smaller and checked separately.
 pub const WIRE_MAX_DIMS: usize = 9;
-/// Fractional bits of the int8 path's fixed-point activations (Q4.12 in an `i32`); the only
-/// value format version 1 accepts.
+/// Fractional bits of the int8 path's fixed-point activations (Q4.12, which fits an `i16`:
+/// activations lie in `[-4096, 4096]`); the only value versions 1 and 2 accept.
 pub const ACT_FRAC_BITS: u8 = 12;
 /// One activation step of the int8 path: `2^-ACT_FRAC_BITS`.
 pub const ACT_ONE: i32 = 1 << ACT_FRAC_BITS;
@@ -89,9 +98,7 @@ pub struct Header {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct LayerRecord<'a> {
     /// f32: row-major `[outputs][inputs]`, 4 bytes each. int8 (1 byte each, -127..=127):
-    /// rows in blocks of [`INT8_ROW_BLOCK`], each block column-interleaved (the block's
-    /// weights of input `j` adjacent), then the remaining rows row-major; see
-    /// [`int8_weight_index`].
+    /// in the version's [`WeightLayout`] ([`int8_weight_index`], [`int8_weights_len`]).
     #[serde(borrow)]
     pub weights: &'a [u8],
     /// `[outputs]`: f32, or int32 in units of `scale[o] * 2^-ACT_FRAC_BITS`.
@@ -123,14 +130,83 @@ pub fn checksum_verdict(blob: &[u8]) -> Option<(u32, u32)> {
     Some((stored, crc32(body)))
 }
 
+/// The order of int8 weights in [`LayerRecord::weights`], fixed by the format version.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightLayout {
+    /// Version 1: rows in blocks of [`INT8_ROW_BLOCK`], each block column-interleaved (the
+    /// block's 8 weights of input `j` adjacent), then the `outputs % 8` remaining rows
+    /// row-major. Exactly `inputs * outputs` bytes.
+    RowBlocks,
+    /// Version 2: 32-bit words `[w(2p, 2j), w(2p+1, 2j), w(2p, 2j+1), w(2p+1, 2j+1)]` for
+    /// row pair `p` and input pair `j` (entries past the last row or input are 0). Row pairs
+    /// go in quads of two pairs (rows `4q..4q+4`), whose words alternate input pair by input
+    /// pair (`(2q, j), (2q+1, j)`); a last odd pair follows with its words in input order.
+    /// `4 * ceil(outputs / 2) * ceil(inputs / 2)` bytes.
+    PairedWords,
+}
+
+impl WeightLayout {
+    /// The layout of a supported format version (`None` for any other).
+    pub const fn of_version(version: u16) -> Option<WeightLayout> {
+        match version {
+            1 => Some(WeightLayout::RowBlocks),
+            2 => Some(WeightLayout::PairedWords),
+            _ => None,
+        }
+    }
+}
+
+/// Bytes of int8 weights of an `outputs x inputs` layer in `layout`.
+pub const fn int8_weights_len(layout: WeightLayout, inputs: usize, outputs: usize) -> usize {
+    match layout {
+        WeightLayout::RowBlocks => inputs * outputs,
+        WeightLayout::PairedWords => 4 * outputs.div_ceil(2) * inputs.div_ceil(2),
+    }
+}
+
+/// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in `layout`.
+pub const fn int8_weight_index(
+    layout: WeightLayout,
+    row: usize,
+    col: usize,
+    inputs: usize,
+    outputs: usize,
+) -> usize {
+    match layout {
+        WeightLayout::RowBlocks => row_block_index(row, col, inputs, outputs),
+        WeightLayout::PairedWords => paired_word_index(row, col, inputs, outputs),
+    }
+}
+
+/// The row of the int8 weight at byte offset `i` in `layout`, for reporting (a padding
+/// byte of [`WeightLayout::PairedWords`] reports the row it would belong to, which may be
+/// `outputs`).
+pub const fn int8_weight_row(
+    layout: WeightLayout,
+    i: usize,
+    inputs: usize,
+    outputs: usize,
+) -> usize {
+    match layout {
+        WeightLayout::RowBlocks => row_block_row(i, inputs, outputs),
+        WeightLayout::PairedWords => paired_word_row(i, inputs, outputs),
+    }
+}
+
+/// Whether byte `i` of a [`WeightLayout::PairedWords`] layer is padding (past the last row
+/// or input), which must be 0.
+pub const fn paired_word_is_padding(i: usize, inputs: usize, outputs: usize) -> bool {
+    let (row, col) = paired_word_position(i, inputs, outputs);
+    row >= outputs || col >= inputs
+}
+
 /// Rows per interleaved block of int8 weights (see [`int8_weight_index`]).
 pub const INT8_ROW_BLOCK: usize = 8;
 
-/// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in
-/// [`LayerRecord::weights`]: rows in blocks of [`INT8_ROW_BLOCK`], each block stored
+/// [`WeightLayout::RowBlocks`]: rows in blocks of [`INT8_ROW_BLOCK`], each block stored
 /// column-interleaved (the block's weights of input `col` are adjacent), then the
 /// `outputs % INT8_ROW_BLOCK` remaining rows row-major.
-pub const fn int8_weight_index(row: usize, col: usize, inputs: usize, outputs: usize) -> usize {
+const fn row_block_index(row: usize, col: usize, inputs: usize, outputs: usize) -> usize {
     const B: usize = INT8_ROW_BLOCK;
     let blocked = outputs / B * B;
     if row < blocked {
@@ -140,8 +216,7 @@ pub const fn int8_weight_index(row: usize, col: usize, inputs: usize, outputs: u
     }
 }
 
-/// The row of the int8 weight at byte offset `i` (inverse of [`int8_weight_index`]).
-pub const fn int8_weight_row(i: usize, inputs: usize, outputs: usize) -> usize {
+const fn row_block_row(i: usize, inputs: usize, outputs: usize) -> usize {
     const B: usize = INT8_ROW_BLOCK;
     let blocked = outputs / B * B;
     if i < blocked * inputs {
@@ -149,4 +224,40 @@ pub const fn int8_weight_row(i: usize, inputs: usize, outputs: usize) -> usize {
     } else {
         i / inputs
     }
+}
+
+/// Rows per quad of [`WeightLayout::PairedWords`] (two row pairs sharing each activation load).
+pub const PAIRED_QUAD_ROWS: usize = 4;
+
+const fn paired_word_index(row: usize, col: usize, inputs: usize, outputs: usize) -> usize {
+    let pairs_in = inputs.div_ceil(2);
+    let quads = outputs.div_ceil(2) / 2;
+    let (p, j) = (row / 2, col / 2);
+    let byte = (row % 2) + 2 * (col % 2);
+    let word = if p / 2 < quads {
+        (p / 2) * 2 * pairs_in + 2 * j + p % 2
+    } else {
+        2 * quads * pairs_in + j
+    };
+    4 * word + byte
+}
+
+/// `(row, col)` that byte `i` of a [`WeightLayout::PairedWords`] layer holds (possibly
+/// past the last row or input: padding).
+const fn paired_word_position(i: usize, inputs: usize, outputs: usize) -> (usize, usize) {
+    let pairs_in = inputs.div_ceil(2);
+    let quads = outputs.div_ceil(2) / 2;
+    let (word, byte) = (i / 4, i % 4);
+    let (p, j) = if word < 2 * quads * pairs_in {
+        let q = word / (2 * pairs_in);
+        let r = word % (2 * pairs_in);
+        (2 * q + r % 2, r / 2)
+    } else {
+        (2 * quads, word - 2 * quads * pairs_in)
+    };
+    (2 * p + byte % 2, 2 * j + byte / 2)
+}
+
+const fn paired_word_row(i: usize, inputs: usize, outputs: usize) -> usize {
+    paired_word_position(i, inputs, outputs).0
 }

@@ -1,12 +1,21 @@
 //! The arithmetic of inference: input sanitising and quantisation, the f32 and int8
 //! matrix-vector kernels, requantisation and the two tanh implementations.
 //!
+//! Two int8 kernels compute the same integers from the two weight layouts of
+//! [`super::format::WeightLayout`]: [`matvec_i8`] (version 1, one byte load and one
+//! multiply-accumulate per weight) and [`matvec_i8_paired`] (version 2, activations as
+//! packed `i16` pairs). On ARMv7E-M (`thumbv7em-*`, detected by `runtime/build.rs`) the
+//! paired kernel's inner loop is an `asm!` block using the DSP extension: one word load per
+//! four weights, `sxtb16` to widen two of them to 16 bits and `smlad` for two
+//! multiply-accumulates; everywhere else (and in every host test) it is plain Rust.
+//! `tools/mcu-check` compares the two bit for bit.
+//!
 //! Everything here is branch-free over data values: loops run over dimensions only, and
 //! selections (clamps, signs) are written so the compiler emits conditional moves or
 //! saturating instructions, which `tools/mcu-check` confirms by counting instructions
 //! under QEMU `-icount` for many inputs.
 
-use super::format::{ACT_FRAC_BITS, ACT_ONE, INT8_ROW_BLOCK};
+use super::format::{ACT_FRAC_BITS, ACT_ONE, INT8_ROW_BLOCK, PAIRED_QUAD_ROWS};
 
 /// Clamps to `[-1, 1]`; NaN reads as 0.
 #[inline(always)]
@@ -79,6 +88,197 @@ pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
     }
 }
 
+/// Two Q4.12 activations in one word, as the paired kernel reads them: `lo` in bits 0..16,
+/// `hi` in bits 16..32 (both fit an `i16`).
+#[inline(always)]
+pub fn pack_pair(lo: i32, hi: i32) -> u32 {
+    (lo as u32 & 0xFFFF) | ((hi as u32) << 16)
+}
+
+/// The two activations of a packed pair (inverse of [`pack_pair`] on `i16` values).
+#[inline(always)]
+pub fn unpack_pair(x: u32) -> (i32, i32) {
+    (x as i16 as i32, (x >> 16) as i16 as i32)
+}
+
+/// [`quantize_input`] for the paired kernel: `out[j]` packs features `2j` and `2j + 1`
+/// (an odd last feature pairs with 0). `out.len()` is `features.len().div_ceil(2)`.
+pub fn quantize_input_pairs(features: &[f32], out: &mut [u32]) {
+    let pairs = features.chunks_exact(2);
+    let last = pairs.remainder();
+    let (full, tail) = out.split_at_mut(features.len() / 2);
+    for (o, c) in full.iter_mut().zip(pairs) {
+        *o = pack_pair(quantize_input(c[0]), quantize_input(c[1]));
+    }
+    for (o, &f) in tail.iter_mut().zip(last) {
+        *o = pack_pair(quantize_input(f), 0);
+    }
+}
+
+/// `out = W x + b` for int8 `W` in [`super::format::WeightLayout::PairedWords`]
+/// (`out.len()` rows, `x.len()` packed input pairs, at least one) and int32 `b`: the same
+/// integers as [`matvec_i8`] on the same weights (sums of exact products, no overflow; see
+/// there). The accumulators start at the bias.
+pub fn matvec_i8_paired(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
+    const Q: usize = PAIRED_QUAD_ROWS;
+    let j = x.len();
+    // Quads whose four rows are all real; the 1 to 3 rows after them are `tail_rows`.
+    let full = out.len() / Q;
+    let (wq, wt) = w.split_at(2 * Q * j * full);
+    let (oq, ot) = out.split_at_mut(Q * full);
+    let (bq, bt) = bias.split_at(4 * Q * full);
+    for ((blk, acc), b) in wq
+        .chunks_exact(2 * Q * j)
+        .zip(oq.chunks_exact_mut(Q))
+        .zip(bq.chunks_exact(4 * Q))
+    {
+        let init = [
+            le_i32(&b[0..]),
+            le_i32(&b[4..]),
+            le_i32(&b[8..]),
+            le_i32(&b[12..]),
+        ];
+        acc.copy_from_slice(&quad(blk, x, init));
+    }
+    if !ot.is_empty() {
+        tail_rows(wt, bt, x, ot);
+    }
+}
+
+/// The last `out.len()` (1 to 3) rows of a paired layer: with 3, a quad whose fourth row
+/// is padding; with 1 or 2, a lone row pair (one row padding with 1), whose words follow
+/// in input order.
+fn tail_rows(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
+    let mut s = [0i32; PAIRED_QUAD_ROWS];
+    for (i, c) in s.iter_mut().zip(bias.chunks_exact(4)) {
+        *i = le_i32(c);
+    }
+    if out.len() == 3 {
+        s = quad(w, x, s);
+    } else {
+        for (ww, &xv) in w.chunks_exact(4).zip(x) {
+            let (xl, xh) = unpack_pair(xv);
+            s[0] += ww[0] as i8 as i32 * xl + ww[2] as i8 as i32 * xh;
+            s[1] += ww[1] as i8 as i32 * xl + ww[3] as i8 as i32 * xh;
+        }
+    }
+    for (a, s) in out.iter_mut().zip(s) {
+        *a = s;
+    }
+}
+
+/// Four rows of the paired layout: `s[r] += w(r, 2j) x[2j] + w(r, 2j+1) x[2j+1]` over the
+/// input pairs, `w` holding the quad's `2 * x.len()` words.
+#[cfg(not(uavm_smlad))]
+#[inline(always)]
+fn quad(w: &[u8], x: &[u32], mut s: [i32; 4]) -> [i32; 4] {
+    for (ww, &xv) in w.chunks_exact(8).zip(x) {
+        let (xl, xh) = unpack_pair(xv);
+        s[0] += ww[0] as i8 as i32 * xl + ww[2] as i8 as i32 * xh;
+        s[1] += ww[1] as i8 as i32 * xl + ww[3] as i8 as i32 * xh;
+        s[2] += ww[4] as i8 as i32 * xl + ww[6] as i8 as i32 * xh;
+        s[3] += ww[5] as i8 as i32 * xl + ww[7] as i8 as i32 * xh;
+    }
+    s
+}
+
+#[cfg(uavm_smlad)]
+use dsp::quad;
+
+/// The DSP-extension inner loop (ARMv7E-M only).
+#[cfg(uavm_smlad)]
+#[allow(unsafe_code)]
+mod dsp {
+    use core::arch::asm;
+
+    /// One input pair of a quad: load the activation pair and the quad's two weight words
+    /// (four weights each), widen each row's two weights to 16 bits with `sxtb16` (bytes 0
+    /// and 2 are one row's, bytes 1 and 3 the next row's, `ror #8`) and add the two
+    /// products per row with `smlad`: 11 instructions for 8 multiply-accumulates.
+    macro_rules! pair_step {
+        () => {
+            concat!(
+                "ldr {x}, [{px}], #4\n",
+                "ldr {w0}, [{pw}], #4\n",
+                "ldr {w1}, [{pw}], #4\n",
+                "sxtb16 {t}, {w0}, ror #8\n",
+                "sxtb16 {w0}, {w0}\n",
+                "smlad {a0}, {w0}, {x}, {a0}\n",
+                "smlad {a1}, {t}, {x}, {a1}\n",
+                "sxtb16 {t}, {w1}, ror #8\n",
+                "sxtb16 {w1}, {w1}\n",
+                "smlad {a2}, {w1}, {x}, {a2}\n",
+                "smlad {a3}, {t}, {x}, {a3}\n",
+            )
+        };
+    }
+
+    /// Four rows of the paired layout (as the portable `quad`): an odd first input pair on
+    /// its own, then a loop over two input pairs per iteration (24 instructions for 16
+    /// multiply-accumulates).
+    #[inline(always)]
+    pub fn quad(w: &[u8], x: &[u32], s: [i32; 4]) -> [i32; 4] {
+        // The asm walks exactly x.len() activation words and 2 * x.len() weight words.
+        assert!(w.len() == 8 * x.len());
+        let [mut a0, mut a1, mut a2, mut a3] = s;
+        let mut px = x.as_ptr();
+        let mut pw = w.as_ptr();
+        let pend = px.wrapping_add(x.len());
+        // Safety (both blocks): they read the words [px, pend) of `x` and, from
+        // w.as_ptr(), two words of `w` per word of `x` (in bounds: asserted above; the
+        // first block runs for an odd length only, the loop only for a non-zero even rest,
+        // so neither reads past the end) and write only registers. `w` may be unaligned:
+        // the Cortex-M4 performs unaligned `ldr` from normal memory unless CCR.UNALIGN_TRP
+        // is set (clear after reset), which the compiler's own code for the thumbv7em
+        // targets assumes too (they do not set strict-align; `le_i32` compiles to such
+        // loads). No other instruction touches memory. `smlad` may set the sticky Q flag on
+        // signed overflow, which cannot happen: |acc| stays below 2^30 + 64 * 127 * 4096 <
+        // 2^31.
+        if x.len() % 2 == 1 {
+            unsafe {
+                asm!(
+                    pair_step!(),
+                    px = inout(reg) px,
+                    pw = inout(reg) pw,
+                    x = out(reg) _,
+                    w0 = out(reg) _,
+                    w1 = out(reg) _,
+                    t = out(reg) _,
+                    a0 = inout(reg) a0,
+                    a1 = inout(reg) a1,
+                    a2 = inout(reg) a2,
+                    a3 = inout(reg) a3,
+                    options(pure, readonly, nostack, preserves_flags),
+                );
+            }
+        }
+        if px != pend {
+            unsafe {
+                asm!(
+                    "2:",
+                    pair_step!(),
+                    pair_step!(),
+                    "cmp {px}, {pend}",
+                    "bne 2b",
+                    px = inout(reg) px => _,
+                    pw = inout(reg) pw => _,
+                    pend = in(reg) pend,
+                    x = out(reg) _,
+                    w0 = out(reg) _,
+                    w1 = out(reg) _,
+                    t = out(reg) _,
+                    a0 = inout(reg) a0,
+                    a1 = inout(reg) a1,
+                    a2 = inout(reg) a2,
+                    a3 = inout(reg) a3,
+                    options(pure, readonly, nostack),
+                );
+            }
+        }
+        [a0, a1, a2, a3]
+    }
+}
+
 /// `out = W x + b` in f32, summed in the same order as the trainer's
 /// `Mlp::forward_reference` (products left to right from -0.0, then added to the bias).
 pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
@@ -106,11 +306,39 @@ pub const TANH_ARG_MAX: i32 = 8 * ACT_ONE - 1;
 /// [`tanh_q12`] saturates `z` to its table.
 pub fn requantize_tanh(multipliers: &[u8], shifts: &[u8], acc: &mut [i32]) {
     for ((a, m), &sh) in acc.iter_mut().zip(multipliers.chunks_exact(4)).zip(shifts) {
-        // shift is validated to 32..=63, so `shift & 31` is `shift - 32`.
-        let r = (sh & 31) as u32;
-        let z = ((*a as i64 * le_i32(m) as i64) >> 32) as i32 >> r;
-        *a = tanh_q12(z);
+        *a = requantize_one(*a, m, sh);
     }
+}
+
+/// [`requantize_tanh`] into packed pairs for the paired kernel: `out[j]` packs rows `2j`
+/// and `2j + 1` (an odd last row pairs with 0); `out.len()` is `acc.len().div_ceil(2)`.
+pub fn requantize_tanh_pairs(multipliers: &[u8], shifts: &[u8], acc: &[i32], out: &mut [u32]) {
+    let rows = acc.len() / 2 * 2;
+    let (full, tail) = out.split_at_mut(rows / 2);
+    let pairs = acc[..rows]
+        .chunks_exact(2)
+        .zip(multipliers.chunks_exact(8))
+        .zip(shifts.chunks_exact(2));
+    for (o, ((a, m), sh)) in full.iter_mut().zip(pairs) {
+        let lo = requantize_one(a[0], &m[..4], sh[0]);
+        let hi = requantize_one(a[1], &m[4..], sh[1]);
+        *o = pack_pair(lo, hi);
+    }
+    let last = acc[rows..]
+        .iter()
+        .zip(multipliers[4 * rows..].chunks_exact(4))
+        .zip(&shifts[rows..]);
+    for (o, ((&a, m), &sh)) in tail.iter_mut().zip(last) {
+        *o = pack_pair(requantize_one(a, m, sh), 0);
+    }
+}
+
+#[inline(always)]
+fn requantize_one(acc: i32, m: &[u8], sh: u8) -> i32 {
+    // shift is validated to 32..=63, so `shift & 31` is `shift - 32`.
+    let r = (sh & 31) as u32;
+    let z = ((acc as i64 * le_i32(m) as i64) >> 32) as i32 >> r;
+    tanh_q12(z)
 }
 
 /// `round(tanh(i / 32) * 4096)` for i = 0..=256: knots of [`tanh_q12`].
@@ -271,19 +499,131 @@ mod tests {
         assert_eq!(acc[4], tanh_q12(-4097));
     }
 
+    use crate::model::format::{
+        int8_weight_index, int8_weight_row, int8_weights_len, paired_word_is_padding, WeightLayout,
+    };
+
     #[test]
-    fn weight_layout_round_trips() {
-        use crate::model::format::{int8_weight_index, int8_weight_row};
-        for (n, m) in [(50, 64), (64, 7), (3, 2), (5, 9)] {
-            let mut seen = [false; 64 * 64];
-            for r in 0..m {
-                for c in 0..n {
-                    let i = int8_weight_index(r, c, n, m);
-                    assert!(i < n * m && !seen[i]);
-                    seen[i] = true;
-                    assert_eq!(int8_weight_row(i, n, m), r);
+    fn weight_layouts_round_trip() {
+        for layout in [WeightLayout::RowBlocks, WeightLayout::PairedWords] {
+            for (n, m) in [(50, 64), (64, 7), (3, 2), (5, 9), (1, 1), (63, 33), (2, 6)] {
+                let len = int8_weights_len(layout, n, m);
+                let mut seen = [false; 66 * 66];
+                for r in 0..m {
+                    for c in 0..n {
+                        let i = int8_weight_index(layout, r, c, n, m);
+                        assert!(i < len && !seen[i], "{layout:?} {n}x{m} ({r}, {c})");
+                        seen[i] = true;
+                        assert_eq!(int8_weight_row(layout, i, n, m), r);
+                    }
+                }
+                // Every byte not holding a weight is padding, and only those.
+                for (i, &s) in seen[..len].iter().enumerate() {
+                    let pad =
+                        layout == WeightLayout::PairedWords && paired_word_is_padding(i, n, m);
+                    assert_eq!(pad, !s, "{layout:?} {n}x{m} byte {i}");
                 }
             }
+        }
+        assert_eq!(
+            int8_weights_len(WeightLayout::PairedWords, 63, 33),
+            4 * 17 * 32
+        );
+        assert_eq!(int8_weights_len(WeightLayout::RowBlocks, 63, 33), 63 * 33);
+    }
+
+    #[test]
+    fn paired_layout_golden_offsets() {
+        // 6 rows x 3 inputs: one quad (rows 0-3), then the pair of rows 4-5; two input
+        // pairs, the second half padding. Quad words alternate row pair 0 / row pair 1.
+        let idx = |r, c| int8_weight_index(WeightLayout::PairedWords, r, c, 3, 6);
+        assert_eq!([idx(0, 0), idx(1, 0), idx(0, 1), idx(1, 1)], [0, 1, 2, 3]);
+        assert_eq!([idx(2, 0), idx(3, 0), idx(2, 1), idx(3, 1)], [4, 5, 6, 7]);
+        assert_eq!([idx(0, 2), idx(1, 2), idx(2, 2), idx(3, 2)], [8, 9, 12, 13]);
+        assert_eq!(
+            [idx(4, 0), idx(5, 1), idx(4, 2), idx(5, 2)],
+            [16, 19, 20, 21]
+        );
+        assert!(paired_word_is_padding(10, 3, 6) && paired_word_is_padding(23, 3, 6));
+        assert_eq!(int8_weights_len(WeightLayout::PairedWords, 3, 6), 24);
+    }
+
+    /// Weights of an `m x n` layer laid out in `layout` from a row-major matrix.
+    fn lay_out(layout: WeightLayout, rows: &[i8], n: usize, m: usize) -> Vec<u8> {
+        let mut w = vec![0u8; int8_weights_len(layout, n, m)];
+        for (i, &v) in rows.iter().enumerate() {
+            w[int8_weight_index(layout, i / n, i % n, n, m)] = v as u8;
+        }
+        w
+    }
+
+    #[test]
+    fn paired_kernel_golden() {
+        // 3 rows x 3 inputs (odd both ways: one quad with a padding row, a padded input).
+        let rows: [i8; 9] = [1, 2, 3, -4, 5, -6, 127, -127, 7];
+        let w = lay_out(WeightLayout::PairedWords, &rows, 3, 3);
+        assert_eq!(w.len(), 16);
+        let bias: Vec<u8> = [10i32, -20, 30]
+            .iter()
+            .flat_map(|b| b.to_le_bytes())
+            .collect();
+        let mut x = [0u32; 2];
+        quantize_input_pairs(&[0.5, -0.25, 1.0], &mut x);
+        assert_eq!(x, [pack_pair(2048, -1024), pack_pair(4095, 0)]);
+        let mut out = [0i32; 3];
+        matvec_i8_paired(&w, &bias, &x, &mut out);
+        // By hand: 10 + 2048 - 2048 + 3 * 4095 = 12295; -20 - 8192 - 5120 - 6 * 4095 = -37902;
+        // 30 + 127 * 2048 + 127 * 1024 + 7 * 4095 = 418839.
+        assert_eq!(out, [12_295, -37_902, 418_839]);
+    }
+
+    #[test]
+    fn paired_requantisation_packs_rows_in_pairs() {
+        let m = (1i32 << 30).to_le_bytes();
+        let ms: Vec<u8> = (0..3).flat_map(|_| m).collect();
+        let acc = [7, -6, 4 * 4096];
+        let mut out = [u32::MAX; 2];
+        requantize_tanh_pairs(&ms, &[32, 32, 32], &acc, &mut out);
+        let mut v1 = acc;
+        requantize_tanh(&ms, &[32, 32, 32], &mut v1);
+        assert_eq!(out, [pack_pair(v1[0], v1[1]), pack_pair(v1[2], 0)]);
+        assert_eq!(unpack_pair(out[0]), (tanh_q12(1), tanh_q12(-2)));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(400))]
+        /// Both layouts give the same integers as the plain row-major sum, for any shape
+        /// up to 64 x 64 and any weights and activations in range.
+        #[test]
+        fn both_int8_kernels_equal_the_row_major_sum(
+            n in 1usize..=64,
+            m in 1usize..=64,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let mut st = seed | 1;
+            let mut next = move || {
+                st ^= st << 13;
+                st ^= st >> 7;
+                st ^= st << 17;
+                st
+            };
+            let rows: Vec<i8> = (0..n * m).map(|_| (next() % 255) as i8 as i16 as i8).map(|v| v.max(-127)).collect();
+            let xs: Vec<i32> = (0..n).map(|_| (next() % 8193) as i32 - 4096).collect();
+            let bias: Vec<i32> = (0..m).map(|_| (next() % (1 << 31)) as i32 - (1 << 30)).collect();
+            let bias_b: Vec<u8> = bias.iter().flat_map(|b| b.to_le_bytes()).collect();
+            let want: Vec<i32> = (0..m)
+                .map(|r| bias[r] + (0..n).map(|c| rows[r * n + c] as i32 * xs[c]).sum::<i32>())
+                .collect();
+            let mut got1 = vec![0i32; m];
+            matvec_i8(&lay_out(WeightLayout::RowBlocks, &rows, n, m), &bias_b, &xs, &mut got1);
+            proptest::prop_assert_eq!(&got1, &want);
+            let mut xp = vec![0u32; n.div_ceil(2)];
+            for (j, p) in xp.iter_mut().enumerate() {
+                *p = pack_pair(xs[2 * j], xs.get(2 * j + 1).copied().unwrap_or(0));
+            }
+            let mut got2 = vec![0i32; m];
+            matvec_i8_paired(&lay_out(WeightLayout::PairedWords, &rows, n, m), &bias_b, &xp, &mut got2);
+            proptest::prop_assert_eq!(&got2, &want);
         }
     }
 
@@ -304,7 +644,7 @@ mod tests {
         let mut w = [0u8; 18];
         for (r, row) in rows.iter().enumerate() {
             for (c, &v) in row.iter().enumerate() {
-                w[crate::model::format::int8_weight_index(r, c, 2, 9)] = v as u8;
+                w[int8_weight_index(WeightLayout::RowBlocks, r, c, 2, 9)] = v as u8;
             }
         }
         // Column 0 of the block, then column 1, then the tail row.

@@ -18,7 +18,10 @@ pub mod kernels;
 mod policy;
 
 pub use error::{Field, LoadError};
-pub use format::{Activation, Header, LayerRecord, Quantization, FORMAT_VERSION, MAGIC};
+pub use format::{
+    Activation, Header, LayerRecord, Quantization, WeightLayout, FORMAT_VERSION, MAGIC,
+    SUPPORTED_VERSIONS,
+};
 pub use policy::{check_envelope, peek_header, Policy};
 
 /// Most layers (hidden layers + the output layer) a policy may have.

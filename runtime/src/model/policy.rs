@@ -2,8 +2,8 @@
 
 use super::error::{Field, LoadError};
 use super::format::{
-    self, Activation, Header, LayerRecord, Quantization, ACT_FRAC_BITS, BIAS_LIMIT, CRC_LEN,
-    FORMAT_VERSION, MAGIC, MULT_RANGE, SCALE_LIMIT, SHIFT_RANGE,
+    self, Activation, Header, LayerRecord, Quantization, WeightLayout, ACT_FRAC_BITS, BIAS_LIMIT,
+    CRC_LEN, MAGIC, MULT_RANGE, SCALE_LIMIT, SHIFT_RANGE, SUPPORTED_VERSIONS,
 };
 use super::kernels;
 use super::{MAX_LAYERS, MAX_WIDTH};
@@ -11,6 +11,8 @@ use crate::action::{Action, ACTION_DIM};
 use crate::observation::{Observation, ENCODER_VERSION, OBS_DIM};
 
 const _: () = assert!(OBS_DIM <= MAX_WIDTH && ACTION_DIM <= MAX_WIDTH);
+// The paired int8 path keeps activations as whole pairs.
+const _: () = assert!(MAX_WIDTH % 2 == 0);
 
 /// A loaded policy: the blob's bytes, borrowed (in flash on the MCU) and fully validated.
 ///
@@ -25,10 +27,12 @@ const _: () = assert!(OBS_DIM <= MAX_WIDTH && ACTION_DIM <= MAX_WIDTH);
 /// - the output is scaled by the header's action scaling and clamped to `[-1, 1]`.
 ///
 /// The struct is small (a few slices per layer); the activation buffers live on the stack
-/// during [`Policy::act`] (`2 * MAX_WIDTH` words).
+/// during [`Policy::act`] (at most `2 * MAX_WIDTH` words).
 #[derive(Clone, Copy, Debug)]
 pub struct Policy<'a> {
     quantization: Quantization,
+    format_version: u16,
+    layout: WeightLayout,
     n_layers: usize,
     dims: [usize; MAX_LAYERS + 1],
     layers: [LayerRecord<'a>; MAX_LAYERS],
@@ -47,7 +51,7 @@ pub fn check_envelope(bytes: &[u8]) -> Result<(), LoadError> {
         return Err(LoadError::EnvelopeBadMagic);
     }
     match postcard::take_from_bytes::<u16>(&bytes[4..bytes.len() - CRC_LEN]) {
-        Ok((FORMAT_VERSION, _)) => Ok(()),
+        Ok((v, _)) if SUPPORTED_VERSIONS.contains(&v) => Ok(()),
         Ok((found, _)) => Err(LoadError::EnvelopeUnsupportedVersion { found }),
         Err(_) => Err(LoadError::EnvelopeUnsupportedVersion { found: 0 }),
     }
@@ -69,15 +73,32 @@ fn le_i32(c: &[u8]) -> i32 {
     i32::from_le_bytes([c[0], c[1], c[2], c[3]])
 }
 
-/// `2^-shift` exactly, for shift in `SHIFT_RANGE`.
-fn pow2_neg(shift: u8) -> f64 {
-    f64::from_bits(((1023 - shift as u64) & 0x7ff) << 52)
+/// Whether `m * 2^-shift` equals the positive finite `scale` to 1e-6 relative:
+/// `|m - scale * 2^shift| <= 1e-6 * scale * 2^shift`, decided exactly in integers (no
+/// soft-float on the MCU). With `scale = mant * 2^e` (`mant < 2^24`) and `k = e + shift`
+/// the two sides are `m * 2^-min(k, 0)` and `mant * 2^max(k, 0)`; a normalised multiplier
+/// can match only for `k` in 6..=8, so any `|k| > 32` is a mismatch.
+fn multiplier_matches(m: i32, shift: u8, scale: f32) -> bool {
+    let bits = scale.to_bits();
+    let exp = ((bits >> 23) & 0xff) as i32;
+    let mant = (bits & 0x7f_ffff) as u64 | if exp == 0 { 0 } else { 1 << 23 };
+    let k = exp.max(1) - 150 + shift as i32;
+    if !(-32..=32).contains(&k) || m <= 0 {
+        return false;
+    }
+    let (a, b) = if k >= 0 {
+        (m as u64, mant << k)
+    } else {
+        ((m as u64) << -k, mant)
+    };
+    a.abs_diff(b).checked_mul(1_000_000).is_some_and(|d| d <= b)
 }
 
 fn validate_layer(
     layer: u8,
     rec: &LayerRecord<'_>,
     q: Quantization,
+    layout: WeightLayout,
     inputs: usize,
     outputs: usize,
     hidden: bool,
@@ -113,14 +134,22 @@ fn validate_layer(
             }
         }
         Quantization::Int8 => {
-            size(Field::Weights, rec.weights.len(), inputs * outputs)?;
+            let n_weights = format::int8_weights_len(layout, inputs, outputs);
+            size(Field::Weights, rec.weights.len(), n_weights)?;
             size(Field::Bias, rec.bias.len(), 4 * outputs)?;
             size(Field::Scales, rec.scales.len(), 4 * outputs)?;
             let req = if hidden { outputs } else { 0 };
             size(Field::Multipliers, rec.multipliers.len(), 4 * req)?;
             size(Field::Shifts, rec.shifts.len(), req)?;
-            if let Some(i) = rec.weights.iter().position(|&b| b as i8 == i8::MIN) {
-                let row = format::int8_weight_row(i, inputs, outputs);
+            // Only odd widths leave padding bytes in the paired layout.
+            let padded =
+                layout == WeightLayout::PairedWords && (inputs % 2 == 1 || outputs % 2 == 1);
+            let bad = |(i, &b): (usize, &u8)| {
+                b as i8 == i8::MIN
+                    || (padded && b != 0 && format::paired_word_is_padding(i, inputs, outputs))
+            };
+            if let Some(i) = rec.weights.iter().enumerate().position(bad) {
+                let row = format::int8_weight_row(layout, i, inputs, outputs);
                 return Err(value(Field::Weights, row));
             }
             for (o, c) in rec.bias.chunks_exact(4).enumerate() {
@@ -149,9 +178,7 @@ fn validate_layer(
                 if !(SHIFT_RANGE.0..=SHIFT_RANGE.1).contains(&sh) {
                     return Err(value(Field::Shifts, o));
                 }
-                let real = m as f64 * pow2_neg(sh);
-                let s = le_f32(s) as f64;
-                if (real / s - 1.0).abs() > 1e-6 {
+                if !multiplier_matches(m, sh, le_f32(s)) {
                     return Err(value(Field::Multipliers, o));
                 }
             }
@@ -184,6 +211,10 @@ impl<'a> Policy<'a> {
         let body = &bytes[..bytes.len() - CRC_LEN];
         let (h, mut rest) =
             postcard::take_from_bytes::<Header>(body).map_err(|_| LoadError::HeaderMalformed)?;
+        // The envelope read the same version bytes; a header that decodes them differently
+        // is malformed.
+        let layout =
+            WeightLayout::of_version(h.format_version).ok_or(LoadError::HeaderMalformed)?;
         if h.encoder_version != ENCODER_VERSION {
             return Err(LoadError::HeaderEncoderVersion {
                 found: h.encoder_version,
@@ -231,6 +262,7 @@ impl<'a> Policy<'a> {
                 k as u8,
                 &rec,
                 h.quantization,
+                layout,
                 dims[k],
                 dims[k + 1],
                 k + 1 < n_layers,
@@ -243,6 +275,8 @@ impl<'a> Policy<'a> {
         }
         Ok(Policy {
             quantization: h.quantization,
+            format_version: h.format_version,
+            layout,
             n_layers,
             dims,
             layers,
@@ -288,6 +322,41 @@ impl<'a> Policy<'a> {
     }
 
     fn forward_int8(&self, obs: &Observation) -> [f32; ACTION_DIM] {
+        let acc = match self.layout {
+            WeightLayout::RowBlocks => self.accumulate_row_blocks(obs),
+            WeightLayout::PairedWords => self.accumulate_paired(obs),
+        };
+        let l = &self.layers[self.n_layers - 1];
+        let mut out = [0.0f32; ACTION_DIM];
+        for ((o, &acc), s) in out.iter_mut().zip(acc.iter()).zip(l.scales.chunks_exact(4)) {
+            *o = kernels::dequantize(acc, le_f32(s));
+        }
+        out
+    }
+
+    /// The int8 output layer's accumulators, version 2 layout: activations travel as
+    /// packed `i16` pairs.
+    fn accumulate_paired(&self, obs: &Observation) -> [i32; ACTION_DIM] {
+        let mut x = [0u32; MAX_WIDTH / 2];
+        let mut acc = [0i32; MAX_WIDTH];
+        kernels::quantize_input_pairs(&obs.0, &mut x[..OBS_DIM.div_ceil(2)]);
+        for k in 0..self.n_layers {
+            let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
+            let l = &self.layers[k];
+            let xs = &x[..n_in.div_ceil(2)];
+            kernels::matvec_i8_paired(l.weights, l.bias, xs, &mut acc[..n_out]);
+            if k + 1 < self.n_layers {
+                let next = &mut x[..n_out.div_ceil(2)];
+                kernels::requantize_tanh_pairs(l.multipliers, l.shifts, &acc[..n_out], next);
+            }
+        }
+        let mut out = [0i32; ACTION_DIM];
+        out.copy_from_slice(&acc[..ACTION_DIM]);
+        out
+    }
+
+    /// The int8 output layer's accumulators, version 1 layout.
+    fn accumulate_row_blocks(&self, obs: &Observation) -> [i32; ACTION_DIM] {
         let mut a = [0i32; MAX_WIDTH];
         let mut b = [0i32; MAX_WIDTH];
         for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
@@ -303,17 +372,19 @@ impl<'a> Policy<'a> {
             }
             core::mem::swap(&mut cur, &mut next);
         }
-        let l = &self.layers[self.n_layers - 1];
-        let mut out = [0.0f32; ACTION_DIM];
-        for ((o, &acc), s) in out.iter_mut().zip(cur.iter()).zip(l.scales.chunks_exact(4)) {
-            *o = kernels::dequantize(acc, le_f32(s));
-        }
+        let mut out = [0i32; ACTION_DIM];
+        out.copy_from_slice(&cur[..ACTION_DIM]);
         out
     }
 
     /// The storage and arithmetic of this policy.
     pub fn quantization(&self) -> Quantization {
         self.quantization
+    }
+
+    /// The blob's format version (one of [`SUPPORTED_VERSIONS`]).
+    pub fn format_version(&self) -> u16 {
+        self.format_version
     }
 
     /// Layer widths, input first (`n_layers + 1` entries).
@@ -329,5 +400,59 @@ impl<'a> Policy<'a> {
     /// Action scaling `(scale, offset)` from the header.
     pub fn action_scaling(&self) -> ([f32; ACTION_DIM], [f32; ACTION_DIM]) {
         (self.action_scale, self.action_offset)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::multiplier_matches;
+
+    /// The float definition the integer check implements.
+    fn by_f64(m: i32, shift: u8, scale: f32) -> bool {
+        ((m as f64 * 2f64.powi(-(shift as i32))) / scale as f64 - 1.0).abs() <= 1e-6
+    }
+
+    #[test]
+    fn multiplier_check_golden() {
+        // 0.01 = 1374389535 * 2^-37 (to 3e-10).
+        assert!(multiplier_matches(1_374_389_535, 37, 0.01));
+        assert!(!multiplier_matches(1_374_389_535, 38, 0.01));
+        // 0.01 in f32 is 10737418 * 2^-30 = 1374389504 * 2^-37, and 1e-6 of that is 1374.4
+        // multiplier steps: 1374 off passes, 1375 off fails, either way.
+        assert!(multiplier_matches(1_374_389_504 + 1374, 37, 0.01));
+        assert!(!multiplier_matches(1_374_389_504 + 1375, 37, 0.01));
+        assert!(multiplier_matches(1_374_389_504 - 1374, 37, 0.01));
+        assert!(!multiplier_matches(1_374_389_504 - 1375, 37, 0.01));
+        // 2^-3 exactly: m = 2^30 at shift 33.
+        assert!(multiplier_matches(1 << 30, 33, 0.125));
+        assert!(!multiplier_matches(1 << 30, 33, f32::from_bits(1)));
+    }
+
+    #[test]
+    fn multiplier_check_agrees_with_the_float_definition() {
+        let mut st = 0x9e37_79b9_7f4a_7c15u64;
+        for i in 0..200_000u32 {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            let shift = 32 + (st % 32) as u8;
+            let scale = f32::from_bits(((st >> 8) as u32 % 0x4970_0000).max(1));
+            // Half the cases near the exact multiplier, half arbitrary.
+            let exact = (scale as f64 * 2f64.powi(shift as i32)).round();
+            let m = if i % 2 == 0 && exact < 2.1e9 {
+                (exact as i64 + ((st >> 40) % 4001) as i64 - 2000).clamp(1, i32::MAX as i64) as i32
+            } else {
+                ((st >> 33) as i32).max(1)
+            };
+            let (got, want) = (multiplier_matches(m, shift, scale), by_f64(m, shift, scale));
+            // The float definition rounds; disagreeing exactly at the boundary is allowed.
+            if got != want {
+                let rel = (m as f64 * 2f64.powi(-(shift as i32))) / scale as f64 - 1.0;
+                assert!(
+                    (rel.abs() - 1e-6).abs() < 1e-12,
+                    "m {m} shift {shift} scale {scale}"
+                );
+            }
+        }
     }
 }

@@ -42,6 +42,11 @@ pub struct ExportArgs {
     /// Output blob (written atomically).
     #[arg(long)]
     pub out: PathBuf,
+    /// Blob format version: 2 (int8 weights paired for the Cortex-M4's dual 16-bit
+    /// multiply-accumulate) or 1 (for runtimes that read only version 1; same actions).
+    #[arg(long, default_value_t = format::FORMAT_VERSION,
+          value_parser = clap::value_parser!(u16).range(1..=format::FORMAT_VERSION as i64))]
+    pub format_version: u16,
     /// Compare the written blob with the f32 reference (`Mlp::forward_reference`) on this
     /// many observations recorded from evaluation episodes of paper-1..4 and random-1..4
     /// (flown by the f32 policy); 0 skips the check.
@@ -101,13 +106,14 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
     } else {
         Vec::new()
     };
-    let blob = ex::export_blob_calibrated(&snap, q, &calib)?;
+    let blob = ex::export_blob_as(&snap, q, &calib, a.format_version)?;
     write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
     let policy = Policy::from_bytes(&blob).map_err(|e| anyhow::anyhow!("{e}"))?;
     println!(
-        "wrote {} ({} bytes, {:?}, dims {:?}, {} MACs)",
+        "wrote {} ({} bytes, format version {}, {:?}, dims {:?}, {} MACs)",
         a.out.display(),
         blob.len(),
+        a.format_version,
         q,
         policy.dims(),
         policy.macs()
@@ -157,7 +163,13 @@ fn describe(path: &Path, bytes: &[u8]) {
                 "  magic              {:?}",
                 String::from_utf8_lossy(&h.magic)
             );
-            println!("  format version     {}", h.format_version);
+            match format::WeightLayout::of_version(h.format_version) {
+                Some(l) => println!(
+                    "  format version     {} (int8 layout {l:?})",
+                    h.format_version
+                ),
+                None => println!("  format version     {}", h.format_version),
+            }
             println!(
                 "  encoder version    {} (this runtime: {})",
                 h.encoder_version,
