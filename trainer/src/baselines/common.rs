@@ -26,6 +26,7 @@ use crate::checkpoint::{CheckpointError, Enc, PolicySnapshot};
 use crate::eval::evaluate;
 use crate::metrics::Summary;
 use crate::pilot::Pilot;
+use crate::ppo::rollout::check_mix_weights;
 use crate::ppo::{MeanPilot, EVAL_SEED_BASE};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
@@ -663,6 +664,8 @@ fn drive(
     start: impl FnOnce(&Spec, &[Scenario]) -> Result<Start, BaselineError>,
 ) -> Result<TrainReport, BaselineError> {
     let scenarios = Scenario::resolve_set(&spec.scenarios)?;
+    check_mix_weights(&spec.config.common.mix_weights, &scenarios)
+        .map_err(BaselineError::Config)?;
     let (mut run, mut steps, p) = start(spec, &scenarios)?;
     let resumed_at = opts.resume.then_some(steps);
     std::fs::create_dir_all(out_dir).map_err(|source| BaselineError::Io {
@@ -775,6 +778,19 @@ mod tests {
             seed: 3,
             config: c,
         }
+    }
+
+    #[test]
+    fn mix_weights_for_another_set_are_refused() {
+        let mut spec = tiny(Algo::A2c);
+        spec.config.common.mix_weights = vec![1.0, 1.0, 1.5, 2.0];
+        let dir = std::env::temp_dir().join(format!("baselines-mix-{}", std::process::id()));
+        let e = train(&spec, &dir, &ProgressBar::hidden()).unwrap_err();
+        assert!(!dir.exists(), "refused before writing anything");
+        assert!(
+            e.to_string().contains("mix_weights has 4 entries but the training set has 2 scenarios (paper-1, random-2)"),
+            "{e}"
+        );
     }
 
     fn run_in_pool(threads: usize, spec: &Spec, dir: &Path) -> TrainReport {

@@ -131,6 +131,22 @@ pub fn pick_weighted(rng: &mut ChaCha8Rng, n: usize, w: impl Fn(usize) -> f32) -
     (0..n).rev().find(|&i| w(i) > 0.0).unwrap_or(0)
 }
 
+/// Checks mixture weights against the training scenarios: none (equal weights) or exactly
+/// one per scenario, in the set's order. A list of another length is a configuration
+/// mistake (weights meant for another set), never silently cut or padded.
+pub fn check_mix_weights(weights: &[f32], scenarios: &[Scenario]) -> Result<(), String> {
+    if weights.is_empty() || weights.len() == scenarios.len() {
+        return Ok(());
+    }
+    let names: Vec<&str> = scenarios.iter().map(|s| s.name.as_str()).collect();
+    Err(format!(
+        "mix_weights has {} entries but the training set has {} scenarios ({}): give one weight per scenario in that order, or none for equal weights",
+        weights.len(),
+        scenarios.len(),
+        names.join(", ")
+    ))
+}
+
 /// A slot's environments (one per training scenario), its random stream, and the episode
 /// in flight: its scenario, its seed and every action flown in it, so that
 /// [`Course::state`] and [`Course::restore`] rebuild it exactly (the environment is

@@ -16,7 +16,7 @@
 
 use super::config::{Schedule, TrainConfig};
 use super::policy::ActorCritic;
-use super::rollout::{stream_rng, Finished, RngState, Slot};
+use super::rollout::{check_mix_weights, stream_rng, Finished, RngState, Slot};
 use super::update::{adam_lens, Batch, Learner, UpdateStats};
 use super::MeanPilot;
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot, TrainState};
@@ -215,6 +215,7 @@ impl Trainer {
         }
         let scenarios = Scenario::resolve_set(&spec.scenario)?;
         let p = &spec.config.ppo;
+        check_mix_weights(&p.mix_weights, &scenarios).map_err(TrainError::Invalid)?;
         let mut rng = stream_rng(spec.seed, 0);
         let ac = ActorCritic::new(&p.actor_hidden, &p.critic_hidden, p.log_std_init, &mut rng);
         let adam = Adam::new(&adam_lens(&ac), p.adam_beta1, p.adam_beta2, p.adam_eps);
@@ -289,6 +290,7 @@ impl Trainer {
         st.spec.config.validate()?;
         let scenarios = Scenario::resolve_set(&st.spec.scenario)?;
         let p = &st.spec.config.ppo;
+        check_mix_weights(&p.mix_weights, &scenarios).map_err(TrainError::Invalid)?;
         if st.slots.len() != p.num_envs {
             return Err(TrainError::Invalid(format!(
                 "checkpoint has {} environment slots, its config says {}",
@@ -552,6 +554,21 @@ mod tests {
         )
         .unwrap();
         t
+    }
+
+    #[test]
+    fn mix_weights_for_another_set_are_refused() {
+        let mut spec = tiny("mix:random-1..2", 1, 1);
+        spec.config.ppo.mix_weights = vec![1.0, 1.0, 1.5, 2.0, 0.5, 0.5, 1.0, 1.0];
+        let e = Trainer::new(spec.clone()).err().expect("refused");
+        assert_eq!(
+            e.to_string(),
+            "mix_weights has 8 entries but the training set has 2 scenarios (random-1, random-2): give one weight per scenario in that order, or none for equal weights"
+        );
+        spec.config.ppo.mix_weights = vec![1.0, 3.0];
+        assert!(Trainer::new(spec.clone()).is_ok());
+        spec.config.ppo.mix_weights.clear();
+        assert!(Trainer::new(spec).is_ok());
     }
 
     #[test]
