@@ -3,6 +3,7 @@
 
 use crate::pilot::{Pilot, PilotFactory, Straight};
 use crate::planner::Planner;
+use std::sync::Arc;
 
 /// Why a `--policy` argument could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -55,26 +56,39 @@ pub fn resolve(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
     }
 }
 
+/// `runtime::Policy` borrowing the blob it was validated from.
+type BorrowedPolicy<'a> = runtime::Policy<'a>;
+
+self_cell::self_cell!(
+    /// A model blob's bytes and the validated `runtime::Policy` that borrows them, owned
+    /// together (freed with the last pilot, validated once).
+    struct LoadedBlob {
+        owner: Box<[u8]>,
+        #[covariant]
+        dependent: BorrowedPolicy,
+    }
+);
+
 /// A model blob flown through `runtime::Policy`, exactly as the mission computer runs it.
-struct BlobPilot(runtime::Policy<'static>);
+struct BlobPilot(Arc<LoadedBlob>);
 
 impl Pilot for BlobPilot {
     fn act(&mut self, env: &crate::env::Env) -> runtime::Action {
-        self.0.act(&env.observation())
+        self.0.borrow_dependent().act(&env.observation())
     }
 }
 
-/// Loads and validates a `.bin` model blob. The bytes are leaked once per call (a few KiB,
-/// kept for the life of the process) so that every pilot borrows the same validated view.
+/// Loads and validates a `.bin` model blob once; every pilot shares the validated view.
 fn blob_factory(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
     let load = |why: String| PolicyError::Load {
         path: arg.to_string(),
         why,
     };
     let bytes = std::fs::read(arg).map_err(|e| load(e.to_string()))?;
-    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-    let policy = runtime::Policy::from_bytes(bytes).map_err(|e| load(e.to_string()))?;
+    let blob = LoadedBlob::try_new(bytes.into_boxed_slice(), |b| runtime::Policy::from_bytes(b))
+        .map_err(|e| load(e.to_string()))?;
+    let blob = Arc::new(blob);
     Ok(Box::new(move || {
-        Box::new(BlobPilot(policy)) as Box<dyn Pilot>
+        Box::new(BlobPilot(Arc::clone(&blob))) as Box<dyn Pilot>
     }))
 }
