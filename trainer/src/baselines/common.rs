@@ -23,11 +23,8 @@
 use super::rollout::{make_slots, Finished, Slot};
 use super::{a2c, state, td3, trpo};
 use crate::checkpoint::{CheckpointError, Enc, PolicySnapshot};
-use crate::eval::evaluate;
-use crate::metrics::Summary;
-use crate::pilot::Pilot;
 use crate::ppo::rollout::check_mix_weights;
-use crate::ppo::{MeanPilot, EVAL_SEED_BASE};
+use crate::ppo::train::{improves_on, validation_score};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
 use indicatif::ProgressBar;
@@ -469,28 +466,14 @@ impl<'a> Recorder<'a> {
 
     /// Validates `snap` and keeps it as policy.ckpt when it is the best so far.
     fn validate(&mut self, snap: &PolicySnapshot, steps: u64) -> Result<(), BaselineError> {
-        let actor = snap.actor.clone();
-        let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
-        let (mut mcr, mut ret) = (0.0, 0.0);
-        for s in self.scenarios {
-            let eps = evaluate(
-                s,
-                self.reward,
-                &make,
-                self.cfg.eval_episodes,
-                EVAL_SEED_BASE,
-                false,
-            )?;
-            let sum = Summary::of(&s.name, &eps);
-            mcr += sum.mcr_pct;
-            ret += sum.mean_return;
-        }
-        let k = self.scenarios.len().max(1) as f64;
-        let (mcr, ret) = (mcr / k, ret / k);
-        let better = match self.p.best {
-            None => true,
-            Some(b) => mcr > b.mcr || (mcr == b.mcr && ret > b.mean_return),
-        };
+        let score = validation_score(
+            &snap.actor,
+            self.scenarios,
+            self.reward,
+            self.cfg.eval_episodes,
+        )?;
+        let (mcr, ret) = score;
+        let better = improves_on(score, self.p.best.map(|b| (b.mcr, b.mean_return)));
         if better {
             self.p.best = Some(Best {
                 mcr,

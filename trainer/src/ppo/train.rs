@@ -22,8 +22,9 @@ use super::MeanPilot;
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot, TrainState};
 use crate::eval::evaluate;
 use crate::metrics::Summary;
-use crate::nn::Adam;
+use crate::nn::{Adam, Mlp};
 use crate::pilot::Pilot;
+use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -32,6 +33,38 @@ use std::path::Path;
 
 /// First seed of the periodic (checkpoint-selection) evaluation.
 pub const EVAL_SEED_BASE: u64 = 500_000;
+
+/// The checkpoint-selection score of a deterministic actor, shared by PPO and the
+/// baselines so that every algorithm's policy.ckpt is picked by the same rule: the mean
+/// over `scenarios` of MCR % and of the return, `episodes` episodes each on the validation
+/// seeds `EVAL_SEED_BASE ..`.
+pub fn validation_score(
+    actor: &Mlp,
+    scenarios: &[Scenario],
+    reward: &RewardConfig,
+    episodes: usize,
+) -> Result<(f64, f64), ScenarioError> {
+    let actor = actor.clone();
+    let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
+    let (mut mcr, mut ret) = (0.0, 0.0);
+    for s in scenarios {
+        let eps = evaluate(s, reward, &make, episodes, EVAL_SEED_BASE, false)?;
+        let sum = Summary::of(&s.name, &eps);
+        mcr += sum.mcr_pct;
+        ret += sum.mean_return;
+    }
+    let k = scenarios.len().max(1) as f64;
+    Ok((mcr / k, ret / k))
+}
+
+/// Whether a validation score `(mcr, mean return)` replaces the best so far: higher MCR,
+/// or equal MCR and a higher return (the first score always does).
+pub fn improves_on(score: (f64, f64), best: Option<(f64, f64)>) -> bool {
+    match best {
+        None => true,
+        Some((mcr, ret)) => score.0 > mcr || (score.0 == mcr && score.1 > ret),
+    }
+}
 
 /// Why training stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -386,21 +419,17 @@ impl Trainer {
         Ok((st, lr, clip))
     }
 
-    /// Evaluates the deterministic policy on every training scenario (seeds
-    /// `EVAL_SEED_BASE ..`): mean MCR % and mean return.
+    /// Evaluates the deterministic policy on every training scenario
+    /// ([`validation_score`]): mean MCR % and mean return.
     pub fn validate(&self) -> Result<(f64, f64), TrainError> {
-        let actor = self.ac.actor.clone();
-        let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
-        let n = self.spec.config.ppo.eval_episodes;
-        let (mut mcr, mut ret) = (0.0, 0.0);
-        for s in &self.scenarios {
-            let eps = evaluate(s, &self.spec.config.reward, &make, n, EVAL_SEED_BASE, false)?;
-            let sum = Summary::of(&s.name, &eps);
-            mcr += sum.mcr_pct;
-            ret += sum.mean_return;
-        }
-        let k = self.scenarios.len() as f64;
-        Ok((mcr / k, ret / k))
+        let p = &self.spec.config.ppo;
+        let r = &self.spec.config.reward;
+        Ok(validation_score(
+            &self.ac.actor,
+            &self.scenarios,
+            r,
+            p.eval_episodes,
+        )?)
     }
 
     /// Runs (or continues) to the end of the budget, writing into `out`: policy.ckpt (best
@@ -432,11 +461,7 @@ impl Trainer {
             if eval_now {
                 let (mcr, ret) = self.validate()?;
                 eval_mcr = Some(mcr as f32);
-                let better = match self.best {
-                    None => true,
-                    Some(b) => mcr > b.mcr || (mcr == b.mcr && ret > b.mean_return),
-                };
-                if better {
+                if improves_on((mcr, ret), self.best.map(|b| (b.mcr, b.mean_return))) {
                     self.best = Some(Best {
                         mcr,
                         mean_return: ret,
@@ -554,6 +579,16 @@ mod tests {
         )
         .unwrap();
         t
+    }
+
+    #[test]
+    fn checkpoint_selection_prefers_mcr_then_return() {
+        assert!(improves_on((50.0, -10.0), None));
+        assert!(improves_on((60.0, -50.0), Some((50.0, 300.0))));
+        assert!(!improves_on((40.0, 900.0), Some((50.0, 300.0))));
+        assert!(improves_on((50.0, 301.0), Some((50.0, 300.0))));
+        // A tie in both keeps the earlier checkpoint.
+        assert!(!improves_on((50.0, 300.0), Some((50.0, 300.0))));
     }
 
     #[test]
