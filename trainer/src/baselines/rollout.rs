@@ -14,7 +14,7 @@
 use crate::nn::init::normal;
 use crate::nn::{Forward, Mlp};
 use crate::ppo::rollout::{pick_weighted, Course, SlotState};
-pub use crate::ppo::rollout::{stream_rng, Finished, TRAIN_SEED_BASE};
+pub use crate::ppo::rollout::{stream_rng, Buffers, Finished, TRAIN_SEED_BASE};
 use crate::reward::RewardConfig;
 use crate::scenario::{Scenario, ScenarioError};
 use rand_chacha::ChaCha8Rng;
@@ -157,48 +157,6 @@ pub struct RolloutCfg {
     pub reward_scale: f32,
 }
 
-/// One slot's rollout buffers, `T` steps.
-#[derive(Clone, Debug, Default)]
-pub struct Buffers {
-    /// Observations, `T * OBS_DIM`.
-    pub obs: Vec<f32>,
-    /// Unclipped sampled actions, `T * ACTION_DIM`.
-    pub act: Vec<f32>,
-    /// Log-probabilities at sampling time.
-    pub logp: Vec<f32>,
-    /// Scaled rewards, the truncation bootstrap folded in.
-    pub rew: Vec<f32>,
-    /// 1 where the episode ended at this step.
-    pub done: Vec<f32>,
-    /// Critic values at sampling time.
-    pub val: Vec<f32>,
-    /// GAE advantages.
-    pub adv: Vec<f32>,
-    /// Returns, advantage + value.
-    pub ret: Vec<f32>,
-    /// Episodes finished during the rollout.
-    pub finished: Vec<Finished>,
-}
-
-impl Buffers {
-    /// Generalised advantage estimation; `last_value` is the value of the state after the
-    /// last step (ignored when that step ended an episode).
-    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
-        crate::ppo::rollout::gae(
-            &self.rew,
-            &self.val,
-            &self.done,
-            gamma,
-            lambda,
-            last_value,
-            &mut self.adv,
-        );
-        self.ret.clear();
-        self.ret
-            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
-    }
-}
-
 /// Flies `cfg.steps` steps of `slot` with the Gaussian policy `(actor, log_std)` and fills
 /// `buf`, GAE included.
 pub fn rollout(
@@ -303,25 +261,6 @@ pub fn normalize(v: &mut [f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn gae_golden_with_termination_cut() {
-        let mut b = Buffers {
-            rew: vec![1.0, 2.0, 3.0],
-            val: vec![0.5, 0.25, 1.0],
-            done: vec![0.0, 1.0, 0.0],
-            ..Buffers::default()
-        };
-        let (g, l) = (0.9f32, 0.8f32);
-        b.gae(g, l, 2.0);
-        let a2 = 3.0 + g * 2.0 - 1.0;
-        let a1 = 2.0 - 0.25;
-        let a0 = 1.0 + g * 0.25 - 0.5 + g * l * a1;
-        for (x, y) in b.adv.iter().zip([a0, a1, a2]) {
-            assert!((x - y).abs() < 1e-6, "{:?}", b.adv);
-        }
-        assert!((b.ret[2] - (a2 + 1.0)).abs() < 1e-6);
-    }
 
     #[test]
     fn weighted_picks_follow_the_weights() {

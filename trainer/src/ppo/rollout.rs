@@ -77,17 +77,17 @@ pub struct SlotState {
     pub actions: Vec<[f32; ACTION_DIM]>,
 }
 
-/// One environment slot and its rollout buffers.
-pub struct Slot {
-    course: Course,
-    sampler: Sampler,
+/// One slot's rollout buffers, `T` steps: what PPO's and the baselines' on-policy
+/// rollouts fill and their updates read.
+#[derive(Clone, Debug, Default)]
+pub struct Buffers {
     /// Observations, `T * OBS_DIM`.
     pub obs: Vec<f32>,
-    /// Unclipped actions, `T * ACTION_DIM`.
+    /// Unclipped sampled actions, `T * ACTION_DIM`.
     pub act: Vec<f32>,
     /// Log-probabilities at sampling time.
     pub logp: Vec<f32>,
-    /// Scaled rewards (with the truncation bootstrap folded in).
+    /// Scaled rewards, the truncation bootstrap folded in.
     pub rew: Vec<f32>,
     /// 1 where the episode ended at this step.
     pub done: Vec<f32>,
@@ -95,10 +95,54 @@ pub struct Slot {
     pub val: Vec<f32>,
     /// GAE advantages.
     pub adv: Vec<f32>,
-    /// Returns (advantage + value).
+    /// Returns, advantage + value.
     pub ret: Vec<f32>,
-    /// Episodes finished in the last rollout.
+    /// Episodes finished during the rollout.
     pub finished: Vec<Finished>,
+}
+
+impl Buffers {
+    /// Empties every buffer, keeping the allocations.
+    pub fn clear(&mut self) {
+        for v in [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.logp,
+            &mut self.rew,
+            &mut self.done,
+            &mut self.val,
+            &mut self.adv,
+            &mut self.ret,
+        ] {
+            v.clear();
+        }
+        self.finished.clear();
+    }
+
+    /// Generalised advantage estimation ([`gae`]) into `adv` and `ret`; `last_value` is the
+    /// value of the state after the last step (ignored when that step ended an episode).
+    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
+        gae(
+            &self.rew,
+            &self.val,
+            &self.done,
+            gamma,
+            lambda,
+            last_value,
+            &mut self.adv,
+        );
+        self.ret.clear();
+        self.ret
+            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
+    }
+}
+
+/// One environment slot and its rollout buffers.
+pub struct Slot {
+    course: Course,
+    sampler: Sampler,
+    /// The last rollout.
+    pub buf: Buffers,
 }
 
 /// Picks a scenario index for a new episode.
@@ -255,15 +299,7 @@ impl Slot {
         Slot {
             course,
             sampler: Sampler::default(),
-            obs: Vec::new(),
-            act: Vec::new(),
-            logp: Vec::new(),
-            rew: Vec::new(),
-            done: Vec::new(),
-            val: Vec::new(),
-            adv: Vec::new(),
-            ret: Vec::new(),
-            finished: Vec::new(),
+            buf: Buffers::default(),
         }
     }
 
@@ -289,33 +325,27 @@ impl Slot {
         t: usize,
         progress: f32,
     ) -> Result<(), ScenarioError> {
-        self.obs.clear();
-        self.act.clear();
-        self.logp.clear();
-        self.rew.clear();
-        self.done.clear();
-        self.val.clear();
-        self.finished.clear();
+        self.buf.clear();
         let k = self.course.scenarios();
         for _ in 0..t {
             let o = self.course.env().observation();
-            self.obs.extend_from_slice(&o.0);
+            self.buf.obs.extend_from_slice(&o.0);
             let d = self.sampler.decide(ac, &o.0, &mut self.course.rng);
-            self.act.extend_from_slice(&d.action);
-            self.logp.push(d.log_prob);
-            self.val.push(d.value);
+            self.buf.act.extend_from_slice(&d.action);
+            self.buf.logp.push(d.log_prob);
+            self.buf.val.push(d.value);
             let r = self.course.step(d.action);
             let mut rew = r.reward * cfg.reward_scale;
             if r.truncated && !r.terminated {
                 // Time limit: the state still had a future; bootstrap from its value.
                 rew += cfg.gamma * self.sampler.value(ac, &r.obs.0);
             }
-            self.rew.push(rew);
+            self.buf.rew.push(rew);
             let ended = r.terminated || r.truncated;
-            self.done.push(if ended { 1.0 } else { 0.0 });
+            self.buf.done.push(if ended { 1.0 } else { 0.0 });
             if ended {
                 let env = self.course.env();
-                self.finished.push(Finished {
+                self.buf.finished.push(Finished {
                     ret: env.stats().episode_return,
                     success: env.outcome() == Some(Outcome::Success),
                 });
@@ -325,25 +355,8 @@ impl Slot {
         }
         let last_obs = self.course.env().observation();
         let last_value = self.sampler.value(ac, &last_obs.0);
-        self.gae(cfg.gamma, cfg.gae_lambda, last_value);
+        self.buf.gae(cfg.gamma, cfg.gae_lambda, last_value);
         Ok(())
-    }
-
-    /// Generalised advantage estimation over the buffers; `last_value` is the value of the
-    /// state after the last step (ignored when that step ended an episode).
-    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
-        gae(
-            &self.rew,
-            &self.val,
-            &self.done,
-            gamma,
-            lambda,
-            last_value,
-            &mut self.adv,
-        );
-        self.ret.clear();
-        self.ret
-            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
     }
 }
 
@@ -379,12 +392,13 @@ mod tests {
 
     #[test]
     fn gae_golden_with_termination_cut() {
-        let course = Course::new(&[], &RewardConfig::default(), stream_rng(0, 0)).unwrap();
-        let mut s = Slot::around(course);
         // Three steps, the second ends an episode.
-        s.rew = vec![1.0, 2.0, 3.0];
-        s.val = vec![0.5, 0.25, 1.0];
-        s.done = vec![0.0, 1.0, 0.0];
+        let mut s = Buffers {
+            rew: vec![1.0, 2.0, 3.0],
+            val: vec![0.5, 0.25, 1.0],
+            done: vec![0.0, 1.0, 0.0],
+            ..Buffers::default()
+        };
         let (g, l) = (0.9f32, 0.8f32);
         s.gae(g, l, 2.0);
         let d2 = 3.0 + g * 2.0 - 1.0;
@@ -397,6 +411,14 @@ mod tests {
             assert!((x - y).abs() < 1e-6, "{:?}", s.adv);
         }
         assert!((s.ret[0] - (a0 + 0.5)).abs() < 1e-6);
+        assert!((s.ret[2] - (a2 + 1.0)).abs() < 1e-6);
+        // clear() empties every buffer for the next rollout.
+        s.finished.push(Finished {
+            ret: 1.0,
+            success: true,
+        });
+        s.clear();
+        assert!(s.rew.is_empty() && s.adv.is_empty() && s.ret.is_empty() && s.finished.is_empty());
     }
 
     #[test]

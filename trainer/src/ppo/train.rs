@@ -391,13 +391,13 @@ impl Trainer {
         b.ret.clear();
         b.val.clear();
         for s in &self.slots {
-            b.obs.extend_from_slice(&s.obs);
-            b.act.extend_from_slice(&s.act);
-            b.logp.extend_from_slice(&s.logp);
-            b.adv.extend_from_slice(&s.adv);
-            b.ret.extend_from_slice(&s.ret);
-            b.val.extend_from_slice(&s.val);
-            for f in &s.finished {
+            b.obs.extend_from_slice(&s.buf.obs);
+            b.act.extend_from_slice(&s.buf.act);
+            b.logp.extend_from_slice(&s.buf.logp);
+            b.adv.extend_from_slice(&s.buf.adv);
+            b.ret.extend_from_slice(&s.buf.ret);
+            b.val.extend_from_slice(&s.buf.val);
+            for f in &s.buf.finished {
                 self.window.push_back(*f);
                 if self.window.len() > p.curve_window {
                     self.window.pop_front();
