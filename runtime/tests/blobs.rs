@@ -439,9 +439,12 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
         let _ = Policy::from_bytes(&bytes);
-        let mut magic = b"UAVM\x01".to_vec();
-        magic.extend(&bytes);
-        let _ = Policy::from_bytes(&with_crc(magic));
+        for version in format::SUPPORTED_VERSIONS {
+            let mut magic = b"UAVM".to_vec();
+            magic.push(version as u8);
+            magic.extend(&bytes);
+            let _ = Policy::from_bytes(&with_crc(magic));
+        }
     }
 
     #[test]
