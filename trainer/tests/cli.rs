@@ -138,3 +138,91 @@ fn plot_writes_a_png_and_rejects_other_extensions() {
     assert!(String::from_utf8_lossy(&out.stderr).contains(".png or .svg"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn export_and_inspect_both_format_versions_and_reject_damage() {
+    let dir = std::env::temp_dir().join(format!("trainer-cli-export-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let (v1, v2, bad) = (path("v1.bin"), path("v2.bin"), path("bad.bin"));
+    for (version, out) in [("1", &v1), ("2", &v2)] {
+        let o = trainer(&[
+            "export",
+            "--synthetic",
+            "16",
+            "--calibration-obs",
+            "0",
+            "--format-version",
+            version,
+            "--out",
+            out,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let o = trainer(&["inspect", &v2]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains("format version     2 (int8 layout PairedWords)"),
+        "{text}"
+    );
+    assert!(text.contains("checksum           ok"), "{text}");
+    assert!(
+        text.contains("verdict            accepted by the runtime"),
+        "{text}"
+    );
+    let o = trainer(&["inspect", &v1]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("format version     1 (int8 layout RowBlocks)"),
+        "{text}"
+    );
+    // Both versions fly the same: identical evaluation through runtime::Policy.
+    let eval = |blob: &str| {
+        json(&[
+            "eval",
+            "--policy",
+            blob,
+            "--scenario",
+            "paper-3",
+            "--episodes",
+            "3",
+            "--json",
+        ])
+    };
+    let (e1, e2) = (eval(&v1), eval(&v2));
+    assert!(e1["mean_steps"].as_f64().unwrap() > 0.0, "{e1}");
+    assert_eq!(e1, e2);
+    // A damaged blob: exit status 1, the verdict on stdout, one line of reason on stderr.
+    let mut bytes = std::fs::read(&v2).unwrap();
+    bytes[100] ^= 0x10;
+    std::fs::write(&bad, &bytes).unwrap();
+    let o = trainer(&["inspect", &bad]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("verdict            REJECTED"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("rejected: envelope: CRC-32 mismatch"), "{err}");
+    // Arguments the exporter refuses, and a missing file: clear errors, no panic.
+    let o = trainer(&[
+        "export",
+        "--synthetic",
+        "16",
+        "--format-version",
+        "3",
+        "--out",
+        &bad,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("3 is not in 1..=2"),
+        "{err}"
+    );
+    let o = trainer(&["inspect", &path("missing.bin")]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("missing.bin") && !err.contains("panicked"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
