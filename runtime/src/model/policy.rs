@@ -76,8 +76,9 @@ fn le_i32(c: &[u8]) -> i32 {
 /// Whether `m * 2^-shift` equals the positive finite `scale` to 1e-6 relative:
 /// `|m - scale * 2^shift| <= 1e-6 * scale * 2^shift`, decided exactly in integers (no
 /// soft-float on the MCU). With `scale = mant * 2^e` (`mant < 2^24`) and `k = e + shift`
-/// the two sides are `m * 2^-min(k, 0)` and `mant * 2^max(k, 0)`; a normalised multiplier
-/// can match only for `k` in 6..=8, so any `|k| > 32` is a mismatch.
+/// the two sides are `m * 2^-min(k, 0)` and `mant * 2^max(k, 0)`. With `m` in
+/// `[2^30, 2^31)` a match needs `k` in 6..=8 for a normal scale and at most 31 for a
+/// subnormal one, so any `|k| > 32` is a mismatch (and keeps both sides below 2^64).
 fn multiplier_matches(m: i32, shift: u8, scale: f32) -> bool {
     let bits = scale.to_bits();
     let exp = ((bits >> 23) & 0xff) as i32;
