@@ -6,11 +6,11 @@
 //! The networks, initialisation and optimiser are PPO's ([`crate::nn`]); Adam instead of
 //! RMSprop (SB3's default) so that all learners share one optimiser.
 
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
+use super::common::{invalid, snapshot, BaselineError, OnPolicyLearner};
 use super::gaussian::{
     clip_grad_norm, grad_slices, new_actor, new_critic, param_slices, slice_lens,
 };
-use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::rollout::{normalize, stream_rng, Batch, RolloutCfg};
 use super::state::{check_adam, check_net};
 use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
@@ -257,64 +257,34 @@ fn adam_lens(actor: &Mlp, critic: &Mlp) -> Vec<usize> {
     lens
 }
 
-/// An A2C run: the learner, its environment slots and their rollout buffers.
-pub(crate) struct A2cRun {
-    learner: A2c,
-    slots: Vec<Slot>,
-    bufs: Vec<Buffers>,
-    cfg: A2cConfig,
-}
+impl OnPolicyLearner for A2c {
+    const ALGO: &'static str = "a2c";
+    type Config = A2cConfig;
 
-impl A2cRun {
-    pub(crate) fn new(cfg: &A2cConfig, learner: A2c, slots: Vec<Slot>) -> A2cRun {
-        A2cRun {
-            bufs: vec![Buffers::default(); slots.len()],
-            learner,
-            slots,
-            cfg: cfg.clone(),
-        }
-    }
-}
-
-impl Resumable for A2cRun {
-    fn snapshot(&self) -> PolicySnapshot {
-        self.learner.snapshot()
-    }
-
-    fn slots(&self) -> &[Slot] {
-        &self.slots
-    }
-
-    fn save(&self, e: &mut Enc) {
-        e.mlp(&self.learner.critic);
-        e.adam(&self.learner.opt);
-    }
-
-    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
-        let (cfg, l) = (&self.cfg, &mut self.learner);
-        let rc = RolloutCfg {
+    fn rollout_cfg(cfg: &A2cConfig) -> RolloutCfg {
+        RolloutCfg {
             steps: cfg.n_steps,
             gamma: cfg.gamma,
             lambda: cfg.gae_lambda,
             reward_scale: cfg.reward_scale,
-        };
-        let b = collect(
-            &mut self.slots,
-            &mut self.bufs,
-            &l.actor,
-            &l.log_std,
-            &l.critic,
-            &rc,
-        )?;
-        rec.finished(&b.finished);
-        l.update(cfg, &b.obs, &b.act, &b.adv, &b.ret);
-        if !finite(&l.actor, &l.log_std) || !finite(&l.critic, &[]) {
-            return Err(BaselineError::Diverged {
-                algo: "a2c",
-                steps: steps + b.n as u64,
-            });
         }
-        Ok(b.n as u64)
+    }
+
+    fn nets(&self) -> (&Mlp, &[f32], &Mlp) {
+        (&self.actor, &self.log_std, &self.critic)
+    }
+
+    fn learn(&mut self, cfg: &A2cConfig, b: &mut Batch) {
+        self.update(cfg, &b.obs, &b.act, &b.adv, &b.ret);
+    }
+
+    fn snapshot(&self) -> PolicySnapshot {
+        A2c::snapshot(self)
+    }
+
+    fn save(&self, e: &mut Enc) {
+        e.mlp(&self.critic);
+        e.adam(&self.opt);
     }
 }
 

@@ -20,9 +20,10 @@
 //! stopped, which [`train_with`] with [`TrainOptions::resume`] does (`trainer train --resume`).
 //! For TD3 that includes the filled part of the replay buffer (424 bytes per transition).
 
-use super::rollout::{make_slots, Finished, Slot};
+use super::rollout::{collect, make_slots, Batch, Buffers, Finished, RolloutCfg, Slot};
 use super::{a2c, state, td3, trpo};
 use crate::checkpoint::{CheckpointError, Enc, PolicySnapshot};
+use crate::nn::Mlp;
 use crate::ppo::rollout::check_mix_weights;
 use crate::ppo::train::{improves_on, validation_score};
 use crate::reward::RewardConfig;
@@ -367,6 +368,75 @@ pub(crate) trait Resumable {
     fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError>;
 }
 
+/// What an on-policy learner (A2C, TRPO) adds to [`OnPolicyRun`]: its networks, how it
+/// learns from one batch of rollouts, and its part of the training state.
+pub(crate) trait OnPolicyLearner {
+    /// The algorithm's name in errors.
+    const ALGO: &'static str;
+    /// Its hyperparameters.
+    type Config: Clone;
+    /// Steps per slot per round and the return's constants.
+    fn rollout_cfg(cfg: &Self::Config) -> RolloutCfg;
+    /// `(actor, log_std, critic)`: what the rollout samples and values with.
+    fn nets(&self) -> (&Mlp, &[f32], &Mlp);
+    /// One update from the collected batch.
+    fn learn(&mut self, cfg: &Self::Config, b: &mut Batch);
+    /// The current policy.
+    fn snapshot(&self) -> PolicySnapshot;
+    /// The learner's part of the training state ([`super::state`]).
+    fn save(&self, e: &mut Enc);
+}
+
+/// An on-policy run: the learner, its environment slots and their rollout buffers. Each
+/// round collects one rollout from every slot, learns from it and checks for divergence.
+pub(crate) struct OnPolicyRun<L: OnPolicyLearner> {
+    learner: L,
+    slots: Vec<Slot>,
+    bufs: Vec<Buffers>,
+    cfg: L::Config,
+}
+
+impl<L: OnPolicyLearner> OnPolicyRun<L> {
+    pub(crate) fn new(cfg: &L::Config, learner: L, slots: Vec<Slot>) -> OnPolicyRun<L> {
+        OnPolicyRun {
+            bufs: vec![Buffers::default(); slots.len()],
+            learner,
+            slots,
+            cfg: cfg.clone(),
+        }
+    }
+}
+
+impl<L: OnPolicyLearner> Resumable for OnPolicyRun<L> {
+    fn snapshot(&self) -> PolicySnapshot {
+        self.learner.snapshot()
+    }
+
+    fn slots(&self) -> &[Slot] {
+        &self.slots
+    }
+
+    fn save(&self, e: &mut Enc) {
+        self.learner.save(e);
+    }
+
+    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
+        let (actor, log_std, critic) = self.learner.nets();
+        let rc = L::rollout_cfg(&self.cfg);
+        let mut b = collect(&mut self.slots, &mut self.bufs, actor, log_std, critic, &rc)?;
+        rec.finished(&b.finished);
+        self.learner.learn(&self.cfg, &mut b);
+        let (actor, log_std, critic) = self.learner.nets();
+        if !finite(actor, log_std) || !finite(critic, &[]) {
+            return Err(BaselineError::Diverged {
+                algo: L::ALGO,
+                steps: steps + b.n as u64,
+            });
+        }
+        Ok(b.n as u64)
+    }
+}
+
 /// The best validation so far.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Best {
@@ -613,12 +683,12 @@ pub fn train_with(
         )?;
         let c = &spec.config;
         let run: Box<dyn Resumable> = match spec.algo {
-            Algo::A2c => Box::new(a2c::A2cRun::new(
+            Algo::A2c => Box::new(OnPolicyRun::new(
                 &c.a2c,
                 a2c::A2c::new(&c.a2c, spec.seed),
                 slots,
             )),
-            Algo::Trpo => Box::new(trpo::TrpoRun::new(
+            Algo::Trpo => Box::new(OnPolicyRun::new(
                 &c.trpo,
                 trpo::Trpo::new(&c.trpo, spec.seed),
                 slots,

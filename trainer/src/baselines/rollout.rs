@@ -169,7 +169,7 @@ pub fn rollout(
 ) -> Result<(), ScenarioError> {
     let mut fa = Forward::default();
     let mut fc = Forward::default();
-    *buf = Buffers::default();
+    buf.clear();
     for _ in 0..cfg.steps {
         let o = slot.observation();
         buf.obs.extend_from_slice(&o.0);

@@ -29,14 +29,15 @@
 
 use super::a2c::A2c;
 use super::common::{
-    BaselineConfig, BaselineError, Best, CurvePoint, Recorder, RecorderState, Resumable, Spec,
+    BaselineConfig, BaselineError, Best, CurvePoint, OnPolicyRun, Recorder, RecorderState,
+    Resumable, Spec,
 };
 use super::gaussian::sizes;
 use super::replay::Replay;
 use super::rollout::Slot;
 use super::td3::Td3;
 use super::trpo::Trpo;
-use super::{a2c, td3, trpo, Algo};
+use super::{td3, Algo};
 use crate::checkpoint::{
     dec_policy, enc_policy, frame, malformed, read, unframe, CheckpointError, Dec, Enc,
     PolicySnapshot, KIND_BASELINE_STATE, KIND_POLICY, KIND_STATE, R,
@@ -266,8 +267,8 @@ pub(crate) fn into_run(
         })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(match learner {
-        Learner::A2c(l) => Box::new(a2c::A2cRun::new(&c.a2c, *l, slots)),
-        Learner::Trpo(l) => Box::new(trpo::TrpoRun::new(&c.trpo, *l, slots)),
+        Learner::A2c(l) => Box::new(OnPolicyRun::new(&c.a2c, *l, slots)),
+        Learner::Trpo(l) => Box::new(OnPolicyRun::new(&c.trpo, *l, slots)),
         Learner::Td3(b) => {
             let (l, replay, since_train) = *b;
             Box::new(td3::Td3Run::new(&c.td3, l, slots, replay, since_train))

@@ -12,12 +12,12 @@
 //! 4. the critic by Adam on the squared error to the GAE returns.
 
 use super::a2c::{check_hidden, check_nonneg, check_pos, check_unit, pg_grads};
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
+use super::common::{invalid, snapshot, BaselineError, OnPolicyLearner};
 use super::gaussian::{
     self, flat, grad_slices, grads_flat, grads_from_flat, jvp, new_actor, new_critic, param_slices,
     set_flat, slice_lens,
 };
-use super::rollout::{collect, normalize, stream_rng, Buffers, RolloutCfg, Slot};
+use super::rollout::{normalize, stream_rng, Batch, RolloutCfg};
 use super::state::{check_adam, check_net};
 use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
@@ -498,70 +498,40 @@ impl Trpo {
     }
 }
 
-/// A TRPO run: the learner, its environment slots and their rollout buffers.
-pub(crate) struct TrpoRun {
-    learner: Trpo,
-    slots: Vec<Slot>,
-    bufs: Vec<Buffers>,
-    cfg: TrpoConfig,
-}
+impl OnPolicyLearner for Trpo {
+    const ALGO: &'static str = "trpo";
+    type Config = TrpoConfig;
 
-impl TrpoRun {
-    pub(crate) fn new(cfg: &TrpoConfig, learner: Trpo, slots: Vec<Slot>) -> TrpoRun {
-        TrpoRun {
-            bufs: vec![Buffers::default(); slots.len()],
-            learner,
-            slots,
-            cfg: cfg.clone(),
-        }
-    }
-}
-
-impl Resumable for TrpoRun {
-    fn snapshot(&self) -> PolicySnapshot {
-        self.learner.snapshot()
-    }
-
-    fn slots(&self) -> &[Slot] {
-        &self.slots
-    }
-
-    fn save(&self, e: &mut Enc) {
-        e.mlp(&self.learner.critic);
-        e.adam(&self.learner.vf_opt);
-        e.rng(&RngState::of(&self.learner.rng));
-    }
-
-    fn round(&mut self, steps: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
-        let (cfg, l) = (&self.cfg, &mut self.learner);
-        let rc = RolloutCfg {
+    fn rollout_cfg(cfg: &TrpoConfig) -> RolloutCfg {
+        RolloutCfg {
             steps: cfg.rollout_steps / cfg.num_envs,
             gamma: cfg.gamma,
             lambda: cfg.gae_lambda,
             reward_scale: cfg.reward_scale,
-        };
-        let mut b = collect(
-            &mut self.slots,
-            &mut self.bufs,
-            &l.actor,
-            &l.log_std,
-            &l.critic,
-            &rc,
-        )?;
-        rec.finished(&b.finished);
+        }
+    }
+
+    fn nets(&self) -> (&Mlp, &[f32], &Mlp) {
+        (&self.actor, &self.log_std, &self.critic)
+    }
+
+    fn learn(&mut self, cfg: &TrpoConfig, b: &mut Batch) {
         let mut adv = std::mem::take(&mut b.adv);
         if cfg.norm_adv {
             normalize(&mut adv);
         }
-        l.policy_step(cfg, &b.obs, &b.act, &b.logp, &adv);
-        l.value_step(cfg, &b.obs, &b.ret);
-        if !finite(&l.actor, &l.log_std) || !finite(&l.critic, &[]) {
-            return Err(BaselineError::Diverged {
-                algo: "trpo",
-                steps: steps + b.n as u64,
-            });
-        }
-        Ok(b.n as u64)
+        self.policy_step(cfg, &b.obs, &b.act, &b.logp, &adv);
+        self.value_step(cfg, &b.obs, &b.ret);
+    }
+
+    fn snapshot(&self) -> PolicySnapshot {
+        Trpo::snapshot(self)
+    }
+
+    fn save(&self, e: &mut Enc) {
+        e.mlp(&self.critic);
+        e.adam(&self.vf_opt);
+        e.rng(&RngState::of(&self.rng));
     }
 }
 
