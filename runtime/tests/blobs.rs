@@ -75,11 +75,7 @@ const LAYOUT: WeightLayout = WeightLayout::PairedWords;
 fn int8_layer(inputs: usize, outputs: usize, hidden: bool) -> Int8Layer {
     let scale = 0.01f32; // = 1374389535 * 2^-37
     let mut w = vec![0u8; format::int8_weights_len(LAYOUT, inputs, outputs)];
-    for r in 0..outputs {
-        for c in 0..inputs {
-            w[format::int8_weight_index(LAYOUT, r, c, inputs, outputs)] = 1;
-        }
-    }
+    format::lay_out_int8_weights(LAYOUT, &vec![1; inputs * outputs], inputs, outputs, &mut w);
     Int8Layer {
         w,
         b: vec![0u8; 4 * outputs],

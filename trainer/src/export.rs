@@ -1,6 +1,7 @@
 //! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format version 2 by
-//! default, version 1 on request; `docs/model-format.md`), plus the host-side checks that go with it: int8-vs-f32 parity
-//! over observations recorded from evaluation episodes, and test vectors for the firmware.
+//! default, version 1 on request; `docs/model-format.md`), plus the host-side checks that
+//! go with it: int8-vs-f32 parity over observations recorded from evaluation episodes, and
+//! test vectors for the firmware.
 //!
 //! Quantisation (`Quantization::Int8`), per layer and output channel `o`:
 //!
@@ -258,12 +259,11 @@ pub fn quantize_layer_calibrated(
     Ok(q)
 }
 
-/// Row-major int8 weights in `layout` (padding bytes 0).
-pub fn interleave(layout: WeightLayout, w: &[i8], inputs: usize, outputs: usize) -> Vec<u8> {
+/// Row-major int8 weights as the blob stores them in `layout`
+/// (`runtime::model::format::lay_out_int8_weights`).
+pub fn weight_bytes(layout: WeightLayout, w: &[i8], inputs: usize, outputs: usize) -> Vec<u8> {
     let mut out = vec![0u8; format::int8_weights_len(layout, inputs, outputs)];
-    for (i, &v) in w.iter().enumerate() {
-        out[format::int8_weight_index(layout, i / inputs, i % inputs, inputs, outputs)] = v as u8;
-    }
+    format::lay_out_int8_weights(layout, w, inputs, outputs, &mut out);
     out
 }
 
@@ -355,7 +355,7 @@ pub fn export_blob_as(
                 let xs = (!calib.is_empty()).then(|| layer_inputs(mlp, calib, k));
                 let ql = quantize_layer_calibrated(l, k < last, k, xs.as_deref())?;
                 [
-                    interleave(layout, &ql.weights, l.inputs, l.outputs),
+                    weight_bytes(layout, &ql.weights, l.inputs, l.outputs),
                     le_bytes(&ql.bias, i32::to_le_bytes),
                     le_bytes(&ql.scales, f32::to_le_bytes),
                     ql.requant.iter().flat_map(|r| r.0.to_le_bytes()).collect(),
@@ -648,8 +648,9 @@ mod tests {
 
     #[test]
     fn exporter_reproduces_the_shipped_blobs() {
-        // runtime's corruption tests and benches use these files; regenerate with
-        // `trainer export --synthetic H --seed S --quantize Q --out runtime/tests/data/F`.
+        // runtime's corruption tests and benches use these files; regenerate with `trainer
+        // export --synthetic H --seed S --quantize Q --calibration-obs 0 --format-version V
+        // --out runtime/tests/data/F` (nearest rounding, as `export_blob_as(.., &[], V)`).
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/tests/data");
         // (file, hidden widths, seed, quantisation, format version: `--format-version`)
         let cases: [(&str, &[usize], u64, Quantization, u16); 5] = [

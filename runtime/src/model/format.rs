@@ -178,6 +178,32 @@ pub const fn int8_weight_index(
     }
 }
 
+/// Writes the row-major int8 weights `row_major` of an `outputs x inputs` layer into `out`
+/// in `layout`, padding bytes 0: what the exporter stores in [`LayerRecord::weights`].
+///
+/// # Panics
+///
+/// When `row_major` does not hold `inputs * outputs` weights or `out` is not
+/// [`int8_weights_len`] bytes long (a caller's sizing mistake, not a property of any blob).
+pub fn lay_out_int8_weights(
+    layout: WeightLayout,
+    row_major: &[i8],
+    inputs: usize,
+    outputs: usize,
+    out: &mut [u8],
+) {
+    assert_eq!(row_major.len(), inputs * outputs, "row-major weights");
+    assert_eq!(
+        out.len(),
+        int8_weights_len(layout, inputs, outputs),
+        "weight bytes"
+    );
+    out.fill(0);
+    for (i, &v) in row_major.iter().enumerate() {
+        out[int8_weight_index(layout, i / inputs, i % inputs, inputs, outputs)] = v as u8;
+    }
+}
+
 /// The row of the int8 weight at byte offset `i` in `layout`, for reporting (a padding
 /// byte of [`WeightLayout::PairedWords`] reports the row it would belong to, which may be
 /// `outputs`).

@@ -551,9 +551,7 @@ mod tests {
     /// Weights of an `m x n` layer laid out in `layout` from a row-major matrix.
     fn lay_out(layout: WeightLayout, rows: &[i8], n: usize, m: usize) -> Vec<u8> {
         let mut w = vec![0u8; int8_weights_len(layout, n, m)];
-        for (i, &v) in rows.iter().enumerate() {
-            w[int8_weight_index(layout, i / n, i % n, n, m)] = v as u8;
-        }
+        crate::model::format::lay_out_int8_weights(layout, rows, n, m, &mut w);
         w
     }
 
@@ -641,15 +639,10 @@ mod tests {
             [9, 1],
             [-6, 7],
         ];
-        let mut w = [0u8; 18];
-        for (r, row) in rows.iter().enumerate() {
-            for (c, &v) in row.iter().enumerate() {
-                w[int8_weight_index(WeightLayout::RowBlocks, r, c, 2, 9)] = v as u8;
-            }
-        }
+        let w = lay_out(WeightLayout::RowBlocks, rows.as_flattened(), 2, 9);
         // Column 0 of the block, then column 1, then the tail row.
         assert_eq!(
-            w.map(|b| b as i8),
+            w.iter().map(|&b| b as i8).collect::<Vec<_>>(),
             [1, -1, 127, 0, 3, 5, -2, 9, 2, 0, -127, 0, -4, 5, -3, 1, -6, 7]
         );
         let mut bias = [0u8; 36];
