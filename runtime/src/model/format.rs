@@ -215,7 +215,7 @@ pub const fn int8_weight_row(
 ) -> usize {
     match layout {
         WeightLayout::RowBlocks => row_block_row(i, inputs, outputs),
-        WeightLayout::PairedWords => paired_word_row(i, inputs, outputs),
+        WeightLayout::PairedWords => paired_word_position(i, inputs, outputs).0,
     }
 }
 
@@ -282,8 +282,4 @@ const fn paired_word_position(i: usize, inputs: usize, outputs: usize) -> (usize
         (2 * quads, word - 2 * quads * pairs_in)
     };
     (2 * p + byte % 2, 2 * j + byte / 2)
-}
-
-const fn paired_word_row(i: usize, inputs: usize, outputs: usize) -> usize {
-    paired_word_position(i, inputs, outputs).0
 }
