@@ -7,7 +7,7 @@ Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
   - no bad packets (pymavlink's BAD_DATA) and every packet is MAVLink 2;
   - every expected message type is present: HEARTBEAT, LOCAL_POSITION_NED,
     SET_POSITION_TARGET_LOCAL_NED, STATUSTEXT;
-  - fields within range (SPEC.md section 9): senders and ids, the mission computer's
+  - fields within range (docs/spec.md section 9): senders and ids, the mission computer's
     heartbeat type/autopilot, setpoint frame 1 and type_mask 3520, finite values inside
     the envelope, altitude 5000 m, timestamps from 2026-01-01 on and never going back;
   - setpoint rate >= 10 Hz to each vehicle (1 and 2), telemetry >= 10 Hz from each;

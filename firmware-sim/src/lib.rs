@@ -3,7 +3,7 @@
 //! Telemetry in, MAVLink 2 setpoints out, over a real transport, with the faults real links
 //! have. Layers, top-down:
 //!
-//! - [`wire`]: SPEC.md section 9 as code: ids, message builders that set every field, framing
+//! - [`wire`]: docs/spec.md section 9 as code: ids, message builders that set every field, framing
 //!   and a datagram decoder that never panics.
 //! - [`computer`]: the mission computer, a sans-IO state machine (`handle(frame, now)`,
 //!   `poll(now) -> frames`) around the runtime's encoder, a [`brain::Brain`] and setpoints.

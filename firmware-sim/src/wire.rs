@@ -1,4 +1,4 @@
-//! MAVLink on the wire: the ids and field values of SPEC.md section 9, message builders that
+//! MAVLink on the wire: the ids and field values of docs/spec.md section 9, message builders that
 //! set every field explicitly, MAVLink 2 framing, and a datagram decoder that never panics.
 //!
 //! A datagram is any byte string: one frame, several frames, garbage between frames, a cut

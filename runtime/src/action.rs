@@ -2,7 +2,7 @@
 //!
 //! The action is `(dpsi_recon, v_recon, dpsi_jammer, v_jammer)`, each in `[-1, 1]`, mapped
 //! linearly onto a heading change in `[-pi/4, pi/4]` and a speed in `[50, 200]` m/s
-//! (SPEC.md section 2). Values outside `[-1, 1]` are clamped and non-finite values read as
+//! (docs/spec.md section 2). Values outside `[-1, 1]` are clamped and non-finite values read as
 //! 0 (straight ahead at 125 m/s): an action is never trusted.
 
 use crate::geometry::Vec2;

@@ -1,6 +1,6 @@
 //! Plane geometry in kilometres: vectors, angles, and rays against circles and the map edge.
 //!
-//! Frame (SPEC.md): x east, y north, origin at the map's south-west corner; headings are
+//! Frame (docs/spec.md): x east, y north, origin at the map's south-west corner; headings are
 //! measured from +x counter-clockwise.
 
 use core::f32::consts::PI;

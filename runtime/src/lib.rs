@@ -7,7 +7,7 @@
 //! - [`geometry`]: 2-D vectors, angle wrapping, rays against circles and the map edge.
 //! - [`threat`]: radars and the SAM site, their nominal and effective radii, and
 //!   [`threat::Suppression`] by the jammer.
-//! - [`mission`]: the mission rules of `SPEC.md` sections 1, 3 and 4 as pure functions over a
+//! - [`mission`]: the mission rules of `docs/spec.md` sections 1, 3 and 4 as pure functions over a
 //!   [`mission::MissionState`]: exposure, track, dwell and the episode-end order.
 //! - [`observation`]: the one observation encoder ([`observation::encode`]), its layout,
 //!   bounds and [`observation::ENCODER_VERSION`].

@@ -1,4 +1,4 @@
-//! The mission rules (SPEC.md sections 1, 3 and 4) as pure functions over a [`MissionState`].
+//! The mission rules (docs/spec.md sections 1, 3 and 4) as pure functions over a [`MissionState`].
 //!
 //! The trainer's environment and the firmware mission computer both advance a
 //! `MissionState` through [`MissionState::after_move`], so exposure, track, dwell and the
@@ -54,7 +54,7 @@ impl Uav {
     }
 }
 
-/// How an episode ended (SPEC.md section 4). Only [`Outcome::Success`] completes the mission.
+/// How an episode ended (docs/spec.md section 4). Only [`Outcome::Success`] completes the mission.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Outcome {
     /// A UAV left the map.

@@ -2,7 +2,7 @@
 //!
 //! A threat has a centre and a nominal radius. While the jammer is within
 //! [`JAM_RANGE_KM`] of the centre the threat is *suppressed* and its effective radius is
-//! [`SUPPRESSED_FACTOR`] times the nominal one (SPEC.md section 3).
+//! [`SUPPRESSED_FACTOR`] times the nominal one (docs/spec.md section 3).
 
 use crate::geometry::Vec2;
 

@@ -1,4 +1,4 @@
-//! The mission environment: one episode of SPEC.md at a time, stepped by the policy.
+//! The mission environment: one episode of docs/spec.md at a time, stepped by the policy.
 //!
 //! Kinematics, exposure, track, dwell and the episode-end order come from
 //! [`runtime::mission`]; observations from [`runtime::encode`]; the reward from

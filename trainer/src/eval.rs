@@ -1,5 +1,5 @@
 //! Evaluation: fly N episodes (seeds `S .. S + N`) with a pilot, in parallel, and compute
-//! the metrics of SPEC.md section 7.
+//! the metrics of docs/spec.md section 7.
 
 use crate::env::Env;
 use crate::metrics::{EpisodeStats, Summary};

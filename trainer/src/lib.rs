@@ -1,6 +1,6 @@
 //! The host side of the mission planner: environment, training, evaluation, plots, export.
 //!
-//! - [`scenario`]: the named layouts and scenario files of SPEC.md, seeded episode draws.
+//! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
 //! - [`env`]: the mission environment (kinematics and rules from the `runtime` crate,
 //!   reward from [`reward`], termination kept apart from truncation).
 //! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).

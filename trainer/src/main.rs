@@ -22,7 +22,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Evaluate a policy with the paper's metrics (SPEC.md section 7).
+    /// Evaluate a policy with the paper's metrics (docs/spec.md section 7).
     Eval(EvalArgs),
     /// Draw one episode's trajectories like the paper's Fig. 7.
     Plot(PlotArgs),

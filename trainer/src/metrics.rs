@@ -1,4 +1,4 @@
-//! The paper's evaluation metrics (SPEC.md section 7) over a set of episodes.
+//! The paper's evaluation metrics (docs/spec.md section 7) over a set of episodes.
 //!
 //! - MCR: % of episodes ending in `success`.
 //! - RT: % of all steps (over all episodes) in which the recon was exposed.

@@ -1,6 +1,6 @@
 //! Shortest paths around circular no-fly discs to the reconnaissance ring.
 //!
-//! Used for the FL ratio metric (SPEC.md section 7: the shortest path from the start to the
+//! Used for the FL ratio metric (docs/spec.md section 7: the shortest path from the start to the
 //! ring that stays outside every nominal radar disc), for the solvability check of random
 //! layouts, and by the classical planner.
 //!

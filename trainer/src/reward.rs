@@ -1,4 +1,4 @@
-//! The reward of SPEC.md section 6 (paper section 3.3.2), with its constants in a TOML config.
+//! The reward of docs/spec.md section 6 (paper section 3.3.2), with its constants in a TOML config.
 //!
 //! Four terms, each clipped to `[-1, 1]`, weighted by `w1..w4`, plus a terminal bonus or
 //! penalty:

@@ -1,4 +1,4 @@
-//! Scenarios: the named layouts of SPEC.md section 1 (`paper-1` .. `paper-4`,
+//! Scenarios: the named layouts of docs/spec.md section 1 (`paper-1` .. `paper-4`,
 //! `random-N`) and scenario files (section 8), and drawing one episode's start from a seed.
 //!
 //! # Random layouts (`random-N`)
@@ -193,7 +193,7 @@ impl Scenario {
         Ok(out)
     }
 
-    /// Reads a scenario file (SPEC.md section 8).
+    /// Reads a scenario file (docs/spec.md section 8).
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
