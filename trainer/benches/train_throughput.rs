@@ -5,26 +5,28 @@
 //! Prints one line per configuration: steps/s over whole updates, and the split between
 //! rollout and update time.
 use std::time::Instant;
-use trainer::ppo::{RunSpec, TrainConfig, Trainer};
+use trainer::learn::{Algo, Config, Run, RunSpec};
 
 fn measure(label: &str, scenario: &str, actor: Vec<usize>, updates: u64) {
-    let mut config = TrainConfig::default();
+    let mut config = Config::default();
     config.ppo.actor_hidden = actor;
-    let mut t = Trainer::new(RunSpec {
+    let rollout = config.ppo.rollout_steps as u64;
+    let mut t = Run::new(RunSpec {
+        algo: Algo::Ppo,
         scenario: scenario.into(),
         seed: 0,
-        total_steps: (updates + 1) * config.ppo.rollout_steps as u64,
+        steps: (updates + 1) * rollout,
         config,
     })
     .expect("trainer");
     // Warm-up update (allocations, thread pool).
-    t.update_once().expect("update");
+    t.round().expect("update");
     let start = Instant::now();
     for _ in 0..updates {
-        t.update_once().expect("update");
+        t.round().expect("update");
     }
     let secs = start.elapsed().as_secs_f64();
-    let steps = updates as f64 * t.spec.config.ppo.rollout_steps as f64;
+    let steps = updates as f64 * rollout as f64;
     println!(
         "train_throughput/{label}: {:.0} env steps/s including updates ({updates} updates of 2048 steps, 10 epochs, minibatch 64, {} threads, {secs:.2} s)",
         steps / secs,

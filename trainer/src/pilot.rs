@@ -4,6 +4,7 @@
 //! learned policy reads only [`Env::observation`], exactly what the runtime will give it.
 
 use crate::env::Env;
+use crate::nn::{Forward, Mlp, Prepared};
 use runtime::action::DPSI_MAX;
 use runtime::geometry::wrap_angle;
 use runtime::{Action, Uav, Vec2};
@@ -43,4 +44,37 @@ pub fn speed_unit(speed_mps: f32) -> f32 {
     }
     .to_unit()
     .1
+}
+
+/// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`.
+#[derive(Clone, Debug)]
+pub struct MeanPilot {
+    actor: Prepared,
+    fwd: Forward,
+}
+
+impl MeanPilot {
+    /// A pilot for `actor` (observation in, 4 action means out).
+    pub fn new(actor: Mlp) -> MeanPilot {
+        MeanPilot {
+            actor: Prepared::new(&actor),
+            fwd: Forward::default(),
+        }
+    }
+
+    /// The clamped mean action for an observation.
+    pub fn act_on(&mut self, obs: &[f32]) -> Action {
+        let m = self.actor.run(obs, &mut self.fwd);
+        let mut a = [0.0; 4];
+        for (x, y) in a.iter_mut().zip(m) {
+            *x = *y;
+        }
+        Action(a).sanitized()
+    }
+}
+
+impl Pilot for MeanPilot {
+    fn act(&mut self, env: &Env) -> Action {
+        self.act_on(&env.observation().0)
+    }
 }

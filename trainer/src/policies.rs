@@ -48,7 +48,7 @@ pub fn resolve(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
             }
             let actor = snap.actor;
             Ok(Box::new(move || {
-                Box::new(crate::ppo::MeanPilot::new(actor.clone())) as Box<dyn Pilot>
+                Box::new(crate::pilot::MeanPilot::new(actor.clone())) as Box<dyn Pilot>
             }))
         }
         _ if arg.ends_with(".bin") => blob_factory(arg),

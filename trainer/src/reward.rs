@@ -92,6 +92,50 @@ impl Default for RewardConfig {
     }
 }
 
+/// A reward constant outside its range.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("config: `reward.{field}` = {value}: must be finite and in [{lo}, {hi}]")]
+pub struct RewardError {
+    /// The key.
+    pub field: &'static str,
+    /// The value given.
+    pub value: f32,
+    /// Smallest allowed.
+    pub lo: f32,
+    /// Largest allowed.
+    pub hi: f32,
+}
+
+impl RewardConfig {
+    /// Checks every constant: finite and in a range where the returns stay finite (a
+    /// weight of 1e38 would overflow an episode's sum to infinity and train on NaN).
+    pub fn validate(&self) -> Result<(), RewardError> {
+        for (field, value, lo, hi) in [
+            ("w1", self.w1, 0.0, 100.0),
+            ("w2", self.w2, 0.0, 100.0),
+            ("w3", self.w3, 0.0, 100.0),
+            ("w4", self.w4, 0.0, 100.0),
+            ("alpha", self.alpha, 0.0, 10.0),
+            ("c", self.c, 0.0, 10.0),
+            ("beta", self.beta, 0.0, 10.0),
+            ("safe_separation_km", self.safe_separation_km, 0.5, 50.0),
+            ("jammer_standoff_km", self.jammer_standoff_km, 0.0, 100.0),
+            ("success_bonus", self.success_bonus, 0.0, 10_000.0),
+            ("failure_penalty", self.failure_penalty, 0.0, 10_000.0),
+        ] {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
+                return Err(RewardError {
+                    field,
+                    value,
+                    lo,
+                    hi,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 fn clip1(x: f32) -> f32 {
     x.clamp(-1.0, 1.0)
 }
@@ -176,6 +220,26 @@ impl RewardConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn constants_out_of_range_are_refused_by_name() {
+        assert_eq!(RewardConfig::default().validate(), Ok(()));
+        let huge = RewardConfig {
+            w1: 1e38,
+            ..RewardConfig::default()
+        };
+        let e = huge.validate().unwrap_err();
+        assert_eq!(e.field, "w1");
+        assert_eq!(
+            e.to_string(),
+            "config: `reward.w1` = 100000000000000000000000000000000000000: must be finite and in [0, 100]"
+        );
+        let nan = RewardConfig {
+            beta: f32::NAN,
+            ..RewardConfig::default()
+        };
+        assert_eq!(nan.validate().unwrap_err().field, "beta");
+    }
     use runtime::mission::Uav;
     use runtime::threat::ThreatMap;
     use runtime::Vec2;

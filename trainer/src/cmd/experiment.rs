@@ -19,12 +19,12 @@ use rayon::prelude::*;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use trainer::baselines::{self, Algo, BaselineConfig};
 use trainer::eval::run_episode;
+use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
 use trainer::metrics::{EpisodeStats, Summary};
+use trainer::pilot::MeanPilot;
 use trainer::pilot::{Pilot, PilotFactory};
 use trainer::planner::Planner;
-use trainer::ppo::{MeanPilot, RunOptions, RunSpec, TrainConfig, Trainer};
 use trainer::report::{self, Curve, Row};
 use trainer::reward::RewardConfig;
 use trainer::scenario::Scenario;
@@ -66,10 +66,12 @@ pub struct ConvergenceArgs {
     /// Training scenarios (a name, a `.toml` file or a mixture).
     #[arg(long, default_value = "mix:random-1..4")]
     scenario: String,
-    /// PPO config (TOML `[ppo]` + `[reward]`); PPO's defaults when absent.
+    /// Config of the PPO runs (the one schema: `[run]`, `[ppo]`, `[reward]`, ...); the
+    /// defaults when absent.
     #[arg(long)]
     ppo_config: Option<PathBuf>,
-    /// Baselines config (TOML `[common]`, `[a2c]`, `[trpo]`, `[td3]`, `[reward]`).
+    /// Config of the A2C, TRPO and TD3 runs (the same schema; their own `[run]` schedule
+    /// when it differs from PPO's); the defaults when absent.
     #[arg(long)]
     baseline_config: Option<PathBuf>,
     /// Output directory.
@@ -129,34 +131,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     }
 }
 
-/// An algorithm of the comparison.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Learner {
-    Ppo,
-    Base(Algo),
-}
-
-impl Learner {
-    fn name(self) -> &'static str {
-        match self {
-            Learner::Ppo => "ppo",
-            Learner::Base(a) => a.name(),
-        }
-    }
-}
-
-fn parse_algos(s: &str) -> Result<Vec<Learner>> {
+fn parse_algos(s: &str) -> Result<Vec<Algo>> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let l = if part == "ppo" {
-            Learner::Ppo
-        } else {
-            Learner::Base(Algo::parse(part).map_err(|_| {
-                anyhow::anyhow!(
-                    "--algos: unknown algorithm `{part}` (expected ppo, a2c, trpo, td3)"
-                )
-            })?)
-        };
+        let l = Algo::parse(part).map_err(|_| {
+            anyhow::anyhow!("--algos: unknown algorithm `{part}` (expected ppo, a2c, trpo, td3)")
+        })?;
         ensure!(!out.contains(&l), "--algos: `{part}` given twice");
         out.push(l);
     }
@@ -205,23 +185,16 @@ fn bar_style() -> ProgressStyle {
 }
 
 /// The budgets of `--quick`: every run small enough for CI.
-fn quick_ppo(mut c: TrainConfig) -> TrainConfig {
+fn quick(mut c: Config) -> Config {
+    c.run.curve_every = 256;
+    c.run.eval_every = 1024;
+    c.run.eval_episodes = 3;
+    c.run.checkpoint_every = 1024;
     let p = &mut c.ppo;
     p.num_envs = 2;
     p.rollout_steps = 512;
     p.minibatch = 128;
     p.epochs = 2;
-    p.eval_every = 2;
-    p.eval_episodes = 3;
-    p.checkpoint_every = 2;
-    c
-}
-
-fn quick_baselines(mut c: BaselineConfig) -> BaselineConfig {
-    c.common.curve_every = 256;
-    c.common.eval_every = 1024;
-    c.common.eval_episodes = 3;
-    c.common.checkpoint_every = 1024;
     c.a2c.num_envs = 2;
     c.trpo.num_envs = 2;
     c.trpo.rollout_steps = 512;
@@ -233,7 +206,7 @@ fn quick_baselines(mut c: BaselineConfig) -> BaselineConfig {
     c
 }
 
-/// Reads a curve.csv (PPO's or a baseline's): the `steps` and `mean_return` columns.
+/// Reads a curve.csv: the `steps` and `mean_return` columns.
 fn read_curve(path: &Path) -> Result<Vec<(u64, f64)>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -263,7 +236,7 @@ fn read_curve(path: &Path) -> Result<Vec<(u64, f64)>> {
 
 /// One finished training run.
 struct RunResult {
-    algo: Learner,
+    algo: Algo,
     seed: u64,
     steps: u64,
     wall_s: f64,
@@ -287,24 +260,19 @@ fn marker_text(scenario: &str, steps: u64, seed: u64, config: &str) -> String {
     format!("scenario={scenario}\nsteps={steps}\nseed={seed}\nconfig={h:016x}\n")
 }
 
-#[allow(clippy::too_many_arguments)]
 fn train_one(
-    algo: Learner,
+    algo: Algo,
     seed: u64,
     a: &ConvergenceArgs,
-    ppo_cfg: &TrainConfig,
-    base_cfg: &BaselineConfig,
+    cfg: &Config,
     dir: &Path,
     bar: &ProgressBar,
 ) -> Result<RunResult> {
     let budget = match algo {
-        Learner::Base(Algo::Td3) => a.td3_steps.unwrap_or(a.steps),
+        Algo::Td3 => a.td3_steps.unwrap_or(a.steps),
         _ => a.steps,
     };
-    let config_text = match algo {
-        Learner::Ppo => ppo_cfg.to_toml(),
-        Learner::Base(_) => toml::to_string(base_cfg).unwrap_or_default(),
-    };
+    let config_text = cfg.to_toml();
     let marker = marker_text(&a.scenario, budget, seed, &config_text);
     if a.reuse {
         if let Ok(text) = std::fs::read_to_string(done_marker(dir)) {
@@ -335,61 +303,42 @@ fn train_one(
         }
     }
     let t0 = Instant::now();
-    let (steps, best_mcr, best_at, curve) = match algo {
-        Learner::Ppo => {
-            let mut t = Trainer::new(RunSpec {
-                scenario: a.scenario.clone(),
-                seed,
-                total_steps: budget,
-                config: ppo_cfg.clone(),
-            })?;
-            bar.set_length(t.total_updates() * ppo_cfg.ppo.rollout_steps as u64);
-            let clock = move || t0.elapsed().as_secs_f64();
-            let mut on_update = |p: trainer::ppo::train::Progress| {
-                bar.set_position(p.row.steps);
-                bar.set_message(format!(
-                    "ret {:.1} train MCR {:.0}%",
-                    p.row.mean_return, p.row.mcr_window
-                ));
-            };
-            t.run(
-                dir,
-                RunOptions {
-                    clock: Some(&clock),
-                    on_update: Some(&mut on_update),
-                    stop_after: None,
-                },
-            )?;
-            let curve = t
-                .curve
-                .iter()
-                .map(|r| (r.steps, r.mean_return as f64))
-                .collect();
-            (
-                t.steps,
-                t.best.map(|b| b.mcr),
-                t.best.map(|b| b.update * ppo_cfg.ppo.rollout_steps as u64),
-                curve,
-            )
-        }
-        Learner::Base(algo) => {
-            let spec = baselines::Spec {
-                algo,
-                scenarios: a.scenario.clone(),
-                steps: budget,
-                seed,
-                config: base_cfg.clone(),
-            };
-            let r = baselines::train(&spec, dir, bar)?;
-            let curve = r.curve.iter().map(|p| (p.steps, p.mean_return)).collect();
-            (
-                r.steps,
-                r.best.map(|b| b.mcr),
-                r.best.map(|b| b.steps),
-                curve,
-            )
+    let mut run = Run::new(RunSpec {
+        algo,
+        scenario: a.scenario.clone(),
+        seed,
+        steps: budget,
+        config: cfg.clone(),
+    })?;
+    bar.set_length(budget);
+    let clock = move || t0.elapsed().as_secs_f64();
+    let mut on_round = |s: Status| {
+        bar.set_position(s.steps);
+        if let Some(row) = s.row {
+            bar.set_message(format!(
+                "ret {:.1} train MCR {:.0}%",
+                row.mean_return, row.mcr_window
+            ));
         }
     };
+    run.run(
+        dir,
+        RunOptions {
+            clock: Some(&clock),
+            on_round: Some(&mut on_round),
+            stop_after: None,
+        },
+    )?;
+    let curve = run
+        .curve()
+        .iter()
+        .map(|r| (r.steps, r.mean_return as f64))
+        .collect();
+    let (steps, best_mcr, best_at) = (
+        run.steps(),
+        run.best().map(|b| b.mcr),
+        run.best().map(|b| b.steps),
+    );
     let wall_s = t0.elapsed().as_secs_f64();
     bar.finish_with_message(format!("done in {wall_s:.0} s"));
     let mut text = marker;
@@ -432,24 +381,14 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
     ensure!(a.steps >= 1, "--steps must be at least 1");
     let scenarios = Scenario::resolve_set(&a.scenario)?;
     ensure!(!scenarios.is_empty(), "--scenario gave no scenarios");
-    let mut ppo_cfg = match &a.ppo_config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            TrainConfig::from_toml_str(&text).with_context(|| format!("config {}", p.display()))?
-        }
-        None => TrainConfig::default(),
+    let read = |p: &Option<PathBuf>| -> Result<Config> {
+        let c = match p {
+            Some(p) => Config::from_file(p)?,
+            None => Config::default(),
+        };
+        Ok(if a.quick { quick(c) } else { c })
     };
-    let mut base_cfg = match &a.baseline_config {
-        Some(p) => BaselineConfig::from_file(p)?,
-        None => BaselineConfig::default(),
-    };
-    if a.quick {
-        ppo_cfg = quick_ppo(ppo_cfg);
-        base_cfg = quick_baselines(base_cfg);
-    }
-    ppo_cfg.validate()?;
-    base_cfg.validate()?;
+    let (ppo_cfg, base_cfg) = (read(&a.ppo_config)?, read(&a.baseline_config)?);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let show = !a.quiet && std::io::stderr().is_terminal();
     let multi = MultiProgress::new();
@@ -457,13 +396,8 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
         multi.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     // Longest runs first so that the two cores finish together.
-    let mut jobs: Vec<(Learner, u64)> = Vec::new();
-    let order = [
-        Learner::Base(Algo::Td3),
-        Learner::Ppo,
-        Learner::Base(Algo::Trpo),
-        Learner::Base(Algo::A2c),
-    ];
+    let mut jobs: Vec<(Algo, u64)> = Vec::new();
+    let order = [Algo::Td3, Algo::Ppo, Algo::Trpo, Algo::A2c];
     for l in order.iter().filter(|l| algos.contains(l)) {
         for s in 0..a.seeds {
             jobs.push((*l, a.seed + s));
@@ -488,8 +422,8 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
         .with_max_len(1)
         .map(|((l, s), bar)| {
             let dir = a.out.join("runs").join(l.name()).join(format!("seed{s}"));
-            train_one(*l, *s, &a, &ppo_cfg, &base_cfg, &dir, bar)
-                .with_context(|| format!("{} seed {s}", l.name()))
+            let cfg = if *l == Algo::Ppo { &ppo_cfg } else { &base_cfg };
+            train_one(*l, *s, &a, cfg, &dir, bar).with_context(|| format!("{} seed {s}", l.name()))
         })
         .collect();
     let wall = t0.elapsed().as_secs_f64();
@@ -534,7 +468,7 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
     }
     write(&a.out.join("runs.csv"), csv.as_bytes())?;
     let td3_note = match a.td3_steps {
-        Some(t) if t != a.steps && algos.contains(&Learner::Base(Algo::Td3)) => {
+        Some(t) if t != a.steps && algos.contains(&Algo::Td3) => {
             format!(" (TD3: {t})")
         }
         _ => String::new(),
@@ -592,7 +526,7 @@ fn check_png(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn check_convergence_outputs(out: &Path, algos: &[Learner], seed0: u64, seeds: u64) -> Result<()> {
+fn check_convergence_outputs(out: &Path, algos: &[Algo], seed0: u64, seeds: u64) -> Result<()> {
     let text = std::fs::read_to_string(out.join("curves.csv"))?;
     let mut lines = text.lines();
     ensure!(
@@ -643,7 +577,7 @@ fn load_snapshot(path: &Path) -> Result<trainer::checkpoint::PolicySnapshot> {
     Ok(snap)
 }
 
-fn load_entries(runs: &Path, algos: &[Learner], extra: &[String]) -> Result<Vec<Entry>> {
+fn load_entries(runs: &Path, algos: &[Algo], extra: &[String]) -> Result<Vec<Entry>> {
     let mut out = Vec::new();
     for l in algos {
         let dir = runs.join("runs").join(l.name());
@@ -926,10 +860,7 @@ mod tests {
 
     #[test]
     fn algos_and_radars_parse_and_bad_input_is_an_error() {
-        assert_eq!(
-            parse_algos("ppo,td3").unwrap(),
-            vec![Learner::Ppo, Learner::Base(Algo::Td3)]
-        );
+        assert_eq!(parse_algos("ppo,td3").unwrap(), vec![Algo::Ppo, Algo::Td3]);
         assert!(parse_algos("ppo,ppo").is_err());
         assert!(parse_algos("sac").is_err());
         assert!(parse_algos("").is_err());

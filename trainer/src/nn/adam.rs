@@ -2,7 +2,7 @@
 //! `torch.optim.Adam` computes it.
 
 /// Adam moments and step count. The learning rate is passed per step (it is annealed).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Adam {
     /// First-moment decay.
     pub beta1: f32,

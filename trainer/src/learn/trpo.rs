@@ -11,17 +11,20 @@
 //!    `max_kl` and whose surrogate improves; none accepted leaves the policy unchanged;
 //! 4. the critic by Adam on the squared error to the GAE returns.
 
-use super::a2c::{check_hidden, check_nonneg, check_pos, check_unit, pg_grads};
-use super::common::{invalid, snapshot, BaselineError, OnPolicyLearner};
-use super::gaussian::{
-    self, flat, grad_slices, grads_flat, grads_from_flat, jvp, new_actor, new_critic, param_slices,
-    set_flat, slice_lens,
+use super::config::{
+    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
+    ConfigError,
 };
-use super::rollout::{normalize, stream_rng, Batch, RolloutCfg};
-use super::state::{check_adam, check_net};
-use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
+use super::gaussian::{
+    self, flat, grad_slices, grads_flat, grads_from_flat, jvp, param_slices, pg_grads, set_flat,
+    slice_lens, ActorCritic,
+};
+use super::learner::{Learner, Progress, Round, ShapeError, Stats};
+use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
+use super::Config;
+use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
-use crate::ppo::rollout::RngState;
+use crate::scenario::ScenarioError;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
@@ -97,10 +100,8 @@ impl Default for TrpoConfig {
 
 impl TrpoConfig {
     /// Checks every value's range.
-    pub fn validate(&self) -> Result<(), BaselineError> {
-        if self.num_envs == 0 || self.num_envs > 1024 {
-            return Err(invalid("trpo.num_envs", self.num_envs, "must be 1..=1024"));
-        }
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("trpo.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
         if self.rollout_steps == 0
             || self.rollout_steps % self.num_envs != 0
             || self.rollout_steps > 1 << 22
@@ -114,9 +115,7 @@ impl TrpoConfig {
         check_unit("trpo.gamma", self.gamma)?;
         check_unit("trpo.gae_lambda", self.gae_lambda)?;
         check_pos("trpo.max_kl", self.max_kl)?;
-        if self.cg_iters == 0 || self.cg_iters > 1000 {
-            return Err(invalid("trpo.cg_iters", self.cg_iters, "must be 1..=1000"));
-        }
+        check_range("trpo.cg_iters", self.cg_iters, 1, 1000, "must be 1..=1000")?;
         if !(self.cg_tol.is_finite() && self.cg_tol >= 0.0) {
             return Err(invalid(
                 "trpo.cg_tol",
@@ -125,13 +124,13 @@ impl TrpoConfig {
             ));
         }
         check_nonneg("trpo.cg_damping", self.cg_damping)?;
-        if self.line_search_steps == 0 || self.line_search_steps > 100 {
-            return Err(invalid(
-                "trpo.line_search_steps",
-                self.line_search_steps,
-                "must be 1..=100",
-            ));
-        }
+        check_range(
+            "trpo.line_search_steps",
+            self.line_search_steps,
+            1,
+            100,
+            "must be 1..=100",
+        )?;
         if !(self.line_search_shrink > 0.0 && self.line_search_shrink < 1.0) {
             return Err(invalid(
                 "trpo.line_search_shrink",
@@ -140,29 +139,23 @@ impl TrpoConfig {
             ));
         }
         check_pos("trpo.vf_lr", self.vf_lr)?;
-        if self.vf_epochs > 1000 {
-            return Err(invalid(
-                "trpo.vf_epochs",
-                self.vf_epochs,
-                "must be 0..=1000",
-            ));
-        }
-        if self.vf_minibatch == 0 || self.vf_minibatch > self.rollout_steps {
-            return Err(invalid(
-                "trpo.vf_minibatch",
-                self.vf_minibatch,
-                "must be 1..=rollout_steps",
-            ));
-        }
+        check_range(
+            "trpo.vf_epochs",
+            self.vf_epochs,
+            0,
+            1000,
+            "must be 0..=1000",
+        )?;
+        check_range(
+            "trpo.vf_minibatch",
+            self.vf_minibatch,
+            1,
+            self.rollout_steps,
+            "must be 1..=rollout_steps",
+        )?;
         check_hidden("trpo.actor_hidden", &self.actor_hidden)?;
         check_hidden("trpo.critic_hidden", &self.critic_hidden)?;
-        if !(self.log_std_init.is_finite() && (-5.0..=2.0).contains(&self.log_std_init)) {
-            return Err(invalid(
-                "trpo.log_std_init",
-                self.log_std_init,
-                "must be in [-5, 2]",
-            ));
-        }
+        check_log_std("trpo.log_std_init", self.log_std_init)?;
         check_pos("trpo.reward_scale", self.reward_scale)
     }
 }
@@ -327,58 +320,38 @@ pub struct StepInfo {
     pub expected: f64,
 }
 
-/// The TRPO learner state.
+/// The TRPO learner: the actor-critic, the critic's Adam, the learner's generator (critic
+/// minibatches); scratch not saved.
+#[derive(Serialize, Deserialize)]
 pub struct Trpo {
-    /// Actor.
-    pub actor: Mlp,
-    /// Log standard deviations.
-    pub log_std: Vec<f32>,
-    /// Critic.
-    pub critic: Mlp,
+    /// Networks.
+    pub ac: ActorCritic,
     vf_opt: Adam,
     rng: ChaCha8Rng,
+    #[serde(skip)]
     tape: Tape,
+    #[serde(skip)]
+    batch: Batch,
 }
 
 impl Trpo {
-    /// Fresh networks from the run's network stream.
+    /// Fresh networks from the learner's stream of `seed`, which then shuffles the critic's
+    /// minibatches.
     pub fn new(cfg: &TrpoConfig, seed: u64) -> Trpo {
-        let mut rng = stream_rng(seed, super::NET_STREAM);
-        let actor = new_actor(&cfg.actor_hidden, &mut rng);
-        let critic = new_critic(OBS_DIM, &cfg.critic_hidden, &mut rng);
-        Trpo {
-            vf_opt: Adam::new(&slice_lens(&critic), 0.9, 0.999, 1e-5),
-            actor,
-            critic,
-            log_std: vec![cfg.log_std_init; ACTION_DIM],
-            rng: stream_rng(seed, super::LEARN_STREAM),
-            tape: Tape::default(),
-        }
-    }
-
-    /// Reads TRPO's part of a training state ([`super::state`]): the critic, its Adam and
-    /// the learner generator.
-    pub(crate) fn load(d: &mut Dec, policy: PolicySnapshot, cfg: &TrpoConfig) -> R<Trpo> {
-        let critic = d.mlp("critic")?;
-        let vf_opt = d.adam("critic adam")?;
-        let rng = d.rng("learner rng")?.restore();
-        check_net(
-            "actor",
-            &policy.actor,
-            OBS_DIM,
+        let mut rng = stream_rng(seed, LEARNER_STREAM);
+        let ac = ActorCritic::new(
             &cfg.actor_hidden,
-            ACTION_DIM,
-        )?;
-        check_net("critic", &critic, OBS_DIM, &cfg.critic_hidden, 1)?;
-        check_adam("trpo critic", &vf_opt, &slice_lens(&critic))?;
-        Ok(Trpo {
-            actor: policy.actor,
-            log_std: policy.log_std,
-            critic,
-            vf_opt,
+            &cfg.critic_hidden,
+            cfg.log_std_init,
+            &mut rng,
+        );
+        Trpo {
+            vf_opt: Adam::new(&slice_lens(&ac.critic), 0.9, 0.999, 1e-5),
+            ac,
             rng,
             tape: Tape::default(),
-        })
+            batch: Batch::default(),
+        }
     }
 
     /// The natural-gradient policy step with the KL line search on a batch.
@@ -391,19 +364,19 @@ impl Trpo {
         adv: &[f32],
     ) -> StepInfo {
         let n = adv.len();
-        forward_batch(&self.actor, obs, n, &mut self.tape);
+        forward_batch(&self.ac.actor, obs, n, &mut self.tape);
         let old_means = self.tape.output().to_vec();
-        let old_ls = self.log_std.clone();
+        let old_ls = self.ac.log_std.clone();
         // Gradient of -L at the old policy (ratio = 1): pg_grads of -mean(adv * logp).
         let mut dls = vec![0.0f32; ACTION_DIM];
         let dout = pg_grads(&old_means, act, &old_ls, adv, &mut dls);
-        let mut ga = Grads::zeros_like(&self.actor);
-        backward_batch(&self.actor, &mut self.tape, &dout, &mut ga);
+        let mut ga = Grads::zeros_like(&self.ac.actor);
+        backward_batch(&self.ac.actor, &mut self.tape, &dout, &mut ga);
         let mut g: Vec<f64> = grads_flat(&ga).into_iter().map(|x| -(x as f64)).collect();
         g.extend(dls.iter().map(|x| -(*x as f64)));
-        let theta_old = flat(&self.actor);
+        let theta_old = flat(&self.ac.actor);
         let step = {
-            let mut fisher = Fisher::new(&self.actor, &old_ls, obs, n, cfg.cg_damping);
+            let mut fisher = Fisher::new(&self.ac.actor, &old_ls, obs, n, cfg.cg_damping);
             let x = conjugate_gradient(|v| fisher.product(v), &g, cfg.cg_iters, cfg.cg_tol);
             let fx = fisher.product(&x);
             let shs = dot64(&x, &fx);
@@ -419,7 +392,7 @@ impl Trpo {
         let expected = dot64(&g, &step);
         let np = theta_old.len();
         let sur_old = adv.iter().map(|a| *a as f64).sum::<f64>() / n as f64;
-        let mut cand = self.actor.clone();
+        let mut cand = self.ac.actor.clone();
         let mut tape = Tape::default();
         let accepted = line_search(
             cfg.max_kl as f64,
@@ -454,8 +427,8 @@ impl Trpo {
                 .zip(&step)
                 .map(|(t, s)| t + (a.frac * s) as f32)
                 .collect();
-            set_flat(&mut self.actor, &th);
-            for (l, s) in self.log_std.iter_mut().zip(&step[np..]) {
+            set_flat(&mut self.ac.actor, &th);
+            for (l, s) in self.ac.log_std.iter_mut().zip(&step[np..]) {
                 *l += (a.frac * s) as f32;
             }
         }
@@ -467,7 +440,7 @@ impl Trpo {
         let n = ret.len();
         let mut idx: Vec<usize> = (0..n).collect();
         let mut mb_obs = Vec::with_capacity(cfg.vf_minibatch * OBS_DIM);
-        let mut g = Grads::zeros_like(&self.critic);
+        let mut g = Grads::zeros_like(&self.ac.critic);
         for _ in 0..cfg.vf_epochs {
             idx.shuffle(&mut self.rng);
             for chunk in idx.chunks(cfg.vf_minibatch) {
@@ -476,7 +449,7 @@ impl Trpo {
                     mb_obs.extend_from_slice(&obs[i * OBS_DIM..(i + 1) * OBS_DIM]);
                 }
                 let m = chunk.len();
-                forward_batch(&self.critic, &mb_obs, m, &mut self.tape);
+                forward_batch(&self.ac.critic, &mb_obs, m, &mut self.tape);
                 let dv: Vec<f32> = self
                     .tape
                     .output()
@@ -485,53 +458,69 @@ impl Trpo {
                     .map(|(v, &i)| 2.0 * (v - ret[i]) / m as f32)
                     .collect();
                 g.clear();
-                backward_batch(&self.critic, &mut self.tape, &dv, &mut g);
-                let mut params = param_slices(&mut self.critic);
+                backward_batch(&self.ac.critic, &mut self.tape, &dv, &mut g);
+                let mut params = param_slices(&mut self.ac.critic);
                 self.vf_opt.step(&mut params, &grad_slices(&g), cfg.vf_lr);
             }
         }
     }
-
-    /// The current policy.
-    pub fn snapshot(&self) -> PolicySnapshot {
-        snapshot(&self.actor, &self.log_std)
-    }
 }
 
-impl OnPolicyLearner for Trpo {
-    const ALGO: &'static str = "trpo";
-    type Config = TrpoConfig;
-
-    fn rollout_cfg(cfg: &TrpoConfig) -> RolloutCfg {
-        RolloutCfg {
-            steps: cfg.rollout_steps / cfg.num_envs,
-            gamma: cfg.gamma,
-            lambda: cfg.gae_lambda,
-            reward_scale: cfg.reward_scale,
-        }
-    }
-
-    fn nets(&self) -> (&Mlp, &[f32], &Mlp) {
-        (&self.actor, &self.log_std, &self.critic)
-    }
-
-    fn learn(&mut self, cfg: &TrpoConfig, b: &mut Batch) {
+impl Learner for Trpo {
+    fn round(
+        &mut self,
+        slots: &mut [Slot],
+        cfg: &Config,
+        at: Progress,
+    ) -> Result<Round, ScenarioError> {
+        let c = &cfg.trpo;
+        let rc = RolloutCfg {
+            steps: c.rollout_steps / c.num_envs,
+            gamma: c.gamma,
+            lambda: c.gae_lambda,
+            reward_scale: c.reward_scale,
+        };
+        let mut b = std::mem::take(&mut self.batch);
+        collect(slots, &self.ac, &rc, &cfg.run, at.fraction(), &mut b)?;
         let mut adv = std::mem::take(&mut b.adv);
-        if cfg.norm_adv {
+        if c.norm_adv {
             normalize(&mut adv);
         }
-        self.policy_step(cfg, &b.obs, &b.act, &b.logp, &adv);
-        self.value_step(cfg, &b.obs, &b.ret);
+        let step = self.policy_step(c, &b.obs, &b.act, &b.logp, &adv);
+        self.value_step(c, &b.obs, &b.ret);
+        let round = Round {
+            steps: b.len() as u64,
+            finished: std::mem::take(&mut b.finished),
+            stats: Stats {
+                approx_kl: step.accepted.map(|a| a.kl as f32),
+                lr: Some(c.vf_lr),
+                ..Stats::default()
+            },
+        };
+        b.adv = adv;
+        self.batch = b;
+        Ok(round)
     }
 
-    fn snapshot(&self) -> PolicySnapshot {
-        Trpo::snapshot(self)
+    fn policy(&self, _: &Config) -> PolicySnapshot {
+        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
     }
 
-    fn save(&self, e: &mut Enc) {
-        e.mlp(&self.critic);
-        e.adam(&self.vf_opt);
-        e.rng(&RngState::of(&self.rng));
+    fn finite(&self) -> bool {
+        self.ac.finite()
+    }
+
+    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
+        let c = &cfg.trpo;
+        ShapeError::net(
+            "actor",
+            &self.ac.actor,
+            OBS_DIM,
+            &c.actor_hidden,
+            ACTION_DIM,
+        )?;
+        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &c.critic_hidden, 1)?;
+        ShapeError::adam("trpo critic", &self.vf_opt, &slice_lens(&self.ac.critic))
     }
 }
 
@@ -593,33 +582,33 @@ mod tests {
         let n = 16;
         let (obs, _, _) = batch(n, 6);
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let dim = gaussian::param_count(&l.actor) + ACTION_DIM;
+        let dim = gaussian::param_count(&l.ac.actor) + ACTION_DIM;
         let v: Vec<f64> = (0..dim).map(|_| rng.gen_range(-1.0..1.0)).collect();
-        let mut f = Fisher::new(&l.actor, &l.log_std, &obs, n, 0.0);
+        let mut f = Fisher::new(&l.ac.actor, &l.ac.log_std, &obs, n, 0.0);
         let vfv = dot64(&v, &f.product(&v));
         let eps = 1e-2;
-        let mut cand = l.actor.clone();
-        let th: Vec<f32> = flat(&l.actor)
+        let mut cand = l.ac.actor.clone();
+        let th: Vec<f32> = flat(&l.ac.actor)
             .iter()
             .zip(&v)
             .map(|(t, d)| t + (eps * d) as f32)
             .collect();
         set_flat(&mut cand, &th);
-        let ls: Vec<f32> = l
-            .log_std
-            .iter()
-            .zip(&v[dim - ACTION_DIM..])
-            .map(|(t, d)| t + (eps * d) as f32)
-            .collect();
+        let ls: Vec<f32> =
+            l.ac.log_std
+                .iter()
+                .zip(&v[dim - ACTION_DIM..])
+                .map(|(t, d)| t + (eps * d) as f32)
+                .collect();
         let mut tape = Tape::default();
-        forward_batch(&l.actor, &obs, n, &mut tape);
+        forward_batch(&l.ac.actor, &obs, n, &mut tape);
         let old = tape.output().to_vec();
         let zeros = vec![0.0; n];
         let (kl, _) = kl_and_surrogate(
             &cand,
             &ls,
             &old,
-            &l.log_std,
+            &l.ac.log_std,
             (&obs, &old, &zeros, &zeros),
             &mut tape,
         );
@@ -655,9 +644,9 @@ mod tests {
         normalize(&mut adv);
         for round in 0..5 {
             let mut tape = Tape::default();
-            forward_batch(&l.actor, &obs, n, &mut tape);
+            forward_batch(&l.ac.actor, &obs, n, &mut tape);
             let old_means = tape.output().to_vec();
-            let old_ls = l.log_std.clone();
+            let old_ls = l.ac.log_std.clone();
             let logp: Vec<f32> = (0..n)
                 .map(|b| {
                     let r = b * ACTION_DIM..(b + 1) * ACTION_DIM;
@@ -668,8 +657,8 @@ mod tests {
             let a = info.accepted.expect("a step on a fresh policy is accepted");
             // Measured independently of the line search's own numbers.
             let (kl, sur) = kl_and_surrogate(
-                &l.actor,
-                &l.log_std,
+                &l.ac.actor,
+                &l.ac.log_std,
                 &old_means,
                 &old_ls,
                 (&obs, &act, &logp, &adv),

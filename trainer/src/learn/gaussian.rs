@@ -1,19 +1,144 @@
-//! What the baselines share on top of [`crate::nn`]: the diagonal-Gaussian policy math,
-//! flat parameter views of an [`Mlp`], and two kernels the `nn` module does not offer: a
-//! forward-mode Jacobian-vector product (TRPO's Fisher-vector product) and the gradient of
-//! a network's output with respect to its *input* (TD3's actor update through the critic).
-//! Both are built on the public [`Tape`] activations and checked against finite
-//! differences below.
+//! The Gaussian actor-critic every learner builds on, and the policy math around it.
+//!
+//! - [`ActorCritic`]: separate actor and critic MLPs and a state-independent log-std, with
+//!   the one initialisation ([`new_actor`], [`new_critic`]: orthogonal, head gains 0.01 and 1).
+//!   The actor outputs the mean of a diagonal Gaussian over the 4 unit actions; samples are
+//!   clipped to `[-1, 1]` only at the environment (log-probabilities are those of the
+//!   unclipped sample).
+//! - The diagonal-Gaussian density, entropy, KL and the policy-gradient output gradient
+//!   ([`pg_grads`]).
+//! - Flat parameter views of an [`Mlp`] for Adam and TRPO, the one gradient-norm clip
+//!   ([`clip_grad_norm`]), and two kernels `nn` does not offer: a forward-mode
+//!   Jacobian-vector product (TRPO's Fisher-vector product) and the gradient of a network's
+//!   output with respect to its *input* (TD3's actor update through the critic), both built
+//!   on the public [`Tape`] activations and checked against finite differences below.
 
 use crate::nn::batch::dot;
-use crate::nn::init::{orthogonal_mlp, InitGains};
-use crate::nn::{Grads, Mlp, Tape};
+use crate::nn::init::{normal, orthogonal_mlp, InitGains};
+use crate::nn::{Forward, Grads, Mlp, Prepared, Tape};
 use rand::Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
+use serde::{Deserialize, Serialize};
 
 /// `0.5 * ln(2 pi)`.
-pub use crate::ppo::policy::HALF_LN_2PI;
+pub const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// Actor, critic and log-std.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ActorCritic {
+    /// Observation -> action mean (pre-clip).
+    pub actor: Mlp,
+    /// Observation -> value.
+    pub critic: Mlp,
+    /// Log standard deviation per action component.
+    pub log_std: Vec<f32>,
+}
+
+impl ActorCritic {
+    /// [`new_actor`] then [`new_critic`] from `rng`, every log-std at `log_std_init`.
+    pub fn new<R: Rng + ?Sized>(
+        actor_hidden: &[usize],
+        critic_hidden: &[usize],
+        log_std_init: f32,
+        rng: &mut R,
+    ) -> ActorCritic {
+        let actor = new_actor(actor_hidden, rng);
+        let critic = new_critic(OBS_DIM, critic_hidden, rng);
+        ActorCritic {
+            actor,
+            critic,
+            log_std: vec![log_std_init; ACTION_DIM],
+        }
+    }
+
+    /// Whether every parameter is finite.
+    pub fn finite(&self) -> bool {
+        finite(&self.actor) && finite(&self.critic) && self.log_std.iter().all(|v| v.is_finite())
+    }
+
+    /// Total number of trainable parameters.
+    pub fn param_count(&self) -> usize {
+        param_count(&self.actor) + param_count(&self.critic) + self.log_std.len()
+    }
+}
+
+/// Log-density of `a` under `N(mean, exp(log_std)^2)` (diagonal).
+pub fn log_prob(mean: &[f32], log_std: &[f32], a: &[f32]) -> f32 {
+    mean.iter()
+        .zip(log_std)
+        .zip(a)
+        .map(|((m, ls), a)| {
+            let z = (a - m) * (-ls).exp();
+            -0.5 * z * z - ls - HALF_LN_2PI
+        })
+        .sum()
+}
+
+/// Entropy of the diagonal Gaussian.
+pub fn entropy(log_std: &[f32]) -> f32 {
+    log_std.iter().map(|ls| ls + 0.5 + HALF_LN_2PI).sum()
+}
+
+/// One rollout decision: the sampled (unclipped) action, its log-probability and the value.
+#[derive(Clone, Copy, Debug)]
+pub struct Decision {
+    /// Unclipped Gaussian sample.
+    pub action: [f32; ACTION_DIM],
+    /// Its log-probability under the current policy.
+    pub log_prob: f32,
+    /// Critic value of the observation.
+    pub value: f32,
+}
+
+/// The actor-critic prepared for fast single-sample inference (once per rollout).
+#[derive(Clone, Debug, Default)]
+pub struct Inference {
+    actor: Prepared,
+    critic: Prepared,
+    log_std: Vec<f32>,
+}
+
+impl Inference {
+    /// Prepares `ac`.
+    pub fn new(ac: &ActorCritic) -> Inference {
+        Inference {
+            actor: Prepared::new(&ac.actor),
+            critic: Prepared::new(&ac.critic),
+            log_std: ac.log_std.clone(),
+        }
+    }
+}
+
+/// Reusable scratch for rollout inference.
+#[derive(Clone, Debug, Default)]
+pub struct Sampler {
+    fwd: Forward,
+}
+
+impl Sampler {
+    /// Samples an action for `obs` with noise from `rng`.
+    pub fn decide<R: Rng + ?Sized>(&mut self, p: &Inference, obs: &[f32], rng: &mut R) -> Decision {
+        let mut mean = [0.0; ACTION_DIM];
+        mean.copy_from_slice(p.actor.run(obs, &mut self.fwd));
+        let mut action = [0.0; ACTION_DIM];
+        for ((a, m), ls) in action.iter_mut().zip(&mean).zip(&p.log_std) {
+            *a = m + ls.exp() * normal(rng);
+        }
+        let log_prob = log_prob(&mean, &p.log_std, &action);
+        let value = self.value(p, obs);
+        Decision {
+            action,
+            log_prob,
+            value,
+        }
+    }
+
+    /// The critic's value of `obs`.
+    pub fn value(&mut self, p: &Inference, obs: &[f32]) -> f32 {
+        p.critic.run(obs, &mut self.fwd)[0]
+    }
+}
 
 /// Layer widths `inputs, hidden.., outputs`.
 pub fn sizes(inputs: usize, hidden: &[usize], outputs: usize) -> Vec<usize> {
@@ -47,9 +172,6 @@ pub fn new_critic<R: Rng + ?Sized>(inputs: usize, hidden: &[usize], rng: &mut R)
     )
 }
 
-// The Gaussian density and entropy are PPO's: one definition for every learner.
-pub use crate::ppo::policy::{entropy, log_prob};
-
 /// `KL(N(m0, s0) || N(m1, s1))` for one state, diagonal, `s` as log standard deviations.
 pub fn kl(m0: &[f32], ls0: &[f32], m1: &[f32], ls1: &[f32]) -> f64 {
     let mut k = 0.0f64;
@@ -59,6 +181,38 @@ pub fn kl(m0: &[f32], ls0: &[f32], m1: &[f32], ls1: &[f32]) -> f64 {
         k += s1 - s0 + ((2.0 * s0).exp() + d * d) / (2.0 * (2.0 * s1).exp()) - 0.5;
     }
     k
+}
+
+/// Whether every parameter of `m` is finite.
+pub fn finite(m: &Mlp) -> bool {
+    m.layers
+        .iter()
+        .all(|l| l.weights.iter().chain(&l.bias).all(|v| v.is_finite()))
+}
+
+/// Output gradient of `-mean(w * log pi(a|s))` with respect to the actor's means
+/// (`n * ACTION_DIM`), and its gradient with respect to the log-std (added to `dls`).
+pub fn pg_grads(
+    means: &[f32],
+    act: &[f32],
+    log_std: &[f32],
+    w: &[f32],
+    dls: &mut [f32],
+) -> Vec<f32> {
+    let n = w.len();
+    let inv_n = 1.0 / n as f32;
+    let mut dout = vec![0.0f32; n * ACTION_DIM];
+    for (b, wb) in w.iter().enumerate() {
+        for j in 0..ACTION_DIM {
+            let k = b * ACTION_DIM + j;
+            let inv_var = (-2.0 * log_std[j]).exp();
+            let d = act[k] - means[k];
+            // d logp / d mu = d / var;  d logp / d ls = d^2 / var - 1.
+            dout[k] = -wb * inv_n * d * inv_var;
+            dls[j] += -wb * inv_n * (d * d * inv_var - 1.0);
+        }
+    }
+    dout
 }
 
 /// Number of parameters of `m`.
@@ -114,13 +268,25 @@ pub fn grads_from_flat(m: &Mlp, v: &[f32]) -> Grads {
     g
 }
 
-/// Scales `g` so that its global norm is at most `max_norm`; returns the norm before.
+/// The scale of the global gradient-norm clip: `max_norm / (norm + 1e-6)` above
+/// `max_norm`, else 1 (the epsilon of the PPO reference implementations; PPO's update, which
+/// applies the scale inside its pipelined Adam step, and [`clip_grad_norm`] both use this).
+pub fn clip_scale(norm: f32, max_norm: f32) -> f32 {
+    if norm > max_norm {
+        max_norm / (norm + 1e-6)
+    } else {
+        1.0
+    }
+}
+
+/// Scales `g` so that its global norm is at most `max_norm` ([`clip_scale`]); returns the
+/// norm before.
 pub fn clip_grad_norm(gs: &mut [&mut Grads], extra: &mut [f32], max_norm: f32) -> f32 {
     let sq: f64 = gs.iter().map(|g| g.sq_norm()).sum::<f64>()
         + extra.iter().map(|v| (*v as f64) * (*v as f64)).sum::<f64>();
     let norm = sq.sqrt() as f32;
-    if norm > max_norm && norm > 0.0 {
-        let s = max_norm / norm;
+    let s = clip_scale(norm, max_norm);
+    if s != 1.0 {
         for g in gs.iter_mut() {
             g.scale(s);
         }
@@ -222,6 +388,40 @@ mod tests {
     use crate::nn::{backward_batch, forward_batch};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn log_prob_and_entropy_golden() {
+        // Standard normal in 1-D at 0: -0.5 ln(2 pi); entropy 0.5 ln(2 pi e).
+        assert!((log_prob(&[0.0], &[0.0], &[0.0]) + HALF_LN_2PI).abs() < 1e-6);
+        assert!((entropy(&[0.0]) - 1.418_938_5).abs() < 1e-6);
+        // N(1, e^2) at 3: z = 2/e; -0.5 z^2 - 1 - 0.5 ln 2 pi.
+        let e = std::f32::consts::E;
+        let want = -0.5 * (2.0 / e) * (2.0 / e) - 1.0 - HALF_LN_2PI;
+        assert!((log_prob(&[1.0], &[1.0], &[3.0]) - want).abs() < 1e-5);
+    }
+
+    #[test]
+    fn init_shapes_and_head_gains() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let ac = ActorCritic::new(&[64, 32], &[64, 64], -0.5, &mut rng);
+        assert_eq!(ac.actor.inputs(), OBS_DIM);
+        assert_eq!(ac.actor.outputs(), ACTION_DIM);
+        assert_eq!(ac.critic.outputs(), 1);
+        // Policy head rows have norm 0.01 (orthonormal rows times the gain).
+        let head = ac.actor.layers.last().unwrap();
+        let row0: f32 = head.weights[..32].iter().map(|w| w * w).sum::<f32>().sqrt();
+        assert!((row0 - 0.01).abs() < 1e-5, "{row0}");
+        assert_eq!(
+            ac.param_count(),
+            (50 * 64 + 64)
+                + (64 * 32 + 32)
+                + (32 * 4 + 4)
+                + (50 * 64 + 64)
+                + (64 * 64 + 64)
+                + (64 + 1)
+                + 4
+        );
+    }
 
     fn net(seed: u64) -> Mlp {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -351,5 +551,44 @@ mod tests {
             0.0
         );
         assert!((log_prob(&[0.0], &[0.0], &[0.0]) + HALF_LN_2PI).abs() < 1e-6);
+    }
+
+    #[test]
+    fn pg_grads_match_finite_differences_of_the_loss() {
+        // Loss = -mean(w * logp(a | mu, ls)); check d/dmu and d/dls numerically.
+        let mu = [0.1f32, -0.3, 0.5, 0.0, 0.2, 0.2, -0.1, 0.4];
+        let a = [0.4f32, -0.1, 0.2, 0.3, -0.5, 0.1, 0.0, 0.9];
+        let ls = [-0.5f32, -0.2, 0.1, -1.0];
+        let w = [1.5f32, -0.7];
+        let loss = |mu: &[f32], ls: &[f32]| -> f64 {
+            (0..2)
+                .map(|b| {
+                    -(w[b] as f64)
+                        * log_prob(&mu[b * 4..b * 4 + 4], ls, &a[b * 4..b * 4 + 4]) as f64
+                })
+                .sum::<f64>()
+                / 2.0
+        };
+        let mut dls = [0.0f32; 4];
+        let d = pg_grads(&mu, &a, &ls, &w, &mut dls);
+        let h = 1e-3f32;
+        for i in 0..8 {
+            let (mut p, mut q) = (mu, mu);
+            p[i] += h;
+            q[i] -= h;
+            let fd = (loss(&p, &ls) - loss(&q, &ls)) / (2.0 * h as f64);
+            assert!((fd - d[i] as f64).abs() < 1e-3, "mu {i}: {fd} vs {}", d[i]);
+        }
+        for j in 0..4 {
+            let (mut p, mut q) = (ls, ls);
+            p[j] += h;
+            q[j] -= h;
+            let fd = (loss(&mu, &p) - loss(&mu, &q)) / (2.0 * h as f64);
+            assert!(
+                (fd - dls[j] as f64).abs() < 1e-3,
+                "ls {j}: {fd} vs {}",
+                dls[j]
+            );
+        }
     }
 }

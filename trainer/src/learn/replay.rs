@@ -1,17 +1,19 @@
 //! A fixed-capacity replay buffer of transitions (ring buffer: the oldest is overwritten).
 //!
-//! In a TD3 resume state ([`super::state`]) the buffer is saved compactly: capacity, fill
-//! and write position (u64 each), then only the filled rows of the five arrays (observations,
-//! actions, rewards, next observations, terminal flags), each a `u32` count and that many
-//! little-endian f32s: `len * (2 * OBS_DIM + ACTION_DIM + 2) * 4` bytes, 424 per transition.
+//! In a TD3 training state the buffer is saved compactly ([`Saved`]): capacity, fill and
+//! write position, then only the filled rows of the five arrays (observations, actions,
+//! rewards, next observations, terminal flags) as f32, 4 x (2 x OBS_DIM + ACTION_DIM + 2)
+//! = 424 bytes per transition. Reading checks that the three counters and the five
+//! lengths fit together before the buffer is rebuilt.
 
-use crate::checkpoint::{Dec, Enc, R};
 use rand::Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
+use serde::{Deserialize, Serialize};
 
 /// Transitions in flat arrays, oldest overwritten once full.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(into = "Saved", try_from = "Saved")]
 pub struct Replay {
     cap: usize,
     len: usize,
@@ -83,55 +85,6 @@ impl Replay {
         self.len = (self.len + 1).min(self.cap);
     }
 
-    /// Appends the buffer's filled part to a checkpoint payload (module docs).
-    pub(crate) fn save(&self, e: &mut Enc) {
-        e.u64(self.cap as u64);
-        e.u64(self.len as u64);
-        e.u64(self.pos as u64);
-        e.f32s(&self.obs[..self.len * OBS_DIM]);
-        e.f32s(&self.act[..self.len * ACTION_DIM]);
-        e.f32s(&self.rew[..self.len]);
-        e.f32s(&self.next[..self.len * OBS_DIM]);
-        e.f32s(&self.terminal[..self.len]);
-    }
-
-    /// Reads what [`Replay::save`] wrote, for a buffer of capacity `cap` (the run's config).
-    pub(crate) fn load(d: &mut Dec, cap: usize) -> R<Replay> {
-        let saved = d.u64("replay capacity")?;
-        let len = d.u64("replay length")?;
-        let pos = d.u64("replay position")?;
-        if saved != cap.max(1) as u64 {
-            return Err(format!(
-                "replay buffer of capacity {saved}, the config says {cap}"
-            ));
-        }
-        if len > saved || pos >= saved || (len < saved && pos != len) {
-            return Err(format!(
-                "replay buffer fill {len} / position {pos} impossible for capacity {saved}"
-            ));
-        }
-        let len = len as usize;
-        let mut column = |width: usize, what: &str| -> R<Vec<f32>> {
-            let n = d.count(4, what)?;
-            if n != len * width {
-                return Err(format!("{what}: {n} values, expected {}", len * width));
-            }
-            let mut v = d.f32s(n, what)?;
-            v.resize(saved as usize * width, 0.0);
-            Ok(v)
-        };
-        Ok(Replay {
-            cap: saved as usize,
-            len,
-            pos: pos as usize,
-            obs: column(OBS_DIM, "replay observations")?,
-            act: column(ACTION_DIM, "replay actions")?,
-            rew: column(1, "replay rewards")?,
-            next: column(OBS_DIM, "replay next observations")?,
-            terminal: column(1, "replay terminal flags")?,
-        })
-    }
-
     /// Draws `n` transitions uniformly with replacement into `out` (nothing when empty).
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, n: usize, out: &mut Sample) {
         out.n = 0;
@@ -155,6 +108,84 @@ impl Replay {
                 .extend_from_slice(&self.next[i * OBS_DIM..(i + 1) * OBS_DIM]);
             out.terminal.push(self.terminal[i]);
         }
+    }
+}
+
+/// The saved form of a [`Replay`]: its counters and the filled rows only.
+#[derive(Serialize, Deserialize)]
+pub struct Saved {
+    cap: u64,
+    len: u64,
+    pos: u64,
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    next: Vec<f32>,
+    terminal: Vec<f32>,
+}
+
+impl From<Replay> for Saved {
+    fn from(r: Replay) -> Saved {
+        let n = r.len;
+        let cut = |mut v: Vec<f32>, w: usize| {
+            v.truncate(n * w);
+            v
+        };
+        Saved {
+            cap: r.cap as u64,
+            len: n as u64,
+            pos: r.pos as u64,
+            obs: cut(r.obs, OBS_DIM),
+            act: cut(r.act, ACTION_DIM),
+            rew: cut(r.rew, 1),
+            next: cut(r.next, OBS_DIM),
+            terminal: cut(r.terminal, 1),
+        }
+    }
+}
+
+/// A saved replay buffer whose counters and rows do not fit together.
+#[derive(Debug, thiserror::Error)]
+#[error("replay buffer: {0}")]
+pub struct BadReplay(String);
+
+impl TryFrom<Saved> for Replay {
+    type Error = BadReplay;
+
+    fn try_from(s: Saved) -> Result<Replay, BadReplay> {
+        if s.cap == 0
+            || s.cap > 10_000_000
+            || s.len > s.cap
+            || s.pos >= s.cap
+            || (s.len < s.cap && s.pos != s.len)
+        {
+            return Err(BadReplay(format!(
+                "fill {} / position {} impossible for capacity {}",
+                s.len, s.pos, s.cap
+            )));
+        }
+        let (cap, len) = (s.cap as usize, s.len as usize);
+        let column = |mut v: Vec<f32>, w: usize, what: &str| {
+            if v.len() != len * w {
+                return Err(BadReplay(format!(
+                    "{what}: {} values, expected {}",
+                    v.len(),
+                    len * w
+                )));
+            }
+            v.resize(cap * w, 0.0);
+            Ok(v)
+        };
+        Ok(Replay {
+            cap,
+            len,
+            pos: s.pos as usize,
+            obs: column(s.obs, OBS_DIM, "observations")?,
+            act: column(s.act, ACTION_DIM, "actions")?,
+            rew: column(s.rew, 1, "rewards")?,
+            next: column(s.next, OBS_DIM, "next observations")?,
+            terminal: column(s.terminal, 1, "terminal flags")?,
+        })
     }
 }
 
@@ -203,20 +234,26 @@ mod tests {
                 let v = k as f32 * 0.25;
                 r.push(&obs(v), &[v; ACTION_DIM], -v, &obs(v + 1.0), k % 3 == 0);
             }
-            let mut e = Enc::default();
-            r.save(&mut e);
-            // Capacity, fill, position, five counts, and the filled rows only.
-            assert_eq!(e.0.len(), 24 + 5 * 4 + r.len() * row, "{cap} {pushed}");
-            let mut d = Dec::new(&e.0);
-            assert_eq!(Replay::load(&mut d, cap).unwrap(), r);
-            assert!(d.end().is_ok());
-            // Another capacity, or a position the fill makes impossible, is refused.
-            assert!(Replay::load(&mut Dec::new(&e.0), cap + 1).is_err());
-            if pushed > 0 && pushed < cap {
-                let mut bad = e.0.clone();
-                bad[16] ^= 1;
-                assert!(Replay::load(&mut Dec::new(&bad), cap).is_err());
-            }
+            let bytes = postcard::to_allocvec(&r).unwrap();
+            // Three varint counters, five varint lengths, and the filled rows only.
+            let n = r.len() * row;
+            assert!(
+                bytes.len() >= n && bytes.len() <= n + 3 + 5 * 2,
+                "{cap} {pushed}: {}",
+                bytes.len()
+            );
+            assert_eq!(postcard::from_bytes::<Replay>(&bytes).unwrap(), r);
         }
+        // A fill the rows do not match, or a position the fill makes impossible, is refused.
+        let mut r = Replay::new(4);
+        r.push(&obs(1.0), &[0.0; ACTION_DIM], 0.0, &obs(2.0), false);
+        let mut s = Saved::from(r.clone());
+        s.len = 2;
+        let e = Replay::try_from(s).unwrap_err().to_string();
+        assert!(e.contains("position 1 impossible for capacity 4"), "{e}");
+        let mut s = Saved::from(r);
+        s.rew.push(1.0);
+        let e = Replay::try_from(s).unwrap_err().to_string();
+        assert_eq!(e, "replay buffer: rewards: 2 values, expected 1");
     }
 }

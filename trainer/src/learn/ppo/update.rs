@@ -8,40 +8,131 @@
 //! for the global clip) is applied by each side at the start of minibatch `i + 1`, so one
 //! join per minibatch does all the work and no core waits while the other runs Adam.
 
-use super::config::PpoConfig;
-use super::policy::{entropy, ActorCritic};
+use super::config::{PpoConfig, Schedule};
+use crate::checkpoint::PolicySnapshot;
+use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
+use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
+use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
+use crate::learn::Config;
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
+use crate::scenario::ScenarioError;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
+use serde::{Deserialize, Serialize};
 
-/// The flattened rollout the update learns from.
-#[derive(Clone, Debug, Default)]
-pub struct Batch {
-    /// Observations, `n * OBS_DIM`.
-    pub obs: Vec<f32>,
-    /// Unclipped actions, `n * ACTION_DIM`.
-    pub act: Vec<f32>,
-    /// Log-probabilities at sampling time.
-    pub logp: Vec<f32>,
-    /// Advantages.
-    pub adv: Vec<f32>,
-    /// Value targets.
-    pub ret: Vec<f32>,
-    /// Values at sampling time.
-    pub val: Vec<f32>,
+/// The PPO learner: the actor-critic, Adam, the learner's generator (minibatch shuffles),
+/// and scratch that is not saved.
+#[derive(Serialize, Deserialize)]
+pub struct Ppo {
+    /// Networks.
+    pub ac: ActorCritic,
+    /// Optimiser state.
+    pub adam: Adam,
+    rng: ChaCha8Rng,
+    #[serde(skip)]
+    update: Update,
+    #[serde(skip)]
+    batch: Batch,
 }
 
-impl Batch {
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.logp.len()
+fn scheduled(initial: f32, s: Schedule, final_frac: f32, progress: f32) -> f32 {
+    match s {
+        Schedule::Constant => initial,
+        Schedule::Linear => initial * (1.0 - (1.0 - final_frac) * progress.clamp(0.0, 1.0)),
+    }
+}
+
+impl Ppo {
+    /// Fresh networks from the learner's stream of `seed`.
+    pub fn new(cfg: &PpoConfig, seed: u64) -> Ppo {
+        let mut rng = stream_rng(seed, LEARNER_STREAM);
+        let ac = ActorCritic::new(
+            &cfg.actor_hidden,
+            &cfg.critic_hidden,
+            cfg.log_std_init,
+            &mut rng,
+        );
+        let adam = Adam::new(
+            &adam_lens(&ac),
+            cfg.adam_beta1,
+            cfg.adam_beta2,
+            cfg.adam_eps,
+        );
+        Ppo {
+            ac,
+            adam,
+            rng,
+            update: Update::default(),
+            batch: Batch::default(),
+        }
+    }
+}
+
+impl Learner for Ppo {
+    fn round(
+        &mut self,
+        slots: &mut [Slot],
+        cfg: &Config,
+        at: Progress,
+    ) -> Result<Round, ScenarioError> {
+        let p = &cfg.ppo;
+        // Schedules run over updates: the budget rounded up to whole rollouts.
+        let total = at.budget.div_ceil(p.rollout_steps as u64).max(1);
+        let progress = at.updates as f32 / total as f32;
+        let lr = scheduled(p.lr, p.lr_schedule, p.lr_final_frac, progress);
+        let clip = scheduled(p.clip, p.clip_schedule, p.clip_final_frac, progress);
+        let rc = RolloutCfg {
+            steps: p.rollout_steps / p.num_envs,
+            gamma: p.gamma,
+            lambda: p.gae_lambda,
+            reward_scale: p.reward_scale,
+        };
+        collect(slots, &self.ac, &rc, &cfg.run, progress, &mut self.batch)?;
+        let st = self.update.run(
+            &mut self.ac,
+            &mut self.adam,
+            &self.batch,
+            p,
+            lr,
+            clip,
+            &mut self.rng,
+        );
+        Ok(Round {
+            steps: p.rollout_steps as u64,
+            finished: std::mem::take(&mut self.batch.finished),
+            stats: Stats {
+                policy_loss: Some(st.policy_loss),
+                value_loss: Some(st.value_loss),
+                entropy: Some(st.entropy),
+                approx_kl: Some(st.approx_kl),
+                clip_frac: Some(st.clip_frac),
+                lr: Some(lr),
+                clip: Some(clip),
+            },
+        })
     }
 
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.logp.is_empty()
+    fn policy(&self, _: &Config) -> PolicySnapshot {
+        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
+    }
+
+    fn finite(&self) -> bool {
+        self.ac.finite()
+    }
+
+    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
+        let p = &cfg.ppo;
+        ShapeError::net(
+            "actor",
+            &self.ac.actor,
+            OBS_DIM,
+            &p.actor_hidden,
+            ACTION_DIM,
+        )?;
+        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &p.critic_hidden, 1)?;
+        ShapeError::adam("ppo", &self.adam, &adam_lens(&self.ac))
     }
 }
 
@@ -77,9 +168,9 @@ struct CriticSide {
     dv: Vec<f32>,
 }
 
-/// Reusable state of the learner (scratch buffers only; nothing here needs saving).
+/// Reusable scratch of the update (nothing here needs saving).
 #[derive(Default)]
-pub struct Learner {
+pub struct Update {
     actor: ActorSide,
     critic: CriticSide,
     idx: Vec<usize>,
@@ -172,7 +263,7 @@ impl ActorSide {
             let mut z = [0.0f32; ACTION_DIM];
             for k in 0..ACTION_DIM {
                 z[k] = (a[k] - mu[k]) * inv_std[k];
-                logp += -0.5 * z[k] * z[k] - log_std[k] - super::policy::HALF_LN_2PI;
+                logp += -0.5 * z[k] * z[k] - log_std[k] - HALF_LN_2PI;
             }
             let log_ratio = logp - mb.b.logp[i];
             let ratio = log_ratio.exp();
@@ -272,10 +363,10 @@ pub fn adam_lens(ac: &ActorCritic) -> Vec<usize> {
     v
 }
 
-impl Learner {
+impl Update {
     /// Runs the epochs of one update over `b`, shuffling with `rng`.
     #[allow(clippy::too_many_arguments)]
-    pub fn update(
+    pub fn run(
         &mut self,
         ac: &mut ActorCritic,
         adam: &mut Adam,
@@ -343,12 +434,7 @@ impl Learner {
                 mbs += 1;
                 // Global gradient-norm clip over actor, critic and log-std together.
                 let norm = (ao.sq_norm + c_sq).sqrt() as f32;
-                let scale = if norm > cfg.max_grad_norm {
-                    cfg.max_grad_norm / (norm + 1e-6)
-                } else {
-                    1.0
-                };
-                pending = Some(adam.next_step(lr, scale));
+                pending = Some(adam.next_step(lr, clip_scale(norm, cfg.max_grad_norm)));
             }
             self.idx = idx;
             st.approx_kl = (kl_sum / kl_n.max(1) as f64) as f32;
@@ -401,7 +487,15 @@ fn split_moments<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ppo::policy::log_prob;
+
+    #[test]
+    fn schedules_anneal_linearly() {
+        assert_eq!(scheduled(1.0, Schedule::Constant, 0.1, 0.7), 1.0);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.0) - 1.0).abs() < 1e-7);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.5) - 0.55).abs() < 1e-6);
+        assert!((scheduled(1.0, Schedule::Linear, 0.1, 1.0) - 0.1).abs() < 1e-6);
+    }
+    use crate::learn::gaussian::log_prob;
     use rand::SeedableRng;
 
     /// The PPO loss of the whole minibatch computed directly (f64), for finite differences.
@@ -527,7 +621,7 @@ mod tests {
             let mut ac = ac0.clone();
             let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
             let mut rng = ChaCha8Rng::seed_from_u64(9);
-            let st = Learner::default().update(&mut ac, &mut adam, &b, &cfg, 1e-3, 0.2, &mut rng);
+            let st = Update::default().run(&mut ac, &mut adam, &b, &cfg, 1e-3, 0.2, &mut rng);
             (ac, st)
         };
         let (a1, s1) = run();
@@ -555,7 +649,7 @@ mod tests {
         let mut ac1 = ac0.clone();
         let mut adam1 = Adam::new(&adam_lens(&ac1), 0.9, 0.999, 1e-5);
         let mut rng1 = ChaCha8Rng::seed_from_u64(3);
-        Learner::default().update(&mut ac1, &mut adam1, &b, &cfg, lr, clip, &mut rng1);
+        Update::default().run(&mut ac1, &mut adam1, &b, &cfg, lr, clip, &mut rng1);
 
         let mut ac2 = ac0.clone();
         let mut adam2 = Adam::new(&adam_lens(&ac2), 0.9, 0.999, 1e-5);

@@ -15,18 +15,21 @@
 //! penalty `bound_penalty * mean(relu(|mu| - 1)^2)` that pulls the mean back into range
 //! where the clamp has no gradient.
 
-use super::a2c::{check_hidden, check_nonneg, check_pos, check_unit};
-use super::common::{finite, invalid, snapshot, BaselineError, Recorder, Resumable};
-use super::gaussian::{
-    clip_grad_norm, grad_slices, input_grad, new_actor, new_critic, param_slices, slice_lens,
+use super::config::{
+    check_hidden, check_nonneg, check_pos, check_range, check_unit, invalid, ConfigError,
 };
+use super::gaussian::{
+    clip_grad_norm, finite, grad_slices, input_grad, new_actor, new_critic, param_slices,
+    slice_lens,
+};
+use super::learner::{Learner, Progress, Round, ShapeError, Stats};
 use super::replay::{Replay, Sample};
-use super::rollout::{stream_rng, Finished, Slot};
-use super::state::{check_adam, check_net};
-use crate::checkpoint::{Dec, Enc, PolicySnapshot, R};
+use super::rollout::{stream_rng, Slot, LEARNER_STREAM};
+use super::Config;
+use crate::checkpoint::PolicySnapshot;
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
-use crate::ppo::rollout::RngState;
+use crate::scenario::ScenarioError;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
@@ -111,33 +114,33 @@ impl Default for Td3Config {
 
 impl Td3Config {
     /// Checks every value's range.
-    pub fn validate(&self) -> Result<(), BaselineError> {
-        if self.num_envs == 0 || self.num_envs > 1024 {
-            return Err(invalid("td3.num_envs", self.num_envs, "must be 1..=1024"));
-        }
-        if self.buffer == 0 || self.buffer > 10_000_000 {
-            return Err(invalid("td3.buffer", self.buffer, "must be 1..=10000000"));
-        }
-        if self.batch == 0 || self.batch > 65_536 {
-            return Err(invalid("td3.batch", self.batch, "must be 1..=65536"));
-        }
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("td3.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
+        check_range(
+            "td3.buffer",
+            self.buffer,
+            1,
+            10_000_000,
+            "must be 1..=10000000",
+        )?;
+        check_range("td3.batch", self.batch, 1, 65_536, "must be 1..=65536")?;
         if self.train_every == 0 {
             return Err(invalid("td3.train_every", self.train_every, "must be >= 1"));
         }
-        if self.gradient_steps == 0 || self.gradient_steps > 1000 {
-            return Err(invalid(
-                "td3.gradient_steps",
-                self.gradient_steps,
-                "must be 1..=1000",
-            ));
-        }
-        if self.policy_delay == 0 || self.policy_delay > 1000 {
-            return Err(invalid(
-                "td3.policy_delay",
-                self.policy_delay,
-                "must be 1..=1000",
-            ));
-        }
+        check_range(
+            "td3.gradient_steps",
+            self.gradient_steps,
+            1,
+            1000,
+            "must be 1..=1000",
+        )?;
+        check_range(
+            "td3.policy_delay",
+            self.policy_delay,
+            1,
+            1000,
+            "must be 1..=1000",
+        )?;
         check_unit("td3.gamma", self.gamma)?;
         check_unit("td3.tau", self.tau)?;
         check_pos("td3.actor_lr", self.actor_lr)?;
@@ -184,7 +187,7 @@ fn concat(obs: &[f32], act: &[f32], n: usize, out: &mut Vec<f32>) {
 }
 
 /// Counters of what the learner did.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counts {
     /// Critic updates.
     pub critic: u64,
@@ -194,7 +197,10 @@ pub struct Counts {
     pub target: u64,
 }
 
-/// The TD3 learner state.
+/// The TD3 learner: actor, twin critics, their targets, three Adam states, counters, the
+/// learner's generator (replay sampling, target noise), the replay buffer and the steps
+/// since the last training round; scratch not saved.
+#[derive(Serialize, Deserialize)]
 pub struct Td3 {
     /// Actor.
     pub actor: Mlp,
@@ -209,15 +215,23 @@ pub struct Td3 {
     /// What was done so far.
     pub counts: Counts,
     rng: ChaCha8Rng,
+    replay: Replay,
+    since_train: u64,
+    #[serde(skip)]
     tapes: [Tape; 4],
+    #[serde(skip)]
     sample: Sample,
+    #[serde(skip)]
     x: Vec<f32>,
+    #[serde(skip)]
+    f: Forward,
 }
 
 impl Td3 {
-    /// Fresh networks (targets equal to them) from the run's network stream.
+    /// Fresh networks (targets equal to them) from the learner's stream of `seed`, which
+    /// then samples the replay buffer and the target noise.
     pub fn new(cfg: &Td3Config, seed: u64) -> Td3 {
-        let mut rng = stream_rng(seed, super::NET_STREAM);
+        let mut rng = stream_rng(seed, LEARNER_STREAM);
         let actor = new_actor(&cfg.actor_hidden, &mut rng);
         let q = [
             new_critic(Q_IN, &cfg.critic_hidden, &mut rng),
@@ -232,64 +246,21 @@ impl Td3 {
             actor,
             q,
             counts: Counts::default(),
-            rng: stream_rng(seed, super::LEARN_STREAM),
-            tapes: Default::default(),
-            sample: Sample::default(),
-            x: Vec::new(),
-        }
-    }
-
-    /// Reads TD3's part of a training state ([`super::state`]): targets, critics, the three
-    /// Adam states, counters, the learner generator; then the steps since the last training
-    /// round and the replay buffer.
-    pub(crate) fn load(
-        d: &mut Dec,
-        policy: PolicySnapshot,
-        cfg: &Td3Config,
-    ) -> R<(Td3, Replay, u64)> {
-        let actor_t = d.mlp("target actor")?;
-        let q = [d.mlp("critic 1")?, d.mlp("critic 2")?];
-        let q_t = [d.mlp("target critic 1")?, d.mlp("target critic 2")?];
-        let opt_a = d.adam("actor adam")?;
-        let opt_q = [d.adam("critic 1 adam")?, d.adam("critic 2 adam")?];
-        let counts = Counts {
-            critic: d.u64("counters")?,
-            actor: d.u64("counters")?,
-            target: d.u64("counters")?,
-        };
-        let rng = d.rng("learner rng")?.restore();
-        let since_train = d.u64("steps since training")?;
-        let replay = Replay::load(d, cfg.buffer)?;
-        for (what, m) in [("actor", &policy.actor), ("target actor", &actor_t)] {
-            check_net(what, m, OBS_DIM, &cfg.actor_hidden, ACTION_DIM)?;
-        }
-        for m in q.iter().chain(&q_t) {
-            check_net("critic", m, Q_IN, &cfg.critic_hidden, 1)?;
-        }
-        check_adam("td3 actor", &opt_a, &slice_lens(&policy.actor))?;
-        for (o, m) in opt_q.iter().zip(&q) {
-            check_adam("td3 critic", o, &slice_lens(m))?;
-        }
-        let l = Td3 {
-            actor: policy.actor,
-            actor_t,
-            q,
-            q_t,
-            opt_a,
-            opt_q,
-            counts,
             rng,
+            replay: Replay::new(cfg.buffer),
+            since_train: 0,
             tapes: Default::default(),
             sample: Sample::default(),
             x: Vec::new(),
-        };
-        Ok((l, replay, since_train))
+            f: Forward::default(),
+        }
     }
 
     /// One critic update from a minibatch of `replay`, and every `policy_delay`-th time an
     /// actor update and target soft updates.
-    pub fn update(&mut self, cfg: &Td3Config, replay: &Replay) {
-        replay.sample(&mut self.rng, cfg.batch, &mut self.sample);
+    pub fn update(&mut self, cfg: &Td3Config) {
+        self.replay
+            .sample(&mut self.rng, cfg.batch, &mut self.sample);
         let n = self.sample.n;
         if n == 0 {
             return;
@@ -374,120 +345,92 @@ impl Td3 {
         soft_update(&mut self.q_t[1], &self.q[1], cfg.tau);
         self.counts.target += 1;
     }
-
-    /// The current policy (log-std = the exploration noise, for the record only).
-    pub fn snapshot(&self, cfg: &Td3Config) -> PolicySnapshot {
-        snapshot(&self.actor, &[cfg.expl_noise.ln(); ACTION_DIM])
-    }
 }
 
-/// A TD3 run: the learner, its environment slots, the replay buffer and the steps taken
-/// since the last training round.
-pub(crate) struct Td3Run {
-    learner: Td3,
-    slots: Vec<Slot>,
-    replay: Replay,
-    since_train: u64,
-    cfg: Td3Config,
-    f: Forward,
-    finished: Vec<Finished>,
-}
-
-impl Td3Run {
-    pub(crate) fn new(
-        cfg: &Td3Config,
-        learner: Td3,
-        slots: Vec<Slot>,
-        replay: Replay,
-        since_train: u64,
-    ) -> Td3Run {
-        Td3Run {
-            learner,
-            slots,
-            replay,
-            since_train,
-            cfg: cfg.clone(),
-            f: Forward::default(),
-            finished: Vec::new(),
-        }
-    }
-}
-
-impl Resumable for Td3Run {
-    fn snapshot(&self) -> PolicySnapshot {
-        self.learner.snapshot(&self.cfg)
-    }
-
-    fn slots(&self) -> &[Slot] {
-        &self.slots
-    }
-
-    fn save(&self, e: &mut Enc) {
-        let l = &self.learner;
-        for m in [&l.actor_t, &l.q[0], &l.q[1], &l.q_t[0], &l.q_t[1]] {
-            e.mlp(m);
-        }
-        for o in [&l.opt_a, &l.opt_q[0], &l.opt_q[1]] {
-            e.adam(o);
-        }
-        e.u64(l.counts.critic);
-        e.u64(l.counts.actor);
-        e.u64(l.counts.target);
-        e.rng(&RngState::of(&l.rng));
-        e.u64(self.since_train);
-        self.replay.save(e);
-    }
-
+impl Learner for Td3 {
     /// One environment step per slot, then the training rounds that are due.
-    fn round(&mut self, start: u64, rec: &mut Recorder) -> Result<u64, BaselineError> {
-        let (cfg, learner) = (&self.cfg, &mut self.learner);
-        let mut steps = start;
-        self.finished.clear();
-        for slot in self.slots.iter_mut() {
+    fn round(
+        &mut self,
+        slots: &mut [Slot],
+        cfg: &Config,
+        at: Progress,
+    ) -> Result<Round, ScenarioError> {
+        let c = &cfg.td3;
+        let mut steps = at.steps;
+        let mut finished = Vec::new();
+        for slot in slots.iter_mut() {
             let o = slot.observation();
             let mut a = [0.0f32; ACTION_DIM];
-            if steps < cfg.learning_starts {
+            if steps < c.learning_starts {
                 for v in a.iter_mut() {
                     *v = slot.rng().gen_range(-1.0..=1.0);
                 }
             } else {
-                let mu = self.f.run(&learner.actor, &o.0);
+                let mu = self.f.run(&self.actor, &o.0);
                 for (v, m) in a.iter_mut().zip(mu) {
-                    *v = (m + cfg.expl_noise * normal(slot.rng())).clamp(-1.0, 1.0);
+                    *v = (m + c.expl_noise * normal(slot.rng())).clamp(-1.0, 1.0);
                 }
             }
-            let tr = slot.step(a)?;
+            let tr = slot.step(a, &cfg.run, at.fraction())?;
             self.replay.push(
                 &o.0,
                 &a,
-                tr.reward * cfg.reward_scale,
+                tr.reward * c.reward_scale,
                 &tr.next_obs.0,
                 tr.terminated,
             );
-            if let Some(e) = tr.finished {
-                self.finished.push(e);
-            }
+            finished.extend(tr.finished);
             steps += 1;
             self.since_train += 1;
         }
-        rec.finished(&self.finished);
-        if steps >= cfg.learning_starts && self.since_train >= cfg.train_every {
-            let rounds = self.since_train / cfg.train_every;
-            self.since_train %= cfg.train_every;
-            for _ in 0..rounds as usize * cfg.gradient_steps {
-                learner.update(cfg, &self.replay);
-            }
-            if !finite(&learner.actor, &[])
-                || !finite(&learner.q[0], &[])
-                || !finite(&learner.q[1], &[])
-            {
-                return Err(BaselineError::Diverged { algo: "td3", steps });
+        if steps >= c.learning_starts && self.since_train >= c.train_every {
+            let rounds = self.since_train / c.train_every;
+            self.since_train %= c.train_every;
+            for _ in 0..rounds as usize * c.gradient_steps {
+                self.update(c);
             }
         }
-        Ok(steps - start)
+        Ok(Round {
+            steps: steps - at.steps,
+            finished,
+            stats: Stats {
+                lr: Some(c.actor_lr),
+                ..Stats::default()
+            },
+        })
+    }
+
+    /// The actor; the log-std is the exploration noise, for the record only.
+    fn policy(&self, cfg: &Config) -> PolicySnapshot {
+        PolicySnapshot::new(&self.actor, &[cfg.td3.expl_noise.ln(); ACTION_DIM])
+    }
+
+    fn finite(&self) -> bool {
+        finite(&self.actor) && finite(&self.q[0]) && finite(&self.q[1])
+    }
+
+    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
+        let c = &cfg.td3;
+        for (what, m) in [("actor", &self.actor), ("target actor", &self.actor_t)] {
+            ShapeError::net(what, m, OBS_DIM, &c.actor_hidden, ACTION_DIM)?;
+        }
+        for m in self.q.iter().chain(&self.q_t) {
+            ShapeError::net("critic", m, Q_IN, &c.critic_hidden, 1)?;
+        }
+        ShapeError::adam("td3 actor", &self.opt_a, &slice_lens(&self.actor))?;
+        for (o, m) in self.opt_q.iter().zip(&self.q) {
+            ShapeError::adam("td3 critic", o, &slice_lens(m))?;
+        }
+        if self.replay.capacity() != c.buffer.max(1) {
+            return Err(ShapeError(format!(
+                "replay buffer of capacity {}, the config says {}",
+                self.replay.capacity(),
+                c.buffer
+            )));
+        }
+        Ok(())
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -535,13 +478,13 @@ mod tests {
             batch: 16,
             ..Td3Config::default()
         };
-        let replay = filled_replay(64);
         let mut l = Td3::new(&cfg, 1);
+        l.replay = filled_replay(64);
         for k in 1..=10u64 {
             let actor_before = l.actor.clone();
             let target_before = l.q_t[0].clone();
             let q_before = l.q[0].clone();
-            l.update(&cfg, &replay);
+            l.update(&cfg);
             assert_eq!(l.counts.critic, k);
             assert_ne!(l.q[0], q_before, "critics learn every update");
             let due = k % 3 == 0;
@@ -561,8 +504,8 @@ mod tests {
             critic_lr: 3e-3,
             ..Td3Config::default()
         };
-        let replay = filled_replay(256);
         let mut l = Td3::new(&cfg, 2);
+        l.replay = filled_replay(256);
         let mut s = Sample::default();
         let mse = |l: &Td3, s: &Sample| -> f64 {
             (0..s.n)
@@ -574,10 +517,11 @@ mod tests {
                 .sum::<f64>()
                 / s.n as f64
         };
-        replay.sample(&mut ChaCha8Rng::seed_from_u64(9), 256, &mut s);
+        l.replay
+            .sample(&mut ChaCha8Rng::seed_from_u64(9), 256, &mut s);
         let before = mse(&l, &s);
         for _ in 0..600 {
-            l.update(&cfg, &replay);
+            l.update(&cfg);
         }
         let after = mse(&l, &s);
         assert!(after < 0.25 * before, "{before} -> {after}");

@@ -1,0 +1,256 @@
+//! Advantage actor-critic (Mnih et al. 2016, synchronous form as in OpenAI Baselines and
+//! Stable-Baselines3): `num_envs` slots each fly `n_steps`, advantages by GAE (lambda 1 is
+//! the classic n-step return), then *one* gradient step on
+//! `-mean(A log pi(a|s)) + vf_coef * mean((V - R)^2) - ent_coef * H`.
+//!
+//! The networks, initialisation, rollout and optimiser are the ones every learner shares
+//! ([`super::gaussian`], [`super::rollout`], [`crate::nn`]); Adam instead of RMSprop (SB3's
+//! default) so that all learners share one optimiser.
+
+use super::config::{
+    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
+};
+use super::gaussian::{
+    clip_grad_norm, grad_slices, param_slices, pg_grads, slice_lens, ActorCritic,
+};
+use super::learner::{Learner, Progress, Round, ShapeError, Stats};
+use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
+use super::Config;
+use crate::checkpoint::PolicySnapshot;
+use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
+use crate::scenario::ScenarioError;
+use runtime::action::ACTION_DIM;
+use runtime::observation::OBS_DIM;
+use serde::{Deserialize, Serialize};
+
+/// A2C hyperparameters (the `[a2c]` table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct A2cConfig {
+    /// Parallel environment slots.
+    pub num_envs: usize,
+    /// Steps per slot per update (SB3: 5; 16 here so that an update sees 128 samples).
+    pub n_steps: usize,
+    /// Discount (PPO's).
+    pub gamma: f32,
+    /// GAE lambda (1 = n-step returns, the classic A2C estimator).
+    pub gae_lambda: f32,
+    /// Adam learning rate (SB3: 7e-4).
+    pub lr: f32,
+    /// Value-loss coefficient.
+    pub vf_coef: f32,
+    /// Entropy coefficient (the paper's 0.01).
+    pub ent_coef: f32,
+    /// Global gradient-norm clip.
+    pub max_grad_norm: f32,
+    /// Normalise advantages per update (SB3: off).
+    pub norm_adv: bool,
+    /// Actor hidden widths.
+    pub actor_hidden: Vec<usize>,
+    /// Critic hidden widths.
+    pub critic_hidden: Vec<usize>,
+    /// Initial log standard deviation.
+    pub log_std_init: f32,
+    /// Learning-side reward multiplier (PPO's).
+    pub reward_scale: f32,
+}
+
+impl Default for A2cConfig {
+    fn default() -> Self {
+        A2cConfig {
+            num_envs: 8,
+            n_steps: 16,
+            gamma: 0.995,
+            gae_lambda: 1.0,
+            lr: 7e-4,
+            vf_coef: 0.5,
+            ent_coef: 0.01,
+            max_grad_norm: 0.5,
+            norm_adv: false,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            log_std_init: -0.5,
+            reward_scale: 0.1,
+        }
+    }
+}
+
+impl A2cConfig {
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_range("a2c.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
+        check_range("a2c.n_steps", self.n_steps, 1, 1 << 16, "must be 1..=65536")?;
+        check_unit("a2c.gamma", self.gamma)?;
+        check_unit("a2c.gae_lambda", self.gae_lambda)?;
+        check_pos("a2c.lr", self.lr)?;
+        check_nonneg("a2c.vf_coef", self.vf_coef)?;
+        check_nonneg("a2c.ent_coef", self.ent_coef)?;
+        check_pos("a2c.max_grad_norm", self.max_grad_norm)?;
+        check_hidden("a2c.actor_hidden", &self.actor_hidden)?;
+        check_hidden("a2c.critic_hidden", &self.critic_hidden)?;
+        check_log_std("a2c.log_std_init", self.log_std_init)?;
+        check_pos("a2c.reward_scale", self.reward_scale)
+    }
+}
+
+/// The A2C learner: the actor-critic and Adam over all of it (scratch not saved).
+#[derive(Serialize, Deserialize)]
+pub struct A2c {
+    /// Networks.
+    pub ac: ActorCritic,
+    opt: Adam,
+    #[serde(skip)]
+    tape_a: Tape,
+    #[serde(skip)]
+    tape_c: Tape,
+    #[serde(skip)]
+    batch: Batch,
+}
+
+impl A2c {
+    /// Fresh networks from the learner's stream of `seed`.
+    pub fn new(cfg: &A2cConfig, seed: u64) -> A2c {
+        let mut rng = stream_rng(seed, LEARNER_STREAM);
+        let ac = ActorCritic::new(
+            &cfg.actor_hidden,
+            &cfg.critic_hidden,
+            cfg.log_std_init,
+            &mut rng,
+        );
+        A2c {
+            opt: Adam::new(&adam_lens(&ac.actor, &ac.critic), 0.9, 0.999, 1e-5),
+            ac,
+            tape_a: Tape::default(),
+            tape_c: Tape::default(),
+            batch: Batch::default(),
+        }
+    }
+
+    /// One gradient step on a batch of `n` samples.
+    pub fn update(&mut self, cfg: &A2cConfig, obs: &[f32], act: &[f32], adv: &[f32], ret: &[f32]) {
+        let n = adv.len();
+        let mut adv = adv.to_vec();
+        if cfg.norm_adv {
+            normalize(&mut adv);
+        }
+        let ActorCritic {
+            actor,
+            critic,
+            log_std,
+        } = &mut self.ac;
+        forward_batch(actor, obs, n, &mut self.tape_a);
+        let mut dls = vec![-cfg.ent_coef; ACTION_DIM];
+        let dout = pg_grads(self.tape_a.output(), act, log_std, &adv, &mut dls);
+        let mut ga = Grads::zeros_like(actor);
+        backward_batch(actor, &mut self.tape_a, &dout, &mut ga);
+        forward_batch(critic, obs, n, &mut self.tape_c);
+        let dv: Vec<f32> = self
+            .tape_c
+            .output()
+            .iter()
+            .zip(ret)
+            .map(|(v, r)| cfg.vf_coef * 2.0 * (v - r) / n as f32)
+            .collect();
+        let mut gc = Grads::zeros_like(critic);
+        backward_batch(critic, &mut self.tape_c, &dv, &mut gc);
+        clip_grad_norm(&mut [&mut ga, &mut gc], &mut dls, cfg.max_grad_norm);
+        let mut params = param_slices(actor);
+        params.extend(param_slices(critic));
+        params.push(log_std);
+        let mut grads = grad_slices(&ga);
+        grads.extend(grad_slices(&gc));
+        grads.push(&dls);
+        self.opt.step(&mut params, &grads, cfg.lr);
+        // Keep the exploration noise in a sane range (std 0.007 .. 2.7).
+        log_std.iter_mut().for_each(|v| *v = v.clamp(-5.0, 1.0));
+    }
+}
+
+/// Adam's slices: the actor's, the critic's, then the log-std.
+fn adam_lens(actor: &Mlp, critic: &Mlp) -> Vec<usize> {
+    let mut lens = slice_lens(actor);
+    lens.extend(slice_lens(critic));
+    lens.push(ACTION_DIM);
+    lens
+}
+
+impl Learner for A2c {
+    fn round(
+        &mut self,
+        slots: &mut [Slot],
+        cfg: &Config,
+        at: Progress,
+    ) -> Result<Round, ScenarioError> {
+        let c = &cfg.a2c;
+        let rc = RolloutCfg {
+            steps: c.n_steps,
+            gamma: c.gamma,
+            lambda: c.gae_lambda,
+            reward_scale: c.reward_scale,
+        };
+        let mut b = std::mem::take(&mut self.batch);
+        collect(slots, &self.ac, &rc, &cfg.run, at.fraction(), &mut b)?;
+        self.update(c, &b.obs, &b.act, &b.adv, &b.ret);
+        let round = Round {
+            steps: b.len() as u64,
+            finished: std::mem::take(&mut b.finished),
+            stats: Stats {
+                lr: Some(c.lr),
+                ..Stats::default()
+            },
+        };
+        self.batch = b;
+        Ok(round)
+    }
+
+    fn policy(&self, _: &Config) -> PolicySnapshot {
+        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
+    }
+
+    fn finite(&self) -> bool {
+        self.ac.finite()
+    }
+
+    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
+        let c = &cfg.a2c;
+        ShapeError::net(
+            "actor",
+            &self.ac.actor,
+            OBS_DIM,
+            &c.actor_hidden,
+            ACTION_DIM,
+        )?;
+        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &c.critic_hidden, 1)?;
+        ShapeError::adam(
+            "a2c",
+            &self.opt,
+            &adam_lens(&self.ac.actor, &self.ac.critic),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::gaussian;
+
+    #[test]
+    fn update_raises_the_log_prob_of_positive_advantage_actions() {
+        let cfg = A2cConfig {
+            ent_coef: 0.0,
+            ..A2cConfig::default()
+        };
+        let mut l = A2c::new(&cfg, 3);
+        let obs: Vec<f32> = (0..OBS_DIM).map(|i| (i as f32 * 0.37).sin()).collect();
+        let act = [0.5f32, -0.5, 0.5, -0.5];
+        let logp = |l: &A2c| {
+            let m = l.ac.actor.forward_reference(&obs);
+            gaussian::log_prob(&m, &l.ac.log_std, &act)
+        };
+        let before = logp(&l);
+        for _ in 0..20 {
+            l.update(&cfg, &obs, &act, &[1.0], &[0.0]);
+        }
+        assert!(logp(&l) > before + 0.1, "{} -> {}", before, logp(&l));
+    }
+}

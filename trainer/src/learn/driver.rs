@@ -1,0 +1,773 @@
+//! The one training driver: everything a run does the same way for every algorithm.
+//!
+//! A [`Run`] owns the learner, the environment slots and the bookkeeping: the step budget,
+//! the learning-curve window, periodic validation of the deterministic policy and the
+//! choice of `policy.ckpt`, the curve rows, `last.ckpt` (the whole training state, so that
+//! [`Run::resume`] continues an interrupted run bit for bit), progress reports and the
+//! divergence check. What differs between algorithms is behind [`Learner`].
+//!
+//! # Files a run writes into its output directory
+//!
+//! `config.toml` (every value used, with the command line that started the run),
+//! `curve.csv` ([`super::curve`]), `policy.ckpt` (the best validation: highest mean MCR over
+//! the training scenarios, ties broken by mean return, [`Best::improved_by`]) and
+//! `last.ckpt` (the training state, rewritten every `run.checkpoint_every` steps and at the
+//! end). All writes are atomic.
+
+use super::config::{Config, ConfigError};
+use super::curve::{curve_csv, Best, CurveRow};
+use super::learner::{Algo, AnyLearner, Progress, Round};
+use super::rollout::{Finished, Slot, SlotState};
+use crate::checkpoint::{self, CheckpointError, PolicySnapshot};
+use crate::eval::evaluate;
+use crate::metrics::Summary;
+use crate::nn::Mlp;
+use crate::pilot::{MeanPilot, Pilot};
+use crate::reward::RewardConfig;
+use crate::scenario::{Scenario, ScenarioError};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+
+/// First seed of the periodic (checkpoint-selection) validation.
+pub const EVAL_SEED_BASE: u64 = 500_000;
+
+/// The checkpoint-selection score of a deterministic actor, the same rule for every
+/// algorithm: the mean over `scenarios` of MCR % and of the return, `episodes` episodes each
+/// on the validation seeds `EVAL_SEED_BASE ..`.
+pub fn validation_score(
+    actor: &Mlp,
+    scenarios: &[Scenario],
+    reward: &RewardConfig,
+    episodes: usize,
+) -> Result<(f64, f64), ScenarioError> {
+    let actor = actor.clone();
+    let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
+    let (mut mcr, mut ret) = (0.0, 0.0);
+    for s in scenarios {
+        let eps = evaluate(s, reward, &make, episodes, EVAL_SEED_BASE, false)?;
+        let sum = Summary::of(&s.name, &eps);
+        mcr += sum.mcr_pct;
+        ret += sum.mean_return;
+    }
+    let k = scenarios.len().max(1) as f64;
+    Ok((mcr / k, ret / k))
+}
+
+/// Why a run could not start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// A config value that cannot be used.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A scenario could not be built or drawn.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A checkpoint could not be read or does not fit.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// A step budget of 0.
+    #[error("--steps must be at least 1")]
+    NoBudget,
+    /// Writing an output failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// `--resume` asked for something other than the saved run.
+    #[error("--resume: {0}")]
+    Resume(String),
+    /// The learned parameters became non-finite.
+    #[error("{algo}: training diverged (non-finite parameters) after {steps} steps")]
+    Diverged {
+        /// The algorithm.
+        algo: Algo,
+        /// Steps done.
+        steps: u64,
+    },
+}
+
+/// What to train.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSpec {
+    /// The algorithm.
+    pub algo: Algo,
+    /// Training scenarios as `--scenario` takes them (`paper-3`, a `.toml` file,
+    /// `mix:random-1..4`).
+    pub scenario: String,
+    /// The one seed of every random source.
+    pub seed: u64,
+    /// Environment-step budget (the last round may pass it).
+    pub steps: u64,
+    /// Every table of the config.
+    pub config: Config,
+}
+
+/// The run's counters and schedule.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+struct Counters {
+    steps: u64,
+    updates: u64,
+    episodes: u64,
+    next_eval: u64,
+    next_ckpt: u64,
+    next_curve: u64,
+}
+
+/// Everything `last.ckpt` holds. The policy comes first ([`crate::checkpoint`]).
+#[derive(Serialize, Deserialize)]
+struct State {
+    policy: PolicySnapshot,
+    algo: Algo,
+    scenario: String,
+    seed: u64,
+    budget: u64,
+    /// The config as TOML, so that it is validated again on load.
+    config: String,
+    counters: Counters,
+    window: VecDeque<Finished>,
+    best: Option<Best>,
+    curve: Vec<CurveRow>,
+    slots: Vec<SlotState>,
+    learner: AnyLearner,
+}
+
+/// What [`Run::run`] reports after each round (for a progress bar).
+pub struct Status<'a> {
+    /// Environment steps done.
+    pub steps: u64,
+    /// The budget.
+    pub budget: u64,
+    /// The curve row this round added, if it added one.
+    pub row: Option<&'a CurveRow>,
+    /// The best validation so far.
+    pub best: Option<Best>,
+}
+
+/// Options of [`Run::run`].
+#[derive(Default)]
+pub struct RunOptions<'a> {
+    /// Wall clock in seconds (the library reads no clock itself); `None` gives 0 steps/s.
+    pub clock: Option<&'a dyn Fn() -> f64>,
+    /// Called after every round.
+    pub on_round: Option<&'a mut dyn FnMut(Status)>,
+    /// Stop (after writing last.ckpt and curve.csv), as if interrupted, after the first
+    /// round that reaches this many environment steps.
+    pub stop_after: Option<u64>,
+}
+
+/// A training run in memory.
+pub struct Run {
+    state: State,
+    config: Config,
+    scenarios: Vec<Scenario>,
+    slots: Vec<Slot>,
+}
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+impl Run {
+    /// A fresh run.
+    pub fn new(spec: RunSpec) -> Result<Run, TrainError> {
+        let cfg = &spec.config;
+        cfg.validate()?;
+        if spec.steps == 0 {
+            return Err(TrainError::NoBudget);
+        }
+        let scenarios = Scenario::resolve_set(&spec.scenario)?;
+        cfg.run.check_mix_weights(&scenarios)?;
+        let learner = spec.algo.learner(cfg, spec.seed);
+        let slots = (0..spec.algo.num_envs(cfg))
+            .map(|i| Slot::new(&scenarios, &cfg.reward, &cfg.run, spec.seed, i))
+            .collect::<Result<Vec<_>, _>>()?;
+        let r = &cfg.run;
+        let counters = Counters {
+            next_eval: r.eval_every,
+            next_ckpt: r.checkpoint_every,
+            next_curve: r.curve_every,
+            ..Counters::default()
+        };
+        Ok(Run {
+            state: State {
+                policy: learner.get().policy(cfg),
+                algo: spec.algo,
+                scenario: spec.scenario,
+                seed: spec.seed,
+                budget: spec.steps,
+                config: cfg.to_toml(),
+                counters,
+                window: VecDeque::new(),
+                best: None,
+                curve: Vec::new(),
+                slots: Vec::new(),
+                learner,
+            },
+            config: spec.config,
+            scenarios,
+            slots,
+        })
+    }
+
+    /// The interrupted run saved in `path` (a `last.ckpt`), exactly where it stopped. Its
+    /// algorithm, scenarios, budget and seed must be `asked`'s, and with `check_config` its
+    /// config too; it goes on with the saved config either way.
+    pub fn resume(path: &Path, asked: &RunSpec, check_config: bool) -> Result<Run, TrainError> {
+        let shown = path.display().to_string();
+        let st: State = checkpoint::decode_state(&shown, &checkpoint::read(path)?)?;
+        if st.algo != asked.algo || st.learner.algo() != st.algo {
+            return Err(CheckpointError::Kind {
+                path: shown,
+                why: format!(
+                    "holds the training state of an --algo {} run, not --algo {}: resume it with --algo {}",
+                    st.learner.algo(),
+                    asked.algo,
+                    st.learner.algo()
+                ),
+            }
+            .into());
+        }
+        if st.scenario != asked.scenario || st.seed != asked.seed || st.budget != asked.steps {
+            return Err(TrainError::Resume(format!(
+                "{shown} was started with --algo {} --scenario {} --steps {} --seed {}; give the same arguments",
+                st.algo, st.scenario, st.budget, st.seed
+            )));
+        }
+        let config = Config::parse(&st.config, Some(path))?;
+        if check_config && config != asked.config {
+            return Err(TrainError::Resume(format!(
+                "the config given differs from the one saved in {shown}"
+            )));
+        }
+        let bad = |what: String| CheckpointError::Malformed {
+            path: shown.clone(),
+            what,
+        };
+        st.learner
+            .get()
+            .check(&config)
+            .map_err(|e| bad(e.to_string()))?;
+        let scenarios = Scenario::resolve_set(&st.scenario)?;
+        config.run.check_mix_weights(&scenarios)?;
+        let want = st.algo.num_envs(&config);
+        if st.slots.len() != want {
+            return Err(bad(format!(
+                "{} environment slots, the config says {want}",
+                st.slots.len()
+            ))
+            .into());
+        }
+        if st.window.len() > config.run.curve_window {
+            return Err(bad(format!(
+                "a curve window of {} episodes, the config keeps {}",
+                st.window.len(),
+                config.run.curve_window
+            ))
+            .into());
+        }
+        let slots = st
+            .slots
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                if s.scenario as usize >= scenarios.len() {
+                    return Err(TrainError::from(bad(format!(
+                        "slot {i} flies scenario {} of a set of {}",
+                        s.scenario,
+                        scenarios.len()
+                    ))));
+                }
+                Ok(Slot::restore(&scenarios, &config.reward, s)?)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Run {
+            state: st,
+            config,
+            scenarios,
+            slots,
+        })
+    }
+
+    /// The algorithm.
+    pub fn algo(&self) -> Algo {
+        self.state.algo
+    }
+
+    /// The config the run uses.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Environment steps done.
+    pub fn steps(&self) -> u64 {
+        self.state.counters.steps
+    }
+
+    /// Rounds done.
+    pub fn updates(&self) -> u64 {
+        self.state.counters.updates
+    }
+
+    /// Training episodes finished.
+    pub fn episodes(&self) -> u64 {
+        self.state.counters.episodes
+    }
+
+    /// The step budget.
+    pub fn budget(&self) -> u64 {
+        self.state.budget
+    }
+
+    /// The best validation so far.
+    pub fn best(&self) -> Option<Best> {
+        self.state.best
+    }
+
+    /// The learning curve so far.
+    pub fn curve(&self) -> &[CurveRow] {
+        &self.state.curve
+    }
+
+    /// Whether the budget is spent.
+    pub fn finished(&self) -> bool {
+        self.steps() >= self.state.budget
+    }
+
+    /// The current policy.
+    pub fn policy(&self) -> PolicySnapshot {
+        self.state.learner.get().policy(&self.config)
+    }
+
+    /// The training state as `last.ckpt` holds it.
+    pub fn state_bytes(&mut self) -> Vec<u8> {
+        let st = &mut self.state;
+        st.policy = st.learner.get().policy(&self.config);
+        st.slots = self.slots.iter().map(Slot::state).collect();
+        checkpoint::encode_state(st)
+    }
+
+    /// One round of the learner, the counters and the curve window; stops a diverged run.
+    pub fn round(&mut self) -> Result<Round, TrainError> {
+        let st = &mut self.state;
+        let at = Progress {
+            steps: st.counters.steps,
+            updates: st.counters.updates,
+            budget: st.budget,
+        };
+        let learner = st.learner.get_mut();
+        let r = learner.round(&mut self.slots, &self.config, at)?;
+        let c = &mut st.counters;
+        c.steps += r.steps;
+        c.updates += 1;
+        for f in &r.finished {
+            c.episodes += 1;
+            st.window.push_back(*f);
+            if st.window.len() > self.config.run.curve_window {
+                st.window.pop_front();
+            }
+        }
+        if !learner.finite() {
+            return Err(TrainError::Diverged {
+                algo: st.algo,
+                steps: c.steps,
+            });
+        }
+        Ok(r)
+    }
+
+    /// Validates the current policy; keeps it as `out/policy.ckpt` when it is the best so far.
+    fn validate(&mut self, out: &Path) -> Result<f64, TrainError> {
+        let policy = self.policy();
+        let score = validation_score(
+            &policy.actor,
+            &self.scenarios,
+            &self.config.reward,
+            self.config.run.eval_episodes,
+        )?;
+        let st = &mut self.state;
+        if Best::improved_by(st.best, score) {
+            st.best = Some(Best {
+                mcr: score.0,
+                mean_return: score.1,
+                steps: st.counters.steps,
+            });
+            let path = out.join("policy.ckpt");
+            crate::write_atomic(&path, &checkpoint::encode_policy(&policy))
+                .map_err(io_error(&path))?;
+        }
+        Ok(score.0)
+    }
+
+    /// Writes `last.ckpt` and `curve.csv` (atomically, each).
+    pub fn save(&mut self, out: &Path) -> Result<(), TrainError> {
+        let path = out.join("last.ckpt");
+        let bytes = self.state_bytes();
+        crate::write_atomic(&path, &bytes).map_err(io_error(&path))?;
+        let path = out.join("curve.csv");
+        crate::write_atomic(&path, curve_csv(&self.state.curve).as_bytes()).map_err(io_error(&path))
+    }
+
+    /// Runs (or continues) to the end of the budget, writing into `out` (created if needed):
+    /// `config.toml` at the start, `policy.ckpt` at each better validation, `last.ckpt` and
+    /// `curve.csv` on the checkpoint schedule and at the end.
+    pub fn run(&mut self, out: &Path, mut opts: RunOptions) -> Result<(), TrainError> {
+        std::fs::create_dir_all(out).map_err(io_error(out))?;
+        let cfg_path = out.join("config.toml");
+        let st = &self.state;
+        let text = format!(
+            "# trainer train --algo {} --scenario {} --steps {} --seed {}\n# every value this run used\n{}",
+            st.algo, st.scenario, st.budget, st.seed, st.config
+        );
+        crate::write_atomic(&cfg_path, text.as_bytes()).map_err(io_error(&cfg_path))?;
+        let run_cfg = self.config.run.clone();
+        while !self.finished() {
+            let t0 = opts.clock.map(|c| c());
+            let round = self.round()?;
+            let steps = self.steps();
+            let last = self.finished();
+            let c = &mut self.state.counters;
+            let mut eval_mcr = None;
+            if (run_cfg.eval_every > 0 && steps >= c.next_eval) || last {
+                while run_cfg.eval_every > 0 && c.next_eval <= steps {
+                    c.next_eval += run_cfg.eval_every;
+                }
+                eval_mcr = Some(self.validate(out)? as f32);
+            }
+            let dt = match (opts.clock, t0) {
+                (Some(c), Some(t0)) => c() - t0,
+                _ => 0.0,
+            };
+            let st = &mut self.state;
+            let c = &mut st.counters;
+            let mut added_row = false;
+            if steps >= c.next_curve || last {
+                while c.next_curve <= steps {
+                    c.next_curve += run_cfg.curve_every;
+                }
+                let n = st.window.len().max(1) as f32;
+                st.curve.push(CurveRow {
+                    update: c.updates,
+                    steps,
+                    episodes: c.episodes,
+                    mean_return: st.window.iter().map(|f| f.ret).sum::<f32>() / n,
+                    mcr_window: 100.0 * st.window.iter().filter(|f| f.success).count() as f32 / n,
+                    stats: round.stats,
+                    eval_mcr,
+                    steps_per_s: if dt > 0.0 {
+                        (round.steps as f64 / dt) as f32
+                    } else {
+                        0.0
+                    },
+                });
+                added_row = true;
+            }
+            let stop = opts.stop_after.is_some_and(|k| steps >= k);
+            if steps >= c.next_ckpt || last || stop {
+                while c.next_ckpt <= steps {
+                    c.next_ckpt += run_cfg.checkpoint_every;
+                }
+                self.save(out)?;
+            }
+            if let Some(cb) = opts.on_round.as_mut() {
+                cb(Status {
+                    steps,
+                    budget: self.state.budget,
+                    row: added_row.then(|| self.state.curve.last()).flatten(),
+                    best: self.state.best,
+                });
+            }
+            if stop {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::config::Curriculum;
+
+    /// A tiny run of `algo`: every schedule point falls inside 1,536 steps.
+    fn tiny(algo: Algo, scenario: &str, seed: u64) -> RunSpec {
+        let mut c = Config::default();
+        c.run.curve_every = 256;
+        c.run.eval_every = 1024;
+        c.run.eval_episodes = 2;
+        c.run.checkpoint_every = 512;
+        c.run.curve_window = 10;
+        c.run.curriculum = Curriculum::Progressive;
+        c.ppo.num_envs = 4;
+        c.ppo.rollout_steps = 256;
+        c.ppo.minibatch = 64;
+        c.ppo.epochs = 2;
+        c.ppo.actor_hidden = vec![16];
+        c.ppo.critic_hidden = vec![16];
+        c.a2c.num_envs = 2;
+        c.trpo.num_envs = 2;
+        c.trpo.rollout_steps = 256;
+        c.trpo.vf_epochs = 2;
+        c.td3.num_envs = 2;
+        c.td3.learning_starts = 512;
+        c.td3.batch = 32;
+        c.td3.buffer = 4096;
+        RunSpec {
+            algo,
+            scenario: scenario.into(),
+            seed,
+            steps: 1536,
+            config: c,
+        }
+    }
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("trainer-driver-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    const FILES: [&str; 4] = ["curve.csv", "policy.ckpt", "last.ckpt", "config.toml"];
+
+    fn outputs(d: &Path) -> Vec<Vec<u8>> {
+        FILES
+            .iter()
+            .map(|f| std::fs::read(d.join(f)).unwrap())
+            .collect()
+    }
+
+    fn train(spec: &RunSpec, out: &Path, stop_after: Option<u64>) -> Run {
+        let mut r = Run::new(spec.clone()).unwrap();
+        r.run(
+            out,
+            RunOptions {
+                stop_after,
+                ..RunOptions::default()
+            },
+        )
+        .unwrap();
+        r
+    }
+
+    #[test]
+    fn every_algorithm_gives_the_same_files_on_any_thread_count_and_another_seed_others() {
+        for algo in Algo::ALL {
+            let spec = tiny(algo, "mix:paper-1,random-2", 3);
+            let go = |threads: usize, name: &str| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let out = dir(&format!("{algo}-{name}"));
+                let r = pool.install(|| train(&spec, &out, None));
+                (r, outputs(&out), out)
+            };
+            let (r1, a, d1) = go(1, "t1");
+            let (_, b, d2) = go(3, "t3");
+            for (f, (x, y)) in FILES.iter().zip(a.iter().zip(&b)) {
+                assert!(x == y, "{algo}: {f} differs between 1 and 3 threads");
+            }
+            assert!(r1.steps() >= spec.steps && r1.finished());
+            assert!(!r1.curve().is_empty(), "{algo}: no curve");
+            assert_eq!(r1.curve().last().unwrap().steps, r1.steps());
+            let p = checkpoint::load_policy(&d1.join("policy.ckpt")).unwrap();
+            assert_eq!(p.actor.inputs(), runtime::observation::OBS_DIM);
+            assert_eq!(
+                checkpoint::load_policy(&d1.join("last.ckpt")).unwrap(),
+                r1.policy()
+            );
+            let cfg = std::fs::read_to_string(d1.join("config.toml")).unwrap();
+            assert!(
+                cfg.starts_with(&format!("# trainer train --algo {algo} ")),
+                "{cfg}"
+            );
+            assert_eq!(Config::parse(&cfg, None).unwrap(), spec.config);
+            let csv = std::fs::read_to_string(d1.join("curve.csv")).unwrap();
+            assert!(csv.starts_with(crate::learn::CURVE_HEADER));
+            let other = RunSpec {
+                seed: 4,
+                ..spec.clone()
+            };
+            let r4 = train(&other, &dir(&format!("{algo}-s4")), None);
+            assert_ne!(
+                r4.policy(),
+                r1.policy(),
+                "{algo}: seed 4 gave seed 3's policy"
+            );
+            for d in [d1, d2] {
+                let _ = std::fs::remove_dir_all(d);
+            }
+        }
+    }
+
+    #[test]
+    fn every_algorithm_resumed_after_an_interruption_equals_an_uninterrupted_run() {
+        for (algo, stop) in [
+            (Algo::Ppo, 600),
+            (Algo::A2c, 700),
+            (Algo::Trpo, 600),
+            (Algo::Td3, 777),
+        ] {
+            let spec = tiny(algo, "mix:paper-1,random-2", 5);
+            let (a, b) = (dir(&format!("{algo}-whole")), dir(&format!("{algo}-split")));
+            let whole = train(&spec, &a, None);
+            let first = train(&spec, &b, Some(stop));
+            assert!(first.steps() >= stop && !first.finished(), "{algo}");
+            assert_ne!(
+                std::fs::read(a.join("curve.csv")).unwrap(),
+                std::fs::read(b.join("curve.csv")).unwrap(),
+                "{algo}: the interrupted run already wrote the whole curve"
+            );
+            let mut resumed = Run::resume(&b.join("last.ckpt"), &spec, true).unwrap();
+            assert_eq!(resumed.steps(), first.steps());
+            resumed.run(&b, RunOptions::default()).unwrap();
+            assert_eq!(resumed.steps(), whole.steps());
+            assert_eq!(resumed.episodes(), whole.episodes());
+            assert_eq!(resumed.curve(), whole.curve());
+            assert_eq!(resumed.best(), whole.best());
+            let (wa, wb) = (outputs(&a), outputs(&b));
+            for (f, (x, y)) in FILES.iter().zip(wa.iter().zip(&wb)) {
+                assert!(x == y, "{algo}: {f} differs after resume");
+            }
+            // Resuming a complete run trains nothing and changes nothing.
+            let again = Run::resume(&b.join("last.ckpt"), &spec, true).unwrap();
+            assert!(again.finished());
+            assert_eq!(outputs(&b), wb);
+            let _ = std::fs::remove_dir_all(&a);
+            let _ = std::fs::remove_dir_all(&b);
+        }
+    }
+
+    #[test]
+    fn resume_with_other_arguments_another_algorithm_or_a_bad_file_is_a_one_line_error() {
+        let spec = tiny(Algo::A2c, "mix:paper-1,random-2", 3);
+        let d = dir("resume-bad");
+        train(&spec, &d, Some(300));
+        let last = d.join("last.ckpt");
+        let before = std::fs::read(&last).unwrap();
+        let err =
+            |s: &RunSpec, p: &Path| Run::resume(p, s, true).err().expect("refused").to_string();
+        for (what, s) in [
+            (
+                "seed",
+                RunSpec {
+                    seed: 4,
+                    ..spec.clone()
+                },
+            ),
+            (
+                "steps",
+                RunSpec {
+                    steps: 2048,
+                    ..spec.clone()
+                },
+            ),
+            (
+                "scenario",
+                RunSpec {
+                    scenario: "paper-1".into(),
+                    ..spec.clone()
+                },
+            ),
+        ] {
+            let e = err(&s, &last);
+            assert!(
+                e.contains("--algo a2c --scenario mix:paper-1,random-2 --steps 1536 --seed 3"),
+                "{what}: {e}"
+            );
+        }
+        let mut other = spec.clone();
+        other.config.a2c.lr = 1e-3;
+        assert!(err(&other, &last).contains("config given differs"));
+        assert!(
+            Run::resume(&last, &other, false).is_ok(),
+            "without --config the saved one is used"
+        );
+        for algo in [Algo::Td3, Algo::Ppo] {
+            let e = err(
+                &RunSpec {
+                    algo,
+                    ..spec.clone()
+                },
+                &last,
+            );
+            assert!(
+                e.contains("an --algo a2c run, not --algo")
+                    && e.contains(&format!("--algo {algo}")),
+                "{e}"
+            );
+            assert!(!e.contains('\n'), "{e}");
+        }
+        // A policy-only file, a truncated file and a missing file.
+        let bad = dir("resume-bad-files");
+        std::fs::create_dir_all(&bad).unwrap();
+        let policy = checkpoint::load_policy(&last).unwrap();
+        std::fs::write(bad.join("last.ckpt"), checkpoint::encode_policy(&policy)).unwrap();
+        assert!(err(&spec, &bad.join("last.ckpt")).contains("policy-only"));
+        std::fs::write(bad.join("last.ckpt"), &before[..before.len() / 2]).unwrap();
+        assert!(err(&spec, &bad.join("last.ckpt")).contains("truncated"));
+        assert!(err(&spec, &bad.join("none.ckpt")).contains("none.ckpt"));
+        // None of the refused attempts touched the run; it still resumes and finishes.
+        assert_eq!(std::fs::read(&last).unwrap(), before);
+        let mut r = Run::resume(&last, &spec, true).unwrap();
+        r.run(&d, RunOptions::default()).unwrap();
+        assert!(r.finished());
+        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::remove_dir_all(&bad);
+    }
+
+    #[test]
+    fn bad_specs_are_refused_before_anything_is_written() {
+        let mut s = tiny(Algo::Ppo, "mix:random-1..2", 1);
+        s.config.run.mix_weights = vec![1.0, 1.0, 1.5, 2.0, 0.5, 0.5, 1.0, 1.0];
+        let e = Run::new(s.clone()).err().unwrap().to_string();
+        assert_eq!(
+            e,
+            "mix_weights has 8 entries but the training set has 2 scenarios (random-1, random-2): give one weight per scenario in that order, or none for equal weights"
+        );
+        s.config.run.mix_weights = vec![1.0, 3.0];
+        assert!(Run::new(s.clone()).is_ok());
+        s.steps = 0;
+        assert!(matches!(Run::new(s.clone()), Err(TrainError::NoBudget)));
+        let s = tiny(Algo::Td3, "paper-9", 1);
+        assert!(matches!(Run::new(s), Err(TrainError::Scenario(_))));
+        let mut s = tiny(Algo::A2c, "paper-1", 1);
+        s.config.trpo.rollout_steps = 7;
+        let e = Run::new(s).err().unwrap().to_string();
+        assert!(e.contains("trpo.rollout_steps"), "{e}");
+    }
+
+    #[test]
+    fn a_trained_checkpoint_is_evaluable_and_a_corrupt_one_is_a_clear_error() {
+        let out = dir("eval");
+        train(&tiny(Algo::Ppo, "paper-1", 0), &out, None);
+        let p = out.join("policy.ckpt");
+        let make = crate::policies::resolve(p.to_str().unwrap()).unwrap();
+        let s = crate::eval::summarize(
+            &Scenario::by_name("paper-1").unwrap(),
+            &RewardConfig::default(),
+            &*make,
+            2,
+            0,
+            false,
+        )
+        .unwrap();
+        assert_eq!(s.episodes, 2);
+        let bytes = std::fs::read(&p).unwrap();
+        let bad = out.join("bad.ckpt");
+        std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+        let e = crate::policies::resolve(bad.to_str().unwrap())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("truncated"), "{e}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
