@@ -13,6 +13,12 @@ use runtime::threat::SUPPRESSED_FACTOR;
 use runtime::{Outcome, Vec2};
 use std::path::Path;
 
+/// A figure could not be drawn or written: the plotting backend's message, or the file and
+/// the I/O error.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(pub String);
+
 /// One flown episode, recorded for drawing.
 #[derive(Clone, Debug)]
 pub struct Trajectory {
@@ -92,8 +98,8 @@ pub fn draw_on<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     t: &Trajectory,
     title: &str,
-) -> Result<(), String> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+) -> Result<(), DrawError> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| DrawError(e.to_string());
     area.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 20))
@@ -221,19 +227,19 @@ pub fn title(t: &Trajectory) -> String {
 
 /// Draws `panels` trajectories side by side (one row) into `out`, PNG or SVG by extension,
 /// written atomically.
-pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> Result<(), String> {
+pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> Result<(), DrawError> {
     let size = (800 * panels.len().max(1) as u32, 800);
     crate::report::save_figure(
         out,
         |p| {
             let root = BitMapBackend::new(p, size).into_drawing_area();
             draw_panels(&root, panels)?;
-            root.present().map_err(|e| e.to_string())
+            root.present().map_err(|e| DrawError(e.to_string()))
         },
         |p| {
             let root = SVGBackend::new(p, size).into_drawing_area();
             draw_panels(&root, panels)?;
-            root.present().map_err(|e| e.to_string())
+            root.present().map_err(|e| DrawError(e.to_string()))
         },
     )
 }
@@ -242,7 +248,7 @@ pub fn save_trajectories(out: &Path, panels: &[(Trajectory, String)]) -> Result<
 pub fn draw_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     panels: &[(Trajectory, String)],
-) -> Result<(), String> {
+) -> Result<(), DrawError> {
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (area, (t, title)) in areas.iter().zip(panels) {
         draw_on(area, t, title)?;

@@ -3,6 +3,7 @@
 //! panels (Fig. 9). CSV and Markdown for reading, PNG or SVG for looking.
 
 use crate::metrics::Summary;
+use crate::plot::DrawError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -100,8 +101,8 @@ fn algos_in_order(names: impl Iterator<Item = String>) -> Vec<String> {
 fn draw_convergence<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     curves: &[Curve],
-) -> Result<(), String> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+) -> Result<(), DrawError> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| DrawError(e.to_string());
     root.fill(&WHITE).map_err(err)?;
     let algos = algos_in_order(curves.iter().map(|c| c.algo.clone()));
     let bands: Vec<(String, Band)> = algos
@@ -242,8 +243,8 @@ pub fn table_md(rows: &[Row]) -> String {
 fn draw_metrics<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[Row],
-) -> Result<(), String> {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+) -> Result<(), DrawError> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| DrawError(e.to_string());
     root.fill(&WHITE).map_err(err)?;
     let algos = algos_in_order(rows.iter().map(|r| r.algo.clone()));
     let r_min = rows.iter().map(|r| r.radars).min().unwrap_or(1) as f64;
@@ -307,9 +308,9 @@ fn draw_metrics<DB: DrawingBackend>(
 /// then is renamed over `out`.
 pub fn save_figure(
     out: &Path,
-    draw_png: impl FnOnce(&Path) -> Result<(), String>,
-    draw_svg: impl FnOnce(&Path) -> Result<(), String>,
-) -> Result<(), String> {
+    draw_png: impl FnOnce(&Path) -> Result<(), DrawError>,
+    draw_svg: impl FnOnce(&Path) -> Result<(), DrawError>,
+) -> Result<(), DrawError> {
     let ext = out
         .extension()
         .and_then(|e| e.to_str())
@@ -319,7 +320,7 @@ pub fn save_figure(
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| DrawError(format!("{}: {e}", dir.display())))?;
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -329,17 +330,17 @@ pub fn save_figure(
         "png" => draw_png(&tmp)?,
         "svg" => draw_svg(&tmp)?,
         _ => {
-            return Err(format!(
+            return Err(DrawError(format!(
                 "{}: figures must end in .png or .svg",
                 out.display()
-            ))
+            )))
         }
     }
-    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))
+    std::fs::rename(&tmp, out).map_err(|e| DrawError(format!("{}: {e}", out.display())))
 }
 
 /// Saves the convergence figure (Fig. 6 style).
-pub fn save_convergence(out: &Path, curves: &[Curve]) -> Result<(), String> {
+pub fn save_convergence(out: &Path, curves: &[Curve]) -> Result<(), DrawError> {
     let size = (1000, 650);
     save_figure(
         out,
@@ -349,7 +350,7 @@ pub fn save_convergence(out: &Path, curves: &[Curve]) -> Result<(), String> {
 }
 
 /// Saves the metrics-versus-radar-count figure (Fig. 9 style).
-pub fn save_metrics(out: &Path, rows: &[Row]) -> Result<(), String> {
+pub fn save_metrics(out: &Path, rows: &[Row]) -> Result<(), DrawError> {
     let size = (1100, 850);
     save_figure(
         out,

@@ -23,6 +23,7 @@ use trainer::eval::run_episode;
 use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
 use trainer::metrics::{EpisodeStats, Summary};
 use trainer::pilot::MeanPilot;
+use trainer::plot::DrawError;
 use trainer::pilot::{Pilot, PilotFactory};
 use trainer::planner::Planner;
 use trainer::report::{self, Curve, Row};
@@ -791,20 +792,21 @@ fn save_grid(out: &Path, panels: &[(trainer::plot::Trajectory, String)]) -> Resu
     let cols = panels.len().clamp(1, 3);
     let rows = panels.len().div_ceil(cols).max(1);
     let size = (320 * cols as u32, 320 * rows as u32);
-    let draw = |p: &Path| -> std::result::Result<(), String> {
+    let draw = |p: &Path| -> std::result::Result<(), DrawError> {
         let root = BitMapBackend::new(p, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(|e| DrawError(e.to_string()))?;
         for (area, (t, title)) in root.split_evenly((rows, cols)).iter().zip(panels) {
             trainer::plot::draw_on(area, t, title)?;
         }
-        root.present().map_err(|e| e.to_string())
+        root.present().map_err(|e| DrawError(e.to_string()))
     };
     ensure!(
         out.extension().and_then(|e| e.to_str()) == Some("png"),
         "{}: trajectory grids are PNG",
         out.display()
     );
-    report::save_figure(out, draw, |_| Err("svg not used".into())).map_err(anyhow::Error::msg)
+    let no_svg = |_: &Path| Err(DrawError("trajectory grids are PNG".into()));
+    Ok(report::save_figure(out, draw, no_svg)?)
 }
 
 fn check_generalization_outputs(

@@ -20,7 +20,6 @@ use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use crate::scenario::ScenarioError;
 use runtime::action::ACTION_DIM;
-use runtime::observation::OBS_DIM;
 use serde::{Deserialize, Serialize};
 
 /// A2C hyperparameters (the `[a2c]` table).
@@ -204,7 +203,7 @@ impl Learner for A2c {
     }
 
     fn policy(&self, _: &Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
+        self.ac.policy()
     }
 
     fn finite(&self) -> bool {
@@ -213,19 +212,9 @@ impl Learner for A2c {
 
     fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
         let c = &cfg.a2c;
-        ShapeError::net(
-            "actor",
-            &self.ac.actor,
-            OBS_DIM,
-            &c.actor_hidden,
-            ACTION_DIM,
-        )?;
-        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &c.critic_hidden, 1)?;
-        ShapeError::adam(
-            "a2c",
-            &self.opt,
-            &adam_lens(&self.ac.actor, &self.ac.critic),
-        )
+        let lens = adam_lens(&self.ac.actor, &self.ac.critic);
+        self.ac
+            .check(&c.actor_hidden, &c.critic_hidden, "a2c", &self.opt, &lens)
     }
 }
 
@@ -233,6 +222,7 @@ impl Learner for A2c {
 mod tests {
     use super::*;
     use crate::learn::gaussian;
+    use runtime::observation::OBS_DIM;
 
     #[test]
     fn update_raises_the_log_prob_of_positive_advantage_actions() {

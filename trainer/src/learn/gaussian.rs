@@ -13,9 +13,10 @@
 //!   output with respect to its *input* (TD3's actor update through the critic), both built
 //!   on the public [`Tape`] activations and checked against finite differences below.
 
+use crate::checkpoint::PolicySnapshot;
 use crate::nn::batch::dot;
 use crate::nn::init::{normal, orthogonal_mlp, InitGains};
-use crate::nn::{Forward, Grads, Mlp, Prepared, Tape};
+use crate::nn::{Adam, Forward, Grads, Mlp, Prepared, Tape};
 use rand::Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
@@ -52,6 +53,26 @@ impl ActorCritic {
         }
     }
 
+    /// The deployable policy: the actor and the log-std.
+    pub fn policy(&self) -> PolicySnapshot {
+        PolicySnapshot::new(&self.actor, &self.log_std)
+    }
+
+    /// Fails unless the networks have the configured hidden widths and `adam` (named
+    /// `what` in the error) is laid out for `adam_lens` of them.
+    pub fn check(
+        &self,
+        actor_hidden: &[usize],
+        critic_hidden: &[usize],
+        what: &str,
+        adam: &Adam,
+        adam_lens: &[usize],
+    ) -> Result<(), ShapeError> {
+        ShapeError::net("actor", &self.actor, OBS_DIM, actor_hidden, ACTION_DIM)?;
+        ShapeError::net("critic", &self.critic, OBS_DIM, critic_hidden, 1)?;
+        ShapeError::adam(what, adam, adam_lens)
+    }
+
     /// Whether every parameter is finite.
     pub fn finite(&self) -> bool {
         finite(&self.actor) && finite(&self.critic) && self.log_std.iter().all(|v| v.is_finite())
@@ -60,6 +81,42 @@ impl ActorCritic {
     /// Total number of trainable parameters.
     pub fn param_count(&self) -> usize {
         param_count(&self.actor) + param_count(&self.critic) + self.log_std.len()
+    }
+}
+
+/// A restored learner does not fit the run's config.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ShapeError(pub String);
+
+impl ShapeError {
+    /// Fails unless `m` has the widths `inputs, hidden.., outputs`.
+    pub fn net(
+        what: &str,
+        m: &Mlp,
+        inputs: usize,
+        hidden: &[usize],
+        outputs: usize,
+    ) -> Result<(), ShapeError> {
+        let mut got = vec![m.inputs()];
+        got.extend(m.layers.iter().map(|l| l.outputs));
+        let want = sizes(inputs, hidden, outputs);
+        if got != want {
+            return Err(ShapeError(format!(
+                "{what} has widths {got:?}, the config says {want:?}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Fails unless the optimiser state `a` is for parameter slices of lengths `lens`.
+    pub fn adam(what: &str, a: &Adam, lens: &[usize]) -> Result<(), ShapeError> {
+        if a.lens() != lens {
+            return Err(ShapeError(format!(
+                "{what}: optimiser state does not match its networks"
+            )));
+        }
+        Ok(())
     }
 }
 

@@ -8,14 +8,13 @@
 //! [`AnyLearner`] names which one a checkpoint holds.
 
 use super::a2c::A2c;
+pub use super::gaussian::ShapeError;
 use super::ppo::Ppo;
 use super::rollout::{Finished, Slot};
 use super::td3::Td3;
 use super::trpo::Trpo;
 use super::Config;
 use crate::checkpoint::PolicySnapshot;
-use crate::learn::gaussian::sizes;
-use crate::nn::{Adam, Mlp};
 use crate::scenario::ScenarioError;
 use serde::{Deserialize, Serialize};
 
@@ -133,42 +132,6 @@ pub struct Round {
     pub finished: Vec<Finished>,
     /// Diagnostics.
     pub stats: Stats,
-}
-
-/// A restored learner does not fit the run's config.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("{0}")]
-pub struct ShapeError(pub String);
-
-impl ShapeError {
-    /// Fails unless `m` has the widths `inputs, hidden.., outputs`.
-    pub fn net(
-        what: &str,
-        m: &Mlp,
-        inputs: usize,
-        hidden: &[usize],
-        outputs: usize,
-    ) -> Result<(), ShapeError> {
-        let mut got = vec![m.inputs()];
-        got.extend(m.layers.iter().map(|l| l.outputs));
-        let want = sizes(inputs, hidden, outputs);
-        if got != want {
-            return Err(ShapeError(format!(
-                "{what} has widths {got:?}, the config says {want:?}"
-            )));
-        }
-        Ok(())
-    }
-
-    /// Fails unless the optimiser state `a` is for parameter slices of lengths `lens`.
-    pub fn adam(what: &str, a: &Adam, lens: &[usize]) -> Result<(), ShapeError> {
-        if a.lens() != lens {
-            return Err(ShapeError(format!(
-                "{what}: optimiser state does not match its networks"
-            )));
-        }
-        Ok(())
-    }
 }
 
 /// What differs between algorithms.

@@ -503,7 +503,7 @@ impl Learner for Trpo {
     }
 
     fn policy(&self, _: &Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
+        self.ac.policy()
     }
 
     fn finite(&self) -> bool {
@@ -512,15 +512,14 @@ impl Learner for Trpo {
 
     fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
         let c = &cfg.trpo;
-        ShapeError::net(
-            "actor",
-            &self.ac.actor,
-            OBS_DIM,
+        let lens = slice_lens(&self.ac.critic);
+        self.ac.check(
             &c.actor_hidden,
-            ACTION_DIM,
-        )?;
-        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &c.critic_hidden, 1)?;
-        ShapeError::adam("trpo critic", &self.vf_opt, &slice_lens(&self.ac.critic))
+            &c.critic_hidden,
+            "trpo critic",
+            &self.vf_opt,
+            &lens,
+        )
     }
 }
 

@@ -115,7 +115,7 @@ impl Learner for Ppo {
     }
 
     fn policy(&self, _: &Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.ac.actor, &self.ac.log_std)
+        self.ac.policy()
     }
 
     fn finite(&self) -> bool {
@@ -123,16 +123,10 @@ impl Learner for Ppo {
     }
 
     fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
-        let p = &cfg.ppo;
-        ShapeError::net(
-            "actor",
-            &self.ac.actor,
-            OBS_DIM,
-            &p.actor_hidden,
-            ACTION_DIM,
-        )?;
-        ShapeError::net("critic", &self.ac.critic, OBS_DIM, &p.critic_hidden, 1)?;
-        ShapeError::adam("ppo", &self.adam, &adam_lens(&self.ac))
+        let c = &cfg.ppo;
+        let lens = adam_lens(&self.ac);
+        self.ac
+            .check(&c.actor_hidden, &c.critic_hidden, "ppo", &self.adam, &lens)
     }
 }
 
