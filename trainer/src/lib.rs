@@ -1,11 +1,11 @@
 //! The host side of the mission planner: environment, training, evaluation, plots, export.
 //!
-//! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
+//! - [`scenario`], [`path`], [`metrics`], [`write_atomic`]: re-exported from the `world`
+//!   crate (scenarios, shortest safe paths, the paper's metrics, atomic writes).
 //! - [`env`]: the mission environment (kinematics and rules from the `runtime` crate,
 //!   reward from [`reward`], termination kept apart from truncation).
-//! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).
 //! - [`pilot`], [`planner`]: the `straight` probe and the classical cooperative planner.
-//! - [`metrics`], [`eval`]: the paper's metrics over seeded, parallel evaluations.
+//! - [`eval`]: the paper's metrics over seeded, parallel evaluations.
 //! - [`plot`]: trajectory figures in the style of the paper's Fig. 7; [`report`]: learning
 //!   curves, metric tables and metric-versus-radar-count figures (Figs. 6 and 9).
 //!
@@ -17,9 +17,7 @@ pub mod checkpoint;
 pub mod env;
 pub mod eval;
 pub mod export;
-pub mod metrics;
 pub mod nn;
-pub mod path;
 pub mod pilot;
 pub mod planner;
 pub mod plot;
@@ -27,26 +25,9 @@ pub mod policies;
 pub mod ppo;
 pub mod report;
 pub mod reward;
-pub mod scenario;
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, synced, then renamed,
-/// so a crash leaves either the old file or the new one, never half of one.
-pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    std::fs::create_dir_all(dir)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
-}
+// The world that is not learning lives in the `world` crate; re-exported under the old
+// names so `crate::scenario`, `crate::path`, `crate::metrics` and `crate::write_atomic`
+// (and `trainer::...` in the binaries) keep resolving.
+pub use world::files::write_atomic;
+pub use world::{metrics, path, scenario};

@@ -13,6 +13,7 @@
 //! - the recon has no path from its start to the ring that stays outside every nominal
 //!   radar disc (checked with [`crate::path::shortest_path_to_ring`]).
 
+use crate::files::{read_capped, FileError};
 use crate::path::{shortest_path_to_ring, Disc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -35,6 +36,11 @@ pub const MIN_START_SEPARATION_KM: f32 = 2.0;
 /// Initial speed of both UAVs, m/s.
 pub const INITIAL_SPEED_MPS: f32 = 125.0;
 const MAX_LAYOUT_DRAWS: usize = 10_000;
+/// Scenario files larger than this are refused unread, bytes (1 MiB). The spec's example
+/// is under 400 B and even [`MAX_RADARS`] radars with comments fit in a few KiB, so the cap
+/// only ever stops mistakes and hostile inputs (`/dev/zero`, a pipe, a wrong multi-GB file)
+/// from exhausting memory before the TOML parser sees them.
+pub const MAX_SCENARIO_FILE_BYTES: u64 = 1 << 20;
 
 /// One radar of a fixed layout.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,6 +97,22 @@ pub enum ScenarioError {
         path: String,
         /// The I/O error.
         source: std::io::Error,
+    },
+    /// The file holds more than [`MAX_SCENARIO_FILE_BYTES`]; it was not read further.
+    #[error("scenario file {path}: larger than the cap of {max_bytes} bytes, refused")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// The cap, bytes.
+        max_bytes: u64,
+    },
+    /// The file is not UTF-8 text.
+    #[error("scenario file {path}: not UTF-8 text: {source}")]
+    NotText {
+        /// The file.
+        path: String,
+        /// Where the first invalid byte is.
+        source: std::string::FromUtf8Error,
     },
     /// The file is not valid TOML for a scenario (unknown key, wrong type, missing field).
     #[error("scenario file {path}: {message}")]
@@ -193,10 +215,21 @@ impl Scenario {
         Ok(out)
     }
 
-    /// Reads a scenario file (docs/spec.md section 8).
+    /// Reads a scenario file (docs/spec.md section 8), at most
+    /// [`MAX_SCENARIO_FILE_BYTES`] of it (larger files are refused, see [`read_capped`]).
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        let bytes = read_capped(path, MAX_SCENARIO_FILE_BYTES).map_err(|e| match e {
+            FileError::Read { source, .. } => ScenarioError::Read {
+                path: shown.clone(),
+                source,
+            },
+            FileError::TooLarge { max_bytes, .. } => ScenarioError::TooLarge {
+                path: shown.clone(),
+                max_bytes,
+            },
+        })?;
+        let text = String::from_utf8(bytes).map_err(|source| ScenarioError::NotText {
             path: shown.clone(),
             source,
         })?;
@@ -685,5 +718,38 @@ radius_km = 15.0
             centre: Vec2::new(50.0, 50.0),
             radius_km: 15.0
         }]));
+    }
+
+    #[test]
+    fn scenario_files_over_the_cap_are_refused_with_file_and_cap() {
+        let dir = std::env::temp_dir().join(format!("world-scenario-{}", std::process::id()));
+        let p = dir.join("huge.toml");
+        // Valid TOML (comment lines), one byte over the cap.
+        let mut text = vec![b'#'; MAX_SCENARIO_FILE_BYTES as usize];
+        text.push(b'\n');
+        crate::files::write_atomic(&p, &text).unwrap();
+        let e = Scenario::from_file(&p).unwrap_err();
+        assert!(matches!(e, ScenarioError::TooLarge { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("huge.toml") && msg.contains("1048576"),
+            "{msg}"
+        );
+        // At the cap exactly it is read (and, being all comment, gives the defaults).
+        text.pop();
+        crate::files::write_atomic(&p, &text).unwrap();
+        assert_eq!(Scenario::from_file(&p).unwrap().name, "huge");
+        // Not UTF-8: named as such.
+        crate::files::write_atomic(&p, b"name = \"\xff\"").unwrap();
+        let e = Scenario::from_file(&p).unwrap_err();
+        assert!(matches!(e, ScenarioError::NotText { .. }), "{e:?}");
+        std::fs::remove_file(&p).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn dev_zero_as_a_scenario_file_is_refused_not_read_forever() {
+        let e = Scenario::from_file(Path::new("/dev/zero")).unwrap_err();
+        assert!(matches!(e, ScenarioError::TooLarge { .. }), "{e:?}");
     }
 }

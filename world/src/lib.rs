@@ -1,0 +1,19 @@
+//! The world that is not learning: what a mission is, how to judge one, and how its files
+//! are read and written. Both the trainer and firmware-sim stand on it.
+//!
+//! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
+//! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).
+//! - [`metrics`]: the paper's per-episode statistics and their aggregate summary.
+//! - [`files`]: atomic writes and size-capped reads (scenario files are read through
+//!   [`files::read_capped`] with [`scenario::MAX_SCENARIO_FILE_BYTES`]).
+//!
+//! It does not learn (no environment, rewards, policies or training: that is `trainer`),
+//! does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (the mission
+//! rules, kinematics and threats it uses come from the no_std `runtime`). It depends on
+//! `runtime` and ordinary crates only, never on `trainer`, so firmware-sim can be built
+//! without the learning stack.
+
+pub mod files;
+pub mod metrics;
+pub mod path;
+pub mod scenario;
