@@ -9,7 +9,7 @@ use firmware_sim::sim::{run, RunConfig};
 use firmware_sim::world::Environment;
 use runtime::Action;
 use std::time::Instant;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 fn main() {
     let scenario = Scenario::resolve(concat!(

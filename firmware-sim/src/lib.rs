@@ -17,6 +17,11 @@
 //!
 //! Nothing below [`sim`] reads a clock or an OS random source: time and seeds
 //! are passed in.
+//!
+//! Scenarios, the judge's metrics and atomic writes come from the `world` crate, not from
+//! `trainer`: firmware-sim builds without the learning stack. The crate is named with a
+//! leading `::` (`::world::scenario`) so it is never mistaken for this crate's own
+//! [`world`] module (the vehicles' side).
 
 pub mod brain;
 pub mod computer;

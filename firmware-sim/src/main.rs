@@ -1,5 +1,6 @@
 //! `firmware-sim`: fly a mission policy as MAVLink over a real transport. See `--help`.
 
+use ::world::scenario::Scenario;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use firmware_sim::brain::{default_model, Homing, PolicyBrain};
@@ -7,7 +8,6 @@ use firmware_sim::link::{Faults, Link, MemoryLink, UdpConn, UdpLink};
 use firmware_sim::sim::{self, Report, RunConfig};
 use firmware_sim::world::Environment;
 use std::path::PathBuf;
-use trainer::scenario::Scenario;
 
 mod split;
 
@@ -206,7 +206,7 @@ fn run(a: RunArgs) -> Result<()> {
     };
     let r = fly(&a.common, blob.as_deref(), &cfg, gcs.as_ref())?;
     if let Some(p) = &a.tlog {
-        trainer::write_atomic(p, r.tlog.bytes())
+        ::world::files::write_atomic(p, r.tlog.bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
     if a.json {

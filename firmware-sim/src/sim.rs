@@ -21,10 +21,10 @@ use crate::link::{Direction, FaultStats, Link, LinkError, UdpConn};
 use crate::tlog::Tlog;
 use crate::wire::decode_datagram;
 use crate::world::{Environment, World};
+use ::world::scenario::{Scenario, ScenarioError};
 use runtime::mission::MAX_STEPS;
 use serde::Serialize;
 use std::time::{Duration, Instant};
-use trainer::scenario::{Scenario, ScenarioError};
 
 /// Control tick (setpoint and telemetry period), µs.
 pub const TICK_US: u64 = 50_000;

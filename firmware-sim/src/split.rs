@@ -10,6 +10,7 @@
 //! reproducible. The judge (vehicle side) prints the report; the companion writes the tlog.
 
 use crate::{env, load_blob, Common};
+use ::world::scenario::Scenario;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use firmware_sim::brain::{Brain, Homing, PolicyBrain};
@@ -23,7 +24,6 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::MavConnection;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use trainer::scenario::Scenario;
 
 /// Arguments of `firmware-sim vehicles`.
 #[derive(Args)]
@@ -255,7 +255,7 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
         now += TICK_US;
     }
     if let Some(p) = &a.tlog {
-        trainer::write_atomic(p, tlog.bytes())
+        ::world::files::write_atomic(p, tlog.bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
     let s = mc.stats();

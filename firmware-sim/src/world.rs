@@ -7,9 +7,9 @@
 //! Once per decision period (at `k * 1 s`) the judge copies the vehicles' *true* positions,
 //! course and airspeed into its own [`MissionState`] and applies the runtime's mission rules
 //! with [`MissionState::after_move`]: exactly one decision counted, the same exposure, track,
-//! dwell and outcome order as in training. Metrics are recorded with the trainer's own
-//! [`EpisodeStats::record`], so `steps`, `exposed_steps`, `ring_steps` and `fl_km` have the
-//! trainer's definitions. The mission computer never sees the judge; it has only telemetry.
+//! dwell and outcome order as in training. Metrics are recorded with the same
+//! [`EpisodeStats::record`] the trainer uses (from the `world` crate), so `steps`,
+//! `exposed_steps`, `ring_steps` and `fl_km` have the trainer's definitions. The mission computer never sees the judge; it has only telemetry.
 //!
 //! The vehicles announce the judge's events in STATUSTEXT: recon exposure starting and ending
 //! (system 1), suppression of each threat starting and ending (system 2, the jammer), dwell
@@ -17,12 +17,12 @@
 
 use crate::vehicle::{Airframe, Outgoing, Vehicle};
 use crate::wire::Frame;
+use ::world::metrics::EpisodeStats;
 use mavlink::dialects::common::MavSeverity;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
 use runtime::{Suppression, Vec2};
-use trainer::metrics::EpisodeStats;
 
 /// Environment options of the simulated vehicles.
 #[derive(Clone, Copy, Debug, PartialEq)]

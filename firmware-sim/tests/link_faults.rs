@@ -9,7 +9,7 @@ use firmware_sim::sim::{run, RunConfig, RunResult, TICK_US};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
 use firmware_sim::world::{Environment, World};
 use proptest::prelude::*;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 fn open_sky() -> Scenario {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
