@@ -106,13 +106,27 @@ impl Track {
     }
 }
 
+/// How far outside the map a setpoint position may lie before the envelope guard refuses
+/// it, m (20 km).
+///
+/// The mission computer's own margin, not a mission rule and not read from any autopilot:
+/// a legitimate setpoint is where a UAV should be one decision from now (at most about
+/// 200 m ahead of it) or its last reported position (the loiter), and a mission ends as
+/// soon as a UAV leaves the map (out of bounds), so real setpoints lie on the map or a
+/// few km past its edge (wind, lag). 20 km off the map only comes from a broken brain or
+/// corrupted numbers; the generous margin keeps the guard from tripping on real decisions.
+/// It must stay no wider than what the autopilots accept, or a guarded setpoint could
+/// still be refused there; firmware-sim's simulated vehicles accept exactly this margin
+/// (`tests/link_faults.rs` checks at compile time that the guard is no wider).
+pub const ENVELOPE_MARGIN_M: f32 = 20_000.0;
+
 /// Whether a setpoint may be sent: every field finite, position within the map plus
-/// [`crate::vehicle::SETPOINT_MARGIN_M`], altitude held, horizontal speed 0 (loiter) or within
-/// the policy's speed range, no vertical speed.
+/// [`ENVELOPE_MARGIN_M`], altitude held, horizontal speed 0 (loiter) or within the policy's
+/// speed range, no vertical speed.
 pub fn setpoint_in_envelope(f: &SetpointFields) -> bool {
     let [n, e, d] = f.pos_ned_m;
     let [vn, ve, vd] = f.vel_ned_mps;
-    let m = crate::vehicle::SETPOINT_MARGIN_M;
+    let m = ENVELOPE_MARGIN_M;
     let side = MAP_KM * 1000.0;
     let finite = [n, e, d, vn, ve, vd].iter().all(|v| v.is_finite());
     let speed = (vn * vn + ve * ve).sqrt();

@@ -107,6 +107,14 @@ fn loss_both_ways_still_flies_and_never_sends_a_bad_setpoint() {
     assert!(sps.iter().all(setpoint_in_envelope));
 }
 
+/// The mission computer keeps its own envelope margin (it does not read the vehicle
+/// simulator's); a guarded setpoint must still be one the vehicles accept. Checked when
+/// this test crate compiles.
+const _: () = assert!(
+    firmware_sim::computer::ENVELOPE_MARGIN_M <= firmware_sim::vehicle::SETPOINT_MARGIN_M,
+    "the mission computer's envelope guard is wider than what the vehicles accept"
+);
+
 #[test]
 fn duplicates_reordering_corruption_and_garbage_are_survived() {
     let faults = Faults {
