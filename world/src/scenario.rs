@@ -36,7 +36,8 @@ pub const MIN_START_SEPARATION_KM: f32 = 2.0;
 /// Initial speed of both UAVs, m/s.
 pub const INITIAL_SPEED_MPS: f32 = 125.0;
 const MAX_LAYOUT_DRAWS: usize = 10_000;
-/// Scenario files larger than this are refused unread, bytes (1 MiB). The spec's example
+/// Scenario files larger than this are refused, bytes (1 MiB); at most one byte past the
+/// cap is read (see [`read_capped`]). The spec's example
 /// is under 400 B and even [`MAX_RADARS`] radars with comments fit in a few KiB, so the cap
 /// only ever stops mistakes and hostile inputs (`/dev/zero`, a pipe, a wrong multi-GB file)
 /// from exhausting memory before the TOML parser sees them.
