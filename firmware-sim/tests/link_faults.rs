@@ -9,7 +9,7 @@ use firmware_sim::sim::{run, RunConfig, RunResult, TICK_US};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
 use firmware_sim::world::{Environment, World};
 use proptest::prelude::*;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 fn open_sky() -> Scenario {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
@@ -106,6 +106,14 @@ fn loss_both_ways_still_flies_and_never_sends_a_bad_setpoint() {
     assert!(!sps.is_empty());
     assert!(sps.iter().all(setpoint_in_envelope));
 }
+
+/// The mission computer keeps its own envelope margin (it does not read the vehicle
+/// simulator's); a guarded setpoint must still be one the vehicles accept. Checked when
+/// this test crate compiles.
+const _: () = assert!(
+    firmware_sim::computer::ENVELOPE_MARGIN_M <= firmware_sim::vehicle::SETPOINT_MARGIN_M,
+    "the mission computer's envelope guard is wider than what the vehicles accept"
+);
 
 #[test]
 fn duplicates_reordering_corruption_and_garbage_are_survived() {

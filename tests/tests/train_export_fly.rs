@@ -12,7 +12,7 @@ use firmware_sim::wire::{decode_datagram, source, statustext_str, SetpointFields
 use firmware_sim::world::Environment;
 use runtime::model::{Policy, Quantization};
 use std::process::Command;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 #[test]
 fn train_tiny_export_int8_fly_in_firmware_sim_and_decode_the_tlog() {

@@ -4,7 +4,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use runtime::Action;
 use trainer::env::Env;
 use trainer::reward::RewardConfig;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 fn env_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("env_step");

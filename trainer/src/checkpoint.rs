@@ -346,23 +346,16 @@ pub fn read(path: &Path) -> Result<Vec<u8>, CheckpointError> {
 }
 
 fn read_at_most(path: &Path, cap: u64) -> Result<Vec<u8>, CheckpointError> {
-    use std::io::Read;
-    let shown = || path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|source| CheckpointError::Read {
-        path: shown(),
-        source,
-    })?;
-    let mut bytes = Vec::new();
-    file.take(cap + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|source| CheckpointError::Read {
-            path: shown(),
+    use world::files::{read_capped, FileError};
+    read_capped(path, cap).map_err(|e| match e {
+        FileError::TooLarge { .. } => CheckpointError::TooLarge {
+            path: path.display().to_string(),
+        },
+        FileError::Read { source, .. } => CheckpointError::Read {
+            path: path.display().to_string(),
             source,
-        })?;
-    if bytes.len() as u64 > cap {
-        return Err(CheckpointError::TooLarge { path: shown() });
-    }
-    Ok(bytes)
+        },
+    })
 }
 
 /// Loads the deployable policy of a checkpoint file (policy.ckpt or last.ckpt).

@@ -5,11 +5,11 @@
 //! [`crate::reward`]. This module adds what only training needs: seeded episode draws,
 //! the reward, the termination/truncation split, and per-episode statistics.
 
-use crate::metrics::EpisodeStats;
 use crate::reward::RewardConfig;
-use crate::scenario::{Radar, Scenario, ScenarioError};
 use runtime::mission::{StepEvents, RING_KM};
 use runtime::{Action, MissionState, Observation, Outcome};
+use world::metrics::EpisodeStats;
+use world::scenario::{Radar, Scenario, ScenarioError};
 
 /// The result of one step.
 #[derive(Clone, Copy, Debug)]
@@ -157,7 +157,7 @@ impl Env {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::Scenario;
+    use world::scenario::Scenario;
 
     fn exact(name: &str) -> Scenario {
         Scenario {

@@ -2,14 +2,14 @@
 //! the metrics of docs/spec.md section 7.
 
 use crate::env::Env;
-use crate::metrics::{EpisodeStats, Summary};
-use crate::path::{shortest_path_to_ring, Disc};
 use crate::pilot::PilotFactory;
 use crate::reward::RewardConfig;
-use crate::scenario::{Scenario, ScenarioError};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use runtime::mission::RING_KM;
+use world::metrics::{EpisodeStats, Summary};
+use world::path::{shortest_path_to_ring, Disc};
+use world::scenario::{Scenario, ScenarioError};
 
 /// Flies one episode to its end and returns its statistics (with the shortest safe path
 /// filled in).

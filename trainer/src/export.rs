@@ -19,7 +19,6 @@ use crate::checkpoint::PolicySnapshot;
 use crate::env::Env;
 use crate::nn::{Dense, Mlp};
 use crate::reward::RewardConfig;
-use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use runtime::action::ACTION_DIM;
 use runtime::model::format::{self, WeightLayout, ACT_FRAC_BITS, WIRE_MAX_DIMS};
@@ -27,6 +26,7 @@ use runtime::model::{
     Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH,
 };
 use runtime::{Action, Observation, ENCODER_VERSION, OBS_DIM};
+use world::scenario::Scenario;
 
 /// Why a snapshot could not be exported.
 #[derive(Debug, thiserror::Error)]
@@ -428,7 +428,7 @@ pub fn record_observations(
     scenarios: &[Scenario],
     n: usize,
     seed: u64,
-) -> Result<Vec<Observation>, crate::scenario::ScenarioError> {
+) -> Result<Vec<Observation>, world::scenario::ScenarioError> {
     let mut out = Vec::with_capacity(n);
     let mut ep = 0u64;
     while out.len() < n && !scenarios.is_empty() {

@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use trainer::reward::RewardConfig;
-use trainer::scenario::Scenario;
+use world::scenario::Scenario;
 
 mod cmd;
 

@@ -3,7 +3,7 @@
 //!
 //! - The recon plans, once per episode, the shortest path from its start to a hold point
 //!   [`HOLD_KM`] from the target that stays [`MARGIN_KM`] outside every radar's
-//!   *suppressed* radius ([`crate::path`]). It flies it at full speed with a pure-pursuit
+//!   *suppressed* radius ([`world::path`]). It flies it at full speed with a pure-pursuit
 //!   lookahead, then circles on the spot (minimum speed, full turn) to accumulate dwell.
 //! - The jammer escorts: it flies the same path [`TRAIL_KM`] behind the recon. Any radar
 //!   the recon could see at nominal radius (within 15 km) is then within
@@ -15,12 +15,12 @@
 //!   and circles before entering the ring until the SAM is suppressed.
 
 use crate::env::Env;
-use crate::path::{shortest_path_to_ring, Disc, SafePath};
 use crate::pilot::{speed_unit, steer_toward, Pilot};
 use runtime::action::{SPEED_MAX_MPS, SPEED_MIN_MPS};
 use runtime::mission::RING_KM;
 use runtime::threat::SUPPRESSED_FACTOR;
 use runtime::Action;
+use world::path::{shortest_path_to_ring, Disc, SafePath};
 
 /// Distance from the target at which the recon holds, km (inside the 20 km ring, outside
 /// the SAM's suppressed 10 km).

@@ -5,13 +5,13 @@
 use crate::env::Env;
 use crate::pilot::PilotFactory;
 use crate::reward::RewardConfig;
-use crate::scenario::{Radar, Scenario, ScenarioError};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use runtime::mission::{MAP_KM, RING_KM};
 use runtime::threat::SUPPRESSED_FACTOR;
 use runtime::{Outcome, Vec2};
 use std::path::Path;
+use world::scenario::{Radar, Scenario, ScenarioError};
 
 /// A figure could not be drawn or written: the plotting backend's message, or the file and
 /// the I/O error.

@@ -2,12 +2,12 @@
 //! seeds (Fig. 6), the metrics table over radar counts, and metric-versus-radar-count
 //! panels (Fig. 9). CSV and Markdown for reading, PNG or SVG for looking.
 
-use crate::metrics::Summary;
 use crate::plot::DrawError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
+use world::metrics::Summary;
 
 /// One training run's learning curve.
 #[derive(Clone, Debug, PartialEq)]

@@ -21,14 +21,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use trainer::eval::run_episode;
 use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
-use trainer::metrics::{EpisodeStats, Summary};
 use trainer::pilot::MeanPilot;
-use trainer::plot::DrawError;
 use trainer::pilot::{Pilot, PilotFactory};
 use trainer::planner::Planner;
+use trainer::plot::DrawError;
 use trainer::report::{self, Curve, Row};
 use trainer::reward::RewardConfig;
-use trainer::scenario::Scenario;
+use world::metrics::{EpisodeStats, Summary};
+use world::scenario::Scenario;
 
 /// Arguments of `trainer experiment`.
 #[derive(Args)]
@@ -347,7 +347,7 @@ fn train_one(
     if let (Some(m), Some(s)) = (best_mcr, best_at) {
         text.push_str(&format!("best_mcr={m}\nbest_at={s}\n"));
     }
-    trainer::write_atomic(&done_marker(dir), text.as_bytes())
+    world::files::write_atomic(&done_marker(dir), text.as_bytes())
         .with_context(|| format!("writing {}", done_marker(dir).display()))?;
     Ok(RunResult {
         algo,
@@ -514,7 +514,7 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    trainer::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
+    world::files::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 fn check_png(path: &Path) -> Result<()> {

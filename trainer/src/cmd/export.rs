@@ -7,8 +7,8 @@ use runtime::model::{peek_header, Policy, Quantization};
 use std::path::{Path, PathBuf};
 use trainer::checkpoint::{load_policy, PolicySnapshot};
 use trainer::export::{self as ex, CHECK_SCENARIOS};
-use trainer::scenario::Scenario;
-use trainer::write_atomic;
+use world::files::write_atomic;
+use world::scenario::Scenario;
 
 /// Quantisation choices of `--quantize`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

@@ -18,9 +18,9 @@ use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LE
 use super::Config;
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
-use crate::scenario::ScenarioError;
 use runtime::action::ACTION_DIM;
 use serde::{Deserialize, Serialize};
+use world::scenario::ScenarioError;
 
 /// A2C hyperparameters (the `[a2c]` table).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

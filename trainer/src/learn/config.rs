@@ -17,6 +17,9 @@ use crate::reward::RewardConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+/// The largest config file read (the shipped ones are under 3 KiB).
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
 /// How a training set picks the scenario of each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -91,14 +94,9 @@ pub struct Config {
 /// A config that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// The file could not be read.
-    #[error("config {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// The I/O error.
-        source: std::io::Error,
-    },
+    /// The file could not be read, or is larger than [`MAX_CONFIG_BYTES`].
+    #[error("config {0}")]
+    File(#[from] world::files::FileError),
     /// TOML syntax, unknown key or wrong type.
     #[error("config{}: {why}", at(.path))]
     Parse {
@@ -266,10 +264,7 @@ impl Config {
 
     /// Reads and validates a config file.
     pub fn from_file(path: &Path) -> Result<Config, ConfigError> {
-        let bytes = crate::read_capped(path, 1 << 20).map_err(|e| ConfigError::Read {
-            path: path.display().to_string(),
-            source: e,
-        })?;
+        let bytes = world::files::read_capped(path, MAX_CONFIG_BYTES)?;
         let text = String::from_utf8(bytes).map_err(|_| ConfigError::Parse {
             path: Some(path.display().to_string()),
             why: "not UTF-8 text".into(),
@@ -341,7 +336,7 @@ impl RunConfig {
     /// Refuses `mix_weights` of another length than the training set.
     pub fn check_mix_weights(
         &self,
-        scenarios: &[crate::scenario::Scenario],
+        scenarios: &[world::scenario::Scenario],
     ) -> Result<(), ConfigError> {
         let w = &self.mix_weights;
         if w.is_empty() || w.len() == scenarios.len() {

@@ -20,14 +20,14 @@ use super::learner::{Algo, AnyLearner, Progress, Round};
 use super::rollout::{Finished, Slot, SlotState};
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot};
 use crate::eval::evaluate;
-use crate::metrics::Summary;
 use crate::nn::Mlp;
 use crate::pilot::{MeanPilot, Pilot};
 use crate::reward::RewardConfig;
-use crate::scenario::{Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::Path;
+use world::metrics::Summary;
+use world::scenario::{Scenario, ScenarioError};
 
 /// First seed of the periodic (checkpoint-selection) validation.
 pub const EVAL_SEED_BASE: u64 = 500_000;
@@ -399,7 +399,7 @@ impl Run {
                 steps: st.counters.steps,
             });
             let path = out.join("policy.ckpt");
-            crate::write_atomic(&path, &checkpoint::encode_policy(&policy))
+            world::files::write_atomic(&path, &checkpoint::encode_policy(&policy))
                 .map_err(io_error(&path))?;
         }
         Ok(score.0)
@@ -409,9 +409,10 @@ impl Run {
     pub fn save(&mut self, out: &Path) -> Result<(), TrainError> {
         let path = out.join("last.ckpt");
         let bytes = self.state_bytes();
-        crate::write_atomic(&path, &bytes).map_err(io_error(&path))?;
+        world::files::write_atomic(&path, &bytes).map_err(io_error(&path))?;
         let path = out.join("curve.csv");
-        crate::write_atomic(&path, curve_csv(&self.state.curve).as_bytes()).map_err(io_error(&path))
+        world::files::write_atomic(&path, curve_csv(&self.state.curve).as_bytes())
+            .map_err(io_error(&path))
     }
 
     /// Runs (or continues) to the end of the budget, writing into `out` (created if needed):
@@ -425,7 +426,7 @@ impl Run {
             "# trainer train --algo {} --scenario {} --steps {} --seed {}\n# every value this run used\n{}",
             st.algo, st.scenario, st.budget, st.seed, st.config
         );
-        crate::write_atomic(&cfg_path, text.as_bytes()).map_err(io_error(&cfg_path))?;
+        world::files::write_atomic(&cfg_path, text.as_bytes()).map_err(io_error(&cfg_path))?;
         let run_cfg = self.config.run.clone();
         while !self.finished() {
             let t0 = opts.clock.map(|c| c());

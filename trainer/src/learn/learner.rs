@@ -15,8 +15,8 @@ use super::td3::Td3;
 use super::trpo::Trpo;
 use super::Config;
 use crate::checkpoint::PolicySnapshot;
-use crate::scenario::ScenarioError;
 use serde::{Deserialize, Serialize};
+use world::scenario::ScenarioError;
 
 /// A training algorithm.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]

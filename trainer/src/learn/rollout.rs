@@ -20,7 +20,6 @@ use super::config::{Curriculum, RunConfig};
 use super::gaussian::{ActorCritic, Inference, Sampler};
 use crate::env::{Env, StepResult};
 use crate::reward::RewardConfig;
-use crate::scenario::{Scenario, ScenarioError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -28,6 +27,7 @@ use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use runtime::{Action, Observation, Outcome};
 use serde::{Deserialize, Serialize};
+use world::scenario::{Scenario, ScenarioError};
 
 /// First seed of training episodes.
 pub const TRAIN_SEED_BASE: u64 = 1 << 32;

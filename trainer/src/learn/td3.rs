@@ -29,12 +29,12 @@ use super::Config;
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
-use crate::scenario::ScenarioError;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use serde::{Deserialize, Serialize};
+use world::scenario::ScenarioError;
 
 /// Critic input width: observation then action.
 pub const Q_IN: usize = OBS_DIM + ACTION_DIM;

@@ -24,12 +24,12 @@ use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LE
 use super::Config;
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
-use crate::scenario::ScenarioError;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use serde::{Deserialize, Serialize};
+use world::scenario::ScenarioError;
 
 /// TRPO hyperparameters (the `[trpo]` table; defaults from Stable-Baselines3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

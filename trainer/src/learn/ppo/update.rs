@@ -15,12 +15,12 @@ use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
 use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
 use crate::learn::Config;
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
-use crate::scenario::ScenarioError;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use serde::{Deserialize, Serialize};
+use world::scenario::ScenarioError;
 
 /// The PPO learner: the actor-critic, Adam, the learner's generator (minibatch shuffles),
 /// and scratch that is not saved.
