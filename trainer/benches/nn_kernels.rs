@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::Instant;
 use trainer::nn::init::{orthogonal_mlp, InitGains};
+use trainer::nn::batch::tanh_slice;
 use trainer::nn::{backward_batch, forward_batch, Adam, Grads, Tape};
 
 fn time(label: &str, macs: f64, reps: u32, mut f: impl FnMut()) {
@@ -67,6 +68,14 @@ fn main() {
             },
         );
     }
+    // The hidden activation on one minibatch's hidden layer (64 x 64 values), reset from
+    // the same inputs each call so that every call sees the same arguments.
+    let z: Vec<f32> = (0..n * 64).map(|_| rng.gen_range(-4.0..4.0)).collect();
+    let mut v = z.clone();
+    time("tanh_slice 64x64", 0.0, 200_000, || {
+        v.copy_from_slice(black_box(&z));
+        tanh_slice(black_box(&mut v));
+    });
     let mut tape = Tape::default();
     let mut g = Grads::zeros_like(&m);
     time("forward 64x[50-64-64-4]", fwd, 20_000, || {
