@@ -1,20 +1,19 @@
-//! From the policy's four numbers to commands, kinematics and autopilot setpoints.
+//! From the policy's four numbers to commands ([`crate::kinematics`] flies them) and
+//! autopilot setpoints.
 //!
 //! The action is `(dpsi_recon, v_recon, dpsi_jammer, v_jammer)`, each in `[-1, 1]`, mapped
 //! linearly onto a heading change in `[-pi/4, pi/4]` and a speed in `[50, 200]` m/s
 //! (docs/spec.md section 2). Values outside `[-1, 1]` are clamped and non-finite values read as
 //! 0 (straight ahead at 125 m/s): an action is never trusted.
 
-use crate::geometry::Vec2;
-use crate::mission::{Uav, ALTITUDE_KM, DECISION_PERIOD_S};
-use core::f32::consts::FRAC_PI_4;
+use crate::geometry::{wrap_angle, Vec2};
+use crate::kinematics::{clamp_unit, Uav, ALTITUDE_KM};
+use core::f32::consts::FRAC_PI_2;
 
-/// Largest heading change per decision, rad.
-pub const DPSI_MAX: f32 = FRAC_PI_4;
-/// Slowest commanded speed, m/s.
-pub const SPEED_MIN_MPS: f32 = 50.0;
-/// Fastest commanded speed, m/s.
-pub const SPEED_MAX_MPS: f32 = 200.0;
+// The command envelope lives in `kinematics` (the mission rules need it too); re-exported
+// here so that `runtime::action::{Command, DPSI_MAX, ..}` keep naming it.
+pub use crate::kinematics::{Command, DPSI_MAX, SPEED_MAX_MPS, SPEED_MIN_MPS};
+
 /// Number of action components.
 pub const ACTION_DIM: usize = 4;
 
@@ -22,28 +21,10 @@ pub const ACTION_DIM: usize = 4;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Action(pub [f32; ACTION_DIM]);
 
-/// A decoded command for one UAV.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Command {
-    /// Heading change, rad, in `[-DPSI_MAX, DPSI_MAX]`.
-    pub dpsi: f32,
-    /// Speed, m/s, in `[SPEED_MIN_MPS, SPEED_MAX_MPS]`.
-    pub speed_mps: f32,
-}
-
-/// Clamps one action component to `[-1, 1]`; NaN reads as 0.
-pub fn sanitize(a: f32) -> f32 {
-    if a.is_nan() {
-        0.0
-    } else {
-        a.clamp(-1.0, 1.0)
-    }
-}
-
 impl Action {
-    /// The same action with every component sanitised (see [`sanitize`]).
+    /// The same action with every component sanitised (see [`clamp_unit`]).
     pub fn sanitized(self) -> Action {
-        Action(self.0.map(sanitize))
+        Action(self.0.map(clamp_unit))
     }
 
     /// Decodes into `(recon, jammer)` commands.
@@ -52,30 +33,6 @@ impl Action {
         (
             Command::from_unit(a[0], a[1]),
             Command::from_unit(a[2], a[3]),
-        )
-    }
-}
-
-impl Command {
-    /// The command for unit-range components (already sanitised or not).
-    pub fn from_unit(turn: f32, speed: f32) -> Command {
-        let (turn, speed) = (sanitize(turn), sanitize(speed));
-        let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
-        let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
-        Command {
-            dpsi: turn * DPSI_MAX,
-            speed_mps: mid + half * speed,
-        }
-    }
-
-    /// The unit-range components that decode to this command (inverse of
-    /// [`Command::from_unit`], clamped).
-    pub fn to_unit(self) -> (f32, f32) {
-        let mid = 0.5 * (SPEED_MIN_MPS + SPEED_MAX_MPS);
-        let half = 0.5 * (SPEED_MAX_MPS - SPEED_MIN_MPS);
-        (
-            sanitize(self.dpsi / DPSI_MAX),
-            sanitize((self.speed_mps - mid) / half),
         )
     }
 }
@@ -115,19 +72,15 @@ impl Setpoint {
             vn_mps: cmd.speed_mps * dir.y,
             ve_mps: cmd.speed_mps * dir.x,
             vd_mps: 0.0,
-            yaw_ned: crate::geometry::wrap_angle(core::f32::consts::FRAC_PI_2 - next.psi),
+            yaw_ned: wrap_angle(FRAC_PI_2 - next.psi),
         }
     }
-}
-
-/// Distance flown in one decision at `speed_mps`, km.
-pub fn step_km(speed_mps: f32) -> f32 {
-    speed_mps * DECISION_PERIOD_S / 1000.0
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use core::f32::consts::FRAC_PI_4;
     use proptest::prelude::*;
 
     #[test]
@@ -181,7 +134,7 @@ mod tests {
         // Heading north (psi = pi/2) at 200 m/s from (10 km E, 20 km N).
         let u = Uav {
             pos: Vec2::new(10.0, 20.0),
-            psi: core::f32::consts::FRAC_PI_2,
+            psi: FRAC_PI_2,
             speed_mps: 200.0,
         };
         let sp = Setpoint::for_command(

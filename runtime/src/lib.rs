@@ -7,14 +7,20 @@
 //! - [`geometry`]: 2-D vectors, angle wrapping, rays against circles and the map edge.
 //! - [`threat`]: radars and the SAM site, their nominal and effective radii, and
 //!   [`threat::Suppression`] by the jammer.
+//! - [`kinematics`]: paper eq. 1: the command envelope, the step length, [`Uav::advance`],
+//!   and [`kinematics::clamp_unit`], the one sanitiser of the unit box.
 //! - [`mission`]: the mission rules of `docs/spec.md` sections 1, 3 and 4 as pure functions over a
 //!   [`mission::MissionState`]: exposure, track, dwell and the episode-end order.
 //! - [`observation`]: the one observation encoder ([`observation::encode`]), its layout,
 //!   bounds and [`observation::ENCODER_VERSION`].
-//! - [`action`]: decoding the policy's four numbers into heading/speed commands, the
-//!   kinematics of paper eq. 1, and MAVLink-ready position + velocity setpoints.
+//! - [`action`]: decoding the policy's four numbers into heading/speed commands and
+//!   MAVLink-ready position + velocity setpoints.
 //! - [`model`]: the model blob format, its validating loader [`Policy::from_bytes`] and
 //!   f32 / int8 inference ([`Policy::act`]).
+//!
+//! The modules point one way (`tools/import-cycles` checks it): `geometry` at the bottom,
+//! then `threat` and `kinematics`, then `mission` and `action`, then `observation`, then
+//! `model`.
 //!
 //! It does not own files, sockets, clocks, randomness or training: time, seeds and bytes
 //! are passed in by the caller.
@@ -22,14 +28,16 @@
 
 pub mod action;
 pub mod geometry;
+pub mod kinematics;
 pub mod mission;
 pub mod model;
 pub mod observation;
 pub mod threat;
 
-pub use action::{Action, Command, Setpoint};
+pub use action::{Action, Setpoint};
 pub use geometry::Vec2;
-pub use mission::{MissionState, Outcome, StepEvents, Uav};
+pub use kinematics::{Command, Uav};
+pub use mission::{MissionState, Outcome, StepEvents};
 pub use model::{LoadError, Policy};
 pub use observation::{encode, Observation, ENCODER_VERSION, OBS_DIM};
 pub use threat::{Suppression, Threat, ThreatKind, ThreatMap};

@@ -4,16 +4,16 @@
 //! `MissionState` through [`MissionState::after_move`], so exposure, track, dwell and the
 //! episode-end order are defined once.
 
-use crate::action::Command;
 use crate::geometry::Vec2;
+use crate::kinematics::Command;
 use crate::threat::{Suppression, ThreatMap};
+
+// The flight model lives in `kinematics` (the action decoder needs it too); re-exported
+// here so that `runtime::mission::{Uav, ALTITUDE_KM, ..}` keep naming it.
+pub use crate::kinematics::{Uav, ALTITUDE_KM, DECISION_PERIOD_S};
 
 /// Side of the square map, km.
 pub const MAP_KM: f32 = 100.0;
-/// Flight altitude held by the autopilots, km.
-pub const ALTITUDE_KM: f32 = 5.0;
-/// Time between two decisions, s.
-pub const DECISION_PERIOD_S: f32 = 1.0;
 /// Episode limit in decisions.
 pub const MAX_STEPS: u32 = 500;
 /// The reconnaissance ring: recon within this distance of the target, km.
@@ -27,26 +27,9 @@ pub const COLLISION_KM: f32 = 0.5;
 /// Recon farther from the target than its start distance plus this has strayed, km.
 pub const STRAY_MARGIN_KM: f32 = 5.0;
 
-/// One UAV's kinematic state.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Uav {
-    /// Position, km.
-    pub pos: Vec2,
-    /// Heading, radians from +x counter-clockwise, in (-pi, pi].
-    pub psi: f32,
-    /// Ground speed, m/s.
-    pub speed_mps: f32,
-}
-
+// The map edge is a mission rule, so this half of `Uav` lives with the rules rather than
+// with the kinematics.
 impl Uav {
-    /// Applies one decision (paper eq. 1): turn first, then fly one period at the new heading.
-    pub fn advance(&mut self, cmd: Command) {
-        self.psi = crate::geometry::wrap_angle(self.psi + cmd.dpsi);
-        self.speed_mps = cmd.speed_mps;
-        let step_km = cmd.speed_mps * DECISION_PERIOD_S / 1000.0;
-        self.pos = self.pos + Vec2::from_heading(self.psi) * step_km;
-    }
-
     /// Whether the UAV is outside the map (on the edge counts as inside).
     pub fn out_of_map(&self) -> bool {
         let p = self.pos;

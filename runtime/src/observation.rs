@@ -29,7 +29,8 @@
 //! give non-finite features; the policy sanitises its input (see the model docs).
 
 use crate::geometry::{ray_square, Vec2};
-use crate::mission::{MissionState, Uav, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
+use crate::kinematics::Uav;
+use crate::mission::{MissionState, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
 use crate::threat::{Suppression, ThreatMap};
 
 /// Version of the feature layout above; bump on any change to it.
@@ -201,7 +202,6 @@ pub fn bounds() -> [(f32, f32); OBS_DIM] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::Uav;
     use proptest::prelude::*;
 
     fn state(
