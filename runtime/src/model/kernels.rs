@@ -1,5 +1,6 @@
-//! The arithmetic of inference: input sanitising and quantisation, the f32 and int8
-//! matrix-vector kernels, requantisation and the two tanh implementations.
+//! The arithmetic of inference: input quantisation, the f32 and int8 matrix-vector
+//! kernels, requantisation and the two tanh implementations. (The f32 path's input and
+//! every output are sanitised by [`crate::kinematics::clamp_unit`], the one clamp.)
 //!
 //! Two int8 kernels compute the same integers from the two weight layouts of
 //! [`super::format::WeightLayout`]: [`matvec_i8`] (version 1, one byte load and one
@@ -16,24 +17,6 @@
 //! under QEMU `-icount` for many inputs.
 
 use super::format::{ACT_FRAC_BITS, ACT_ONE, INT8_ROW_BLOCK, PAIRED_QUAD_ROWS};
-
-/// Clamps to `[-1, 1]`; NaN reads as 0.
-#[inline(always)]
-pub fn clamp_unit(x: f32) -> f32 {
-    let x = if x.is_nan() { 0.0 } else { x };
-    let x = if x > 1.0 { 1.0 } else { x };
-    if x < -1.0 {
-        -1.0
-    } else {
-        x
-    }
-}
-
-/// f32 path input: NaN reads as 0, everything else is clamped to `[-1, 1]`.
-#[inline(always)]
-pub fn sanitize_input(x: f32) -> f32 {
-    clamp_unit(x)
-}
 
 /// int8 path input: the feature in Q4.12, `trunc(x * 4096)` (toward zero, the conversion's
 /// native mode) saturated to `[-4096, 4095]`. NaN reads as 0 and infinities saturate (the
@@ -279,9 +262,52 @@ mod dsp {
     }
 }
 
-/// `out = W x + b` in f32, summed in the same order as the trainer's
-/// `Mlp::forward_reference` (products left to right from -0.0, then added to the bias).
+/// Rows of the f32 kernel summed side by side: four independent dependency chains keep an
+/// out-of-order core's adders busy (one row alone is one long chain of dependent additions)
+/// without changing any row's summation order.
+pub const F32_ROW_BLOCK: usize = 4;
+
+/// `out = W x + b` in f32 for row-major little-endian `W` (`out.len()` rows of `x.len()`
+/// inputs) and `b`: each row summed left to right from -0.0, then added to its bias (the
+/// order of the trainer's `Mlp::forward_reference`). Rows go in blocks of
+/// [`F32_ROW_BLOCK`], which changes the speed only: every output has the bits of
+/// [`matvec_f32_reference`] (tested).
 pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
+    const B: usize = F32_ROW_BLOCK;
+    let n = x.len();
+    let full = out.len() / B * B;
+    let (wb, w1) = w.split_at(4 * n * full);
+    let (ob, o1) = out.split_at_mut(full);
+    let (bb, b1) = bias.split_at(4 * full);
+    for ((blk, o), b) in wb
+        .chunks_exact(4 * n * B)
+        .zip(ob.chunks_exact_mut(B))
+        .zip(bb.chunks_exact(4 * B))
+    {
+        let (r0, rest) = blk.split_at(4 * n);
+        let (r1, rest) = rest.split_at(4 * n);
+        let (r2, r3) = rest.split_at(4 * n);
+        let mut s = [-0.0f32; B];
+        let cols = r0
+            .chunks_exact(4)
+            .zip(r1.chunks_exact(4))
+            .zip(r2.chunks_exact(4).zip(r3.chunks_exact(4)))
+            .zip(x);
+        for (((c0, c1), (c2, c3)), &xv) in cols {
+            s[0] += le_f32(c0) * xv;
+            s[1] += le_f32(c1) * xv;
+            s[2] += le_f32(c2) * xv;
+            s[3] += le_f32(c3) * xv;
+        }
+        for ((o, s), b) in o.iter_mut().zip(s).zip(b.chunks_exact(4)) {
+            *o = le_f32(b) + s;
+        }
+    }
+    matvec_f32_reference(w1, b1, x, o1);
+}
+
+/// The scalar reference of [`matvec_f32`]: one row at a time (also its tail rows).
+pub fn matvec_f32_reference(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
     let n = x.len();
     for ((row, o), b) in w
         .chunks_exact(4 * n)
@@ -293,6 +319,21 @@ pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
             s += le_f32(c) * xv;
         }
         *o = le_f32(b) + s;
+    }
+}
+
+/// One dense layer of the f32 blob path: `out = W x + b` ([`matvec_f32`]), then
+/// [`tanh_f32`] on every output if the layer is hidden (the output layer is linear).
+///
+/// This is the f32 network kernel, exposed at slice level so that the trainer's
+/// deterministic policy (`trainer::nn::deploy`) runs this very function over the same
+/// little-endian weight bytes the exporter writes: trainer evaluation and the runtime's f32
+/// [`crate::Policy`] compute the same bits by construction, not by a tolerance.
+#[inline]
+pub fn dense_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32], hidden: bool) {
+    matvec_f32(w, bias, x, out);
+    if hidden {
+        out.iter_mut().for_each(|v| *v = tanh_f32(*v));
     }
 }
 
@@ -398,26 +439,33 @@ pub fn dequantize(acc: i32, scale: f32) -> f32 {
 
 /// tanh in f32 without branches: the input is clamped to `[-7.9053, 7.9053]` (where tanh
 /// rounds to ±1 in f32) and a [13/6] odd/even rational minimax approximation is evaluated
-/// (the coefficients of Eigen's `generic_fast_tanh_float`); max error against `tanhf` is a
-/// few ulp (see the tests).
-#[inline(always)]
+/// (the coefficients of Eigen's `generic_fast_tanh_float`, each the nearest f32 to Eigen's
+/// decimal value); max error against `tanhf` is a few ulp (see the tests).
+///
+/// The one tanh of the workspace: the runtime's f32 path and every trainer kernel
+/// (`trainer::nn::batch::tanh`, its vectorised slice form and the training forward and
+/// backward passes) call this function, so a network computes the same activations in
+/// training, in evaluation and on the target. `#[inline]` and free of branches and calls so
+/// that the trainer's loops over it vectorise. NaN stays NaN (both selections are false).
+#[inline]
+#[allow(clippy::excessive_precision)] // Eigen's coefficients, verbatim.
 pub fn tanh_f32(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     let x = if x > CLAMP { CLAMP } else { x };
     let x = if x < -CLAMP { -CLAMP } else { x };
     let x2 = x * x;
-    let mut p = -2.760_768_5e-16f32;
-    p = p * x2 + 2.000_188e-13;
-    p = p * x2 + -8.604_672e-11;
-    p = p * x2 + 5.122_297e-8;
-    p = p * x2 + 1.485_722_4e-5;
-    p = p * x2 + 6.372_619_3e-4;
-    p = p * x2 + 4.893_524_6e-3;
+    let mut p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
+    p = x2 * p + -8.604_671_5e-11;
+    p = x2 * p + 5.122_297e-8;
+    p = x2 * p + 1.485_722_4e-5;
+    p = x2 * p + 6.372_619_3e-4;
+    p = x2 * p + 4.893_524_6e-3;
     p *= x;
-    let mut q = 1.198_258_4e-6f32;
-    q = q * x2 + 1.185_347e-4;
-    q = q * x2 + 2.268_434_6e-3;
-    q = q * x2 + 4.893_525e-3;
+    // 1.185_347_1e-4 is the f32 nearest Eigen's 1.18534705686654e-4 (one ulp above the
+    // 1.185_347e-4 this function used to carry).
+    let mut q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
+    q = x2 * q + 2.268_434_6e-3;
+    q = x2 * q + 4.893_525e-3;
     p / q
 }
 
@@ -465,6 +513,47 @@ mod tests {
         assert!(tanh_f32(f32::INFINITY) <= 1.0 && tanh_f32(f32::NEG_INFINITY) >= -1.0);
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(300))]
+        /// The row-blocked f32 kernel gives the scalar reference's bits for any shape up to
+        /// 64 x 64 (every tail of the blocking) and any finite weights and inputs.
+        #[test]
+        fn matvec_f32_equals_its_reference_bit_for_bit(
+            n in 1usize..=64,
+            m in 1usize..=64,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let mut st = seed | 1;
+            let mut next = move || {
+                st ^= st << 13;
+                st ^= st >> 7;
+                st ^= st << 17;
+                // Wide exponent range, both signs: rounding differences would show.
+                (st >> 40) as f32 / (1u64 << 24) as f32 * 8.0 - 4.0
+            };
+            let w: Vec<u8> = (0..n * m).flat_map(|_| next().to_le_bytes()).collect();
+            let b: Vec<u8> = (0..m).flat_map(|_| next().to_le_bytes()).collect();
+            let x: Vec<f32> = (0..n).map(|_| next()).collect();
+            let (mut fast, mut slow) = (vec![0.0f32; m], vec![0.0f32; m]);
+            matvec_f32(&w, &b, &x, &mut fast);
+            matvec_f32_reference(&w, &b, &x, &mut slow);
+            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            proptest::prop_assert_eq!(bits(&fast), bits(&slow));
+        }
+    }
+
+    #[test]
+    fn dense_f32_golden() {
+        // 2 inputs -> 2 outputs: [1, 2] . [0.5, -1] + 0.25 = -1.25; [-1, 0] . x - 0 = -0.5.
+        let w: Vec<u8> = [1.0f32, 2.0, -1.0, 0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let b: Vec<u8> = [0.25f32, -0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut out = [0.0f32; 2];
+        dense_f32(&w, &b, &[0.5, -1.0], &mut out, false);
+        assert_eq!(out, [-1.25, -0.5]);
+        dense_f32(&w, &b, &[0.5, -1.0], &mut out, true);
+        assert_eq!(out, [tanh_f32(-1.25), tanh_f32(-0.5)]);
+    }
+
     #[test]
     fn input_quantisation_sanitises() {
         assert_eq!(quantize_input(f32::NAN), 0);
@@ -476,9 +565,6 @@ mod tests {
         assert_eq!(quantize_input(0.3), 1228); // 1228.8, toward zero
         assert_eq!(quantize_input(-0.3), -1228);
         assert_eq!(quantize_input(7.0), 4095);
-        assert_eq!(clamp_unit(f32::NAN), 0.0);
-        assert_eq!(clamp_unit(-3.0), -1.0);
-        assert_eq!(clamp_unit(0.25), 0.25);
     }
 
     #[test]

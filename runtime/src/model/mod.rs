@@ -22,7 +22,7 @@ pub use format::{
     Activation, Header, LayerRecord, Quantization, WeightLayout, FORMAT_VERSION, MAGIC,
     SUPPORTED_VERSIONS,
 };
-pub use policy::{check_envelope, peek_header, Policy};
+pub use policy::{check_envelope, peek_header, scaled_action, Policy};
 
 /// Most layers (hidden layers + the output layer) a policy may have.
 pub const MAX_LAYERS: usize = 4;

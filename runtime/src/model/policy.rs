@@ -8,6 +8,7 @@ use super::format::{
 use super::kernels;
 use super::{MAX_LAYERS, MAX_WIDTH};
 use crate::action::{Action, ACTION_DIM};
+use crate::kinematics::clamp_unit;
 use crate::observation::{Observation, ENCODER_VERSION, OBS_DIM};
 
 const _: () = assert!(OBS_DIM <= MAX_WIDTH && ACTION_DIM <= MAX_WIDTH);
@@ -63,6 +64,24 @@ pub fn peek_header(bytes: &[u8]) -> Result<(Header, &[u8]), LoadError> {
     check_envelope(bytes)?;
     let body = &bytes[..bytes.len() - CRC_LEN];
     postcard::take_from_bytes::<Header>(body).map_err(|_| LoadError::HeaderMalformed)
+}
+
+/// The output stage of every blob: the network's outputs scaled by the header's action
+/// scaling (`out * scale + offset`) and clamped by [`clamp_unit`] (NaN reads as 0).
+/// [`Policy::act`] ends with it, and so does the trainer's deployed actor, so the two agree
+/// on the last bits too (with the exporter's `scale = 1, offset = 0` this turns a -0.0
+/// output into +0.0, which a bit-exact comparison sees).
+#[inline]
+pub fn scaled_action(
+    out: &[f32; ACTION_DIM],
+    scale: &[f32; ACTION_DIM],
+    offset: &[f32; ACTION_DIM],
+) -> Action {
+    let mut a = [0.0f32; ACTION_DIM];
+    for (i, v) in a.iter_mut().enumerate() {
+        *v = clamp_unit(out[i] * scale[i] + offset[i]);
+    }
+    Action(a)
 }
 
 fn le_f32(c: &[u8]) -> f32 {
@@ -292,29 +311,21 @@ impl<'a> Policy<'a> {
             Quantization::F32 => self.forward_f32(obs),
             Quantization::Int8 => self.forward_int8(obs),
         };
-        let mut a = [0.0f32; ACTION_DIM];
-        for (i, v) in a.iter_mut().enumerate() {
-            *v = kernels::clamp_unit(out[i] * self.action_scale[i] + self.action_offset[i]);
-        }
-        Action(a)
+        scaled_action(&out, &self.action_scale, &self.action_offset)
     }
 
     fn forward_f32(&self, obs: &Observation) -> [f32; ACTION_DIM] {
         let mut a = [0.0f32; MAX_WIDTH];
         let mut b = [0.0f32; MAX_WIDTH];
         for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
-            *x = kernels::sanitize_input(o);
+            *x = clamp_unit(o);
         }
         let (mut cur, mut next) = (&mut a, &mut b);
         for k in 0..self.n_layers {
             let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
             let l = &self.layers[k];
-            kernels::matvec_f32(l.weights, l.bias, &cur[..n_in], &mut next[..n_out]);
-            if k + 1 < self.n_layers {
-                next[..n_out]
-                    .iter_mut()
-                    .for_each(|v| *v = kernels::tanh_f32(*v));
-            }
+            let hidden = k + 1 < self.n_layers;
+            kernels::dense_f32(l.weights, l.bias, &cur[..n_in], &mut next[..n_out], hidden);
             core::mem::swap(&mut cur, &mut next);
         }
         let mut out = [0.0f32; ACTION_DIM];

@@ -49,23 +49,13 @@ pub fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
 /// uses), exact to a few ulp and branch-free so that it vectorises; `tanh(x)` is within
 /// 1e-6 of `f32::tanh` everywhere (tested). Every kernel here uses it, so the fast paths
 /// agree with each other bit for bit and with the reference to rounding.
+///
+/// It is the runtime's [`runtime::model::kernels::tanh_f32`] (one home for the constants:
+/// the f32 blob path on the target computes the same activations as training); inlined,
+/// so [`tanh_slice`] still vectorises over it.
 #[inline]
-#[allow(clippy::excessive_precision)] // Eigen's coefficients, verbatim.
 pub fn tanh(x: f32) -> f32 {
-    const C: f32 = 7.905_311;
-    let x = x.clamp(-C, C);
-    let x2 = x * x;
-    let mut p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
-    p = x2 * p + -8.604_671_5e-11;
-    p = x2 * p + 5.122_297e-8;
-    p = x2 * p + 1.485_722_4e-5;
-    p = x2 * p + 6.372_619_3e-4;
-    p = x2 * p + 4.893_524_6e-3;
-    p *= x;
-    let mut q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
-    q = x2 * q + 2.268_434_6e-3;
-    q = x2 * q + 4.893_525e-3;
-    p / q
+    runtime::model::kernels::tanh_f32(x)
 }
 
 /// [`tanh`] in place over a slice (vectorised with AVX2 where the CPU has it; the same bits

@@ -7,12 +7,16 @@
 //! - [`batch`]: fast batched forward/backward ([`forward_batch`], [`backward_batch`]) and
 //!   the single-sample [`Forward`] for rollouts, checked against [`Mlp::forward_reference`]
 //!   and finite differences in its tests.
+//! - [`deploy`]: [`DeployedActor`], the deterministic policy run by the runtime's own f32
+//!   layer kernel (evaluation flies the exported blob's exact function).
 //! - [`init`]: orthogonal initialisation and the normal sampler.
 //! - [`adam`]: the optimiser.
 pub mod adam;
 pub mod batch;
+pub mod deploy;
 pub mod init;
 mod mlp;
 pub use adam::{Adam, AdamStep};
 pub use batch::{backward_batch, forward_batch, Forward, Grads, Prepared, Tape};
+pub use deploy::DeployedActor;
 pub use mlp::{Dense, Mlp};

@@ -19,34 +19,30 @@ pub use config::{PpoConfig, TrainConfig};
 pub use train::{RunOptions, RunSpec, TrainError, Trainer, EVAL_SEED_BASE};
 
 use crate::env::Env;
-use crate::nn::{Forward, Mlp, Prepared};
+use crate::nn::{DeployedActor, Mlp};
 use crate::pilot::Pilot;
 use runtime::Action;
 
-/// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`.
+/// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`, computed
+/// by the runtime's own f32 kernels ([`DeployedActor`]), so evaluation and checkpoint
+/// selection fly the exact function of the f32 blob exported from the same actor.
 #[derive(Clone, Debug)]
 pub struct MeanPilot {
-    actor: Prepared,
-    fwd: Forward,
+    actor: DeployedActor,
 }
 
 impl MeanPilot {
     /// A pilot for `actor` (observation in, 4 action means out).
     pub fn new(actor: Mlp) -> MeanPilot {
         MeanPilot {
-            actor: Prepared::new(&actor),
-            fwd: Forward::default(),
+            actor: DeployedActor::new(&actor),
         }
     }
 
-    /// The clamped mean action for an observation.
+    /// The clamped mean action for an observation (bit for bit what
+    /// [`runtime::Policy::act`] returns for the f32 blob of this actor).
     pub fn act_on(&mut self, obs: &[f32]) -> Action {
-        let m = self.actor.run(obs, &mut self.fwd);
-        let mut a = [0.0; 4];
-        for (x, y) in a.iter_mut().zip(m) {
-            *x = *y;
-        }
-        Action(a).sanitized()
+        self.actor.act(obs)
     }
 }
 
