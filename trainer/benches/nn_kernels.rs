@@ -8,8 +8,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use std::time::Instant;
-use trainer::nn::init::{orthogonal_mlp, InitGains};
 use trainer::nn::batch::tanh_slice;
+use trainer::nn::init::{orthogonal_mlp, InitGains};
 use trainer::nn::{backward_batch, forward_batch, Adam, Grads, Tape};
 
 fn time(label: &str, macs: f64, reps: u32, mut f: impl FnMut()) {

@@ -545,8 +545,14 @@ mod tests {
     #[test]
     fn dense_f32_golden() {
         // 2 inputs -> 2 outputs: [1, 2] . [0.5, -1] + 0.25 = -1.25; [-1, 0] . x - 0 = -0.5.
-        let w: Vec<u8> = [1.0f32, 2.0, -1.0, 0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
-        let b: Vec<u8> = [0.25f32, -0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let w: Vec<u8> = [1.0f32, 2.0, -1.0, 0.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let b: Vec<u8> = [0.25f32, -0.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         let mut out = [0.0f32; 2];
         dense_f32(&w, &b, &[0.5, -1.0], &mut out, false);
         assert_eq!(out, [-1.25, -0.5]);
