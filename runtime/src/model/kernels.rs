@@ -270,9 +270,15 @@ pub const F32_ROW_BLOCK: usize = 4;
 /// `out = W x + b` in f32 for row-major little-endian `W` (`out.len()` rows of `x.len()`
 /// inputs) and `b`: each row summed left to right from -0.0, then added to its bias (the
 /// order of the trainer's `Mlp::forward_reference`). Rows go in blocks of
-/// [`F32_ROW_BLOCK`], which changes the speed only: every output has the bits of
-/// [`matvec_f32_reference`] (tested).
+/// [`F32_ROW_BLOCK`] on hosts, which changes the speed only: every output has the bits of
+/// [`matvec_f32_reference`] (tested), which is what runs on 32-bit ARM.
 pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
+    // On the Cortex-M4 (in-order, and its image runs the int8 path) the blocking bought
+    // nothing but 1.3 KB of flash and, through register allocation in the shared `act`, 6
+    // instructions per int8 inference: there the reference runs, the same bits.
+    if cfg!(target_arch = "arm") {
+        return matvec_f32_reference(w, bias, x, out);
+    }
     const B: usize = F32_ROW_BLOCK;
     let n = x.len();
     let full = out.len() / B * B;

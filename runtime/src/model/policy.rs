@@ -71,7 +71,10 @@ pub fn peek_header(bytes: &[u8]) -> Result<(Header, &[u8]), LoadError> {
 /// [`Policy::act`] ends with it, and so does the trainer's deployed actor, so the two agree
 /// on the last bits too (with the exporter's `scale = 1, offset = 0` this turns a -0.0
 /// output into +0.0, which a bit-exact comparison sees).
-#[inline]
+///
+/// Always inlined: on the MCU a call here costs instructions per inference
+/// (`tools/mcu-check` counts them).
+#[inline(always)]
 pub fn scaled_action(
     out: &[f32; ACTION_DIM],
     scale: &[f32; ACTION_DIM],
