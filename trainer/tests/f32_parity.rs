@@ -109,7 +109,7 @@ fn shipped_checkpoint_flies_the_f32_blob_bit_for_bit() {
 
 #[test]
 fn random_networks_of_several_shapes_fly_their_f32_blobs_bit_for_bit() {
-    // Odd widths exercise every tail of the runtime kernel's row blocking (4 rows).
+    // Odd and tiny widths, one to three hidden layers (the loader allows at most four layers).
     let shapes: [&[usize]; 7] = [
         &[64, 64],
         &[63, 33],

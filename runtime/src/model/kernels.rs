@@ -262,58 +262,10 @@ mod dsp {
     }
 }
 
-/// Rows of the f32 kernel summed side by side: four independent dependency chains keep an
-/// out-of-order core's adders busy (one row alone is one long chain of dependent additions)
-/// without changing any row's summation order.
-pub const F32_ROW_BLOCK: usize = 4;
-
 /// `out = W x + b` in f32 for row-major little-endian `W` (`out.len()` rows of `x.len()`
 /// inputs) and `b`: each row summed left to right from -0.0, then added to its bias (the
-/// order of the trainer's `Mlp::forward_reference`). Rows go in blocks of
-/// [`F32_ROW_BLOCK`] on hosts, which changes the speed only: every output has the bits of
-/// [`matvec_f32_reference`] (tested), which is what runs on 32-bit ARM.
+/// order of the trainer's `Mlp::forward_reference`).
 pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
-    // On the Cortex-M4 (in-order, and its image runs the int8 path) the blocking bought
-    // nothing but 1.3 KB of flash and, through register allocation in the shared `act`, 6
-    // instructions per int8 inference: there the reference runs, the same bits.
-    if cfg!(target_arch = "arm") {
-        return matvec_f32_reference(w, bias, x, out);
-    }
-    const B: usize = F32_ROW_BLOCK;
-    let n = x.len();
-    let full = out.len() / B * B;
-    let (wb, w1) = w.split_at(4 * n * full);
-    let (ob, o1) = out.split_at_mut(full);
-    let (bb, b1) = bias.split_at(4 * full);
-    for ((blk, o), b) in wb
-        .chunks_exact(4 * n * B)
-        .zip(ob.chunks_exact_mut(B))
-        .zip(bb.chunks_exact(4 * B))
-    {
-        let (r0, rest) = blk.split_at(4 * n);
-        let (r1, rest) = rest.split_at(4 * n);
-        let (r2, r3) = rest.split_at(4 * n);
-        let mut s = [-0.0f32; B];
-        let cols = r0
-            .chunks_exact(4)
-            .zip(r1.chunks_exact(4))
-            .zip(r2.chunks_exact(4).zip(r3.chunks_exact(4)))
-            .zip(x);
-        for (((c0, c1), (c2, c3)), &xv) in cols {
-            s[0] += le_f32(c0) * xv;
-            s[1] += le_f32(c1) * xv;
-            s[2] += le_f32(c2) * xv;
-            s[3] += le_f32(c3) * xv;
-        }
-        for ((o, s), b) in o.iter_mut().zip(s).zip(b.chunks_exact(4)) {
-            *o = le_f32(b) + s;
-        }
-    }
-    matvec_f32_reference(w1, b1, x, o1);
-}
-
-/// The scalar reference of [`matvec_f32`]: one row at a time (also its tail rows).
-pub fn matvec_f32_reference(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
     let n = x.len();
     for ((row, o), b) in w
         .chunks_exact(4 * n)
@@ -517,35 +469,6 @@ mod tests {
         assert!(worst < 2e-6, "worst {worst}");
         assert_eq!(tanh_f32(0.0), 0.0);
         assert!(tanh_f32(f32::INFINITY) <= 1.0 && tanh_f32(f32::NEG_INFINITY) >= -1.0);
-    }
-
-    proptest::proptest! {
-        #![proptest_config(proptest::test_runner::Config::with_cases(300))]
-        /// The row-blocked f32 kernel gives the scalar reference's bits for any shape up to
-        /// 64 x 64 (every tail of the blocking) and any finite weights and inputs.
-        #[test]
-        fn matvec_f32_equals_its_reference_bit_for_bit(
-            n in 1usize..=64,
-            m in 1usize..=64,
-            seed in proptest::prelude::any::<u64>(),
-        ) {
-            let mut st = seed | 1;
-            let mut next = move || {
-                st ^= st << 13;
-                st ^= st >> 7;
-                st ^= st << 17;
-                // Wide exponent range, both signs: rounding differences would show.
-                (st >> 40) as f32 / (1u64 << 24) as f32 * 8.0 - 4.0
-            };
-            let w: Vec<u8> = (0..n * m).flat_map(|_| next().to_le_bytes()).collect();
-            let b: Vec<u8> = (0..m).flat_map(|_| next().to_le_bytes()).collect();
-            let x: Vec<f32> = (0..n).map(|_| next()).collect();
-            let (mut fast, mut slow) = (vec![0.0f32; m], vec![0.0f32; m]);
-            matvec_f32(&w, &b, &x, &mut fast);
-            matvec_f32_reference(&w, &b, &x, &mut slow);
-            let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-            proptest::prop_assert_eq!(bits(&fast), bits(&slow));
-        }
     }
 
     #[test]
