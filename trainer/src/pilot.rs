@@ -4,7 +4,7 @@
 //! learned policy reads only [`Env::observation`], exactly what the runtime will give it.
 
 use crate::env::Env;
-use crate::nn::{Forward, Mlp, Prepared};
+use crate::nn::{DeployedActor, Mlp};
 use runtime::action::DPSI_MAX;
 use runtime::geometry::wrap_angle;
 use runtime::{Action, Uav, Vec2};
@@ -46,30 +46,26 @@ pub fn speed_unit(speed_mps: f32) -> f32 {
     .1
 }
 
-/// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`.
+/// Flies a trained actor deterministically: the mean action, clamped to `[-1, 1]`, computed
+/// by the runtime's own f32 kernels ([`DeployedActor`]), so evaluation and checkpoint
+/// selection fly the exact function of the f32 blob exported from the same actor.
 #[derive(Clone, Debug)]
 pub struct MeanPilot {
-    actor: Prepared,
-    fwd: Forward,
+    actor: DeployedActor,
 }
 
 impl MeanPilot {
     /// A pilot for `actor` (observation in, 4 action means out).
     pub fn new(actor: Mlp) -> MeanPilot {
         MeanPilot {
-            actor: Prepared::new(&actor),
-            fwd: Forward::default(),
+            actor: DeployedActor::new(&actor),
         }
     }
 
-    /// The clamped mean action for an observation.
+    /// The clamped mean action for an observation (bit for bit what
+    /// [`runtime::Policy::act`] returns for the f32 blob of this actor).
     pub fn act_on(&mut self, obs: &[f32]) -> Action {
-        let m = self.actor.run(obs, &mut self.fwd);
-        let mut a = [0.0; 4];
-        for (x, y) in a.iter_mut().zip(m) {
-            *x = *y;
-        }
-        Action(a).sanitized()
+        self.actor.act(obs)
     }
 }
 
