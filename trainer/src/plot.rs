@@ -4,6 +4,7 @@
 
 use crate::env::Env;
 use crate::pilot::PilotFactory;
+use crate::report::DrawError;
 use crate::reward::RewardConfig;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -12,12 +13,6 @@ use runtime::threat::SUPPRESSED_FACTOR;
 use runtime::{Outcome, Vec2};
 use std::path::Path;
 use world::scenario::{Radar, Scenario, ScenarioError};
-
-/// A figure could not be drawn or written: the plotting backend's message, or the file and
-/// the I/O error.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct DrawError(pub String);
 
 /// One flown episode, recorded for drawing.
 #[derive(Clone, Debug)]

@@ -2,12 +2,17 @@
 //! seeds (Fig. 6), the metrics table over radar counts, and metric-versus-radar-count
 //! panels (Fig. 9). CSV and Markdown for reading, PNG or SVG for looking.
 
-use crate::plot::DrawError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
 use world::metrics::Summary;
+
+/// A figure could not be drawn or written: the plotting backend's message, or the file and
+/// the I/O error.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct DrawError(pub String);
 
 /// One training run's learning curve.
 #[derive(Clone, Debug, PartialEq)]

@@ -24,7 +24,7 @@ use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
 use trainer::pilot::MeanPilot;
 use trainer::pilot::{Pilot, PilotFactory};
 use trainer::planner::Planner;
-use trainer::plot::DrawError;
+use trainer::report::DrawError;
 use trainer::report::{self, Curve, Row};
 use trainer::reward::RewardConfig;
 use world::metrics::{EpisodeStats, Summary};

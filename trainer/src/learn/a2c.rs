@@ -7,15 +7,15 @@
 //! ([`super::gaussian`], [`super::rollout`], [`crate::nn`]); Adam instead of RMSprop (SB3's
 //! default) so that all learners share one optimiser.
 
-use super::config::{
-    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
-};
 use super::gaussian::{
     clip_grad_norm, grad_slices, param_slices, pg_grads, slice_lens, ActorCritic,
 };
 use super::learner::{Learner, Progress, Round, ShapeError, Stats};
 use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
-use super::Config;
+use super::schema::RunConfig;
+use super::schema::{
+    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
+};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use runtime::action::ACTION_DIM;
@@ -174,13 +174,15 @@ fn adam_lens(actor: &Mlp, critic: &Mlp) -> Vec<usize> {
 }
 
 impl Learner for A2c {
+    type Config = A2cConfig;
+
     fn round(
         &mut self,
         slots: &mut [Slot],
-        cfg: &Config,
+        run: &RunConfig,
+        c: &A2cConfig,
         at: Progress,
     ) -> Result<Round, ScenarioError> {
-        let c = &cfg.a2c;
         let rc = RolloutCfg {
             steps: c.n_steps,
             gamma: c.gamma,
@@ -188,7 +190,7 @@ impl Learner for A2c {
             reward_scale: c.reward_scale,
         };
         let mut b = std::mem::take(&mut self.batch);
-        collect(slots, &self.ac, &rc, &cfg.run, at.fraction(), &mut b)?;
+        collect(slots, &self.ac, &rc, run, at.fraction(), &mut b)?;
         self.update(c, &b.obs, &b.act, &b.adv, &b.ret);
         let round = Round {
             steps: b.len() as u64,
@@ -202,7 +204,7 @@ impl Learner for A2c {
         Ok(round)
     }
 
-    fn policy(&self, _: &Config) -> PolicySnapshot {
+    fn policy(&self, _: &Self::Config) -> PolicySnapshot {
         self.ac.policy()
     }
 
@@ -210,8 +212,7 @@ impl Learner for A2c {
         self.ac.finite()
     }
 
-    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
-        let c = &cfg.a2c;
+    fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
         let lens = adam_lens(&self.ac.actor, &self.ac.critic);
         self.ac
             .check(&c.actor_hidden, &c.critic_hidden, "a2c", &self.opt, &lens)

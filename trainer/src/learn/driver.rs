@@ -14,9 +14,10 @@
 //! `last.ckpt` (the training state, rewritten every `run.checkpoint_every` steps and at the
 //! end). All writes are atomic.
 
+use super::algo::{Algo, AnyLearner};
 use super::config::{Config, ConfigError};
 use super::curve::{curve_csv, Best, CurveRow};
-use super::learner::{Algo, AnyLearner, Progress, Round};
+use super::learner::{Progress, Round};
 use super::rollout::{Finished, Slot, SlotState};
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot};
 use crate::eval::evaluate;
@@ -197,7 +198,7 @@ impl Run {
         };
         Ok(Run {
             state: State {
-                policy: learner.get().policy(cfg),
+                policy: learner.policy(cfg),
                 algo: spec.algo,
                 scenario: spec.scenario,
                 seed: spec.seed,
@@ -250,10 +251,7 @@ impl Run {
             path: shown.clone(),
             what,
         };
-        st.learner
-            .get()
-            .check(&config)
-            .map_err(|e| bad(e.to_string()))?;
+        st.learner.check(&config).map_err(|e| bad(e.to_string()))?;
         let scenarios = Scenario::resolve_set(&st.scenario)?;
         config.run.check_mix_weights(&scenarios)?;
         let want = st.algo.num_envs(&config);
@@ -342,13 +340,13 @@ impl Run {
 
     /// The current policy.
     pub fn policy(&self) -> PolicySnapshot {
-        self.state.learner.get().policy(&self.config)
+        self.state.learner.policy(&self.config)
     }
 
     /// The training state as `last.ckpt` holds it.
     pub fn state_bytes(&mut self) -> Vec<u8> {
         let st = &mut self.state;
-        st.policy = st.learner.get().policy(&self.config);
+        st.policy = st.learner.policy(&self.config);
         st.slots = self.slots.iter().map(Slot::state).collect();
         checkpoint::encode_state(st)
     }
@@ -361,7 +359,7 @@ impl Run {
             updates: st.counters.updates,
             budget: st.budget,
         };
-        let learner = st.learner.get_mut();
+        let learner = &mut st.learner;
         let r = learner.round(&mut self.slots, &self.config, at)?;
         let c = &mut st.counters;
         c.steps += r.steps;

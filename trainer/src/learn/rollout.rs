@@ -16,8 +16,8 @@
 //! picks the best checkpoint uses seeds from [`super::driver::EVAL_SEED_BASE`]; the reported
 //! evaluation (`trainer eval`) uses 0..999. The three sets are disjoint.
 
-use super::config::{Curriculum, RunConfig};
 use super::gaussian::{ActorCritic, Inference, Sampler};
+use super::schema::{Curriculum, RunConfig};
 use crate::env::{Env, StepResult};
 use crate::reward::RewardConfig;
 use rand::{Rng, SeedableRng};

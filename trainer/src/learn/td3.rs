@@ -15,9 +15,6 @@
 //! penalty `bound_penalty * mean(relu(|mu| - 1)^2)` that pulls the mean back into range
 //! where the clamp has no gradient.
 
-use super::config::{
-    check_hidden, check_nonneg, check_pos, check_range, check_unit, invalid, ConfigError,
-};
 use super::gaussian::{
     clip_grad_norm, finite, grad_slices, input_grad, new_actor, new_critic, param_slices,
     slice_lens,
@@ -25,7 +22,10 @@ use super::gaussian::{
 use super::learner::{Learner, Progress, Round, ShapeError, Stats};
 use super::replay::{Replay, Sample};
 use super::rollout::{stream_rng, Slot, LEARNER_STREAM};
-use super::Config;
+use super::schema::RunConfig;
+use super::schema::{
+    check_hidden, check_nonneg, check_pos, check_range, check_unit, invalid, ConfigError,
+};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
@@ -348,14 +348,16 @@ impl Td3 {
 }
 
 impl Learner for Td3 {
+    type Config = Td3Config;
+
     /// One environment step per slot, then the training rounds that are due.
     fn round(
         &mut self,
         slots: &mut [Slot],
-        cfg: &Config,
+        run: &RunConfig,
+        c: &Td3Config,
         at: Progress,
     ) -> Result<Round, ScenarioError> {
-        let c = &cfg.td3;
         let mut steps = at.steps;
         let mut finished = Vec::new();
         for slot in slots.iter_mut() {
@@ -371,7 +373,7 @@ impl Learner for Td3 {
                     *v = (m + c.expl_noise * normal(slot.rng())).clamp(-1.0, 1.0);
                 }
             }
-            let tr = slot.step(a, &cfg.run, at.fraction())?;
+            let tr = slot.step(a, run, at.fraction())?;
             self.replay.push(
                 &o.0,
                 &a,
@@ -401,16 +403,15 @@ impl Learner for Td3 {
     }
 
     /// The actor; the log-std is the exploration noise, for the record only.
-    fn policy(&self, cfg: &Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.actor, &[cfg.td3.expl_noise.ln(); ACTION_DIM])
+    fn policy(&self, c: &Td3Config) -> PolicySnapshot {
+        PolicySnapshot::new(&self.actor, &[c.expl_noise.ln(); ACTION_DIM])
     }
 
     fn finite(&self) -> bool {
         finite(&self.actor) && finite(&self.q[0]) && finite(&self.q[1])
     }
 
-    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
-        let c = &cfg.td3;
+    fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
         for (what, m) in [("actor", &self.actor), ("target actor", &self.actor_t)] {
             ShapeError::net(what, m, OBS_DIM, &c.actor_hidden, ACTION_DIM)?;
         }

@@ -11,17 +11,17 @@
 //!    `max_kl` and whose surrogate improves; none accepted leaves the policy unchanged;
 //! 4. the critic by Adam on the squared error to the GAE returns.
 
-use super::config::{
-    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
-    ConfigError,
-};
 use super::gaussian::{
     self, flat, grad_slices, grads_flat, grads_from_flat, jvp, param_slices, pg_grads, set_flat,
     slice_lens, ActorCritic,
 };
 use super::learner::{Learner, Progress, Round, ShapeError, Stats};
 use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
-use super::Config;
+use super::schema::RunConfig;
+use super::schema::{
+    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
+    ConfigError,
+};
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use rand::seq::SliceRandom;
@@ -467,13 +467,15 @@ impl Trpo {
 }
 
 impl Learner for Trpo {
+    type Config = TrpoConfig;
+
     fn round(
         &mut self,
         slots: &mut [Slot],
-        cfg: &Config,
+        run: &RunConfig,
+        c: &TrpoConfig,
         at: Progress,
     ) -> Result<Round, ScenarioError> {
-        let c = &cfg.trpo;
         let rc = RolloutCfg {
             steps: c.rollout_steps / c.num_envs,
             gamma: c.gamma,
@@ -481,7 +483,7 @@ impl Learner for Trpo {
             reward_scale: c.reward_scale,
         };
         let mut b = std::mem::take(&mut self.batch);
-        collect(slots, &self.ac, &rc, &cfg.run, at.fraction(), &mut b)?;
+        collect(slots, &self.ac, &rc, run, at.fraction(), &mut b)?;
         let mut adv = std::mem::take(&mut b.adv);
         if c.norm_adv {
             normalize(&mut adv);
@@ -502,7 +504,7 @@ impl Learner for Trpo {
         Ok(round)
     }
 
-    fn policy(&self, _: &Config) -> PolicySnapshot {
+    fn policy(&self, _: &Self::Config) -> PolicySnapshot {
         self.ac.policy()
     }
 
@@ -510,8 +512,7 @@ impl Learner for Trpo {
         self.ac.finite()
     }
 
-    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
-        let c = &cfg.trpo;
+    fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
         let lens = slice_lens(&self.ac.critic);
         self.ac.check(
             &c.actor_hidden,

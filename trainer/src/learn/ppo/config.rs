@@ -3,7 +3,7 @@
 //! read from the paper's Table 1). The schedule of evaluations, checkpoints and the curve,
 //! and the training mixture, are the `[run]` table every algorithm shares.
 
-use crate::learn::config::{
+use crate::learn::schema::{
     check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
     ConfigError,
 };

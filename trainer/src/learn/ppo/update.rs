@@ -13,7 +13,7 @@ use crate::checkpoint::PolicySnapshot;
 use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
 use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
 use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
-use crate::learn::Config;
+use crate::learn::schema::RunConfig;
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -71,13 +71,16 @@ impl Ppo {
 }
 
 impl Learner for Ppo {
+    type Config = PpoConfig;
+
     fn round(
         &mut self,
         slots: &mut [Slot],
-        cfg: &Config,
+        run: &RunConfig,
+        c: &PpoConfig,
         at: Progress,
     ) -> Result<Round, ScenarioError> {
-        let p = &cfg.ppo;
+        let p = c;
         // Schedules run over updates: the budget rounded up to whole rollouts.
         let total = at.budget.div_ceil(p.rollout_steps as u64).max(1);
         let progress = at.updates as f32 / total as f32;
@@ -89,7 +92,7 @@ impl Learner for Ppo {
             lambda: p.gae_lambda,
             reward_scale: p.reward_scale,
         };
-        collect(slots, &self.ac, &rc, &cfg.run, progress, &mut self.batch)?;
+        collect(slots, &self.ac, &rc, run, progress, &mut self.batch)?;
         let st = self.update.run(
             &mut self.ac,
             &mut self.adam,
@@ -114,7 +117,7 @@ impl Learner for Ppo {
         })
     }
 
-    fn policy(&self, _: &Config) -> PolicySnapshot {
+    fn policy(&self, _: &Self::Config) -> PolicySnapshot {
         self.ac.policy()
     }
 
@@ -122,8 +125,7 @@ impl Learner for Ppo {
         self.ac.finite()
     }
 
-    fn check(&self, cfg: &Config) -> Result<(), ShapeError> {
-        let c = &cfg.ppo;
+    fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
         let lens = adam_lens(&self.ac);
         self.ac
             .check(&c.actor_hidden, &c.critic_hidden, "ppo", &self.adam, &lens)
