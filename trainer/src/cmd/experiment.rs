@@ -10,8 +10,8 @@
 //!   `table.csv`, `table.md`, `per_seed.csv`, `metrics.png`, `metrics-paper.png` and
 //!   `trajectories-paper-N.png`.
 //!
-//! `--quick` shrinks every budget for CI and checks that the outputs exist and are well
-//! formed.
+//! `--quick` shrinks every budget for CI (trainer/tests/experiment_quick.rs checks the
+//! outputs).
 use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
@@ -21,9 +21,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use trainer::eval::run_episode;
 use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
-use trainer::pilot::MeanPilot;
 use trainer::pilot::{Pilot, PilotFactory};
 use trainer::planner::Planner;
+use trainer::policies::resolve;
 use trainer::report::DrawError;
 use trainer::report::{self, Curve, Row};
 use trainer::reward::RewardConfig;
@@ -82,7 +82,7 @@ pub struct ConvergenceArgs {
     /// config) instead of training them again.
     #[arg(long)]
     reuse: bool,
-    /// Tiny budgets for CI; checks the outputs.
+    /// Tiny budgets for CI.
     #[arg(long)]
     quick: bool,
     /// No progress bars.
@@ -106,7 +106,8 @@ pub struct GeneralizationArgs {
     /// The output directory of `experiment convergence` (policies in `runs/<algo>/seed*/`).
     #[arg(long)]
     runs: PathBuf,
-    /// More policies to evaluate beside the algorithms, as `LABEL=PATH.ckpt` (repeatable),
+    /// More policies to evaluate beside the algorithms, as `LABEL=PATH` (a `.ckpt` or a `.bin`
+    /// model blob; repeatable),
     /// e.g. `ppo-6M=models/default/policy.ckpt`.
     #[arg(long, value_name = "LABEL=PATH")]
     extra: Vec<String>,
@@ -116,7 +117,7 @@ pub struct GeneralizationArgs {
     /// Output directory.
     #[arg(long)]
     out: PathBuf,
-    /// Tiny budgets for CI (5 episodes); checks the outputs.
+    /// Tiny budgets for CI (5 episodes).
     #[arg(long)]
     quick: bool,
     /// No progress bars.
@@ -506,10 +507,6 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
         runs.len(),
         a.out.display()
     );
-    if a.quick {
-        check_convergence_outputs(&a.out, &algos, a.seed, a.seeds)?;
-        eprintln!("quick check passed");
-    }
     Ok(())
 }
 
@@ -517,65 +514,11 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     world::files::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
-fn check_png(path: &Path) -> Result<()> {
-    let b = std::fs::read(path).with_context(|| format!("{} missing", path.display()))?;
-    ensure!(
-        b.starts_with(b"\x89PNG\r\n\x1a\n") && b.len() > 1000,
-        "{} is not a PNG",
-        path.display()
-    );
-    Ok(())
-}
-
-fn check_convergence_outputs(out: &Path, algos: &[Algo], seed0: u64, seeds: u64) -> Result<()> {
-    let text = std::fs::read_to_string(out.join("curves.csv"))?;
-    let mut lines = text.lines();
-    ensure!(
-        lines.next() == Some("algo,seed,steps,mean_return"),
-        "curves.csv: bad header"
-    );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    for l in algos {
-        for s in 0..seeds {
-            let seed = (seed0 + s).to_string();
-            let n = rows
-                .iter()
-                .filter(|r| r[0] == l.name() && r[1] == seed)
-                .count();
-            ensure!(n > 0, "curves.csv: no rows for {} seed {s}", l.name());
-        }
-    }
-    for r in &rows {
-        ensure!(r.len() == 4, "curves.csv: a row has {} fields", r.len());
-        let v: f64 = r[3].parse().context("curves.csv: mean_return")?;
-        ensure!(v.is_finite(), "curves.csv: non-finite return");
-    }
-    check_png(&out.join("convergence.png"))?;
-    let runs = std::fs::read_to_string(out.join("runs.csv"))?;
-    ensure!(
-        runs.lines().count() as u64 == 1 + algos.len() as u64 * seeds,
-        "runs.csv: wrong row count"
-    );
-    Ok(())
-}
-
 /// A policy to evaluate: algorithm label, training seed, factory.
 struct Entry {
     algo: String,
     seed: Option<u64>,
     make: Box<PilotFactory>,
-}
-
-fn load_snapshot(path: &Path) -> Result<trainer::checkpoint::PolicySnapshot> {
-    let snap = trainer::checkpoint::load_policy(path)?;
-    ensure!(
-        snap.encoder_version == runtime::observation::ENCODER_VERSION,
-        "{}: trained against encoder version {}, this build has {}",
-        path.display(),
-        snap.encoder_version,
-        runtime::observation::ENCODER_VERSION
-    );
-    Ok(snap)
 }
 
 fn load_entries(runs: &Path, algos: &[Algo], extra: &[String]) -> Result<Vec<Entry>> {
@@ -591,18 +534,16 @@ fn load_entries(runs: &Path, algos: &[Algo], extra: &[String]) -> Result<Vec<Ent
         ensure!(!seeds.is_empty(), "{}: no seed directories", dir.display());
         for s in seeds {
             let path = dir.join(format!("seed{s}")).join("policy.ckpt");
-            let snap = load_snapshot(&path)?;
-            let actor = snap.actor;
             out.push(Entry {
                 algo: l.name().to_string(),
                 seed: Some(s),
-                make: Box::new(move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>),
+                make: resolve(&path.to_string_lossy())?,
             });
         }
     }
     for x in extra {
         let Some((label, path)) = x.split_once('=') else {
-            bail!("--extra `{x}`: expected LABEL=PATH.ckpt");
+            bail!("--extra `{x}`: expected LABEL=PATH (.ckpt or .bin)");
         };
         ensure!(
             !label.is_empty()
@@ -613,12 +554,10 @@ fn load_entries(runs: &Path, algos: &[Algo], extra: &[String]) -> Result<Vec<Ent
                     .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)),
             "--extra `{x}`: the label must be new, not `planner`, and [A-Za-z0-9-_.] only"
         );
-        let snap = load_snapshot(Path::new(path))?;
-        let actor = snap.actor;
         out.push(Entry {
             algo: label.to_string(),
             seed: None,
-            make: Box::new(move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>),
+            make: resolve(path)?,
         });
     }
     out.push(Entry {
@@ -751,7 +690,6 @@ fn generalization(mut a: GeneralizationArgs) -> Result<()> {
             .map_err(anyhow::Error::msg)?;
     }
     // Fig. 8: one figure per radar count, a panel per algorithm (its first seed's policy).
-    let mut figures = Vec::new();
     for &n in radars.iter().filter(|&&n| n <= 4) {
         let sc = Scenario::by_name(&format!("paper-{n}"))?;
         let mut panels = Vec::new();
@@ -770,7 +708,6 @@ fn generalization(mut a: GeneralizationArgs) -> Result<()> {
         }
         let path = a.out.join(format!("trajectories-paper-{n}.png"));
         save_grid(&path, &panels)?;
-        figures.push(path);
     }
     eprintln!(
         "generalization: {} policies x {} scenarios x {} episodes in {wall_eval:.0} s; wrote {}",
@@ -779,10 +716,6 @@ fn generalization(mut a: GeneralizationArgs) -> Result<()> {
         a.episodes,
         a.out.display()
     );
-    if a.quick {
-        check_generalization_outputs(&a.out, &labels, &radars, &figures)?;
-        eprintln!("quick check passed");
-    }
     Ok(())
 }
 
@@ -807,53 +740,6 @@ fn save_grid(out: &Path, panels: &[(trainer::plot::Trajectory, String)]) -> Resu
     );
     let no_svg = |_: &Path| Err(DrawError("trajectory grids are PNG".into()));
     Ok(report::save_figure(out, draw, no_svg)?)
-}
-
-fn check_generalization_outputs(
-    out: &Path,
-    labels: &[String],
-    radars: &[usize],
-    figures: &[PathBuf],
-) -> Result<()> {
-    let csv = std::fs::read_to_string(out.join("table.csv"))?;
-    let mut lines = csv.lines();
-    ensure!(
-        lines.next()
-            == Some(
-                "algo,scenario,radars,episodes,mcr_pct,rt_pct,prc_pct,fl_km,fl_ratio,mean_steps"
-            ),
-        "table.csv: bad header"
-    );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    for lab in labels {
-        for n in radars {
-            let ok = rows
-                .iter()
-                .any(|r| r[0] == lab && r[1] == format!("random-{n}") && r[2] == n.to_string());
-            ensure!(ok, "table.csv: no row for {lab} at {n} radars");
-        }
-    }
-    for r in &rows {
-        ensure!(r.len() == 10, "table.csv: a row has {} fields", r.len());
-        let mcr: f64 = r[4].parse().context("table.csv: mcr_pct")?;
-        ensure!(
-            (0.0..=100.0).contains(&mcr),
-            "table.csv: MCR {mcr} out of range"
-        );
-    }
-    let md = std::fs::read_to_string(out.join("table.md"))?;
-    ensure!(
-        md.contains("| algorithm |") && md.contains("| planner |"),
-        "table.md malformed"
-    );
-    check_png(&out.join("metrics.png"))?;
-    for f in figures {
-        check_png(f)?;
-    }
-    if figures.is_empty() && radars.iter().any(|&n| n <= 4) {
-        bail!("no trajectory figures written");
-    }
-    Ok(())
 }
 
 #[cfg(test)]

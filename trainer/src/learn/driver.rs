@@ -293,16 +293,6 @@ impl Run {
         })
     }
 
-    /// The algorithm.
-    pub fn algo(&self) -> Algo {
-        self.state.algo
-    }
-
-    /// The config the run uses.
-    pub fn config(&self) -> &Config {
-        &self.config
-    }
-
     /// Environment steps done.
     pub fn steps(&self) -> u64 {
         self.state.counters.steps

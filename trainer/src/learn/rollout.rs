@@ -94,65 +94,6 @@ pub struct SlotState {
     pub actions: Vec<[f32; ACTION_DIM]>,
 }
 
-/// One slot's rollout buffers.
-#[derive(Clone, Debug, Default)]
-pub struct Buffers {
-    /// Observations, `n * OBS_DIM`.
-    pub obs: Vec<f32>,
-    /// Unclipped actions, `n * ACTION_DIM`.
-    pub act: Vec<f32>,
-    /// Log-probabilities at sampling time.
-    pub logp: Vec<f32>,
-    /// Learning-scale rewards (time-limit bootstrap included).
-    pub rew: Vec<f32>,
-    /// 1 where an episode ended after the step.
-    pub done: Vec<f32>,
-    /// Values at sampling time.
-    pub val: Vec<f32>,
-    /// GAE advantages.
-    pub adv: Vec<f32>,
-    /// Value targets (`adv + val`).
-    pub ret: Vec<f32>,
-    /// Episodes that finished during the rollout.
-    pub finished: Vec<Finished>,
-}
-
-impl Buffers {
-    /// Empties every buffer for the next rollout.
-    pub fn clear(&mut self) {
-        for v in [
-            &mut self.obs,
-            &mut self.act,
-            &mut self.logp,
-            &mut self.rew,
-            &mut self.done,
-            &mut self.val,
-            &mut self.adv,
-            &mut self.ret,
-        ] {
-            v.clear();
-        }
-        self.finished.clear();
-    }
-
-    /// Fills `adv` (GAE) and `ret` from `rew`, `val`, `done` and the value after the last
-    /// step.
-    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
-        gae(
-            &self.rew,
-            &self.val,
-            &self.done,
-            gamma,
-            lambda,
-            last_value,
-            &mut self.adv,
-        );
-        self.ret.clear();
-        self.ret
-            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
-    }
-}
-
 /// Picks the scenario of the next episode: by `mix_weights`, among the scenarios the
 /// curriculum has unlocked at training `progress` (0..1).
 pub fn pick(rng: &mut ChaCha8Rng, run: &RunConfig, k: usize, progress: f32) -> usize {
@@ -207,7 +148,7 @@ pub struct Slot {
     actions: Vec<[f32; ACTION_DIM]>,
     sampler: Sampler,
     /// The last rollout.
-    pub buf: Buffers,
+    pub buf: Batch,
 }
 
 impl Slot {
@@ -227,7 +168,7 @@ impl Slot {
             episode_seed: 0,
             actions: Vec::new(),
             sampler: Sampler::default(),
-            buf: Buffers::default(),
+            buf: Batch::default(),
         })
     }
 
@@ -368,7 +309,8 @@ pub struct RolloutCfg {
     pub reward_scale: f32,
 }
 
-/// The flattened rollout of every slot, what an on-policy update learns from.
+/// Rollout buffers: one slot's rollout, or (flattened in slot order) every slot's, what
+/// an on-policy update learns from.
 #[derive(Clone, Debug, Default)]
 pub struct Batch {
     /// Observations, `n * OBS_DIM`.
@@ -377,12 +319,16 @@ pub struct Batch {
     pub act: Vec<f32>,
     /// Log-probabilities at sampling time.
     pub logp: Vec<f32>,
-    /// Advantages.
-    pub adv: Vec<f32>,
-    /// Value targets.
-    pub ret: Vec<f32>,
+    /// Learning-scale rewards (time-limit bootstrap included).
+    pub rew: Vec<f32>,
+    /// 1 where an episode ended after the step.
+    pub done: Vec<f32>,
     /// Values at sampling time.
     pub val: Vec<f32>,
+    /// GAE advantages.
+    pub adv: Vec<f32>,
+    /// Value targets (`adv + val`).
+    pub ret: Vec<f32>,
     /// Episodes that finished during the rollout.
     pub finished: Vec<Finished>,
 }
@@ -396,6 +342,50 @@ impl Batch {
     /// Whether there are none.
     pub fn is_empty(&self) -> bool {
         self.logp.is_empty()
+    }
+
+    fn columns(&mut self) -> [&mut Vec<f32>; 8] {
+        [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.logp,
+            &mut self.rew,
+            &mut self.done,
+            &mut self.val,
+            &mut self.adv,
+            &mut self.ret,
+        ]
+    }
+
+    /// Empties every buffer for the next rollout.
+    pub fn clear(&mut self) {
+        self.columns().into_iter().for_each(Vec::clear);
+        self.finished.clear();
+    }
+
+    /// Appends `other`'s samples and finished episodes.
+    fn extend(&mut self, other: &mut Batch) {
+        for (a, b) in self.columns().into_iter().zip(other.columns()) {
+            a.extend_from_slice(b);
+        }
+        self.finished.extend_from_slice(&other.finished);
+    }
+
+    /// Fills `adv` (GAE) and `ret` from `rew`, `val`, `done` and the value after the last
+    /// step.
+    pub fn gae(&mut self, gamma: f32, lambda: f32, last_value: f32) {
+        gae(
+            &self.rew,
+            &self.val,
+            &self.done,
+            gamma,
+            lambda,
+            last_value,
+            &mut self.adv,
+        );
+        self.ret.clear();
+        self.ret
+            .extend(self.adv.iter().zip(&self.val).map(|(a, v)| a + v));
     }
 }
 
@@ -413,21 +403,9 @@ pub fn collect(
     slots
         .par_iter_mut()
         .try_for_each(|s| s.rollout(p, cfg, run, progress))?;
-    b.obs.clear();
-    b.act.clear();
-    b.logp.clear();
-    b.adv.clear();
-    b.ret.clear();
-    b.val.clear();
-    b.finished.clear();
-    for s in slots.iter() {
-        b.obs.extend_from_slice(&s.buf.obs);
-        b.act.extend_from_slice(&s.buf.act);
-        b.logp.extend_from_slice(&s.buf.logp);
-        b.adv.extend_from_slice(&s.buf.adv);
-        b.ret.extend_from_slice(&s.buf.ret);
-        b.val.extend_from_slice(&s.buf.val);
-        b.finished.extend_from_slice(&s.buf.finished);
+    b.clear();
+    for s in slots.iter_mut() {
+        b.extend(&mut s.buf);
     }
     debug_assert_eq!(b.obs.len(), b.len() * OBS_DIM);
     Ok(())
@@ -476,11 +454,11 @@ mod tests {
     #[test]
     fn gae_golden_with_termination_cut() {
         // Three steps, the second ends an episode.
-        let mut s = Buffers {
+        let mut s = Batch {
             rew: vec![1.0, 2.0, 3.0],
             val: vec![0.5, 0.25, 1.0],
             done: vec![0.0, 1.0, 0.0],
-            ..Buffers::default()
+            ..Batch::default()
         };
         let (g, l) = (0.9f32, 0.8f32);
         s.gae(g, l, 2.0);
