@@ -44,36 +44,6 @@ pub struct Finished {
     pub success: bool,
 }
 
-/// A generator's exact position, for checkpoints.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct RngState {
-    /// The seed it was built from.
-    pub seed: [u8; 32],
-    /// Its stream.
-    pub stream: u64,
-    /// Its word position.
-    pub word_pos: u128,
-}
-
-impl RngState {
-    /// The state of `rng`.
-    pub fn of(rng: &ChaCha8Rng) -> RngState {
-        RngState {
-            seed: rng.get_seed(),
-            stream: rng.get_stream(),
-            word_pos: rng.get_word_pos(),
-        }
-    }
-
-    /// A generator at this state.
-    pub fn restore(&self) -> ChaCha8Rng {
-        let mut r = ChaCha8Rng::from_seed(self.seed);
-        r.set_stream(self.stream);
-        r.set_word_pos(self.word_pos);
-        r
-    }
-}
-
 /// Stream `stream` of `ChaCha8(seed)`.
 pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
@@ -84,8 +54,9 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
 /// What a slot saves: its generator and the episode in flight (replayed on restore).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SlotState {
-    /// The slot's generator.
-    pub rng: RngState,
+    /// The slot's generator, at its exact position (rand_chacha's serde form: seed,
+    /// stream, word position).
+    pub rng: ChaCha8Rng,
     /// Index of the current episode's scenario in the training set.
     pub scenario: u32,
     /// The current episode's seed.
@@ -191,7 +162,7 @@ impl Slot {
         reward: &RewardConfig,
         st: &SlotState,
     ) -> Result<Slot, ScenarioError> {
-        let mut s = Slot::with_envs(scenarios, reward, st.rng.restore())?;
+        let mut s = Slot::with_envs(scenarios, reward, st.rng.clone())?;
         s.scenario = (st.scenario as usize).min(scenarios.len().saturating_sub(1));
         s.episode_seed = st.episode_seed;
         let env = &mut s.envs[s.scenario];
@@ -206,7 +177,7 @@ impl Slot {
     /// What [`Slot::restore`] takes back.
     pub fn state(&self) -> SlotState {
         SlotState {
-            rng: RngState::of(&self.rng),
+            rng: self.rng.clone(),
             scenario: self.scenario as u32,
             episode_seed: self.episode_seed,
             actions: self.actions.clone(),
@@ -483,11 +454,11 @@ mod tests {
     }
 
     #[test]
-    fn rng_state_round_trips_mid_stream() {
+    fn a_saved_generator_continues_mid_stream() {
         let mut r = stream_rng(7, 3);
         let _: [u64; 5] = r.gen();
-        let st = RngState::of(&r);
-        let mut back = st.restore();
+        let bytes = postcard::to_allocvec(&r).unwrap();
+        let mut back: ChaCha8Rng = postcard::from_bytes(&bytes).unwrap();
         assert_eq!(r.gen::<u64>(), back.gen::<u64>());
     }
 
