@@ -77,8 +77,8 @@ impl Default for A2cConfig {
 impl A2cConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("a2c.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
-        check_range("a2c.n_steps", self.n_steps, 1, 1 << 16, "must be 1..=65536")?;
+        check_range("a2c.num_envs", self.num_envs, 1, 1024)?;
+        check_range("a2c.n_steps", self.n_steps, 1, 1 << 16)?;
         check_unit("a2c.gamma", self.gamma)?;
         check_unit("a2c.gae_lambda", self.gae_lambda)?;
         check_pos("a2c.lr", self.lr)?;

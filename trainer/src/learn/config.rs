@@ -78,7 +78,7 @@ impl Config {
         let path = path.map(|p| p.display().to_string());
         if let Ok(v) = text.parse::<toml::Value>() {
             if let Some(why) = renamed(&v) {
-                return Err(ConfigError::Renamed { path, why });
+                return Err(ConfigError::Parse { path, why });
             }
         }
         let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {

@@ -168,6 +168,18 @@ pub struct Run {
     slots: Vec<Slot>,
 }
 
+/// Whether the schedule point `next` (every `every` steps, 0 = never) is reached at
+/// `steps`; if it is, moves it past `steps`.
+fn due(next: &mut u64, every: u64, steps: u64) -> bool {
+    if every == 0 || steps < *next {
+        return false;
+    }
+    while *next <= steps {
+        *next += every;
+    }
+    true
+}
+
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io {
         path: path.display().to_string(),
@@ -423,10 +435,7 @@ impl Run {
             let last = self.finished();
             let c = &mut self.state.counters;
             let mut eval_mcr = None;
-            if (run_cfg.eval_every > 0 && steps >= c.next_eval) || last {
-                while run_cfg.eval_every > 0 && c.next_eval <= steps {
-                    c.next_eval += run_cfg.eval_every;
-                }
+            if due(&mut c.next_eval, run_cfg.eval_every, steps) || last {
                 eval_mcr = Some(self.validate(out)? as f32);
             }
             let dt = match (opts.clock, t0) {
@@ -435,11 +444,8 @@ impl Run {
             };
             let st = &mut self.state;
             let c = &mut st.counters;
-            let mut added_row = false;
-            if steps >= c.next_curve || last {
-                while c.next_curve <= steps {
-                    c.next_curve += run_cfg.curve_every;
-                }
+            let added_row = due(&mut c.next_curve, run_cfg.curve_every, steps) || last;
+            if added_row {
                 let n = st.window.len().max(1) as f32;
                 st.curve.push(CurveRow {
                     update: c.updates,
@@ -455,13 +461,9 @@ impl Run {
                         0.0
                     },
                 });
-                added_row = true;
             }
             let stop = opts.stop_after.is_some_and(|k| steps >= k);
-            if steps >= c.next_ckpt || last || stop {
-                while c.next_ckpt <= steps {
-                    c.next_ckpt += run_cfg.checkpoint_every;
-                }
+            if due(&mut c.next_ckpt, run_cfg.checkpoint_every, steps) || last || stop {
                 self.save(out)?;
             }
             if let Some(cb) = opts.on_round.as_mut() {

@@ -274,54 +274,46 @@ pub fn pg_grads(
 
 /// Number of parameters of `m`.
 pub fn param_count(m: &Mlp) -> usize {
-    m.layers
-        .iter()
-        .map(|l| l.weights.len() + l.bias.len())
-        .sum()
+    slice_lens(m).iter().sum()
 }
 
 /// The parameters of `m` as one vector, per layer weights then biases.
 pub fn flat(m: &Mlp) -> Vec<f32> {
-    let mut v = Vec::with_capacity(param_count(m));
-    for l in &m.layers {
-        v.extend_from_slice(&l.weights);
-        v.extend_from_slice(&l.bias);
+    m.layers
+        .iter()
+        .flat_map(|l| l.weights.iter().chain(&l.bias).copied())
+        .collect()
+}
+
+/// Copies `v` into `slices` in order; returns the rest of `v`.
+fn fill<'v>(slices: Vec<&mut [f32]>, mut v: &'v [f32]) -> &'v [f32] {
+    for s in slices {
+        let (head, rest) = v.split_at(s.len());
+        s.copy_from_slice(head);
+        v = rest;
     }
     v
 }
 
 /// Sets the parameters of `m` from a vector laid out as [`flat`]; returns the rest of `v`.
 pub fn set_flat<'v>(m: &mut Mlp, v: &'v [f32]) -> &'v [f32] {
-    let mut rest = v;
-    for l in &mut m.layers {
-        let (w, r) = rest.split_at(l.weights.len());
-        l.weights.copy_from_slice(w);
-        let (b, r) = r.split_at(l.bias.len());
-        l.bias.copy_from_slice(b);
-        rest = r;
-    }
-    rest
+    fill(param_slices(m), v)
 }
 
 /// Gradients as one vector laid out as [`flat`].
 pub fn grads_flat(g: &Grads) -> Vec<f32> {
-    g.layers
-        .iter()
-        .flat_map(|(w, b)| w.iter().chain(b.iter()).copied())
-        .collect()
+    grad_slices(g).concat()
 }
 
 /// Gradients shaped like `m` from a vector laid out as [`flat`].
 pub fn grads_from_flat(m: &Mlp, v: &[f32]) -> Grads {
     let mut g = Grads::zeros_like(m);
-    let mut rest = v;
-    for (w, b) in &mut g.layers {
-        let (a, r) = rest.split_at(w.len());
-        w.copy_from_slice(a);
-        let (c, r) = r.split_at(b.len());
-        b.copy_from_slice(c);
-        rest = r;
-    }
+    let slices = g
+        .layers
+        .iter_mut()
+        .flat_map(|(w, b)| [w.as_mut_slice(), b.as_mut_slice()])
+        .collect();
+    fill(slices, v);
     g
 }
 

@@ -63,20 +63,13 @@ pub enum ConfigError {
     /// The file could not be read, or is larger than [`super::config::MAX_CONFIG_BYTES`].
     #[error("config {0}")]
     File(#[from] world::files::FileError),
-    /// TOML syntax, unknown key or wrong type.
+    /// TOML syntax, unknown key, wrong type, or a key of an earlier schema (the message
+    /// says what to rename).
     #[error("config{}: {why}", at(.path))]
     Parse {
         /// The file, when read from one.
         path: Option<String>,
         /// The parser's message.
-        why: String,
-    },
-    /// A key of an earlier schema.
-    #[error("config{}: {why}", at(.path))]
-    Renamed {
-        /// The file, when read from one.
-        path: Option<String>,
-        /// What to rename.
         why: String,
     },
     /// A value outside its allowed range.
@@ -87,7 +80,7 @@ pub enum ConfigError {
         /// The value given.
         value: String,
         /// What is allowed.
-        why: &'static str,
+        why: String,
     },
     /// A reward constant out of range.
     #[error(transparent)]
@@ -112,12 +105,12 @@ fn at(path: &Option<String>) -> String {
 pub fn invalid(
     field: &'static str,
     value: impl std::fmt::Display,
-    why: &'static str,
+    why: impl Into<String>,
 ) -> ConfigError {
     ConfigError::Invalid {
         field,
         value: value.to_string(),
-        why,
+        why: why.into(),
     }
 }
 
@@ -145,16 +138,10 @@ pub fn check_nonneg(field: &'static str, v: f32) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// `v` in `lo..=hi`.
-pub fn check_range(
-    field: &'static str,
-    v: usize,
-    lo: usize,
-    hi: usize,
-    why: &'static str,
-) -> Result<(), ConfigError> {
+/// `v` in `lo..=hi` (the message says `must be lo..=hi`).
+pub fn check_range(field: &'static str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
     if !(lo..=hi).contains(&v) {
-        return Err(invalid(field, v, why));
+        return Err(invalid(field, v, format!("must be {lo}..={hi}")));
     }
     Ok(())
 }
@@ -182,26 +169,14 @@ pub fn check_log_std(field: &'static str, v: f32) -> Result<(), ConfigError> {
 impl RunConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range(
-            "run.eval_episodes",
-            self.eval_episodes,
-            1,
-            100_000,
-            "must be 1..=100000",
-        )?;
+        check_range("run.eval_episodes", self.eval_episodes, 1, 100_000)?;
         if self.checkpoint_every == 0 {
             return Err(invalid("run.checkpoint_every", 0, "must be >= 1"));
         }
         if self.curve_every == 0 {
             return Err(invalid("run.curve_every", 0, "must be >= 1"));
         }
-        check_range(
-            "run.curve_window",
-            self.curve_window,
-            1,
-            1 << 20,
-            "must be 1..=1048576",
-        )?;
+        check_range("run.curve_window", self.curve_window, 1, 1 << 20)?;
         if !(self.curriculum_ramp.is_finite()
             && self.curriculum_ramp > 0.0
             && self.curriculum_ramp <= 1.0)

@@ -115,32 +115,14 @@ impl Default for Td3Config {
 impl Td3Config {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("td3.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
-        check_range(
-            "td3.buffer",
-            self.buffer,
-            1,
-            10_000_000,
-            "must be 1..=10000000",
-        )?;
-        check_range("td3.batch", self.batch, 1, 65_536, "must be 1..=65536")?;
+        check_range("td3.num_envs", self.num_envs, 1, 1024)?;
+        check_range("td3.buffer", self.buffer, 1, 10_000_000)?;
+        check_range("td3.batch", self.batch, 1, 65_536)?;
         if self.train_every == 0 {
             return Err(invalid("td3.train_every", self.train_every, "must be >= 1"));
         }
-        check_range(
-            "td3.gradient_steps",
-            self.gradient_steps,
-            1,
-            1000,
-            "must be 1..=1000",
-        )?;
-        check_range(
-            "td3.policy_delay",
-            self.policy_delay,
-            1,
-            1000,
-            "must be 1..=1000",
-        )?;
+        check_range("td3.gradient_steps", self.gradient_steps, 1, 1000)?;
+        check_range("td3.policy_delay", self.policy_delay, 1, 1000)?;
         check_unit("td3.gamma", self.gamma)?;
         check_unit("td3.tau", self.tau)?;
         check_pos("td3.actor_lr", self.actor_lr)?;

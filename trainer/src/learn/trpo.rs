@@ -101,7 +101,7 @@ impl Default for TrpoConfig {
 impl TrpoConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("trpo.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
+        check_range("trpo.num_envs", self.num_envs, 1, 1024)?;
         if self.rollout_steps == 0
             || self.rollout_steps % self.num_envs != 0
             || self.rollout_steps > 1 << 22
@@ -115,7 +115,7 @@ impl TrpoConfig {
         check_unit("trpo.gamma", self.gamma)?;
         check_unit("trpo.gae_lambda", self.gae_lambda)?;
         check_pos("trpo.max_kl", self.max_kl)?;
-        check_range("trpo.cg_iters", self.cg_iters, 1, 1000, "must be 1..=1000")?;
+        check_range("trpo.cg_iters", self.cg_iters, 1, 1000)?;
         if !(self.cg_tol.is_finite() && self.cg_tol >= 0.0) {
             return Err(invalid(
                 "trpo.cg_tol",
@@ -124,13 +124,7 @@ impl TrpoConfig {
             ));
         }
         check_nonneg("trpo.cg_damping", self.cg_damping)?;
-        check_range(
-            "trpo.line_search_steps",
-            self.line_search_steps,
-            1,
-            100,
-            "must be 1..=100",
-        )?;
+        check_range("trpo.line_search_steps", self.line_search_steps, 1, 100)?;
         if !(self.line_search_shrink > 0.0 && self.line_search_shrink < 1.0) {
             return Err(invalid(
                 "trpo.line_search_shrink",
@@ -139,19 +133,12 @@ impl TrpoConfig {
             ));
         }
         check_pos("trpo.vf_lr", self.vf_lr)?;
-        check_range(
-            "trpo.vf_epochs",
-            self.vf_epochs,
-            0,
-            1000,
-            "must be 0..=1000",
-        )?;
+        check_range("trpo.vf_epochs", self.vf_epochs, 0, 1000)?;
         check_range(
             "trpo.vf_minibatch",
             self.vf_minibatch,
             1,
             self.rollout_steps,
-            "must be 1..=rollout_steps",
         )?;
         check_hidden("trpo.actor_hidden", &self.actor_hidden)?;
         check_hidden("trpo.critic_hidden", &self.critic_hidden)?;

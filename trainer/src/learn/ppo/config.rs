@@ -120,7 +120,7 @@ impl Default for PpoConfig {
 impl PpoConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check_range("ppo.num_envs", self.num_envs, 1, 1024, "must be 1..=1024")?;
+        check_range("ppo.num_envs", self.num_envs, 1, 1024)?;
         if self.rollout_steps == 0
             || self.rollout_steps % self.num_envs != 0
             || self.rollout_steps > 1 << 22
@@ -131,14 +131,8 @@ impl PpoConfig {
                 "must be a positive multiple of num_envs, at most 4194304",
             ));
         }
-        check_range(
-            "ppo.minibatch",
-            self.minibatch,
-            1,
-            self.rollout_steps,
-            "must be 1..=rollout_steps",
-        )?;
-        check_range("ppo.epochs", self.epochs, 1, 1000, "must be 1..=1000")?;
+        check_range("ppo.minibatch", self.minibatch, 1, self.rollout_steps)?;
+        check_range("ppo.epochs", self.epochs, 1, 1000)?;
         check_unit("ppo.gamma", self.gamma)?;
         check_unit("ppo.gae_lambda", self.gae_lambda)?;
         check_pos("ppo.lr", self.lr)?;
