@@ -1,0 +1,88 @@
+#!/usr/bin/env python3
+"""Bring your own trainer: Stable-Baselines3 PPO on ReconJammer-v0, exported to a model blob
+through the trainer's exporter, then checked and flown by the project's own tools.
+
+    pip install ./python stable-baselines3      # torch comes with SB3
+    python3 python/examples/sb3_ppo.py --steps 50000 --out target/sb3
+
+Steps: train SB3 PPO (tanh MLP 64-64, SB3's default for PPO; the runtime runs tanh MLPs) on
+N envs; export the actor's mean (policy_net + action_net) as an int8 blob calibrated on
+recorded observations (`recon_jammer.export_sb3`); `trainer inspect` it; `trainer eval
+--policy blob.bin` it; and fly it over MAVLink with `firmware-sim run --model blob.bin`.
+The same blob is flown in Python with `recon_jammer.BlobPolicy` and must give the same
+success rate as `trainer eval` on the same seeds.
+"""
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def cargo(*args):
+    cmd = ["cargo", "run", "-q", "--release", "--locked", *args]
+    print("+", " ".join(cmd[4:]), file=sys.stderr)
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"{' '.join(args)} failed:\n{r.stderr}")
+    return r.stdout
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenario", default="paper-3")
+    p.add_argument("--steps", type=int, default=50_000)
+    p.add_argument("--n-envs", type=int, default=8)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--reward", default=str(ROOT / "configs" / "paper3.toml"),
+                   help="TOML with a [reward] table (default: the shaped reward of configs/paper3.toml)")
+    p.add_argument("--eval-episodes", type=int, default=20)
+    p.add_argument("--out", default=str(ROOT / "target" / "sb3"))
+    a = p.parse_args()
+
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import recon_jammer
+    from recon_jammer import BlobPolicy, ReconJammerEnv, export_sb3
+
+    out = pathlib.Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = make_vec_env(lambda: ReconJammerEnv(a.scenario, reward=a.reward), n_envs=a.n_envs, seed=a.seed)
+    model = PPO("MlpPolicy", env, seed=a.seed, verbose=0, n_steps=512, batch_size=256,
+                policy_kwargs=dict(activation_fn=torch.nn.Tanh, net_arch=dict(pi=[64, 64], vf=[64, 64])))
+    model.learn(total_timesteps=a.steps)
+    model.save(out / "sb3_ppo")
+
+    blob = out / "sb3_ppo.bin"
+    size = export_sb3(model, blob, quantize="int8", calibration_obs=2000)
+    print(f"exported {blob} ({size} bytes)", file=sys.stderr)
+    print(cargo("-p", "trainer", "--", "inspect", str(blob)))
+
+    cli = json.loads(cargo("-p", "trainer", "--", "eval", "--policy", str(blob), "--scenario", a.scenario,
+                           "--episodes", str(a.eval_episodes), "--seed", "1000", "--json", "--config", a.reward))
+    pol = BlobPolicy(str(blob))
+    wins = 0
+    e = ReconJammerEnv(a.scenario, reward=a.reward)
+    for s in range(1000, 1000 + a.eval_episodes):
+        obs, _ = e.reset(seed=s)
+        while True:
+            obs, _, term, trunc, info = e.step(pol.act(obs[None, :])[0])
+            if term or trunc:
+                wins += info["outcome"] == "success"
+                break
+    print(f"trainer eval MCR {cli['mcr_pct']:.1f} %, Python flying the same blob {100 * wins / a.eval_episodes:.1f} %")
+    assert abs(cli["mcr_pct"] - 100 * wins / a.eval_episodes) < 1e-9, "the blob flies differently in Python"
+
+    sim = json.loads(cargo("-p", "firmware-sim", "--", "run", "--model", str(blob), "--scenario", a.scenario, "--json"))
+    print("firmware-sim:", json.dumps(sim)[:400])
+
+
+if __name__ == "__main__":
+    main()

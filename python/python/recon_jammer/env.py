@@ -1,0 +1,80 @@
+"""``ReconJammer-v0``: one mission episode at a time, stepped by ``trainer::env::Env``."""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from . import _core
+from ._config import RewardArg, reward_args, spaces
+
+
+class ReconJammerEnv(gym.Env):
+    """The dual-UAV mission of docs/spec.md as a Gymnasium env.
+
+    Observations: 50 float32 features in the runtime's bounds (``runtime::encode``).
+    Actions: 4 float32 in [-1, 1]: (turn, speed) of the recon, then of the jammer.
+
+    ``reset(seed=S)`` starts the episode that ``trainer eval --seed S`` flies first; a
+    ``reset()`` without a seed after it starts ``S + 1``, ``S + 2``, ... (episode ``i`` of
+    ``trainer eval --seed S``). The first unseeded reset draws its seed from ``np_random``.
+
+    ``terminated``: the mission ended (success, detection, shot down, collision, out of
+    bounds); ``truncated``: the 500-decision time limit (the Rust env's own split).
+    ``info`` holds the step's events (``recon_exposed``, ``jammer_exposed``, ``dwelled``)
+    and, on the last step, ``outcome``, ``is_success`` and ``metrics`` (the episode's
+    statistics as ``trainer eval`` computes them).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scenario: str = "paper-3",
+        reward: RewardArg = None,
+        render_mode: Optional[str] = None,
+        render_size: tuple = (600, 600),
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r}: only 'rgb_array' is supported")
+        rj, rp = reward_args(reward)
+        self._core = _core.Env(scenario, rj, rp, record=render_mode is not None)
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.observation_space, self.action_space = spaces()
+        self.scenario = self._core.scenario_name
+        self._last_seed: Optional[int] = None
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            episode = int(seed)
+        elif self._last_seed is not None:
+            episode = self._last_seed + 1
+        else:
+            episode = int(self.np_random.integers(0, 2**63 - 1))
+        obs = self._core.reset(episode)
+        self._last_seed = episode
+        return obs, {"episode_seed": episode, "scenario": self.scenario}
+
+    def step(self, action: Any):
+        if type(action) is not np.ndarray or action.dtype != np.float32:
+            action = np.asarray(action, dtype=np.float32)
+        return self._core.step(action.reshape(-1))
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        w, h = self.render_size
+        return self._core.render_rgb(w, h)
+
+    @property
+    def episode_seed(self) -> Optional[int]:
+        """The current episode's seed."""
+        return self._last_seed
+
+    def uav_states(self) -> np.ndarray:
+        """``[[x_km, y_km, heading_rad], ...]`` of the recon and the jammer."""
+        return np.asarray(self._core.uav_states(), dtype=np.float32)

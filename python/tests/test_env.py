@@ -1,0 +1,176 @@
+"""The Gymnasium env against the Rust env and the trainer CLI, step by step."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import recon_jammer
+from recon_jammer import ReconJammerEnv, reference_episode
+
+from conftest import trainer_json
+
+
+def test_check_env_passes_without_warnings():
+    for mode in (None, "rgb_array"):
+        env = gym.make("ReconJammer-v0", scenario="random-3", render_mode=mode)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env.unwrapped, skip_render_check=False)
+        assert [str(w.message) for w in caught] == []
+
+
+def test_spaces_come_from_the_runtime_bounds():
+    env = ReconJammerEnv()
+    assert env.observation_space.shape == (50,) and env.observation_space.dtype == np.float32
+    assert env.action_space.shape == (4,)
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("scenario", ["paper-3", "random-3", "random-1"])
+@pytest.mark.parametrize("policy", ["straight", "planner"])
+def test_replaying_the_rust_episode_gives_identical_steps(scenario, policy):
+    # The trainer's own loop (trainer::env::Env flown by a trainer pilot) records every
+    # step; the Python env replays its actions and must return the same bits.
+    for seed in (0, 7, 123):
+        ref = reference_episode(scenario, policy, seed)
+        env = ReconJammerEnv(scenario)
+        obs, info = env.reset(seed=seed)
+        assert info["episode_seed"] == seed
+        np.testing.assert_array_equal(obs, ref["obs"][0])
+        n = len(ref["rewards"])
+        for t in range(n):
+            obs, r, term, trunc, info = env.step(ref["actions"][t])
+            np.testing.assert_array_equal(obs, ref["obs"][t + 1])
+            assert r == ref["rewards"][t]
+            assert (term, trunc) == (ref["terminated"][t], ref["truncated"][t])
+        assert term or trunc
+        assert info["metrics"] == ref["metrics"]
+        assert info["outcome"] == ref["metrics"]["outcome"]
+
+
+def fly(env, seeds, act):
+    """Flies one episode per seed; returns the final `metrics` of each."""
+    out = []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        while True:
+            obs, _, term, trunc, info = env.step(act(obs))
+            if term or trunc:
+                out.append(info["metrics"])
+                break
+    return out
+
+
+def summary(eps):
+    n = len(eps)
+    steps = sum(e["steps"] for e in eps)
+    outcomes = {o: 0 for o in recon_jammer.OUTCOMES}
+    for e in eps:
+        outcomes[e["outcome"]] += 1
+    return {
+        "episodes": n,
+        "mcr_pct": 100.0 * outcomes["success"] / n,
+        "rt_pct": 100.0 * sum(e["exposed_steps"] for e in eps) / steps,
+        "prc_pct": 100.0 * sum(e["ring_steps"] for e in eps) / steps,
+        "mean_steps": steps / n,
+        "outcomes": outcomes,
+        "mean_return": sum(e["episode_return"] for e in eps) / n,
+    }
+
+
+def assert_same_summary(mine, cli):
+    for k in ("episodes", "mean_steps", "outcomes"):
+        assert mine[k] == cli[k], k
+    for k in ("mcr_pct", "rt_pct", "prc_pct", "mean_return"):
+        assert mine[k] == pytest.approx(cli[k], rel=1e-5, abs=1e-6), k
+
+
+@pytest.mark.parametrize("scenario", ["paper-3", "random-2"])
+def test_straight_matches_trainer_eval_seed_for_seed(scenario):
+    s0, n = 5, 12
+    cli = trainer_json("eval", "--policy", "straight", "--scenario", scenario,
+                       "--episodes", str(n), "--seed", str(s0), "--json")
+    env = ReconJammerEnv(scenario)
+    straight = np.array([0.0, 1.0, 0.0, 1.0], dtype=np.float32)
+    assert_same_summary(summary(fly(env, range(s0, s0 + n), lambda o: straight)), cli)
+
+
+def test_unseeded_resets_walk_the_eval_seeds():
+    env = ReconJammerEnv("random-2")
+    env.reset(seed=40)
+    env.reset()
+    assert env.episode_seed == 41
+    o1, _ = env.reset()
+    o2, _ = ReconJammerEnv("random-2").reset(seed=42)
+    np.testing.assert_array_equal(o1, o2)
+
+
+def test_reward_from_dict_and_from_toml(tmp_path):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text('[run]\nhidden = [64, 64]\n[reward]\napproach = "shaped"\nw1 = 2.5\n')
+    a = ReconJammerEnv("paper-3", reward={"approach": "shaped", "w1": 2.5})
+    b = ReconJammerEnv("paper-3", reward=str(cfg))
+    c = ReconJammerEnv("paper-3")
+    rs = []
+    for env in (a, b, c):
+        env.reset(seed=1)
+        rs.append([env.step(np.array([0.2, 0.5, -0.1, 1.0], np.float32))[1] for _ in range(20)])
+    assert rs[0] == rs[1] and rs[0] != rs[2]
+    ref = reference_episode("paper-3", "straight", 2, reward_path=str(cfg))
+    env = ReconJammerEnv("paper-3", reward=cfg)
+    env.reset(seed=2)
+    got = [env.step(a)[1] for a in ref["actions"]]
+    np.testing.assert_array_equal(np.array(got, np.float32), ref["rewards"])
+    with pytest.raises(ValueError):
+        ReconJammerEnv("paper-3", reward={"no_such_key": 1.0})
+    with pytest.raises(ValueError):
+        ReconJammerEnv("paper-3", reward={"w1": 1e9})
+    with pytest.raises(ValueError):
+        ReconJammerEnv("no-such-scenario")
+
+
+def test_scenario_toml_path(root):
+    files = sorted((root / "scenarios").glob("*.toml"))
+    if not files:
+        pytest.skip("no scenario files shipped")
+    env = ReconJammerEnv(str(files[0]))
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (50,)
+
+
+def test_termination_and_truncation_split():
+    # Circling at minimum speed never leaves the start area: a timeout, i.e. truncation.
+    env = ReconJammerEnv("paper-1")
+    env.reset(seed=0)
+    circle = np.array([1.0, -1.0, -1.0, -1.0], np.float32)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = env.step(circle)
+        steps += 1
+        if term or trunc:
+            break
+    if info["outcome"] == "timeout":
+        assert trunc and not term and steps == 500
+    else:
+        assert term and not trunc
+    # Straight on paper-3 seed 0 ends in a mission failure: termination.
+    env = ReconJammerEnv("paper-3")
+    m = fly(env, [0], lambda o: np.array([0, 1, 0, 1], np.float32))[0]
+    assert m["outcome"] != "timeout"
+
+
+def test_render_draws_the_tracks():
+    env = ReconJammerEnv("paper-3", render_mode="rgb_array", render_size=(400, 300))
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.array([0.0, 1.0, 0.0, 1.0], np.float32))
+    img = env.render()
+    assert img.shape == (300, 400, 3) and img.dtype == np.uint8
+    assert (img < 250).any() and (img == 255).any()
+    # The recon's track colour (30, 90, 200) of the trainer's figures is drawn.
+    assert np.all(img == np.array([30, 90, 200], np.uint8), axis=-1).any()

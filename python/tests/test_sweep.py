@@ -1,0 +1,65 @@
+"""tools/sweep.py: a tiny sweep on a local Ray (marked `ray`), and on the process-pool fallback."""
+
+import csv
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+SWEEP = ROOT / "tools" / "sweep.py"
+
+
+@pytest.fixture(scope="module")
+def trainer_bin():
+    r = subprocess.run(["cargo", "build", "-q", "--release", "--locked", "-p", "trainer"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return str(ROOT / "target" / "release" / "trainer")
+
+
+def sweep(out, trainer_bin, backend, *extra):
+    cmd = [sys.executable, str(SWEEP), "--backend", backend, "--out", str(out), "--trainer", trainer_bin,
+           "--algos", "ppo", "--scenarios", "paper-3,random-2", "--seeds", "0..1", "--steps", "1024",
+           "--eval-episodes", "4", "--num-cpus", "2", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+
+
+def check_outputs(out: pathlib.Path):
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert sorted(r["run"] for r in rows) == [
+        "ppo-default-paper-3-s0", "ppo-default-paper-3-s1", "ppo-default-random-2-s0", "ppo-default-random-2-s1"]
+    for r in rows:
+        assert 0.0 <= float(r["eval_mcr_pct"]) <= 100.0
+        assert int(r["steps"]) >= 1024
+    assert (out / "summary.md").read_text().count("\n") == 6
+    assert "<polyline" in (out / "curves.svg").read_text()
+
+
+def test_local_backend_sweep_is_resumable(tmp_path, trainer_bin):
+    out = tmp_path / "sweep"
+    r = sweep(out, trainer_bin, "local")
+    assert r.returncode == 0, r.stderr
+    check_outputs(out)
+    marker = out / "runs" / "ppo-default-paper-3-s0" / "done.json"
+    before = marker.stat().st_mtime_ns
+    # Rerun: everything done is skipped; a removed marker reruns only that run.
+    (out / "runs" / "ppo-default-random-2-s1" / "done.json").unlink()
+    r = sweep(out, trainer_bin, "local")
+    assert r.returncode == 0, r.stderr
+    assert "3 already done, 1 to run" in r.stderr
+    assert marker.stat().st_mtime_ns == before
+    check_outputs(out)
+
+
+@pytest.mark.ray
+def test_ray_sweep(tmp_path, trainer_bin):
+    pytest.importorskip("ray")
+    out = tmp_path / "ray-sweep"
+    r = sweep(out, trainer_bin, "ray")
+    assert r.returncode == 0, r.stderr
+    check_outputs(out)
+    r = sweep(out, trainer_bin, "ray")
+    assert r.returncode == 0 and "4 already done, 0 to run" in r.stderr
