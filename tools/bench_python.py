@@ -33,20 +33,25 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--num-envs", type=int, default=1024)
     p.add_argument("--seconds", type=float, default=3.0)
-    p.add_argument("--scenario", default="random-3")
+    p.add_argument("--scenario", default="paper-3", help="scenario of the single-env rows")
+    p.add_argument("--vector-scenarios", default="paper-3,random-3",
+                   help="scenarios of the vector rows (random-N redraws its layout at every reset)")
     a = p.parse_args()
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (64, a.num_envs, 4)).astype(np.float32)
-    vec = ReconJammerVectorEnv(a.num_envs, scenario=a.scenario)
-    vec.reset(seed=0)
-    i = [0]
+    rows = []
+    for sc in a.vector_scenarios.split(","):
+        vec = ReconJammerVectorEnv(a.num_envs, scenario=sc)
+        vec.reset(seed=0)
+        i = [0]
 
-    def vstep():
-        vec.step(acts[i[0] & 63])
-        i[0] += 1
-        return a.num_envs
+        def vstep():
+            vec.step(acts[i[0] & 63])
+            i[0] += 1
+            return a.num_envs
 
-    rows = [(f"vector env, {a.num_envs} envs, random actions", rate(vstep, a.seconds), 1_000_000)]
+        rate(vstep, 0.5)  # warm up: past the first episodes' ends
+        rows.append((f"vector env {sc}, {a.num_envs} envs, random actions", rate(vstep, a.seconds), 1_000_000))
     single_acts = rng.uniform(-1, 1, (4096, 4)).astype(np.float32)
 
     def single(step, reset):
@@ -63,7 +68,7 @@ def main():
 
     raw = _core.Env(a.scenario)
     raw.reset(0)
-    rows.append(("_core.Env.step (raw binding)", rate(single(raw.step, lambda: raw.reset(j_seed())), a.seconds), 100_000))
+    rows.append((f"_core.Env.step {a.scenario} (raw binding)", rate(single(raw.step, lambda: raw.reset(j_seed())), a.seconds), 100_000))
     env = ReconJammerEnv(a.scenario)
     env.reset(seed=0)
     rows.append(("ReconJammerEnv.step", rate(single(env.step, lambda: env.reset()), a.seconds), 100_000))
@@ -73,11 +78,11 @@ def main():
     load = os.getloadavg()
     print(f"machine: {os.cpu_count()} cores, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; "
           f"RAYON_NUM_THREADS={os.environ.get('RAYON_NUM_THREADS', 'unset')}")
-    print(f"| {'benchmark':<44} | {'steps/s':>12} | {'target':>10} |")
-    print(f"|{'-' * 46}|{'-' * 14}|{'-' * 12}|")
+    print(f"| {'benchmark':<50} | {'steps/s':>12} | {'target':>12} |")
+    print(f"|{'-' * 52}|{'-' * 14}|{'-' * 14}|")
     for name, r, target in rows:
         t = f">= {target:,}" if target else "-"
-        print(f"| {name:<44} | {r:>12,.0f} | {t:>10} |")
+        print(f"| {name:<50} | {r:>12,.0f} | {t:>12} |")
 
 
 _seed = [0]

@@ -70,7 +70,9 @@ def run_one(spec: Dict) -> Dict:
     ev = subprocess.run(
         [spec["trainer"], "eval", "--policy", str(d / "policy.ckpt"), "--scenario", spec["scenario"],
          "--episodes", str(spec["eval_episodes"]), "--seed", str(spec["eval_seed"]), "--json"]
-        + (["--config", spec["config"]] if spec["config"] else []),
+        # The run's own resolved config.toml (always has a [reward] table): evaluated with the
+        # reward it was trained on.
+        + ["--config", str(d / "config.toml")],
         capture_output=True, text=True, env=env, cwd=spec["cwd"])
     if ev.returncode != 0:
         return {"run": d.name, "error": f"eval exited {ev.returncode}: {ev.stderr.strip()[-400:]}"}

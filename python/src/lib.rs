@@ -242,9 +242,9 @@ impl PyEnv {
             }
         }
         let info = PyDict::new(py);
-        info.set_item("recon_exposed", r.events.recon_exposed)?;
-        info.set_item("jammer_exposed", r.events.jammer_exposed)?;
-        info.set_item("dwelled", r.events.dwelled)?;
+        info.set_item(pyo3::intern!(py, "recon_exposed"), r.events.recon_exposed)?;
+        info.set_item(pyo3::intern!(py, "jammer_exposed"), r.events.jammer_exposed)?;
+        info.set_item(pyo3::intern!(py, "dwelled"), r.events.dwelled)?;
         if r.terminated || r.truncated {
             let s = final_stats(&self.env, self.start);
             info.set_item("outcome", s.outcome.map(|o| o.name()))?;

@@ -20,17 +20,33 @@ def trainer_bin():
     return str(ROOT / "target" / "release" / "trainer")
 
 
+TINY = """# A tiny PPO: 2 envs x 256 steps per rollout, 4 validation episodes.
+[run]
+eval_every = 0
+eval_episodes = 4
+checkpoint_every = 512
+curve_every = 512
+[ppo]
+num_envs = 2
+rollout_steps = 256
+epochs = 2
+minibatch = 128
+"""
+
+
 def sweep(out, trainer_bin, backend, *extra):
+    cfg = out.parent / "tiny.toml"
+    cfg.write_text(TINY)
     cmd = [sys.executable, str(SWEEP), "--backend", backend, "--out", str(out), "--trainer", trainer_bin,
-           "--algos", "ppo", "--scenarios", "paper-3,random-2", "--seeds", "0..1", "--steps", "1024",
-           "--eval-episodes", "4", "--num-cpus", "2", *extra]
+           "--algos", "ppo", "--configs", str(cfg), "--scenarios", "paper-3,random-2", "--seeds", "0..1",
+           "--steps", "1024", "--eval-episodes", "4", "--num-cpus", "2", *extra]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
 
 
 def check_outputs(out: pathlib.Path):
     rows = list(csv.DictReader((out / "summary.csv").open()))
     assert sorted(r["run"] for r in rows) == [
-        "ppo-default-paper-3-s0", "ppo-default-paper-3-s1", "ppo-default-random-2-s0", "ppo-default-random-2-s1"]
+        "ppo-tiny-paper-3-s0", "ppo-tiny-paper-3-s1", "ppo-tiny-random-2-s0", "ppo-tiny-random-2-s1"]
     for r in rows:
         assert 0.0 <= float(r["eval_mcr_pct"]) <= 100.0
         assert int(r["steps"]) >= 1024
@@ -43,10 +59,10 @@ def test_local_backend_sweep_is_resumable(tmp_path, trainer_bin):
     r = sweep(out, trainer_bin, "local")
     assert r.returncode == 0, r.stderr
     check_outputs(out)
-    marker = out / "runs" / "ppo-default-paper-3-s0" / "done.json"
+    marker = out / "runs" / "ppo-tiny-paper-3-s0" / "done.json"
     before = marker.stat().st_mtime_ns
     # Rerun: everything done is skipped; a removed marker reruns only that run.
-    (out / "runs" / "ppo-default-random-2-s1" / "done.json").unlink()
+    (out / "runs" / "ppo-tiny-random-2-s1" / "done.json").unlink()
     r = sweep(out, trainer_bin, "local")
     assert r.returncode == 0, r.stderr
     assert "3 already done, 1 to run" in r.stderr

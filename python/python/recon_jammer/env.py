@@ -60,9 +60,9 @@ class ReconJammerEnv(gym.Env):
         return obs, {"episode_seed": episode, "scenario": self.scenario}
 
     def step(self, action: Any):
-        if type(action) is not np.ndarray or action.dtype != np.float32:
-            action = np.asarray(action, dtype=np.float32)
-        return self._core.step(action.reshape(-1))
+        if type(action) is not np.ndarray or action.dtype != np.float32 or action.ndim != 1:
+            action = np.asarray(action, dtype=np.float32).reshape(-1)
+        return self._core.step(action)
 
     def render(self):
         if self.render_mode != "rgb_array":
