@@ -10,11 +10,21 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-def trainer(*args: str) -> subprocess.CompletedProcess:
-    """Runs the trainer CLI (``$TRAINER_BIN``, else ``cargo run --release --locked``)."""
+def trainer_exe() -> str:
+    """The trainer CLI: ``$TRAINER_BIN``, else ``target/release/trainer`` (built by
+    ``tools/test``, which CI runs first), else built now with ``cargo build --release``."""
     exe = os.environ.get("TRAINER_BIN")
-    cmd = [exe] if exe else ["cargo", "run", "-q", "--release", "--locked", "-p", "trainer", "--"]
-    return subprocess.run(cmd + list(args), cwd=ROOT, capture_output=True, text=True, timeout=1200)
+    if exe:
+        return exe
+    built = ROOT / "target" / "release" / "trainer"
+    if not built.exists():
+        subprocess.run(["cargo", "build", "-q", "--release", "--locked", "-p", "trainer"], cwd=ROOT, check=True)
+    return str(built)
+
+
+def trainer(*args: str) -> subprocess.CompletedProcess:
+    """Runs the trainer CLI."""
+    return subprocess.run([trainer_exe(), *args], cwd=ROOT, capture_output=True, text=True, timeout=1200)
 
 
 def trainer_json(*args: str) -> dict:

@@ -7,17 +7,14 @@ import sys
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, trainer_exe
 
 SWEEP = ROOT / "tools" / "sweep.py"
 
 
 @pytest.fixture(scope="module")
 def trainer_bin():
-    r = subprocess.run(["cargo", "build", "-q", "--release", "--locked", "-p", "trainer"],
-                       cwd=ROOT, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    return str(ROOT / "target" / "release" / "trainer")
+    return trainer_exe()
 
 
 TINY = """# A tiny PPO: 2 envs x 256 steps per rollout, 4 validation episodes.
