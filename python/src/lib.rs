@@ -19,17 +19,16 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 use runtime::action::ACTION_DIM;
-use runtime::mission::RING_KM;
 use runtime::model::Quantization;
 use runtime::{Action, Observation, Outcome, Vec2, OBS_DIM};
 use serde::Deserialize;
 use std::path::PathBuf;
 use trainer::checkpoint::PolicySnapshot;
 use trainer::env::Env;
+use trainer::eval::final_stats;
 use trainer::nn::{Dense, Mlp};
 use trainer::reward::RewardConfig;
 use world::metrics::EpisodeStats;
-use world::path::{shortest_path_to_ring, Disc};
 use world::scenario::Scenario;
 
 fn value_err(e: impl std::fmt::Display) -> PyErr {
@@ -104,21 +103,6 @@ fn obs_array<'py>(py: Python<'py>, o: &Observation) -> Bound<'py, PyArray1<f32>>
     PyArray1::from_slice(py, &o.0)
 }
 
-/// The episode's statistics, with the shortest safe path filled in as `trainer eval` does.
-fn final_stats(env: &Env, start: Vec2) -> EpisodeStats {
-    let mut stats = env.stats().clone();
-    let discs: Vec<Disc> = env
-        .radars()
-        .iter()
-        .map(|r| Disc {
-            centre: r.centre,
-            radius_km: r.radius_km,
-        })
-        .collect();
-    stats.shortest_safe_km =
-        shortest_path_to_ring(start, &discs, env.scenario().target, RING_KM).map(|p| p.length_km);
-    stats
-}
 
 fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);

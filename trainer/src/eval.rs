@@ -27,6 +27,12 @@ pub fn run_episode(
         let a = pilot.act(&env);
         env.step(a);
     }
+    Ok(final_stats(&env, start))
+}
+
+/// An episode's statistics with the shortest safe path from the recon's `start` to the
+/// ring filled in (the FL-ratio denominator), as every evaluation reports them.
+pub fn final_stats(env: &Env, start: runtime::Vec2) -> EpisodeStats {
     let mut stats = env.stats().clone();
     let discs: Vec<Disc> = env
         .radars()
@@ -37,8 +43,8 @@ pub fn run_episode(
         })
         .collect();
     stats.shortest_safe_km =
-        shortest_path_to_ring(start, &discs, scenario.target, RING_KM).map(|p| p.length_km);
-    Ok(stats)
+        shortest_path_to_ring(start, &discs, env.scenario().target, RING_KM).map(|p| p.length_km);
+    stats
 }
 
 /// A progress bar on stderr (hidden when `show` is false or stderr is not a terminal).
