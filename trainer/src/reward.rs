@@ -36,7 +36,7 @@ pub enum ApproachForm {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
-    /// Approach term form.
+    /// Approach term form: `shaped` (the default, the form that trains) or `paper`.
     pub approach: ApproachForm,
     /// Weight of the approach term.
     pub w1: f32,
@@ -65,9 +65,10 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         RewardConfig {
-            // The paper's form is the reference; `shaped` is selectable (and ablated in
-            // docs/results.md).
-            approach: ApproachForm::Paper,
+            // The form that trains: the paper's absolute form (`paper`, still selectable)
+            // learns to hover safely and completes no mission (0 % MCR on paper-3 in 300k
+            // steps, docs/training.md); the potential-shaped form reaches >= 90 %.
+            approach: ApproachForm::Shaped,
             // Equal weights: the paper gives no values.
             w1: 1.0,
             w2: 1.0,
@@ -258,7 +259,10 @@ mod tests {
 
     #[test]
     fn paper_terms_golden() {
-        let cfg = RewardConfig::default();
+        let cfg = RewardConfig {
+            approach: ApproachForm::Paper,
+            ..RewardConfig::default()
+        };
         let before = state((23.0, 23.0), (20.0, 20.0));
         let mut after = before.clone();
         let ev = after.after_move();
@@ -318,5 +322,14 @@ mod tests {
         assert_eq!(c.approach, ApproachForm::Shaped);
         assert_eq!(c.beta, RewardConfig::default().beta);
         assert!(toml::from_str::<RewardConfig>("w9 = 1.0").is_err());
+    }
+
+    #[test]
+    fn the_default_approach_is_the_shaped_form_and_the_paper_form_stays_selectable() {
+        assert_eq!(RewardConfig::default().approach, ApproachForm::Shaped);
+        let c: RewardConfig = toml::from_str("approach = \"paper\"").unwrap();
+        assert_eq!(c.approach, ApproachForm::Paper);
+        let c: RewardConfig = toml::from_str("w1 = 1.0").unwrap();
+        assert_eq!(c.approach, ApproachForm::Shaped);
     }
 }
