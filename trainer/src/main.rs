@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use trainer::report::terminal_safe;
 use trainer::reward::RewardConfig;
 use world::scenario::Scenario;
 
@@ -80,25 +81,30 @@ pub(crate) fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
     };
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading config {}", path.display()))?;
-    let value: toml::Table =
-        toml::from_str(&text).with_context(|| format!("config {}", path.display()))?;
+    let value: toml::Table = toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("config {}: {}", path.display(), e.message()))?;
     let table = match value.get("reward") {
         Some(toml::Value::Table(t)) => t.clone(),
         _ => value,
     };
-    RewardConfig::deserialize(table).with_context(|| format!("config {}: [reward]", path.display()))
+    RewardConfig::deserialize(table)
+        .map_err(|e| anyhow::anyhow!("config {}: [reward]: {}", path.display(), e.message()))
 }
 
 use serde::Deserialize;
 
 fn eval(a: EvalArgs) -> Result<()> {
     anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
-    let scenario = Scenario::resolve(&a.scenario)?;
+    let mut scenario = Scenario::resolve(&a.scenario)?;
+    // The name as a terminal shows it (progress bar, table, errors); JSON gets it as read.
+    let shown = terminal_safe(&scenario.name).into_owned();
+    let name = std::mem::replace(&mut scenario.name, shown);
     let reward = load_reward(a.config.as_ref())?;
     let make = trainer::policies::resolve(&a.policy)?;
     let progress = std::io::stderr().is_terminal() && a.episodes >= 20;
-    let s = trainer::eval::summarize(&scenario, &reward, &*make, a.episodes, a.seed, progress)?;
+    let mut s = trainer::eval::summarize(&scenario, &reward, &*make, a.episodes, a.seed, progress)?;
     if a.json {
+        s.scenario = name;
         println!("{}", serde_json::to_string(&s)?);
         return Ok(());
     }
@@ -106,7 +112,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
     println!(
         "policy {} on {} ({} episodes, seeds {}..{})",
-        a.policy,
+        terminal_safe(&a.policy),
         s.scenario,
         s.episodes,
         a.seed,
@@ -140,13 +146,35 @@ fn plot(a: PlotArgs) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+/// An error as one line a terminal shows as it is: the anyhow chain (`{e:#}`, outermost
+/// first), line breaks inside a message folded into spaces, other control characters (a
+/// scenario name from a file may hold terminal escapes) escaped.
+fn one_line(e: &anyhow::Error) -> String {
+    let folded = format!("{e:#}")
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ");
+    terminal_safe(&folded).into_owned()
+}
+
+/// Runs the command; an error is printed as one line (never a backtrace, whatever
+/// `RUST_BACKTRACE` says) and exits with status 1.
+fn main() -> std::process::ExitCode {
+    let result = match Cli::parse().command {
         Command::Eval(a) => eval(a),
         Command::Plot(a) => plot(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Export(a) => cmd::export::run_export(a),
         Command::Inspect(a) => cmd::export::run_inspect(a),
         Command::Experiment(a) => cmd::experiment::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", one_line(&e));
+            std::process::ExitCode::FAILURE
+        }
     }
 }

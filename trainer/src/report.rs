@@ -4,6 +4,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::Path;
 use world::metrics::Summary;
@@ -13,6 +14,30 @@ use world::metrics::Summary;
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct DrawError(pub String);
+
+/// `s` made safe to print on a terminal: control characters (C0, DEL and C1, so also the
+/// introducer of every terminal escape sequence) and the bidirectional-text controls are
+/// written as Rust escapes (`\u{1b}`, [`char::escape_default`] for the C0 ones), everything
+/// else as it is. For names read from files (a scenario's `name`) before the CLI prints
+/// them; JSON output needs none of this (serde escapes control characters).
+pub fn terminal_safe(s: &str) -> Cow<'_, str> {
+    let unsafe_char = |c: char| {
+        c.is_control()
+            || matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+    };
+    if !s.chars().any(unsafe_char) {
+        return Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        if unsafe_char(c) {
+            let _ = write!(out, "{}", c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
+}
 
 /// One training run's learning curve.
 #[derive(Clone, Debug, PartialEq)]
@@ -310,7 +335,9 @@ fn draw_metrics<DB: DrawingBackend>(
 
 /// Renders a figure into `out`, PNG or SVG by its extension, atomically: the drawing goes
 /// to a temporary file beside it (with the same extension, which the bitmap encoder reads),
-/// then is renamed over `out`.
+/// then is renamed over `out`. The temporary file is created here first, so that a place
+/// that cannot be written is reported as the I/O error it is (the bitmap backend would
+/// report it in its `Debug` form), and it is removed again when drawing fails.
 pub fn save_figure(
     out: &Path,
     draw_png: impl FnOnce(&Path) -> Result<(), DrawError>,
@@ -321,6 +348,16 @@ pub fn save_figure(
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
+    let png = match ext.as_str() {
+        "png" => true,
+        "svg" => false,
+        _ => {
+            return Err(DrawError(format!(
+                "{}: figures must end in .png or .svg",
+                out.display()
+            )))
+        }
+    };
     let dir = out
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -331,17 +368,14 @@ pub fn save_figure(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let tmp = dir.join(format!(".tmp{}.{}", std::process::id(), name));
-    match ext.as_str() {
-        "png" => draw_png(&tmp)?,
-        "svg" => draw_svg(&tmp)?,
-        _ => {
-            return Err(DrawError(format!(
-                "{}: figures must end in .png or .svg",
-                out.display()
-            )))
-        }
-    }
-    std::fs::rename(&tmp, out).map_err(|e| DrawError(format!("{}: {e}", out.display())))
+    let failed = |e: String| {
+        let _ = std::fs::remove_file(&tmp);
+        DrawError(format!("{}: {e}", out.display()))
+    };
+    std::fs::File::create(&tmp).map_err(|e| failed(format!("writing {}: {e}", tmp.display())))?;
+    let drawn = if png { draw_png(&tmp) } else { draw_svg(&tmp) };
+    drawn.map_err(|e| failed(e.0))?;
+    std::fs::rename(&tmp, out).map_err(|e| failed(e.to_string()))
 }
 
 /// Saves the convergence figure (Fig. 6 style).
@@ -377,6 +411,18 @@ mod tests {
     }
 
     #[test]
+    fn terminal_safe_escapes_control_characters_and_keeps_the_rest() {
+        assert!(matches!(
+            terminal_safe("paper-3 ü 雷达"),
+            Cow::Borrowed("paper-3 ü 雷达")
+        ));
+        assert_eq!(
+            terminal_safe("a\u{1b}[2Jb\u{7}\tc\nd\u{9b}e\u{7f}\u{202e}f"),
+            "a\\u{1b}[2Jb\\u{7}\\tc\\nd\\u{9b}e\\u{7f}\\u{202e}f"
+        );
+    }
+
+    #[test]
     fn band_is_mean_and_std_on_a_common_grid() {
         let a = curve("ppo", 0, &[(0, 0.0), (100, 10.0)]);
         let b = curve("ppo", 1, &[(0, 2.0), (50, 2.0), (200, 2.0)]);
@@ -409,6 +455,25 @@ mod tests {
             csv.lines().nth(1).unwrap(),
             "planner,paper-2,2,0,0.00,0.0000,0.0000,,,0.00"
         );
+    }
+
+    #[test]
+    fn a_figure_that_cannot_be_written_is_a_one_line_io_error_naming_the_file() {
+        let dir = std::env::temp_dir().join(format!("report-unwritable-{}", std::process::id()));
+        // A directory where the temporary file would go: the bitmap encoder used to report
+        // `ImageError(IoError(Os { code: 21, kind: IsADirectory, .. }))`.
+        let tmp = dir.join(format!(".tmp{}.c.png", std::process::id()));
+        std::fs::create_dir_all(&tmp).unwrap();
+        let curves = [curve("ppo", 0, &[(0, 0.0), (100, 5.0)])];
+        let out = dir.join("c.png");
+        let e = save_convergence(&out, &curves).unwrap_err().to_string();
+        assert!(e.starts_with(&out.display().to_string()), "{e}");
+        assert!(
+            e.contains("directory") && !e.contains("Os {") && !e.contains('\n'),
+            "{e}"
+        );
+        assert!(!out.exists());
+        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[test]

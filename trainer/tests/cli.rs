@@ -226,3 +226,236 @@ fn export_and_inspect_both_format_versions_and_reject_damage() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The trainer with `RUST_BACKTRACE=1`: user errors must still be one line.
+fn trainer_bt(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_trainer"))
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .output()
+        .expect("trainer runs")
+}
+
+/// Asserts a failure with exactly one line `error: ...` on stderr containing every needle.
+fn one_line_error(o: &std::process::Output, needles: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(err.lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert!(
+        !err.contains("acktrace") && !err.contains("panicked"),
+        "{err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "{n:?} missing: {err}");
+    }
+    err
+}
+
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("trainer-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A PPO config small enough for a run of 512 steps in well under a second.
+const TINY_CONFIG: &str = "[run]\neval_every = 512\neval_episodes = 1\ncheckpoint_every = 512\ncurve_every = 256\ncurve_window = 10\n[ppo]\nnum_envs = 2\nrollout_steps = 256\nminibatch = 64\nepochs = 1\nactor_hidden = [8]\ncritic_hidden = [8]\n";
+
+#[test]
+fn user_errors_are_one_line_without_a_backtrace_even_with_rust_backtrace_1() {
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["eval", "--policy", "straight", "--scenario", "missing.toml"],
+            "missing.toml",
+        ),
+        (
+            &["eval", "--policy", "straight", "--episodes", "0"],
+            "--episodes",
+        ),
+        (
+            &[
+                "train",
+                "--scenario",
+                "paper-9",
+                "--out",
+                "/nonexistent-dir",
+            ],
+            "paper-9",
+        ),
+        (&["inspect", "missing.bin"], "missing.bin"),
+    ];
+    for (args, needle) in cases {
+        one_line_error(&trainer_bt(args), &[needle]);
+    }
+}
+
+#[test]
+fn train_refuses_a_directory_that_holds_a_run_unless_resume_or_force() {
+    let d = temp_dir("train-existing");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, TINY_CONFIG).unwrap();
+    let out = d.join("run");
+    let run = |seed: &str, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--scenario",
+            "paper-1",
+            "--steps",
+            "512",
+            "--seed",
+            seed,
+            "--quiet",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        trainer_bt(&args)
+    };
+    let o = run("1", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let files = ["config.toml", "curve.csv", "policy.ckpt", "last.ckpt"];
+    let before: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(out.join(f)).unwrap())
+        .collect();
+    // No [reward] approach in the config: the default, the shaped form, is recorded.
+    let saved = String::from_utf8(before[0].clone()).unwrap();
+    assert!(saved.contains("approach = \"shaped\""), "{saved}");
+    // Again without --resume or --force (another seed): refused, nothing touched.
+    let shown = out.display().to_string();
+    one_line_error(&run("2", &[]), &[&shown, "--resume", "--force"]);
+    for (f, b) in files.iter().zip(&before) {
+        assert_eq!(&std::fs::read(out.join(f)).unwrap(), b, "{f} changed");
+    }
+    // Any one of the run's files is enough to refuse.
+    for f in files {
+        let lone = d.join(format!("lone-{f}"));
+        std::fs::create_dir_all(&lone).unwrap();
+        std::fs::write(lone.join(f), b"x").unwrap();
+        let o = trainer_bt(&["train", "--steps", "512", "--out", lone.to_str().unwrap()]);
+        one_line_error(&o, &[&lone.display().to_string(), f]);
+    }
+    // --resume of the finished run trains nothing; --force replaces it with the new run.
+    let o = run("1", &["--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already complete"));
+    let o = run("2", &["--resume", "--force"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("'--resume' cannot be used with '--force'"));
+    let o = run("2", &["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(saved.contains("--seed 2"), "{saved}");
+    assert_ne!(std::fs::read(out.join("last.ckpt")).unwrap(), before[3]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn export_writes_the_blob_only_after_the_parity_gate_and_refuses_bad_arguments() {
+    let d = temp_dir("export-gate");
+    let blob = d.join("m.bin");
+    let blob_s = blob.to_str().unwrap();
+    let base = [
+        "export",
+        "--synthetic",
+        "16",
+        "--calibration-obs",
+        "0",
+        "--out",
+        blob_s,
+    ];
+    let with = |extra: &[&str]| {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        trainer_bt(&a)
+    };
+    // int8 cannot match f32 exactly: a gate of 0 fails and writes no blob.
+    one_line_error(
+        &with(&["--parity-obs", "40", "--max-diff", "0"]),
+        &["exceeds --max-diff 0", blob_s, "not written"],
+    );
+    assert!(!blob.exists(), "a blob that failed its gate was written");
+    // An earlier blob at --out is kept, byte for byte, when the gate fails.
+    let o = with(&["--parity-obs", "40"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let good = std::fs::read(&blob).unwrap();
+    one_line_error(
+        &with(&["--parity-obs", "40", "--max-diff", "0", "--seed", "2"]),
+        &["exceeds"],
+    );
+    assert_eq!(std::fs::read(&blob).unwrap(), good);
+    // A gate that is not a number >= 0 is refused before anything is done.
+    for bad in ["NaN", "inf", "-inf", "-0.5"] {
+        std::fs::remove_file(&blob).ok();
+        let arg = format!("--max-diff={bad}");
+        one_line_error(&with(&["--parity-obs", "40", &arg]), &["--max-diff", bad]);
+        assert!(!blob.exists());
+    }
+    // --fixtures naming an existing file: refused, naming it, nothing written.
+    let file = d.join("not-a-dir");
+    std::fs::write(&file, b"keep").unwrap();
+    let f = file.to_str().unwrap();
+    one_line_error(&with(&["--fixtures", f]), &[f, "not a directory"]);
+    assert!(!blob.exists());
+    assert_eq!(std::fs::read(&file).unwrap(), b"keep");
+    // An existing directory is fine: the vectors go into it.
+    let o = with(&["--fixtures", d.to_str().unwrap(), "--fixture-obs", "4"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(d.join("obs.bin").exists() && d.join("expected.bin").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn inspect_on_a_checkpoint_says_so_and_names_the_export_command() {
+    let o = trainer_bt(&["inspect", "models/default/policy.ckpt"]);
+    one_line_error(
+        &o,
+        &[
+            "models/default/policy.ckpt",
+            "checkpoint",
+            "not a model blob",
+            "trainer export --checkpoint models/default/policy.ckpt",
+        ],
+    );
+}
+
+#[test]
+fn a_scenario_name_with_terminal_escapes_is_printed_escaped() {
+    let d = temp_dir("escape-name");
+    let file = d.join("evil.toml");
+    std::fs::write(&file, "name = \"evil\\u001b[2J\\u0007\\u009b31m\"\n").unwrap();
+    let f = file.to_str().unwrap();
+    let o = trainer_bt(&[
+        "eval",
+        "--policy",
+        "straight",
+        "--scenario",
+        f,
+        "--episodes",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        !text.chars().any(|c| c.is_control() && c != '\n'),
+        "control characters reached the terminal: {text:?}"
+    );
+    assert!(text.contains(r"evil\u{1b}[2J\u{7}\u{9b}31m"), "{text}");
+    // JSON carries the name as read (serde escapes it).
+    let v = json(&[
+        "eval",
+        "--policy",
+        "straight",
+        "--scenario",
+        f,
+        "--episodes",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(v["scenario"], "evil\u{1b}[2J\u{7}\u{9b}31m");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -39,7 +39,7 @@ pub struct ExportArgs {
     /// Weight storage and arithmetic.
     #[arg(long, value_enum, default_value = "int8")]
     pub quantize: QuantizeArg,
-    /// Output blob (written atomically).
+    /// Output blob (written atomically, and only once the parity check, if any, passed).
     #[arg(long)]
     pub out: PathBuf,
     /// Blob format version: 2 (int8 weights paired for the Cortex-M4's dual 16-bit
@@ -55,7 +55,8 @@ pub struct ExportArgs {
     /// First episode seed of the parity check's observations.
     #[arg(long, default_value_t = 0)]
     pub parity_seed: u64,
-    /// Fail when the parity check's max absolute action difference exceeds this.
+    /// Fail (writing no blob) when the parity check's max absolute action difference
+    /// exceeds this; a finite number >= 0.
     #[arg(long, default_value_t = 0.02)]
     pub max_diff: f32,
     /// int8: round the weights GPTQ-style against this many observations recorded from
@@ -94,8 +95,20 @@ fn check_scenarios() -> Result<Vec<Scenario>> {
         .collect()
 }
 
-/// Runs `trainer export`.
+/// Runs `trainer export`: builds the blob, runs the parity gate, and only then writes the
+/// blob (atomically) and the test vectors.
 pub fn run_export(a: ExportArgs) -> Result<()> {
+    if !(a.max_diff.is_finite() && a.max_diff >= 0.0) {
+        bail!("--max-diff {}: must be a finite number >= 0", a.max_diff);
+    }
+    if let Some(dir) = &a.fixtures {
+        if dir.symlink_metadata().is_ok() && !dir.is_dir() {
+            bail!(
+                "--fixtures {}: exists and is not a directory (the test vectors go into a directory)",
+                dir.display()
+            );
+        }
+    }
     let snap = snapshot(&a)?;
     let q = match a.quantize {
         QuantizeArg::Int8 => Quantization::Int8,
@@ -107,17 +120,8 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
         Vec::new()
     };
     let blob = ex::export_blob_as(&snap, q, &calib, a.format_version)?;
-    write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
-    let policy = Policy::from_bytes(&blob).map_err(|e| anyhow::anyhow!("{e}"))?;
-    println!(
-        "wrote {} ({} bytes, format version {}, {:?}, dims {:?}, {} MACs)",
-        a.out.display(),
-        blob.len(),
-        a.format_version,
-        q,
-        policy.dims(),
-        policy.macs()
-    );
+    let policy = Policy::from_bytes(&blob)
+        .map_err(|e| anyhow::anyhow!("the exported blob is refused by the runtime: {e}"))?;
     if a.parity_obs > 0 {
         let obs = ex::record_observations(
             &snap.actor,
@@ -135,20 +139,35 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
             r.observations, r.max_abs_diff, r.mean_abs_diff
         );
         println!("{}", serde_json::to_string(&r)?);
-        if r.max_abs_diff > a.max_diff {
+        if r.max_abs_diff.is_nan() || r.max_abs_diff > a.max_diff {
             bail!(
-                "max action difference {:.6} exceeds --max-diff {}",
+                "max action difference {:.6} exceeds --max-diff {}: {} not written",
                 r.max_abs_diff,
-                a.max_diff
+                a.max_diff,
+                a.out.display()
             );
         }
     }
+    write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
+    println!(
+        "wrote {} ({} bytes, format version {}, {:?}, dims {:?}, {} MACs)",
+        a.out.display(),
+        blob.len(),
+        a.format_version,
+        q,
+        policy.dims(),
+        policy.macs()
+    );
     if let Some(dir) = &a.fixtures {
         let mut obs = ex::record_observations(&snap.actor, &check_scenarios()?, a.fixture_obs, 0)?;
         obs.extend(ex::adversarial_observations());
         let (o, e) = ex::fixture_bytes(&policy, &obs);
-        write_atomic(&dir.join("obs.bin"), &o)?;
-        write_atomic(&dir.join("expected.bin"), &e)?;
+        for (name, bytes) in [("obs.bin", &o), ("expected.bin", &e)] {
+            let p = dir.join(name);
+            write_atomic(&p, bytes).with_context(|| {
+                format!("--fixtures {}: writing {}", dir.display(), p.display())
+            })?;
+        }
         println!("wrote {} test vectors into {}", obs.len(), dir.display());
     }
     Ok(())
@@ -208,6 +227,13 @@ fn describe(path: &Path, bytes: &[u8]) {
 pub fn run_inspect(a: InspectArgs) -> Result<()> {
     let bytes =
         std::fs::read(&a.model).with_context(|| format!("reading {}", a.model.display()))?;
+    if bytes.starts_with(trainer::checkpoint::MAGIC) {
+        bail!(
+            "{}: a training checkpoint (it starts with UAVPPOCK), not a model blob: make a blob with `trainer export --checkpoint {} --out BLOB.bin`",
+            a.model.display(),
+            a.model.display()
+        );
+    }
     describe(&a.model, &bytes);
     match Policy::from_bytes(&bytes) {
         Ok(p) => {
@@ -216,10 +242,8 @@ pub fn run_inspect(a: InspectArgs) -> Result<()> {
             Ok(())
         }
         Err(e) => {
-            // One line on stderr and a non-zero exit, whatever RUST_BACKTRACE says.
             println!("  verdict            REJECTED");
-            eprintln!("{}: rejected: {e}", a.model.display());
-            std::process::exit(1)
+            bail!("{}: rejected: {e}", a.model.display())
         }
     }
 }

@@ -1,6 +1,6 @@
 //! `trainer train`: any algorithm on a scenario or a mixture, writing policy.ckpt, last.ckpt,
 //! curve.csv and config.toml into `--out` (docs/training.md).
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -22,7 +22,8 @@ pub struct TrainArgs {
     /// The one seed of every random source (networks, noise, episodes, minibatches).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Output directory (created if missing).
+    /// Output directory (created if missing). One that already holds a run is refused
+    /// unless `--resume` continues it or `--force` replaces it.
     #[arg(long)]
     pub out: PathBuf,
     /// Training config (TOML: `[run]`, `[ppo]`, `[a2c]`, `[trpo]`, `[td3]`, `[reward]`);
@@ -32,13 +33,36 @@ pub struct TrainArgs {
     /// Continue the interrupted run in `--out` from its last.ckpt, exactly.
     #[arg(long)]
     pub resume: bool,
+    /// Replace the run in `--out`: delete its config.toml, curve.csv, policy.ckpt and
+    /// last.ckpt (after the arguments are checked) and start afresh.
+    #[arg(long, conflicts_with = "resume")]
+    pub force: bool,
     /// Never draw the progress bar (it is drawn only when stderr is a terminal anyway).
     #[arg(long)]
     pub quiet: bool,
 }
 
+/// The files of a run in its output directory.
+pub const RUN_FILES: [&str; 4] = ["config.toml", "curve.csv", "policy.ckpt", "last.ckpt"];
+
+/// The run files present in `out`.
+fn existing_run_files(out: &std::path::Path) -> Vec<&'static str> {
+    RUN_FILES
+        .into_iter()
+        .filter(|f| out.join(f).symlink_metadata().is_ok())
+        .collect()
+}
+
 /// Runs `trainer train`.
 pub fn run(a: TrainArgs) -> Result<()> {
+    let existing = existing_run_files(&a.out);
+    if !a.resume && !a.force && !existing.is_empty() {
+        bail!(
+            "{} already holds a run ({}): continue it with --resume or replace it with --force",
+            a.out.display(),
+            existing.join(", ")
+        );
+    }
     let config = match &a.config {
         Some(c) => Config::from_file(c)?,
         None => Config::default(),
@@ -60,7 +84,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         );
         r
     } else {
-        Run::new(spec)?
+        let r = Run::new(spec)?;
+        for f in &existing {
+            let p = a.out.join(f);
+            std::fs::remove_file(&p)
+                .with_context(|| format!("--force: removing {}", p.display()))?;
+        }
+        r
     };
     if run.finished() {
         eprintln!("{}: run already complete", a.out.display());

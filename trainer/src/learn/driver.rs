@@ -8,7 +8,8 @@
 //!
 //! # Files a run writes into its output directory
 //!
-//! `config.toml` (every value used, with the command line that started the run),
+//! `config.toml` (every value used, with the command line that started the run and the
+//! FNV-1a 64 hash of every `.toml` scenario file it trains on, [`ScenarioFileHash`]),
 //! `curve.csv` ([`super::curve`]), `policy.ckpt` (the best validation: highest mean MCR over
 //! the training scenarios, ties broken by mean return, [`Best::improved_by`]) and
 //! `last.ckpt` (the training state, rewritten every `run.checkpoint_every` steps and at the
@@ -81,6 +82,9 @@ pub enum TrainError {
     /// `--resume` asked for something other than the saved run.
     #[error("--resume: {0}")]
     Resume(String),
+    /// A scenario file could not be read for its hash.
+    #[error("scenario file {0}")]
+    ScenarioFile(#[from] world::files::FileError),
     /// The learned parameters became non-finite.
     #[error("{algo}: training diverged (non-finite parameters) after {steps} steps")]
     Diverged {
@@ -118,12 +122,55 @@ struct Counters {
     next_curve: u64,
 }
 
+/// The content hash of one `.toml` scenario file a run trains on, taken when the run
+/// starts and checked by [`Run::resume`]: a resumed run must fly the layout it started on.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ScenarioFileHash {
+    /// The file as `--scenario` names it.
+    pub path: String,
+    /// FNV-1a 64 of the file's bytes ([`fnv1a64`]).
+    pub fnv1a64: u64,
+}
+
+/// FNV-1a, 64 bits (offset basis `0xcbf29ce484222325`, prime `0x100000001b3`).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// The `.toml` files a `--scenario` argument names (itself, or the file parts of a `mix:`).
+fn scenario_file_paths(arg: &str) -> Vec<&str> {
+    match arg.strip_prefix("mix:") {
+        Some(rest) => rest.split(',').filter(|p| p.ends_with(".toml")).collect(),
+        None if arg.ends_with(".toml") => vec![arg],
+        None => Vec::new(),
+    }
+}
+
+/// The hash of every `.toml` scenario file `arg` names, read now.
+pub fn scenario_file_hashes(arg: &str) -> Result<Vec<ScenarioFileHash>, TrainError> {
+    scenario_file_paths(arg)
+        .into_iter()
+        .map(|p| {
+            let bytes =
+                world::files::read_capped(Path::new(p), world::scenario::MAX_SCENARIO_FILE_BYTES)?;
+            Ok(ScenarioFileHash {
+                path: p.to_string(),
+                fnv1a64: fnv1a64(&bytes),
+            })
+        })
+        .collect()
+}
+
 /// Everything `last.ckpt` holds. The policy comes first ([`crate::checkpoint`]).
 #[derive(Serialize, Deserialize)]
 struct State {
     policy: PolicySnapshot,
     algo: Algo,
     scenario: String,
+    /// The scenario files' hashes when the run started.
+    scenario_files: Vec<ScenarioFileHash>,
     seed: u64,
     budget: u64,
     /// The config as TOML, so that it is validated again on load.
@@ -184,6 +231,7 @@ impl Run {
             return Err(TrainError::NoBudget);
         }
         let scenarios = Scenario::resolve_set(&spec.scenario)?;
+        let scenario_files = scenario_file_hashes(&spec.scenario)?;
         cfg.run.check_mix_weights(&scenarios)?;
         let learner = spec.algo.learner(cfg, spec.seed);
         let slots = (0..spec.algo.num_envs(cfg))
@@ -201,6 +249,7 @@ impl Run {
                 policy: learner.policy(cfg),
                 algo: spec.algo,
                 scenario: spec.scenario,
+                scenario_files,
                 seed: spec.seed,
                 budget: spec.steps,
                 config: cfg.to_toml(),
@@ -240,6 +289,18 @@ impl Run {
                 "{shown} was started with --algo {} --scenario {} --steps {} --seed {}; give the same arguments",
                 st.algo, st.scenario, st.budget, st.seed
             )));
+        }
+        for (was, now) in st
+            .scenario_files
+            .iter()
+            .zip(scenario_file_hashes(&st.scenario)?)
+        {
+            if was != &now {
+                return Err(TrainError::Resume(format!(
+                    "scenario file {} changed since the run in {shown} started (FNV-1a 64 {:#018x}, now {:#018x}): restore it, or start a new run with --force",
+                    was.path, was.fnv1a64, now.fnv1a64
+                )));
+            }
         }
         let config = Config::parse(&st.config, Some(path))?;
         if check_config && config != asked.config {
@@ -291,6 +352,11 @@ impl Run {
             scenarios,
             slots,
         })
+    }
+
+    /// The content hashes of the run's `.toml` scenario files, taken when it started.
+    pub fn scenario_files(&self) -> &[ScenarioFileHash] {
+        &self.state.scenario_files
     }
 
     /// The algorithm.
@@ -420,8 +486,13 @@ impl Run {
         std::fs::create_dir_all(out).map_err(io_error(out))?;
         let cfg_path = out.join("config.toml");
         let st = &self.state;
+        let files: String = st
+            .scenario_files
+            .iter()
+            .map(|f| format!("# scenario file {} FNV-1a 64 {:#018x}\n", f.path, f.fnv1a64))
+            .collect();
         let text = format!(
-            "# trainer train --algo {} --scenario {} --steps {} --seed {}\n# every value this run used\n{}",
+            "# trainer train --algo {} --scenario {} --steps {} --seed {}\n{files}# every value this run used\n{}",
             st.algo, st.scenario, st.budget, st.seed, st.config
         );
         world::files::write_atomic(&cfg_path, text.as_bytes()).map_err(io_error(&cfg_path))?;
@@ -720,6 +791,54 @@ mod tests {
         assert!(r.finished());
         let _ = std::fs::remove_dir_all(&d);
         let _ = std::fs::remove_dir_all(&bad);
+    }
+
+    #[test]
+    fn fnv1a64_golden() {
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    #[test]
+    fn resume_refuses_a_scenario_file_that_changed_and_names_it() {
+        let d = dir("resume-scenario-file");
+        std::fs::create_dir_all(&d).unwrap();
+        let file = d.join("layout.toml");
+        std::fs::write(&file, "name = \"layout\"\n").unwrap();
+        let arg = file.to_str().unwrap().to_string();
+        for scenario in [arg.clone(), format!("mix:paper-1,{arg}")] {
+            std::fs::write(&file, "name = \"layout\"\n").unwrap();
+            let spec = tiny(Algo::A2c, &scenario, 3);
+            let out = d.join("run");
+            let _ = std::fs::remove_dir_all(&out);
+            train(&spec, &out, Some(300));
+            let cfg = std::fs::read_to_string(out.join("config.toml")).unwrap();
+            let line = format!(
+                "# scenario file {arg} FNV-1a 64 {:#018x}\n",
+                fnv1a64(b"name = \"layout\"\n")
+            );
+            assert!(cfg.contains(&line), "{cfg}");
+            let last = out.join("last.ckpt");
+            assert!(Run::resume(&last, &spec, true).is_ok());
+            // The same layout with one value changed: refused, naming the file.
+            std::fs::write(&file, "name = \"layout\"\ntarget = { x_km = 70.0 }\n").unwrap();
+            let e = Run::resume(&last, &spec, true)
+                .err()
+                .expect("refused")
+                .to_string();
+            assert!(
+                e.contains(&format!("scenario file {arg} changed")) && !e.contains('\n'),
+                "{e}"
+            );
+            std::fs::remove_file(&file).unwrap();
+            let e = Run::resume(&last, &spec, true)
+                .err()
+                .expect("refused")
+                .to_string();
+            assert!(e.contains(&arg), "{e}");
+        }
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
