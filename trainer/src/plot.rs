@@ -4,7 +4,7 @@
 
 use crate::env::Env;
 use crate::pilot::PilotFactory;
-use crate::report::DrawError;
+use crate::report::{DrawError, Legend, Swatch};
 use crate::reward::RewardConfig;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -88,7 +88,65 @@ fn dashed(c: Vec2, r: f32) -> Vec<Vec<(f32, f32)>> {
     pts.windows(2).step_by(2).map(|w| w.to_vec()).collect()
 }
 
+/// How much a legend box of `w` x `h` pixels at each corner of a `pw` x `ph` plot of the map
+/// would cover, for [`draw_on`]: tracks, exposure marks, starts and the target count 1000
+/// per point (they must stay visible), threat discs and the ring 1 per sampled pixel.
+/// Corners in the order tried: upper left, upper right, lower left, lower right.
+fn legend_corner_cost(t: &Trajectory, (pw, ph): (i32, i32), (w, h): (i32, i32)) -> [u64; 4] {
+    let m = 6;
+    let px = |p: Vec2| (p.x / MAP_KM * pw as f32, (1.0 - p.y / MAP_KM) * ph as f32);
+    let rects = [
+        (m, m),
+        (pw - w - m, m),
+        (m, ph - h - m),
+        (pw - w - m, ph - h - m),
+    ]
+    .map(|(x, y)| {
+        (
+            x as f32 - 4.0,
+            y as f32 - 4.0,
+            (x + w) as f32 + 4.0,
+            (y + h) as f32 + 4.0,
+        )
+    });
+    let points: Vec<Vec2> = t
+        .recon
+        .iter()
+        .chain(&t.jammer)
+        .chain(&t.exposed)
+        .copied()
+        .chain(std::iter::once(t.target))
+        .collect();
+    let to_km = |x: f32, y: f32| Vec2::new(x / pw as f32 * MAP_KM, (1.0 - y / ph as f32) * MAP_KM);
+    rects.map(|(x0, y0, x1, y1)| {
+        let hits = points
+            .iter()
+            .map(|&p| px(p))
+            .filter(|&(x, y)| x >= x0 && x <= x1 && y >= y0 && y <= y1)
+            .count() as u64;
+        let mut area = 0u64;
+        let mut y = y0;
+        while y <= y1 {
+            let mut x = x0;
+            while x <= x1 {
+                let q = to_km(x, y);
+                let inside = t
+                    .radars
+                    .iter()
+                    .any(|r| (q - r.centre).norm() <= r.radius_km)
+                    || (q - t.target).norm() <= RING_KM;
+                area += u64::from(inside);
+                x += 4.0;
+            }
+            y += 4.0;
+        }
+        1000 * hits + area
+    })
+}
+
 /// Draws a trajectory onto any plotters drawing area (used for single figures and panels).
+/// The legend goes into the corner of the map it covers least: no track point, if any
+/// corner is free of them, and then as little threat area as possible.
 pub fn draw_on<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     t: &Trajectory,
@@ -96,9 +154,12 @@ pub fn draw_on<DB: DrawingBackend>(
 ) -> Result<(), DrawError> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| DrawError(e.to_string());
     area.fill(&WHITE).map_err(err)?;
+    // Small panels (experiment grids) get smaller text: 14 px, not 12 or 13, see Legend.
+    let large = area.dim_in_pixel().0 >= 500;
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 20))
+        .caption(title, ("sans-serif", if large { 20 } else { 14 }))
         .margin(10)
+        .margin_right(20)
         .x_label_area_size(35)
         .y_label_area_size(40)
         .build_cartesian_2d(0f32..MAP_KM, 0f32..MAP_KM)
@@ -107,6 +168,8 @@ pub fn draw_on<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("x east (km)")
         .y_desc("y north (km)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.0}"))
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(err)?;
@@ -132,14 +195,7 @@ pub fn draw_on<DB: DrawingBackend>(
             circle(t.target, t.sam_radius_km),
             sam_fill.filled(),
         )))
-        .map_err(err)?
-        .label("SAM (nominal, suppressed dashed)")
-        .legend(|(x, y)| {
-            Rectangle::new(
-                [(x, y - 5), (x + 15, y + 5)],
-                RGBColor(230, 140, 20).mix(0.4).filled(),
-            )
-        });
+        .map_err(err)?;
     chart
         .draw_series(
             dashed(t.target, t.sam_radius_km * SUPPRESSED_FACTOR)
@@ -152,9 +208,7 @@ pub fn draw_on<DB: DrawingBackend>(
             circle(t.target, RING_KM),
             BLUE.mix(0.5).stroke_width(1),
         )))
-        .map_err(err)?
-        .label("reconnaissance ring")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], BLUE.mix(0.5)));
+        .map_err(err)?;
     let recon_color = RGBColor(30, 90, 200);
     let jammer_color = RGBColor(20, 150, 60);
     chart
@@ -162,30 +216,20 @@ pub fn draw_on<DB: DrawingBackend>(
             t.recon.iter().map(|p| (p.x, p.y)),
             recon_color.stroke_width(2),
         ))
-        .map_err(err)?
-        .label("reconnaissance UAV")
-        .legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 15, y)], recon_color.stroke_width(2))
-        });
+        .map_err(err)?;
     chart
         .draw_series(LineSeries::new(
             t.jammer.iter().map(|p| (p.x, p.y)),
             jammer_color.stroke_width(2),
         ))
-        .map_err(err)?
-        .label("jammer")
-        .legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 15, y)], jammer_color.stroke_width(2))
-        });
+        .map_err(err)?;
     chart
         .draw_series(
             t.exposed
                 .iter()
                 .map(|p| Cross::new((p.x, p.y), 4, RED.stroke_width(2))),
         )
-        .map_err(err)?
-        .label("recon exposed")
-        .legend(|(x, y)| Cross::new((x + 7, y), 4, RED.stroke_width(2)));
+        .map_err(err)?;
     chart
         .draw_series(std::iter::once(TriangleMarker::new(
             (t.target.x, t.target.y),
@@ -200,14 +244,54 @@ pub fn draw_on<DB: DrawingBackend>(
                 .map_err(err)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(err)?;
+    let all = [
+        (
+            "radar (suppressed radius dashed)",
+            Swatch::Fill(RGBColor(220, 60, 60).mix(0.35)),
+        ),
+        (
+            "SAM (suppressed radius dashed)",
+            Swatch::Fill(RGBColor(230, 140, 20).mix(0.4)),
+        ),
+        ("reconnaissance ring", Swatch::Line(BLUE.mix(0.5), 1)),
+        ("reconnaissance UAV", Swatch::Line(recon_color.to_rgba(), 2)),
+        ("jammer UAV", Swatch::Line(jammer_color.to_rgba(), 2)),
+        ("recon exposed", Swatch::Cross(RED.to_rgba())),
+    ];
+    // A small panel names only the tracks and the exposure marks, so that its legend fits
+    // in a free corner.
+    let small = [
+        ("recon", all[3].1),
+        ("jammer", all[4].1),
+        ("exposed", all[5].1),
+    ];
+    let plot = chart.plotting_area().strip_coord_spec();
+    let (pw, ph) = plot.dim_in_pixel();
+    let legend = if large {
+        Legend {
+            items: &all,
+            font_px: Legend::LARGE,
+            horizontal: false,
+        }
+    } else {
+        Legend {
+            items: &small,
+            font_px: Legend::SMALL,
+            horizontal: false,
+        }
+    };
+    let (w, h) = legend.size(&plot);
+    let (pw, ph) = (pw as i32, ph as i32);
+    let cost = legend_corner_cost(t, (pw, ph), (w, h));
+    let best = (0..4).min_by_key(|&k| cost[k]).unwrap_or(0);
+    let m = 6;
+    let at = [
+        (m, m),
+        (pw - w - m, m),
+        (m, ph - h - m),
+        (pw - w - m, ph - h - m),
+    ][best];
+    legend.draw(&plot, at)?;
     Ok(())
 }
 
@@ -249,4 +333,31 @@ pub fn draw_panels<DB: DrawingBackend>(
         draw_on(area, t, title)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_legend_corner_is_one_no_track_crosses() {
+        let s = Scenario::by_name("paper-3").unwrap();
+        // A track along the top edge, left to right: both upper corners are taken.
+        let top: Vec<Vec2> = (0..=100).map(|k| Vec2::new(k as f32, 95.0)).collect();
+        let t = Trajectory {
+            scenario: s.name.clone(),
+            seed: 0,
+            radars: Vec::new(),
+            target: Vec2::new(50.0, 50.0),
+            sam_radius_km: s.sam_radius_km,
+            recon: top.clone(),
+            jammer: top,
+            exposed: Vec::new(),
+            outcome: None,
+            steps: 0,
+        };
+        let cost = legend_corner_cost(&t, (700, 700), (230, 130));
+        assert!(cost[0] >= 1000 && cost[1] >= 1000, "{cost:?}");
+        assert!(cost[2] < 1000 && cost[3] < 1000, "{cost:?}");
+    }
 }

@@ -39,6 +39,173 @@ pub fn terminal_safe(s: &str) -> Cow<'_, str> {
     Cow::Owned(out)
 }
 
+/// How a legend entry is drawn.
+#[derive(Clone, Copy, Debug)]
+pub enum Swatch {
+    /// A filled square (an area such as a threat disc).
+    Fill(RGBAColor),
+    /// A line of this width (a track or a ring).
+    Line(RGBAColor, u32),
+    /// A cross (a marker).
+    Cross(RGBAColor),
+}
+
+/// A legend drawn by hand rather than by plotters' series labels, so that a figure can put
+/// it where it covers nothing (beside the chart, or a free corner) and size it first.
+///
+/// Text: the bitmap backend's rasterizer drops most of a `j` of the sans-serif font at 12
+/// and 13 px and, depending on where it falls, at 11 ("jammer" came out as ",ammer"); 14 to
+/// 26 px draw it whole, and so does the monospace font at every size tried (11..16). So a
+/// [`Legend::LARGE`] legend is sans-serif at 14 px and a [`Legend::SMALL`] one (small
+/// panels) monospace at 11 px.
+pub struct Legend<'a> {
+    /// Entries, top to bottom (or left to right).
+    pub items: &'a [(&'a str, Swatch)],
+    /// Font size, px.
+    pub font_px: u32,
+    /// One row of entries instead of one column.
+    pub horizontal: bool,
+}
+
+impl Legend<'_> {
+    /// Font size of legends in small panels.
+    pub const SMALL: u32 = 11;
+    /// Font size of legends in full-size figures.
+    pub const LARGE: u32 = 14;
+    const SWATCH: i32 = 18;
+
+    fn font(&self) -> TextStyle<'static> {
+        let family = if self.font_px < Self::LARGE {
+            FontFamily::Monospace
+        } else {
+            FontFamily::SansSerif
+        };
+        TextStyle::from((family, self.font_px).into_font())
+    }
+
+    fn pad(&self) -> i32 {
+        self.font_px as i32 / 2 + 2
+    }
+
+    fn row_h(&self) -> i32 {
+        self.font_px as i32 + 6
+    }
+
+    fn entry_w<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>, label: &str) -> i32 {
+        let text_w = area
+            .estimate_text_size(label, &self.font())
+            .map(|(w, _)| w as i32)
+            .unwrap_or(label.len() as i32 * self.font_px as i32 * 6 / 10);
+        Self::SWATCH + 6 + text_w
+    }
+
+    /// Width and height in pixels.
+    pub fn size<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> (i32, i32) {
+        let widths = self.items.iter().map(|(l, _)| self.entry_w(area, l));
+        let gap = 2 * self.pad();
+        let (w, h) = if self.horizontal {
+            let n = self.items.len() as i32;
+            (widths.sum::<i32>() + gap * (n - 1).max(0), self.row_h())
+        } else {
+            (
+                widths.max().unwrap_or(0),
+                self.row_h() * self.items.len() as i32,
+            )
+        };
+        (w + 2 * self.pad(), h + 2 * self.pad())
+    }
+
+    /// Draws the legend with its top-left corner at `at` (pixels of `area`).
+    pub fn draw<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        at: (i32, i32),
+    ) -> Result<(), DrawError> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| DrawError(e.to_string());
+        let (w, h) = self.size(area);
+        let (x0, y0) = at;
+        area.draw(&Rectangle::new(
+            [(x0, y0), (x0 + w, y0 + h)],
+            WHITE.mix(0.9).filled(),
+        ))
+        .map_err(err)?;
+        area.draw(&Rectangle::new(
+            [(x0, y0), (x0 + w, y0 + h)],
+            BLACK.mix(0.3),
+        ))
+        .map_err(err)?;
+        let font = self.font();
+        let (mut x, mut y) = (x0 + self.pad(), y0 + self.pad());
+        for (label, swatch) in self.items {
+            let mid = y + self.row_h() / 2;
+            let s = Self::SWATCH;
+            match *swatch {
+                Swatch::Fill(c) => area.draw(&Rectangle::new(
+                    [(x, mid - 5), (x + s, mid + 5)],
+                    c.filled(),
+                )),
+                Swatch::Line(c, width) => area.draw(&PathElement::new(
+                    vec![(x, mid), (x + s, mid)],
+                    c.stroke_width(width),
+                )),
+                Swatch::Cross(c) => area.draw(&Cross::new((x + s / 2, mid), 4, c.stroke_width(2))),
+            }
+            .map_err(err)?;
+            let text_h = self.font_px as i32;
+            area.draw(&Text::new(
+                label.to_string(),
+                (x + s + 6, mid - text_h / 2),
+                font.clone(),
+            ))
+            .map_err(err)?;
+            if self.horizontal {
+                x += self.entry_w(area, label) + 2 * self.pad();
+            } else {
+                y += self.row_h();
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A tick label for a count of environment steps: `0`, `500`, `50k`, `1.5M`.
+pub fn steps_label(v: f64) -> String {
+    let trim = |x: f64| {
+        let s = format!("{x:.1}");
+        s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
+    };
+    let a = v.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(v / 1e6))
+    } else if a >= 1e3 {
+        format!("{}k", trim(v / 1e3))
+    } else {
+        format!("{v:.0}")
+    }
+}
+
+/// A tick label with as many decimals as a tick spacing of `span / 10` needs (none for a
+/// span of 10 or more).
+pub fn value_label(v: f64, span: f64) -> String {
+    let digits = if span >= 10.0 {
+        0
+    } else if span >= 1.0 {
+        1
+    } else {
+        2
+    };
+    let s = format!("{v:.digits$}");
+    // No "-0".
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_string()
+    } else {
+        s
+    }
+}
+
 /// One training run's learning curve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
@@ -159,7 +326,26 @@ fn draw_convergence<DB: DrawingBackend>(
         (lo, hi) = (-1.0, 1.0);
     }
     let pad = 0.05 * (hi - lo);
-    let mut chart = ChartBuilder::on(root)
+    let span = hi - lo + 2.0 * pad;
+    let items: Vec<(String, Swatch)> = algos
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            let c = PALETTE[k % PALETTE.len()];
+            (a.to_uppercase(), Swatch::Line(c.to_rgba(), 2))
+        })
+        .collect();
+    let labels: Vec<(&str, Swatch)> = items.iter().map(|(l, s)| (l.as_str(), *s)).collect();
+    let legend = Legend {
+        items: &labels,
+        font_px: Legend::LARGE,
+        horizontal: false,
+    };
+    // The legend goes beside the chart, where it covers no curve.
+    let (legend_w, _) = legend.size(root);
+    let (root_w, _) = root.dim_in_pixel();
+    let (chart_area, legend_area) = root.split_horizontally(root_w as i32 - legend_w - 24);
+    let mut chart = ChartBuilder::on(&chart_area)
         .caption(
             "Convergence: mean episode return, mean ± std over seeds",
             ("sans-serif", 22),
@@ -173,9 +359,11 @@ fn draw_convergence<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("environment steps")
         .y_desc("mean episode return")
+        .x_label_formatter(&|v| steps_label(*v))
+        .y_label_formatter(&|v| value_label(*v, span))
         .draw()
         .map_err(err)?;
-    for (k, (algo, b)) in bands.iter().enumerate() {
+    for (k, (_, b)) in bands.iter().enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         let upper = b.iter().map(|&(x, m, s)| (x as f64, m + s));
         let lower = b.iter().rev().map(|&(x, m, s)| (x as f64, m - s));
@@ -188,19 +376,9 @@ fn draw_convergence<DB: DrawingBackend>(
                 b.iter().map(|&(x, m, _)| (x as f64, m)),
                 color.stroke_width(2),
             ))
-            .map_err(err)?
-            .label(algo.to_uppercase())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-            });
+            .map_err(err)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .draw()
-        .map_err(err)?;
+    legend.draw(&legend_area, (4, 60))?;
     root.present().map_err(err)
 }
 
@@ -286,7 +464,33 @@ fn draw_metrics<DB: DrawingBackend>(
         ("PRC %", |m| Some(m.prc_pct)),
         ("FL km", |m| m.fl_km),
     ];
-    for (area, (name, f)) in root.split_evenly((2, 2)).iter().zip(panels) {
+    let items: Vec<(String, Swatch)> = algos
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            let c = PALETTE[k % PALETTE.len()];
+            (a.to_uppercase(), Swatch::Line(c.to_rgba(), 2))
+        })
+        .collect();
+    let labels: Vec<(&str, Swatch)> = items.iter().map(|(l, s)| (l.as_str(), *s)).collect();
+    let legend = Legend {
+        items: &labels,
+        font_px: Legend::LARGE,
+        horizontal: true,
+    };
+    // One legend for the four panels, in a strip above them where it covers no line.
+    let (legend_w, legend_h) = legend.size(root);
+    let (root_w, _) = root.dim_in_pixel();
+    let (strip, panels_area) = root.split_vertically(legend_h + 12);
+    legend.draw(&strip, (((root_w as i32 - legend_w) / 2).max(0), 6))?;
+    let integer = |v: &f64| {
+        if (v - v.round()).abs() < 1e-9 {
+            format!("{v:.0}")
+        } else {
+            String::new()
+        }
+    };
+    for (area, (name, f)) in panels_area.split_evenly((2, 2)).iter().zip(panels) {
         let values: Vec<f64> = rows.iter().filter_map(|r| f(&r.summary)).collect();
         let hi = values.iter().cloned().fold(0.0f64, f64::max);
         let hi = if hi <= 0.0 { 1.0 } else { hi * 1.1 };
@@ -301,6 +505,8 @@ fn draw_metrics<DB: DrawingBackend>(
             .configure_mesh()
             .x_desc("radars")
             .x_labels(5)
+            .x_label_formatter(&integer)
+            .y_label_formatter(&|v| value_label(*v, hi))
             .draw()
             .map_err(err)?;
         for (k, algo) in algos.iter().enumerate() {
@@ -313,22 +519,11 @@ fn draw_metrics<DB: DrawingBackend>(
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(err)?
-                .label(algo.to_uppercase())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-                });
+                .map_err(err)?;
             chart
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                 .map_err(err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .draw()
-            .map_err(err)?;
     }
     root.present().map_err(err)
 }
@@ -420,6 +615,18 @@ mod tests {
             terminal_safe("a\u{1b}[2Jb\u{7}\tc\nd\u{9b}e\u{7f}\u{202e}f"),
             "a\\u{1b}[2Jb\\u{7}\\tc\\nd\\u{9b}e\\u{7f}\\u{202e}f"
         );
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        let got: Vec<String> = [0.0, 500.0, 50_000.0, 1_500.0, 2_000_000.0, 16_500_000.0]
+            .map(steps_label)
+            .to_vec();
+        assert_eq!(got, ["0", "500", "50k", "1.5k", "2M", "16.5M"]);
+        assert_eq!(value_label(-10.0, 90.0), "-10");
+        assert_eq!(value_label(-0.0, 90.0), "0");
+        assert_eq!(value_label(0.25, 0.8), "0.25");
+        assert_eq!(value_label(2.5, 5.0), "2.5");
     }
 
     #[test]
