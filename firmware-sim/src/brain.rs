@@ -1,6 +1,7 @@
 //! What decides: anything that maps an [`Observation`] to an [`Action`].
 //!
-//! The mission computer only needs [`Brain`]. [`PolicyBrain`] wraps the runtime's model
+//! The mission computer only needs [`Brain`] (defined in the `mission-computer` crate, re-exported
+//! here with [`PolicyBrain`]). [`PolicyBrain`] wraps the runtime's model
 //! ([`runtime::model::Policy`], f32 or int8 blobs); [`default_model`] is the shipped int8 blob
 //! embedded in the binary. [`Homing`] is a hand-written brain for tests: it reads only the
 //! observation, like a learned policy would.
@@ -8,17 +9,7 @@
 use runtime::observation::{RAYS, UAV_BLOCK};
 use runtime::{Action, Observation};
 
-/// A decision maker: one action per decision period.
-pub trait Brain {
-    /// The action for this observation.
-    fn act(&mut self, obs: &Observation) -> Action;
-}
-
-impl<F: FnMut(&Observation) -> Action> Brain for F {
-    fn act(&mut self, obs: &Observation) -> Action {
-        self(obs)
-    }
-}
+pub use mission_computer::Brain;
 
 /// A test brain that reads only the observation: both UAVs home on the target at full speed
 /// and, once close to it, circle at minimum
@@ -55,22 +46,7 @@ impl Brain for Homing {
     }
 }
 
-/// A learned policy from a model blob (the runtime's validated loader and inference).
-#[derive(Clone, Copy, Debug)]
-pub struct PolicyBrain<'a>(pub runtime::Policy<'a>);
-
-impl<'a> PolicyBrain<'a> {
-    /// Validates `blob` and wraps it.
-    pub fn from_bytes(blob: &'a [u8]) -> Result<PolicyBrain<'a>, runtime::LoadError> {
-        runtime::Policy::from_bytes(blob).map(PolicyBrain)
-    }
-}
-
-impl Brain for PolicyBrain<'_> {
-    fn act(&mut self, obs: &Observation) -> Action {
-        self.0.act(obs)
-    }
-}
+pub use mission_computer::PolicyBrain;
 
 /// The shipped default policy (`models/default.bin`, int8), embedded at build time.
 /// Empty when the file was missing when this binary was built.

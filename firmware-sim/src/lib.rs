@@ -5,8 +5,9 @@
 //!
 //! - [`wire`]: docs/spec.md section 9 as code: ids, message builders that set every field, framing
 //!   and a datagram decoder that never panics.
-//! - [`computer`]: the mission computer, a sans-IO state machine (`handle(frame, now)`,
-//!   `poll(now) -> frames`) around the runtime's encoder, a [`brain::Brain`] and setpoints.
+//! - [`computer`]: a thin std adapter (`handle(frame, now)`, `poll(now) -> frames`) around the
+//!   one mission computer, the `no_std` `mission-computer` crate (the same code the MCU image
+//!   runs): tracks, decisions through the runtime's encoder and a [`brain::Brain`], setpoints.
 //! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
 //! - [`vehicle`], [`world`]: simulated fixed-wing vehicles with their own, imperfect dynamics,
 //!   their MAVLink face, and the judge that scores the mission on their true positions.

@@ -8,29 +8,17 @@
 //! every system id is at most 255) are counted as rejected, never trusted.
 
 use mavlink::dialects::common::{
-    MavAutopilot, MavFrame, MavMessage, MavModeFlag, MavSeverity, MavState, MavType,
-    PositionTargetTypemask, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
-    SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+    MavAutopilot, MavMessage, MavModeFlag, MavSeverity, MavState, MavType, HEARTBEAT_DATA,
+    LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::{
     MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
 };
 
-/// The reconnaissance vehicle's system id.
-pub const RECON_SYSID: u8 = 1;
-/// The jammer vehicle's system id.
-pub const JAMMER_SYSID: u8 = 2;
-/// Component id of each vehicle's autopilot (`MAV_COMP_ID_AUTOPILOT1`).
-pub const AUTOPILOT_COMPID: u8 = 1;
-/// The mission computer's system id (it rides on the recon).
-pub const COMPANION_SYSID: u8 = 1;
-/// The mission computer's component id (`MAV_COMP_ID_ONBOARD_COMPUTER`).
-pub const COMPANION_COMPID: u8 = 191;
-/// `type_mask` of every setpoint: position and velocity valid; acceleration, yaw and yaw
-/// rate ignored (ArduPilot's documented pos+vel mask).
-pub const SETPOINT_TYPE_MASK: u16 = 0x0DC0;
-/// `MAVLINK_VERSION` field of HEARTBEAT.
-pub const MAVLINK_VERSION_FIELD: u8 = 3;
+pub use mission_computer::protocol::{
+    SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID, JAMMER_SYSID,
+    MAVLINK_VERSION_FIELD, RECON_SYSID, SETPOINT_TYPE_MASK,
+};
 
 /// One decoded frame: who sent it, what it says, and its exact bytes.
 #[derive(Clone, Debug)]
@@ -121,16 +109,9 @@ pub fn source(h: &MavHeader) -> Option<(u8, u8)> {
     u8::try_from(h.system_id).ok().map(|s| (s, h.component_id))
 }
 
-/// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.
+/// The mission computer's HEARTBEAT (the `mission-computer` crate's, as a [`MavMessage`]).
 pub fn companion_heartbeat() -> MavMessage {
-    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_ACTIVE,
-        mavlink_version: MAVLINK_VERSION_FIELD,
-    })
+    MavMessage::HEARTBEAT(mission_computer::computer::heartbeat())
 }
 
 /// A vehicle's HEARTBEAT: a fixed-wing under a generic autopilot, armed, guided.
@@ -151,39 +132,10 @@ pub fn vehicle_heartbeat(failsafe: bool) -> MavMessage {
     })
 }
 
-/// A position + velocity setpoint in local NED, every field set.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SetpointFields {
-    /// Time since the mission computer booted, ms.
-    pub time_boot_ms: u32,
-    /// Addressed vehicle.
-    pub target_system: u8,
-    /// North, east, down, m.
-    pub pos_ned_m: [f32; 3],
-    /// North, east, down velocity, m/s.
-    pub vel_ned_mps: [f32; 3],
-}
-
-/// SET_POSITION_TARGET_LOCAL_NED with frame MAV_FRAME_LOCAL_NED and type_mask 0x0DC0.
+/// SET_POSITION_TARGET_LOCAL_NED with frame MAV_FRAME_LOCAL_NED and type_mask 0x0DC0 (the
+/// `mission-computer` crate's, as a [`MavMessage`]).
 pub fn setpoint(f: SetpointFields) -> MavMessage {
-    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-        time_boot_ms: f.time_boot_ms,
-        x: f.pos_ned_m[0],
-        y: f.pos_ned_m[1],
-        z: f.pos_ned_m[2],
-        vx: f.vel_ned_mps[0],
-        vy: f.vel_ned_mps[1],
-        vz: f.vel_ned_mps[2],
-        afx: 0.0,
-        afy: 0.0,
-        afz: 0.0,
-        yaw: 0.0,
-        yaw_rate: 0.0,
-        type_mask: PositionTargetTypemask::from_bits_retain(SETPOINT_TYPE_MASK),
-        target_system: f.target_system,
-        target_component: AUTOPILOT_COMPID,
-        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-    })
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(mission_computer::computer::setpoint(&f))
 }
 
 /// LOCAL_POSITION_NED, every field set.

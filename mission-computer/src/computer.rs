@@ -1,0 +1,439 @@
+//! The mission computer: a sans-IO state machine. Bytes and the current time go in
+//! ([`MissionComputer::receive`]); frames to send come out ([`MissionComputer::poll`], one
+//! call of a sink per frame). It owns no clock, no socket and no heap, so the same core runs
+//! in lock-step, in real time, over UDP, in memory or on the MCU behind a UART.
+//!
+//! # What it does
+//!
+//! - Keeps a track per vehicle from `LOCAL_POSITION_NED` (system 1 / 2, component 1): position,
+//!   ground velocity and the vehicle's `time_boot_ms`. Older or repeated samples (reordered or
+//!   duplicated packets) are ignored; non-finite or absurd values and frames from any other
+//!   sender are counted in [`ComputerStats::rejected`].
+//! - Once per decision period ([`Config::decision_us`], at `start_us + k * decision_us`) it
+//!   dead-reckons both tracks to the decision time, updates its own [`MissionState`] with
+//!   [`MissionState::after_move`] (so dwell, track and time features match training), encodes
+//!   the observation with the runtime's one encoder, asks its [`Brain`], decodes the action
+//!   and turns it into [`Setpoint::for_command`]: where each vehicle should be at the next
+//!   decision.
+//! - Every [`Config::setpoint_us`] (default 50 ms, 20 Hz) it sends the current
+//!   `SET_POSITION_TARGET_LOCAL_NED` to each vehicle; a HEARTBEAT every second.
+//! - Telemetry timeout: a vehicle silent for more than [`Config::telemetry_timeout_us`]
+//!   (default 2 s, shorter than the vehicles' 3 s failsafe) makes it command a safe loiter to
+//!   both vehicles (orbit the last known position at minimum speed) and say so in STATUSTEXT;
+//!   fresh telemetry from both resumes the policy at the next decision, also announced.
+//! - Envelope guard: a setpoint that is not finite or leaves the envelope
+//!   ([`setpoint_in_envelope`]) is never sent; the loiter is sent instead and counted.
+//! - STATUSTEXT from the vehicles is queued as [`VehicleEvent`]s (16 deep; a full queue
+//!   counts [`ComputerStats::events_dropped`]) for the shell to log.
+
+use crate::brain::Brain;
+use crate::frame::{self, Msg, Parser, ParserStats, Received};
+use crate::protocol::{
+    setpoint_in_envelope, SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID,
+    JAMMER_SYSID, MAVLINK_VERSION_FIELD, RECON_SYSID, SETPOINT_TYPE_MASK,
+};
+use mavlink::dialects::common::{
+    MavAutopilot, MavFrame, MavModeFlag, MavSeverity, MavState, MavType, PositionTargetTypemask,
+    HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+};
+use mavlink::MessageData;
+use runtime::mission::{MissionState, ALTITUDE_KM};
+use runtime::{Setpoint, ThreatMap, Uav, Vec2};
+
+/// Timing of the mission computer, µs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Config {
+    /// Mission clock start: decision k happens at `start_us + k * decision_us`.
+    pub start_us: u64,
+    /// Decision period (SPEC: 1 s).
+    pub decision_us: u64,
+    /// Setpoint period (20 Hz).
+    pub setpoint_us: u64,
+    /// Heartbeat period (1 Hz).
+    pub heartbeat_us: u64,
+    /// A vehicle silent for longer than this triggers the safe loiter.
+    pub telemetry_timeout_us: u64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            start_us: 0,
+            decision_us: 1_000_000,
+            setpoint_us: 50_000,
+            heartbeat_us: 1_000_000,
+            telemetry_timeout_us: 2_000_000,
+        }
+    }
+}
+
+/// What the mission computer is told before take-off.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Briefing {
+    /// The target (SAM site), km.
+    pub target: Vec2,
+    /// The SAM and the radars.
+    pub threats: ThreatMap,
+}
+
+/// Counters for the report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ComputerStats {
+    /// SET_POSITION_TARGET_LOCAL_NED frames sent (both vehicles).
+    pub setpoints_sent: u64,
+    /// Frames refused: unknown sender, non-finite or absurd telemetry.
+    pub rejected: u64,
+    /// Telemetry samples ignored as older than or equal to the newest (reordered, duplicated).
+    pub stale: u64,
+    /// Decisions taken by the brain.
+    pub decisions: u64,
+    /// Times the safe loiter was entered.
+    pub loiter_entries: u64,
+    /// Policy setpoints replaced by the loiter because they left the envelope.
+    pub envelope_blocked: u64,
+    /// Vehicle STATUSTEXT lines lost because the event queue was full.
+    pub events_dropped: u64,
+    /// What the frame parser saw (valid, skipped, bad, malformed).
+    pub parser: ParserStats,
+}
+
+/// A STATUSTEXT line from a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VehicleEvent {
+    /// The vehicle's system id.
+    pub system_id: u8,
+    text: [u8; 50],
+    len: u8,
+}
+
+impl VehicleEvent {
+    /// The text's bytes, up to its first NUL (UTF-8 by convention, not checked).
+    pub fn text(&self) -> &[u8] {
+        &self.text[..usize::from(self.len)]
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Track {
+    pos: Vec2,
+    vel: Vec2,
+    time_boot_ms: u32,
+    rx_us: u64,
+}
+
+impl Track {
+    fn at(&self, now_us: u64) -> Uav {
+        let dt = now_us.saturating_sub(self.rx_us) as f32 * 1e-6;
+        Uav {
+            pos: self.pos + self.vel * (dt / 1000.0),
+            psi: self.vel.heading(),
+            speed_mps: self.vel.norm(),
+        }
+    }
+}
+
+/// STATUSTEXT lines the computer itself says.
+mod say {
+    pub const START: &str = "MC mission start";
+    pub const LOST: &str = "MC telemetry lost: safe loiter";
+    pub const RESTORED: &str = "MC telemetry restored: resuming";
+    pub const ENVELOPE: &str = "MC setpoint outside envelope: safe loiter";
+}
+
+/// The mission computer (see the module docs).
+pub struct MissionComputer<B: Brain> {
+    cfg: Config,
+    brief: Briefing,
+    brain: B,
+    parser: Parser,
+    tracks: [Option<Track>; 2],
+    state: Option<MissionState>,
+    setpoints: [Option<SetpointFields>; 2],
+    loiter: bool,
+    next_decision_us: u64,
+    next_setpoint_us: u64,
+    next_heartbeat_us: u64,
+    seq: u8,
+    /// At most three texts can be due in one poll (start, lost or envelope, restored).
+    outbox: heapless::Vec<(MavSeverity, &'static str), 4>,
+    stats: ComputerStats,
+    events: heapless::Deque<VehicleEvent, 16>,
+}
+
+impl<B: Brain> MissionComputer<B> {
+    /// A mission computer briefed with the map, flying `brain`.
+    pub fn new(cfg: Config, brief: Briefing, brain: B) -> Self {
+        MissionComputer {
+            next_decision_us: cfg.start_us,
+            next_setpoint_us: cfg.start_us,
+            next_heartbeat_us: cfg.start_us,
+            cfg,
+            brief,
+            brain,
+            parser: Parser::new(),
+            tracks: [None, None],
+            state: None,
+            setpoints: [None, None],
+            loiter: false,
+            seq: 0,
+            outbox: heapless::Vec::new(),
+            stats: ComputerStats::default(),
+            events: heapless::Deque::new(),
+        }
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> ComputerStats {
+        ComputerStats {
+            parser: self.parser.stats(),
+            ..self.stats
+        }
+    }
+
+    /// The mission computer's own view of the mission (from telemetry), once it has one.
+    pub fn state(&self) -> Option<&MissionState> {
+        self.state.as_ref()
+    }
+
+    /// Whether it is commanding the safe loiter.
+    pub fn loitering(&self) -> bool {
+        self.loiter
+    }
+
+    /// The oldest STATUSTEXT line received from a vehicle and not yet taken.
+    pub fn pop_event(&mut self) -> Option<VehicleEvent> {
+        self.events.pop_front()
+    }
+
+    /// Feeds bytes received at `now_us` (any chunking: a datagram, a UART burst, one byte)
+    /// and handles every valid frame they complete.
+    pub fn receive(&mut self, bytes: &[u8], now_us: u64) {
+        for &b in bytes {
+            self.parser.push(b);
+            while let Some(r) = self.parser.next_frame() {
+                self.handle(&r, now_us);
+            }
+        }
+    }
+
+    /// Handles one verified frame received at `now_us`.
+    pub fn handle(&mut self, f: &Received, now_us: u64) {
+        let slot = match (f.system_id, f.component_id) {
+            (RECON_SYSID, AUTOPILOT_COMPID) => 0,
+            (JAMMER_SYSID, AUTOPILOT_COMPID) => 1,
+            (COMPANION_SYSID, COMPANION_COMPID) => return, // our own echo
+            _ => {
+                self.stats.rejected += 1;
+                return;
+            }
+        };
+        match &f.msg {
+            Msg::LocalPosition(d) => {
+                let vals = [d.x, d.y, d.z, d.vx, d.vy, d.vz];
+                let sane = vals.iter().all(|v| v.is_finite() && v.abs() < 1.0e7)
+                    && libm::sqrtf(d.vx * d.vx + d.vy * d.vy) < 1000.0;
+                if !sane {
+                    self.stats.rejected += 1;
+                    return;
+                }
+                if let Some(t) = &self.tracks[slot] {
+                    if d.time_boot_ms <= t.time_boot_ms {
+                        self.stats.stale += 1;
+                        return;
+                    }
+                }
+                self.tracks[slot] = Some(Track {
+                    pos: Vec2::new(d.y / 1000.0, d.x / 1000.0),
+                    vel: Vec2::new(d.vy, d.vx),
+                    time_boot_ms: d.time_boot_ms,
+                    rx_us: now_us,
+                });
+            }
+            Msg::Statustext(d) => {
+                let bytes: &[u8] = &d.text[..];
+                let len = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+                let mut text = [0u8; 50];
+                text[..len].copy_from_slice(&bytes[..len]);
+                let ev = VehicleEvent {
+                    system_id: f.system_id,
+                    text,
+                    len: len as u8,
+                };
+                if self.events.push_back(ev).is_err() {
+                    self.stats.events_dropped += 1;
+                }
+            }
+            Msg::Heartbeat(_) | Msg::Other => {}
+        }
+    }
+
+    fn fresh(&self, slot: usize, now_us: u64) -> bool {
+        self.tracks[slot]
+            .is_some_and(|t| now_us.saturating_sub(t.rx_us) <= self.cfg.telemetry_timeout_us)
+    }
+
+    fn loiter_setpoint(&self, slot: usize, now_us: u64) -> Option<SetpointFields> {
+        let t = self.tracks[slot]?;
+        Some(SetpointFields {
+            time_boot_ms: (now_us / 1000) as u32,
+            target_system: slot as u8 + 1,
+            pos_ned_m: [t.pos.y * 1000.0, t.pos.x * 1000.0, -ALTITUDE_KM * 1000.0],
+            vel_ned_mps: [0.0, 0.0, 0.0],
+        })
+    }
+
+    fn say(&mut self, severity: MavSeverity, text: &'static str) {
+        // Capacity 4 > the three texts one poll can queue; a fifth would be a logic error,
+        // and dropping a text is the harmless way to meet it.
+        let _ = self.outbox.push((severity, text));
+    }
+
+    fn enter_loiter(&mut self, now_us: u64, text: &'static str) {
+        if !self.loiter {
+            self.loiter = true;
+            self.stats.loiter_entries += 1;
+            self.say(MavSeverity::MAV_SEVERITY_CRITICAL, text);
+        }
+        self.setpoints = [
+            self.loiter_setpoint(0, now_us),
+            self.loiter_setpoint(1, now_us),
+        ];
+    }
+
+    fn decide(&mut self, now_us: u64) {
+        let both = self.fresh(0, now_us) && self.fresh(1, now_us);
+        let (Some(r), Some(j)) = (self.tracks[0], self.tracks[1]) else {
+            return; // nothing heard yet from one of them: nothing to command
+        };
+        let (recon, jammer) = (r.at(now_us), j.at(now_us));
+        match &mut self.state {
+            None => {
+                let s =
+                    MissionState::new(recon, jammer, self.brief.target, self.brief.threats.clone());
+                self.state = Some(s);
+                self.say(MavSeverity::MAV_SEVERITY_INFO, say::START);
+            }
+            Some(s) => {
+                s.recon = recon;
+                s.jammer = jammer;
+                s.after_move();
+            }
+        }
+        if !both {
+            self.enter_loiter(now_us, say::LOST);
+            return;
+        }
+        if self.loiter {
+            self.loiter = false;
+            self.say(MavSeverity::MAV_SEVERITY_NOTICE, say::RESTORED);
+        }
+        let Some(s) = &self.state else { return };
+        let obs = runtime::encode(s);
+        let (cr, cj) = self.brain.act(&obs).decode();
+        self.stats.decisions += 1;
+        let mut sps = [None, None];
+        for (slot, (uav, cmd)) in [(s.recon, cr), (s.jammer, cj)].into_iter().enumerate() {
+            let sp = Setpoint::for_command(&uav, cmd);
+            sps[slot] = Some(SetpointFields {
+                time_boot_ms: (now_us / 1000) as u32,
+                target_system: slot as u8 + 1,
+                pos_ned_m: [sp.north_m, sp.east_m, sp.down_m],
+                vel_ned_mps: [sp.vn_mps, sp.ve_mps, sp.vd_mps],
+            });
+        }
+        if sps.iter().flatten().all(setpoint_in_envelope) {
+            self.setpoints = sps;
+        } else {
+            self.stats.envelope_blocked += 1;
+            self.enter_loiter(now_us, say::ENVELOPE);
+            // Resume the policy at the next decision if it comes back inside.
+            self.loiter = false;
+        }
+    }
+
+    fn send<D: MessageData>(&mut self, data: &D, out: &mut impl FnMut(&[u8])) {
+        let raw = frame::encode(COMPANION_SYSID, COMPANION_COMPID, self.seq, data);
+        self.seq = self.seq.wrapping_add(1);
+        out(raw.raw_bytes());
+    }
+
+    /// Runs everything due at `now_us` and hands each frame to send to `out`, in order.
+    pub fn poll(&mut self, now_us: u64, mut out: impl FnMut(&[u8])) {
+        if now_us >= self.next_heartbeat_us {
+            self.send(&heartbeat(), &mut out);
+            while self.next_heartbeat_us <= now_us {
+                self.next_heartbeat_us += self.cfg.heartbeat_us;
+            }
+        }
+        if now_us >= self.next_decision_us {
+            self.decide(now_us);
+            while self.next_decision_us <= now_us {
+                self.next_decision_us += self.cfg.decision_us;
+            }
+        } else if !self.loiter
+            && self.state.is_some()
+            && !(self.fresh(0, now_us) && self.fresh(1, now_us))
+        {
+            self.enter_loiter(now_us, say::LOST);
+        }
+        for (severity, text) in core::mem::take(&mut self.outbox) {
+            self.send(
+                &STATUSTEXT_DATA {
+                    severity,
+                    text: text.into(),
+                },
+                &mut out,
+            );
+        }
+        if now_us >= self.next_setpoint_us {
+            for slot in 0..2 {
+                if let Some(mut f) = self.setpoints[slot] {
+                    if !setpoint_in_envelope(&f) {
+                        continue; // unreachable by construction; never send one anyway
+                    }
+                    f.time_boot_ms = (now_us / 1000) as u32;
+                    self.send(&setpoint(&f), &mut out);
+                    self.stats.setpoints_sent += 1;
+                }
+            }
+            while self.next_setpoint_us <= now_us {
+                self.next_setpoint_us += self.cfg.setpoint_us;
+            }
+        }
+    }
+}
+
+/// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.
+pub fn heartbeat() -> HEARTBEAT_DATA {
+    HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: MAVLINK_VERSION_FIELD,
+    }
+}
+
+/// SET_POSITION_TARGET_LOCAL_NED with frame MAV_FRAME_LOCAL_NED and type_mask 0x0DC0, every
+/// field set.
+pub fn setpoint(f: &SetpointFields) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
+    SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms: f.time_boot_ms,
+        x: f.pos_ned_m[0],
+        y: f.pos_ned_m[1],
+        z: f.pos_ned_m[2],
+        vx: f.vel_ned_mps[0],
+        vy: f.vel_ned_mps[1],
+        vz: f.vel_ned_mps[2],
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.0,
+        yaw_rate: 0.0,
+        type_mask: PositionTargetTypemask::from_bits_retain(SETPOINT_TYPE_MASK),
+        target_system: f.target_system,
+        target_component: AUTOPILOT_COMPID,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+    }
+}

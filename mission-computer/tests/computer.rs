@@ -1,0 +1,245 @@
+//! The mission computer through its public, bytes-in / bytes-out interface: what it sends,
+//! and what it does with hostile input (garbage, cut frames, strangers, random bytes):
+//! counted and ignored, never a panic.
+
+use mission_computer::frame::{encode, Msg, Parser, Received};
+use mission_computer::mavlink::dialects::common::{
+    MavSeverity, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+};
+use mission_computer::mavlink::{MavlinkVersion, MessageData};
+use mission_computer::{setpoint_in_envelope, Briefing, Config, MissionComputer, SetpointFields};
+use proptest::prelude::*;
+use runtime::{Action, Observation, ThreatMap, Vec2};
+
+fn brief() -> Briefing {
+    let target = Vec2::new(80.0, 80.0);
+    Briefing {
+        target,
+        threats: ThreatMap::new(target, 20.0).unwrap(),
+    }
+}
+
+fn straight(_: &Observation) -> Action {
+    Action([0.0; 4])
+}
+
+fn telemetry(sys: u8, comp: u8, t_ms: u32, east_km: f32, north_km: f32) -> Vec<u8> {
+    let d = LOCAL_POSITION_NED_DATA {
+        time_boot_ms: t_ms,
+        x: north_km * 1000.0,
+        y: east_km * 1000.0,
+        z: -5000.0,
+        vx: 88.0,
+        vy: 88.0,
+        vz: 0.0,
+    };
+    encode(sys, comp, 0, &d).raw_bytes().to_vec()
+}
+
+/// Everything one poll sends, parsed back.
+fn poll<B: mission_computer::Brain>(mc: &mut MissionComputer<B>, now: u64) -> Vec<Received> {
+    let mut p = Parser::new();
+    let mut out = Vec::new();
+    mc.poll(now, |f| p.feed(f, |r| out.push(r)));
+    assert_eq!(
+        p.stats().skipped_bytes,
+        0,
+        "the computer sends only whole frames"
+    );
+    out
+}
+
+/// The setpoint in a frame the computer sent, if it is one.
+fn setpoint_data(f: &[u8]) -> Option<SET_POSITION_TARGET_LOCAL_NED_DATA> {
+    if u32::from_le_bytes([f[7], f[8], f[9], 0]) != SET_POSITION_TARGET_LOCAL_NED_DATA::ID {
+        return None;
+    }
+    let n = usize::from(f[1]);
+    SET_POSITION_TARGET_LOCAL_NED_DATA::deser(MavlinkVersion::V2, &f[10..10 + n]).ok()
+}
+
+fn setpoints(frames: &[Received]) -> usize {
+    frames.iter().filter(|r| r.message_id == 84).count()
+}
+
+#[test]
+fn heartbeat_then_setpoints_to_both_vehicles_at_twenty_hertz() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    let first = poll(&mut mc, 0);
+    assert_eq!(first.len(), 1, "only a heartbeat before any telemetry");
+    let Msg::Heartbeat(hb) = &first[0].msg else {
+        panic!("not a heartbeat: {first:?}")
+    };
+    assert_eq!(hb.mavtype as u32, 18, "MAV_TYPE_ONBOARD_CONTROLLER");
+    assert_eq!(hb.autopilot as u32, 8, "MAV_AUTOPILOT_INVALID");
+    assert_eq!((first[0].system_id, first[0].component_id), (1, 191));
+    mc.receive(&telemetry(1, 1, 100, 23.0, 23.0), 50_000);
+    mc.receive(&telemetry(2, 1, 100, 20.0, 20.0), 50_000);
+    let mut sent = 0;
+    for k in 1..=20u64 {
+        sent += setpoints(&poll(&mut mc, 50_000 * k));
+    }
+    // The first decision is at 1 s: the last poll sends one setpoint per vehicle.
+    assert_eq!(sent, 2);
+    for k in 21..=40u64 {
+        let now = 50_000 * k;
+        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 23.0, 23.0), now);
+        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 20.0, 20.0), now);
+        sent += setpoints(&poll(&mut mc, now));
+    }
+    assert_eq!(sent, 42);
+    assert_eq!(mc.stats().setpoints_sent, 42);
+    assert_eq!(mc.stats().decisions, 2);
+}
+
+#[test]
+fn strangers_and_stale_samples_are_counted_and_ignored() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    mc.receive(&telemetry(7, 1, 10, 50.0, 50.0), 0);
+    mc.receive(&telemetry(1, 190, 10, 50.0, 50.0), 0);
+    assert_eq!(mc.stats().rejected, 2);
+    mc.receive(&telemetry(1, 1, 10, 23.0, 23.0), 0);
+    mc.receive(&telemetry(1, 1, 5, 90.0, 90.0), 0); // reordered: older
+    mc.receive(&telemetry(1, 1, 10, 90.0, 90.0), 0); // duplicate time
+    assert_eq!(mc.stats().stale, 2);
+    mc.receive(&telemetry(2, 1, 10, 20.0, 20.0), 0);
+    poll(&mut mc, 0);
+    assert!((mc.state().unwrap().recon.pos.x - 23.0).abs() < 1e-4);
+}
+
+#[test]
+fn garbage_and_cut_frames_around_telemetry_are_skipped_and_counted() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    let mut bytes = b"\x00\x13\x37noise".to_vec();
+    let cut = telemetry(1, 1, 1, 50.0, 50.0);
+    bytes.extend_from_slice(&cut[..cut.len() / 2]); // a frame cut in the middle
+    bytes.extend(telemetry(1, 1, 2, 23.0, 23.0));
+    bytes.extend(telemetry(2, 1, 2, 20.0, 20.0));
+    bytes.extend(std::iter::repeat_n(0u8, 300)); // line noise after: the cut candidate fails
+                                                 // Fed one byte at a time, as a UART delivers them.
+    for b in &bytes {
+        mc.receive(std::slice::from_ref(b), 0);
+    }
+    let s = mc.stats();
+    assert_eq!(s.parser.frames, 2);
+    assert!(s.parser.bad_frames >= 1);
+    assert_eq!(s.parser.skipped_bytes, 8 + cut.len() as u64 / 2 + 300);
+    assert_eq!(s.rejected, 0);
+    poll(&mut mc, 0);
+    let st = mc.state().expect("both tracks from the clean frames");
+    assert!((st.recon.pos.x - 23.0).abs() < 1e-4);
+}
+
+#[test]
+fn vehicle_statustext_is_queued_and_overflow_counted() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    let t = STATUSTEXT_DATA {
+        severity: MavSeverity::MAV_SEVERITY_INFO,
+        text: "SAM SUPPRESSED step 7".into(),
+    };
+    for _ in 0..20 {
+        mc.receive(encode(2, 1, 0, &t).raw_bytes(), 0);
+    }
+    assert_eq!(mc.stats().events_dropped, 4);
+    let e = mc.pop_event().unwrap();
+    assert_eq!((e.system_id, e.text()), (2, &b"SAM SUPPRESSED step 7"[..]));
+}
+
+#[test]
+fn telemetry_timeout_commands_a_safe_loiter_and_says_so() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    mc.receive(&telemetry(1, 1, 1, 23.0, 23.0), 0);
+    mc.receive(&telemetry(2, 1, 1, 20.0, 20.0), 0);
+    poll(&mut mc, 0);
+    let mut texts = Vec::new();
+    let mut last = Vec::new();
+    for k in 1..=50u64 {
+        let mut sps = Vec::new();
+        let mut p = Parser::new();
+        mc.poll(k * 50_000, |f| {
+            sps.extend(setpoint_data(f));
+            p.feed(f, |r| {
+                if let Msg::Statustext(d) = &r.msg {
+                    texts.push(String::from_utf8_lossy(&d.text[..]).into_owned());
+                }
+            });
+        });
+        last = sps;
+    }
+    assert!(mc.loitering());
+    assert_eq!(mc.stats().loiter_entries, 1);
+    assert!(texts.iter().any(|t| t.contains("safe loiter")), "{texts:?}");
+    // The loiter: orbit the last reported position at minimum speed (velocity zero).
+    let d = &last[0];
+    assert_eq!((d.x, d.y, d.vx, d.vy), (23_000.0, 23_000.0, 0.0, 0.0));
+    assert_eq!((d.target_system, d.target_component), (1, 1));
+    assert_eq!((d.type_mask.bits(), d.coordinate_frame as u32), (3520, 1));
+}
+
+proptest! {
+    #[test]
+    fn random_bytes_never_panic_and_never_command(
+        bytes in proptest::collection::vec(any::<u8>(), 0..3000),
+        chunk in 1usize..300,
+    ) {
+        let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+        for (k, c) in bytes.chunks(chunk).enumerate() {
+            let now = k as u64 * 50_000;
+            mc.receive(c, now);
+            poll(&mut mc, now);
+        }
+        let s = mc.stats();
+        prop_assert!(s.parser.skipped_bytes <= bytes.len() as u64);
+        // Commanding needs CRC-valid telemetry from both vehicles' autopilots.
+        prop_assert!(s.setpoints_sent == 0 || s.parser.frames >= 2);
+    }
+
+    #[test]
+    fn real_frames_survive_random_garbage_between_them(
+        junk in proptest::collection::vec(proptest::collection::vec(any::<u8>(), 0..40), 4),
+    ) {
+        let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+        let mut stream = Vec::new();
+        for (i, j) in junk.iter().enumerate() {
+            stream.extend_from_slice(j);
+            let t = i as u32 + 1;
+            stream.extend(telemetry(1 + (i % 2) as u8, 1, t, 23.0, 23.0));
+        }
+        stream.extend(std::iter::repeat_n(0u8, 300));
+        mc.receive(&stream, 0);
+        // Unless the junk itself held a CRC-valid frame (1 in 65536 per candidate).
+        prop_assert!(mc.stats().parser.frames >= 4);
+    }
+
+    #[test]
+    fn no_action_ever_yields_an_out_of_envelope_setpoint(
+        actions in proptest::collection::vec(proptest::array::uniform4(proptest::num::f32::ANY), 1..12),
+        x in -5.0f32..105.0, y in -5.0f32..105.0,
+    ) {
+        let mut i = 0;
+        let mut mc = MissionComputer::new(Config::default(), brief(), move |_: &Observation| {
+            i += 1;
+            Action(actions[i % actions.len()])
+        });
+        for k in 0..60u64 {
+            let now = k * 50_000;
+            mc.receive(&telemetry(1, 1, k as u32 + 1, x, y), now);
+            mc.receive(&telemetry(2, 1, k as u32 + 1, y, x), now);
+            let mut bad = None;
+            mc.poll(now, |f| {
+                if let Some(d) = setpoint_data(f) {
+                    let fields = SetpointFields {
+                        time_boot_ms: d.time_boot_ms,
+                        target_system: d.target_system,
+                        pos_ned_m: [d.x, d.y, d.z],
+                        vel_ned_mps: [d.vx, d.vy, d.vz],
+                    };
+                    if !setpoint_in_envelope(&fields) {
+                        bad = Some(fields);
+                    }
+                }
+            });
+            prop_assert!(bad.is_none(), "{bad:?}");
+        }
+    }
+}
