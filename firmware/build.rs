@@ -2,7 +2,8 @@
 //! observations, host-computed actions) into OUT_DIR for `include_bytes!`.
 //!
 //! The vectors come from `$MCU_FIXTURES` (default `target/fixtures` beside this file),
-//! written by `trainer export --fixtures` (tools/mcu-check does all of it).
+//! written by `trainer export --fixtures` (tools/mcu-check does all of it). The mission image's
+//! policy blob is `$MC_MODEL`, default `../models/default.bin`.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -18,11 +19,22 @@ fn main() {
     for f in ["model.bin", "obs.bin", "expected.bin"] {
         let src = fixtures.join(f);
         println!("cargo:rerun-if-changed={}", src.display());
-        fs::copy(&src, out.join(f)).unwrap_or_else(|e| {
-            panic!(
-                "{}: {e}; run tools/mcu-check (or trainer export --fixtures DIR and set MCU_FIXTURES=DIR)",
+        if fs::copy(&src, out.join(f)).is_err() {
+            // The check image then reports a load error under QEMU; the mission image
+            // (src/bin/mission.rs) does not use the fixtures, so its build must not need them.
+            println!(
+                "cargo:warning={} missing: the check image will fail; run tools/mcu-check (or trainer export --fixtures DIR and set MCU_FIXTURES=DIR)",
                 src.display()
-            )
-        });
+            );
+            fs::write(out.join(f), []).unwrap();
+        }
     }
+    // The mission image's policy: $MC_MODEL, else the shipped default blob.
+    println!("cargo:rerun-if-env-changed=MC_MODEL");
+    let model = env::var_os("MC_MODEL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| here.join("../models/default.bin"));
+    println!("cargo:rerun-if-changed={}", model.display());
+    fs::copy(&model, out.join("mission_model.bin"))
+        .unwrap_or_else(|e| panic!("{}: {e}; set MC_MODEL=BLOB", model.display()));
 }

@@ -13,6 +13,7 @@
 //!   their MAVLink face, and the judge that scores the mission on their true positions.
 //! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
 //! - [`tlog`]: the `.tlog` format.
+//! - [`pil`]: processor in the loop: the mission computer on QEMU `mps2-an386` over its UARTs.
 //! - [`sim`]: the lock-step (or real-time) shell that runs everything in one process. The
 //!   binary adds the two-process split mode (vehicles and companion over UDP, real time).
 //!
@@ -27,6 +28,7 @@
 pub mod brain;
 pub mod computer;
 pub mod link;
+pub mod pil;
 pub mod sim;
 pub mod tlog;
 pub mod vehicle;

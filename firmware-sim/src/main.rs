@@ -32,6 +32,38 @@ enum Command {
     Vehicles(split::VehiclesArgs),
     /// Split mode, companion side: the mission computer, connecting to `vehicles` over UDP.
     Companion(split::CompanionArgs),
+    /// Processor in the loop: the mission computer on QEMU mps2-an386 (the firmware's
+    /// `mission` image, its policy embedded at build time) over its UARTs, lock-step.
+    Pil(PilArgs),
+}
+
+#[derive(Args)]
+struct PilArgs {
+    /// Scenario name (`paper-1`..`paper-4`, `random-N`) or a `.toml` scenario file.
+    #[arg(long, default_value = "paper-3")]
+    scenario: String,
+    /// Episode seed (start jitter).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The mission image (ELF).
+    #[arg(
+        long,
+        default_value = "firmware/target/thumbv7em-none-eabihf/release/mission"
+    )]
+    elf: PathBuf,
+    /// The emulator.
+    #[arg(long, default_value = "qemu-system-arm")]
+    qemu: String,
+    /// `-icount shift=S` for instruction counts (0 = off).
+    #[arg(long, default_value_t = 8)]
+    icount: u32,
+    /// Write the mission computer's MAVLink log here (.tlog, written atomically).
+    #[arg(long)]
+    tlog: Option<PathBuf>,
+    /// Print exactly one JSON object on stdout (the `run` report); the image's measurements
+    /// go to stderr as one JSON line.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -217,6 +249,59 @@ fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn pil(a: PilArgs) -> Result<()> {
+    use firmware_sim::pil::{Pil, PilConfig};
+    let cfg = RunConfig {
+        scenario: Scenario::resolve(&a.scenario)?,
+        seed: a.seed,
+        env: env(
+            &Common {
+                model: None,
+                scenario: a.scenario.clone(),
+                loss: 0.0,
+                wind: 0.0,
+                noise: 0.0,
+                transport: Transport::Memory,
+            },
+            a.seed,
+        )?,
+        realtime: false,
+    };
+    let pc = PilConfig {
+        qemu: a.qemu.clone(),
+        elf: a.elf.clone(),
+        icount_shift: (a.icount > 0).then_some(a.icount),
+    };
+    let mut mcu = Pil::start(&pc, &sim::briefing(&cfg)?)?;
+    let mut link = MemoryLink::new(Faults::default(), cfg.seed)?;
+    let mut r = sim::run_with(&cfg, &mut mcu, &mut link, None)?;
+    r.report.transport = "pil-qemu".into();
+    if let Some(p) = &a.tlog {
+        ::world::files::write_atomic(p, r.tlog.bytes())
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    let m = mcu.report();
+    let secs = r.report.sim_time_s.max(1e-9);
+    let baud = 115_200.0 / 10.0; // 8N1: 10 bit times per byte
+    let pil = serde_json::json!({
+        "mcu": m.mcu,
+        "icount_shift": a.icount,
+        "max_poll_ticks": m.max_poll_ticks,
+        "uart_bytes_per_s_to_mcu": m.bytes_to_mcu as f64 / secs,
+        "uart_bytes_per_s_from_mcu": m.bytes_from_mcu as f64 / secs,
+        "uart_load_pct_of_115200_to_mcu": 100.0 * m.bytes_to_mcu as f64 / secs / baud,
+        "uart_load_pct_of_115200_from_mcu": 100.0 * m.bytes_from_mcu as f64 / secs / baud,
+    });
+    if a.json {
+        println!("{}", serde_json::to_string(&r.report)?);
+        eprintln!("pil: {pil}");
+    } else {
+        print_summary(&r.report, a.tlog.as_ref());
+        println!("  pil: {pil}");
+    }
+    Ok(())
+}
+
 fn eval(a: EvalArgs) -> Result<()> {
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
@@ -295,5 +380,6 @@ fn main() -> Result<()> {
         Command::Eval(a) => eval(a),
         Command::Vehicles(a) => split::vehicles(a),
         Command::Companion(a) => split::companion(a),
+        Command::Pil(a) => pil(a),
     }
 }

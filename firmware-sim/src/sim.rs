@@ -19,7 +19,7 @@ use crate::brain::Brain;
 use crate::computer::{Briefing, ComputerStats, Config, MissionComputer};
 use crate::link::{Direction, FaultStats, Link, LinkError, UdpConn};
 use crate::tlog::Tlog;
-use crate::wire::decode_datagram;
+use crate::wire::{decode_datagram, Frame};
 use crate::world::{Environment, World};
 use ::world::scenario::{Scenario, ScenarioError};
 use runtime::mission::MAX_STEPS;
@@ -98,6 +98,52 @@ pub enum SimError {
     /// The transport failed.
     #[error(transparent)]
     Link(#[from] LinkError),
+    /// The mission computer outside this process (`pil`) failed.
+    #[error("mission computer: {0}")]
+    Companion(String),
+}
+
+/// The mission computer as the shell sees it: in this process ([`MissionComputer`]) or on an
+/// emulated MCU ([`crate::pil::Pil`]).
+pub trait Companion {
+    /// A datagram that arrived at `now_us`, and the frames the shell decoded from it.
+    fn receive(&mut self, datagram: &[u8], frames: &[Frame], now_us: u64);
+    /// Everything due at `now_us`: the frames to send, in order.
+    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, SimError>;
+    /// Counters so far.
+    fn stats(&self) -> ComputerStats;
+    /// STATUSTEXT lines received from the vehicles, as `"<sysid>: <text>"`.
+    fn events(&self) -> Vec<String>;
+    /// Called once after the last tick (the PIL image reports and exits).
+    fn finish(&mut self) -> Result<(), SimError> {
+        Ok(())
+    }
+}
+
+impl<B: Brain> Companion for MissionComputer<B> {
+    fn receive(&mut self, _datagram: &[u8], frames: &[Frame], now_us: u64) {
+        for f in frames {
+            self.handle(f, now_us);
+        }
+    }
+    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, SimError> {
+        Ok(MissionComputer::poll(self, now_us))
+    }
+    fn stats(&self) -> ComputerStats {
+        MissionComputer::stats(self)
+    }
+    fn events(&self) -> Vec<String> {
+        self.vehicle_events().to_vec()
+    }
+}
+
+/// What the mission computer is told before take-off for this run.
+pub fn briefing(cfg: &RunConfig) -> Result<Briefing, SimError> {
+    let ep = cfg.scenario.episode(cfg.seed)?;
+    Ok(Briefing {
+        target: ep.state.target,
+        threats: ep.state.threats.clone(),
+    })
 }
 
 /// Everything a run leaves behind.
@@ -122,14 +168,20 @@ pub fn run<B: Brain>(
     link: &mut dyn Link,
     gcs: Option<&UdpConn>,
 ) -> Result<RunResult, SimError> {
+    let mut mc = MissionComputer::new(Config::default(), briefing(cfg)?, brain);
+    run_with(cfg, &mut mc, link, gcs)
+}
+
+/// Flies one mission with any [`Companion`] (see [`run`]).
+pub fn run_with(
+    cfg: &RunConfig,
+    mc: &mut dyn Companion,
+    link: &mut dyn Link,
+    gcs: Option<&UdpConn>,
+) -> Result<RunResult, SimError> {
     let wall = Instant::now();
     let ep = cfg.scenario.episode(cfg.seed)?;
     let mut world = World::new(&ep.state, cfg.seed, cfg.env);
-    let brief = Briefing {
-        target: ep.state.target,
-        threats: ep.state.threats.clone(),
-    };
-    let mut mc = MissionComputer::new(Config::default(), brief, brain);
     let mut tlog = Tlog::new();
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
@@ -152,12 +204,10 @@ pub fn run<B: Brain>(
             let dec = decode_datagram(d);
             garbage += dec.skipped_bytes as u64;
             rejected_frames += dec.rejected_frames as u64;
-            for f in &dec.frames {
-                mc.handle(f, now);
-            }
+            mc.receive(d, &dec.frames, now);
             logged.extend(dec.frames.into_iter().map(|f| f.bytes));
         }
-        let up = mc.poll(now);
+        let up = mc.poll(now)?;
         let spent = tick.elapsed();
         max_tick = max_tick.max(spent);
         ticks_us.push(spent.as_micros().min(u128::from(u32::MAX)) as u32);
@@ -183,6 +233,7 @@ pub fn run<B: Brain>(
             break;
         }
     }
+    mc.finish()?;
     ticks_us.sort_unstable();
     let p99 = ticks_us
         .get(ticks_us.len().saturating_sub(1) * 99 / 100)
@@ -221,6 +272,6 @@ pub fn run<B: Brain>(
         tlog,
         computer: cs,
         faults,
-        events: mc.vehicle_events().to_vec(),
+        events: mc.events(),
     })
 }

@@ -1,0 +1,245 @@
+//! Mission-computer image for QEMU `mps2-an386` (Cortex-M4F): the `mission-computer` crate
+//! flying the embedded model blob, MAVLink 2 over the board's UART0.
+//!
+//! Wiring (CMSDK APB UARTs, polled, no interrupts):
+//!
+//! - **UART0 (0x4000_4000): MAVLink 2**, both ways, exactly the bytes a companion computer
+//!   exchanges with its autopilots: telemetry, heartbeats and STATUSTEXT in; heartbeats,
+//!   STATUSTEXT and setpoints out.
+//! - **UART1 (0x4000_5000): the lock-step clock line** of the PIL bridge (`firmware-sim pil`),
+//!   not MAVLink. First the briefing record (`u16` length + `Briefing::to_bytes`), then per
+//!   control tick an 8-byte header `now_ms: u32, n: u32` (little-endian): the simulated time
+//!   (the vehicles' `time_boot_ms`) and the number of MAVLink bytes of this tick on UART0.
+//!   The image reads exactly `n` bytes from UART0 into the computer at `now_ms`, polls it,
+//!   writes the frames to UART0 and answers on UART1 with `n_out: u32, poll_ticks: u32`
+//!   (bytes it wrote, SysTick ticks of the poll). `now_ms = u32::MAX` ends the run: the image
+//!   prints its measurements on the semihosting console and exits.
+//!
+//! The clock is the bridge's: the image never reads a clock to decide anything; SysTick only
+//! measures (under `-icount shift=S`, instructions = ticks * 40 / 2^S, as in the check image).
+#![no_std]
+#![no_main]
+#![deny(unsafe_op_in_unsafe_fn)]
+
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::SYST;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use mission_computer::{Briefing, Config, MissionComputer, PolicyBrain};
+use panic_semihosting as _;
+
+static MODEL: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mission_model.bin"));
+
+const PAINT: u32 = 0x5AA5_C33C;
+const PAINT_GAP: usize = 128;
+
+extern "C" {
+    /// End of .bss/.uninit (start of the unused RAM the stack grows into), from link.x.
+    static __sheap: u32;
+}
+
+/// One CMSDK APB UART.
+struct Uart(usize);
+
+impl Uart {
+    const DATA: usize = 0x00;
+    const STATE: usize = 0x04;
+    const CTRL: usize = 0x08;
+    const BAUDDIV: usize = 0x10;
+    const TX_FULL: u32 = 1 << 0;
+    const RX_FULL: u32 = 1 << 1;
+
+    fn reg(&self, off: usize) -> *mut u32 {
+        (self.0 + off) as *mut u32
+    }
+
+    fn read_reg(&self, off: usize) -> u32 {
+        // Safety: `self.0` is the base of a CMSDK APB UART of mps2-an386 (0x4000_4000 or
+        // 0x4000_5000) and `off` one of its word registers; MMIO reads have no other effect.
+        unsafe { core::ptr::read_volatile(self.reg(off)) }
+    }
+
+    fn write_reg(&self, off: usize, v: u32) {
+        // Safety: as in read_reg; writes to DATA, CTRL and BAUDDIV are the UART's interface.
+        unsafe { core::ptr::write_volatile(self.reg(off), v) }
+    }
+
+    /// TX and RX enabled; 25 MHz / 217 = 115200 baud (QEMU needs a divider >= 16).
+    fn enable(&self) {
+        self.write_reg(Self::BAUDDIV, 217);
+        self.write_reg(Self::CTRL, 0b11);
+    }
+
+    fn read(&self) -> u8 {
+        while self.read_reg(Self::STATE) & Self::RX_FULL == 0 {}
+        self.read_reg(Self::DATA) as u8
+    }
+
+    fn write(&self, b: u8) {
+        while self.read_reg(Self::STATE) & Self::TX_FULL != 0 {}
+        self.write_reg(Self::DATA, u32::from(b));
+    }
+
+    fn read_u32(&self) -> u32 {
+        u32::from_le_bytes([self.read(), self.read(), self.read(), self.read()])
+    }
+
+    fn write_u32(&self, v: u32) {
+        for b in v.to_le_bytes() {
+            self.write(b);
+        }
+    }
+}
+
+fn elapsed(t0: u32, t1: u32) -> u32 {
+    t0.wrapping_sub(t1) & 0x00FF_FFFF
+}
+
+fn stack_floor() -> usize {
+    core::ptr::addr_of!(__sheap) as usize
+}
+
+#[inline(always)]
+fn paint_stack() -> (usize, usize) {
+    let sp = cortex_m::register::msp::read() as usize;
+    let top = (sp - PAINT_GAP) & !3;
+    let mut p = (stack_floor() + 3) & !3;
+    while p < top {
+        // Safety: [floor, top) is unused RAM below the live stack (see the check image).
+        unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+        p += 4;
+    }
+    (sp, top)
+}
+
+fn deepest_use(top: usize) -> usize {
+    let mut p = (stack_floor() + 3) & !3;
+    while p < top {
+        // Safety: the region paint_stack wrote; reading it is always defined.
+        if unsafe { core::ptr::read_volatile(p as *const u32) } != PAINT {
+            return p;
+        }
+        p += 4;
+    }
+    top
+}
+
+/// Measurements for the final report.
+#[derive(Default)]
+struct Meter {
+    ticks: u32,
+    decisions: u64,
+    max_decision_ticks: u32,
+    max_idle_poll_ticks: u32,
+    max_receive_ticks: u32,
+    bytes_in: u64,
+    bytes_out: u64,
+}
+
+#[inline(never)]
+fn fly(mavlink: &Uart, clock: &Uart, top: usize, sp: usize) -> ! {
+    let mut len = [0u8; 2];
+    len[0] = clock.read();
+    len[1] = clock.read();
+    let n = usize::from(u16::from_le_bytes(len)).min(Briefing::MAX_LEN);
+    let mut rec = [0u8; Briefing::MAX_LEN];
+    for b in rec.iter_mut().take(n) {
+        *b = clock.read();
+    }
+    let brief = match Briefing::from_bytes(&rec[..n]) {
+        Ok(b) => b,
+        Err(e) => {
+            hprintln!("MC briefing_error=\"{}\"", e);
+            debug::exit(debug::EXIT_FAILURE);
+            #[allow(clippy::empty_loop)]
+            loop {}
+        }
+    };
+    let brain = match PolicyBrain::from_bytes(MODEL) {
+        Ok(b) => b,
+        Err(e) => {
+            hprintln!("MC load_error=\"{}\"", e);
+            debug::exit(debug::EXIT_FAILURE);
+            #[allow(clippy::empty_loop)]
+            loop {}
+        }
+    };
+    let mut mc = MissionComputer::new(Config::default(), brief, brain);
+    let mut m = Meter::default();
+    let mut out = heapless::Vec::<u8, 512>::new();
+    loop {
+        let now_ms = clock.read_u32();
+        let n = clock.read_u32();
+        if now_ms == u32::MAX {
+            break;
+        }
+        let now_us = u64::from(now_ms) * 1000;
+        let mut rx_ticks = 0u32;
+        for _ in 0..n {
+            let b = mavlink.read();
+            let t0 = SYST::get_current();
+            mc.receive(&[b], now_us);
+            rx_ticks += elapsed(t0, SYST::get_current());
+        }
+        m.bytes_in += u64::from(n);
+        m.max_receive_ticks = m.max_receive_ticks.max(rx_ticks);
+        let before = mc.stats().decisions;
+        out.clear();
+        let mut overflow = false;
+        let t0 = SYST::get_current();
+        mc.poll(now_us, |f| overflow |= out.extend_from_slice(f).is_err());
+        let t = elapsed(t0, SYST::get_current());
+        if mc.stats().decisions > before {
+            m.decisions += 1;
+            m.max_decision_ticks = m.max_decision_ticks.max(t);
+        } else {
+            m.max_idle_poll_ticks = m.max_idle_poll_ticks.max(t);
+        }
+        for &b in out.iter() {
+            mavlink.write(b);
+        }
+        m.bytes_out += out.len() as u64;
+        m.ticks += 1;
+        clock.write_u32(out.len() as u32 | if overflow { 1 << 31 } else { 0 });
+        clock.write_u32(t);
+    }
+    let s = mc.stats();
+    hprintln!(
+        "MC ticks={} decisions={} max_decision_ticks={} max_idle_poll_ticks={} max_receive_ticks={}",
+        m.ticks,
+        m.decisions,
+        m.max_decision_ticks,
+        m.max_idle_poll_ticks,
+        m.max_receive_ticks
+    );
+    hprintln!(
+        "MC bytes_in={} bytes_out={} setpoints_sent={} rejected={} frames={} skipped_bytes={} stack_bytes={} model_bytes={}",
+        m.bytes_in,
+        m.bytes_out,
+        s.setpoints_sent,
+        s.rejected,
+        s.parser.frames,
+        s.parser.skipped_bytes,
+        sp - deepest_use(top),
+        MODEL.len()
+    );
+    debug::exit(debug::EXIT_SUCCESS);
+    #[allow(clippy::empty_loop)]
+    loop {}
+}
+
+#[entry]
+fn main() -> ! {
+    let cp = cortex_m::Peripherals::take().unwrap();
+    let mut syst = cp.SYST;
+    syst.set_clock_source(SystClkSource::Core);
+    syst.set_reload(0x00FF_FFFF);
+    syst.clear_current();
+    syst.enable_counter();
+    let mavlink = Uart(0x4000_4000);
+    let clock = Uart(0x4000_5000);
+    mavlink.enable();
+    clock.enable();
+    let (sp, top) = paint_stack();
+    fly(&mavlink, &clock, top, sp)
+}
