@@ -28,7 +28,7 @@ pub mod frame;
 pub mod protocol;
 
 pub use brain::{Brain, PolicyBrain};
-pub use computer::{Briefing, ComputerStats, Config, MissionComputer, VehicleEvent};
+pub use computer::{Briefing, BriefingError, ComputerStats, Config, MissionComputer, VehicleEvent};
 pub use protocol::{setpoint_in_envelope, SetpointFields, ENVELOPE_MARGIN_M};
 
 /// The `mavlink` crate as this crate uses it (no std, `common` dialect).

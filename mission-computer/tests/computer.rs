@@ -243,3 +243,28 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn a_briefing_round_trips_and_bad_records_are_refused() {
+    let mut b = brief();
+    b.threats.push_radar(Vec2::new(40.0, 50.0), 12.5).unwrap();
+    b.threats.push_radar(Vec2::new(60.0, 30.0), 9.0).unwrap();
+    let mut buf = [0u8; Briefing::MAX_LEN];
+    let n = b.to_bytes(&mut buf);
+    assert_eq!(n, mission_computer::computer::briefing_len(2));
+    assert_eq!(Briefing::from_bytes(&buf[..n]), Ok(b));
+    use mission_computer::computer::BriefingError;
+    assert_eq!(
+        Briefing::from_bytes(&buf[..n - 1]),
+        Err(BriefingError::Truncated)
+    );
+    buf[8..12].copy_from_slice(&f32::NAN.to_le_bytes());
+    assert_eq!(Briefing::from_bytes(&buf[..n]), Err(BriefingError::Invalid));
+}
+
+proptest! {
+    #[test]
+    fn arbitrary_briefing_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+        let _ = Briefing::from_bytes(&bytes);
+    }
+}
