@@ -164,7 +164,11 @@ fn fly(mavlink: &Uart, clock: &Uart, top: usize, sp: usize) -> ! {
             loop {}
         }
     };
-    let mut mc = MissionComputer::new(Config::default(), brief, brain);
+    // In static RAM, not on the stack: the computer is the image's one long-lived object
+    // (the briefing, the mission state, the parser's 280-byte buffer).
+    let mc = cortex_m::singleton!(: MissionComputer<PolicyBrain<'static>> =
+        MissionComputer::new(Config::default(), brief, brain))
+    .unwrap();
     let mut m = Meter::default();
     let mut out = heapless::Vec::<u8, 512>::new();
     loop {
