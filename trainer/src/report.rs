@@ -285,6 +285,18 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(90, 90, 90),
 ];
 
+/// One legend entry per algorithm, in the palette's colour of its index.
+fn algo_swatches(algos: &[String]) -> Vec<(String, Swatch)> {
+    algos
+        .iter()
+        .enumerate()
+        .map(|(k, a)| {
+            let c = PALETTE[k % PALETTE.len()];
+            (a.to_uppercase(), Swatch::Line(c.to_rgba(), 2))
+        })
+        .collect()
+}
+
 fn algos_in_order(names: impl Iterator<Item = String>) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for n in names {
@@ -327,14 +339,7 @@ fn draw_convergence<DB: DrawingBackend>(
     }
     let pad = 0.05 * (hi - lo);
     let span = hi - lo + 2.0 * pad;
-    let items: Vec<(String, Swatch)> = algos
-        .iter()
-        .enumerate()
-        .map(|(k, a)| {
-            let c = PALETTE[k % PALETTE.len()];
-            (a.to_uppercase(), Swatch::Line(c.to_rgba(), 2))
-        })
-        .collect();
+    let items = algo_swatches(&algos);
     let labels: Vec<(&str, Swatch)> = items.iter().map(|(l, s)| (l.as_str(), *s)).collect();
     let legend = Legend {
         items: &labels,
@@ -464,14 +469,7 @@ fn draw_metrics<DB: DrawingBackend>(
         ("PRC %", |m| Some(m.prc_pct)),
         ("FL km", |m| m.fl_km),
     ];
-    let items: Vec<(String, Swatch)> = algos
-        .iter()
-        .enumerate()
-        .map(|(k, a)| {
-            let c = PALETTE[k % PALETTE.len()];
-            (a.to_uppercase(), Swatch::Line(c.to_rgba(), 2))
-        })
-        .collect();
+    let items = algo_swatches(&algos);
     let labels: Vec<(&str, Swatch)> = items.iter().map(|(l, s)| (l.as_str(), *s)).collect();
     let legend = Legend {
         items: &labels,
