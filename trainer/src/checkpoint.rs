@@ -331,7 +331,11 @@ pub fn decode_state<T: DeserializeOwned>(path: &str, bytes: &[u8]) -> Result<T, 
             why: "a training state of checkpoint format 1 (the trainer before the one training framework) does not resume in this build; its policy still loads for eval and export".into(),
         });
     }
-    decode_policy(path, bytes)?;
+    // The frame is checked once (its CRC covers the whole state, up to 0.85 GB for TD3);
+    // the policy prefix is decoded from the same payload and checked as decode_policy does.
+    let (policy, _): (PolicySnapshot, _) =
+        postcard::take_from_bytes(f.payload).map_err(|e| malformed(path, e))?;
+    policy.check().map_err(|e| malformed(path, e))?;
     let (state, rest): (T, _) =
         postcard::take_from_bytes(f.payload).map_err(|e| malformed(path, e))?;
     if !rest.is_empty() {
