@@ -34,7 +34,8 @@
 //! (policy), 2 (PPO state) and 3 (baseline state), and a hand-made little-endian payload
 //! that starts with the policy (u16 encoder version, u32 layer count, per layer u32 inputs,
 //! u32 outputs, f32 weights and biases; u32 count and f32 log-stds). Its policy still loads
-//! (the shipped `models/default/policy.ckpt` was written so); its training states do not
+//! (`models/ppo-mixture/policy.ckpt`, the shipped default before issue 12, was written so);
+//! its training states do not
 //! resume, with an error that says so.
 use crate::nn::{Dense, Mlp};
 use runtime::action::ACTION_DIM;
@@ -544,7 +545,7 @@ mod tests {
     #[test]
     fn the_shipped_format_1_policy_still_loads_and_its_states_are_refused_clearly() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let path = root.join("models/default/policy.ckpt");
+        let path = root.join("models/ppo-mixture/policy.ckpt");
         let bytes = read(&path).unwrap();
         let p = decode_policy("policy.ckpt", &bytes).unwrap();
         assert_eq!(p.actor.inputs(), OBS_DIM);

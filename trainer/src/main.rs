@@ -155,7 +155,19 @@ fn plot(a: PlotArgs) -> Result<()> {
 /// first), line breaks inside a message folded into spaces, other control characters (a
 /// scenario name from a file may hold terminal escapes) escaped.
 fn one_line(e: &anyhow::Error) -> String {
-    let folded = format!("{e:#}")
+    // The chain, each cause once: an error whose message already shows its source (as
+    // thiserror's `{source}` does) would otherwise print it twice.
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&c);
+        }
+    }
+    let folded = text
         .lines()
         .map(str::trim)
         .filter(|l| !l.is_empty())

@@ -17,9 +17,11 @@
 use crate::env::Env;
 use crate::pilot::{speed_unit, steer_toward, Pilot};
 use runtime::action::{SPEED_MAX_MPS, SPEED_MIN_MPS};
+use runtime::geometry::Vec2;
 use runtime::mission::RING_KM;
 use runtime::threat::SUPPRESSED_FACTOR;
 use runtime::Action;
+use serde::{Deserialize, Serialize};
 use world::path::{shortest_path_to_ring, Disc, SafePath};
 
 /// Distance from the target at which the recon holds, km (inside the 20 km ring, outside
@@ -35,6 +37,17 @@ pub const WAIT_SEPARATION_KM: f32 = 7.0;
 /// Pure-pursuit lookahead along the path, km.
 const LOOKAHEAD_KM: f32 = 1.0;
 
+/// A [`Planner`] as a training state saves it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlannerState {
+    /// The path's waypoints, km (none: no plan).
+    pub points: Option<Vec<[f32; 2]>>,
+    /// The path's length, km.
+    pub length_km: f32,
+    /// Progress along it, km.
+    pub progress_km: f32,
+}
+
 /// The cooperative planner (see the module docs).
 #[derive(Clone, Debug, Default)]
 pub struct Planner {
@@ -46,6 +59,57 @@ impl Planner {
     /// The recon's planned path for the current episode.
     pub fn path(&self) -> Option<&SafePath> {
         self.path.as_ref()
+    }
+
+    /// How far along its path the recon has come, km.
+    pub fn progress_km(&self) -> f32 {
+        self.progress_km
+    }
+
+    /// How far the recon is from where its plan says it should be, km (infinite without a
+    /// plan).
+    pub fn off_path_km(&self, env: &Env) -> f32 {
+        self.path.as_ref().map_or(f32::INFINITY, |p| {
+            p.at(self.progress_km).0.dist(env.state().recon.pos)
+        })
+    }
+
+    /// Plans again from the current state, mid-episode: the recon's new path is prefixed with
+    /// the leg from the jammer to the recon, and progress starts at the recon, so that the
+    /// jammer's escort point stays behind it (a path starting at the recon would put the
+    /// escort point on the recon itself and teach the jammer to ram it).
+    pub fn replan(&mut self, env: &Env) {
+        self.reset(env);
+        let s = env.state();
+        if let Some(p) = &mut self.path {
+            let lead = s.jammer.pos.dist(s.recon.pos);
+            p.points.insert(0, s.jammer.pos);
+            p.length_km += lead;
+            self.progress_km = lead;
+        }
+    }
+
+    /// The planner's whole state, to be saved.
+    pub fn state(&self) -> PlannerState {
+        PlannerState {
+            points: self
+                .path
+                .as_ref()
+                .map(|p| p.points.iter().map(|v| [v.x, v.y]).collect()),
+            length_km: self.path.as_ref().map_or(0.0, |p| p.length_km),
+            progress_km: self.progress_km,
+        }
+    }
+
+    /// The planner a saved [`PlannerState`] describes.
+    pub fn from_state(s: &PlannerState) -> Planner {
+        Planner {
+            path: s.points.as_ref().map(|pts| SafePath {
+                points: pts.iter().map(|p| Vec2::new(p[0], p[1])).collect(),
+                length_km: s.length_km,
+            }),
+            progress_km: s.progress_km,
+        }
     }
 }
 
@@ -127,5 +191,64 @@ impl Pilot for Planner {
             jammer_turn,
             speed_unit(jammer_speed),
         ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reward::RewardConfig;
+    use world::scenario::Scenario;
+
+    fn env(name: &str, seed: u64) -> Env {
+        Env::new(
+            Scenario::by_name(name).unwrap(),
+            RewardConfig::default(),
+            seed,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_saved_planner_acts_as_the_original() {
+        let mut e = env("dense-5", 7);
+        let mut a = Planner::default();
+        a.reset(&e);
+        for _ in 0..120 {
+            let act = a.act(&e);
+            e.step(act);
+        }
+        let mut b = Planner::from_state(&a.state());
+        assert_eq!(b.state(), a.state());
+        for _ in 0..120 {
+            let (x, y) = (a.act(&e), b.act(&e));
+            assert_eq!(x.0, y.0);
+            e.step(x);
+        }
+        assert!(a.progress_km() > 10.0, "the recon made progress");
+    }
+
+    #[test]
+    fn a_replan_starts_at_the_jammer_and_puts_the_recon_ahead_of_its_escort_point() {
+        let mut e = env("dense-3", 2);
+        let mut p = Planner::default();
+        p.reset(&e);
+        // Fly off the plan: a gentle left arc.
+        for _ in 0..60 {
+            e.step(Action([0.05, 1.0, 0.0, 1.0]));
+        }
+        assert_eq!(e.outcome(), None);
+        assert!(p.off_path_km(&e) > 2.0, "{}", p.off_path_km(&e));
+        p.replan(&e);
+        let s = e.state();
+        let path = p.path().unwrap();
+        assert_eq!(path.points[0], s.jammer.pos);
+        let lead = s.jammer.pos.dist(s.recon.pos);
+        assert!((p.progress_km() - lead).abs() < 1e-4);
+        assert!(path.at(p.progress_km()).0.dist(s.recon.pos) < 1e-3);
+        assert!(p.off_path_km(&e) < 1e-3);
+        // The escort point (TRAIL_KM behind) is on the leg from the jammer, not on the recon.
+        let escort = path.at((p.progress_km() - TRAIL_KM).max(0.0)).0;
+        assert!(escort.dist(s.recon.pos) >= TRAIL_KM.min(lead) - 1e-3);
     }
 }

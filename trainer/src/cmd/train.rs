@@ -10,7 +10,8 @@ use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
 /// Arguments of `trainer train`.
 #[derive(Args)]
 pub struct TrainArgs {
-    /// Algorithm: `ppo`, or the paper's baselines `a2c`, `trpo`, `td3`.
+    /// Algorithm: `ppo`, the paper's baselines `a2c`, `trpo`, `td3`, or `dagger` (the planner
+    /// distilled into the actor; `run.init` then fine-tunes it with another algorithm).
     #[arg(long, default_value = "ppo", value_parser = |s: &str| Algo::parse(s))]
     pub algo: Algo,
     /// Scenario: a name (`paper-3`, `random-2`), a `.toml` file, or a mixture `mix:random-1..4`.
@@ -26,7 +27,8 @@ pub struct TrainArgs {
     /// unless `--resume` continues it or `--force` replaces it.
     #[arg(long)]
     pub out: PathBuf,
-    /// Training config (TOML: `[run]`, `[ppo]`, `[a2c]`, `[trpo]`, `[td3]`, `[reward]`);
+    /// Training config (TOML: `[run]`, `[ppo]`, `[a2c]`, `[trpo]`, `[td3]`, `[dagger]`,
+    /// `[reward]`);
     /// the documented defaults when absent.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -3,6 +3,7 @@
 
 use super::a2c::A2c;
 use super::config::Config;
+use super::dagger::Dagger;
 use super::learner::{Learner, Progress, Round, ShapeError};
 use super::ppo::Ppo;
 use super::rollout::Slot;
@@ -24,11 +25,13 @@ pub enum Algo {
     Trpo,
     /// Twin delayed deep deterministic policy gradient.
     Td3,
+    /// Imitation of the classical planner (DAgger).
+    Dagger,
 }
 
 impl Algo {
     /// Every algorithm.
-    pub const ALL: [Algo; 4] = [Algo::Ppo, Algo::A2c, Algo::Trpo, Algo::Td3];
+    pub const ALL: [Algo; 5] = [Algo::Ppo, Algo::A2c, Algo::Trpo, Algo::Td3, Algo::Dagger];
 
     /// The lower-case name used on the command line, in files and in reports.
     pub fn name(self) -> &'static str {
@@ -37,10 +40,11 @@ impl Algo {
             Algo::A2c => "a2c",
             Algo::Trpo => "trpo",
             Algo::Td3 => "td3",
+            Algo::Dagger => "dagger",
         }
     }
 
-    /// Parses `ppo`, `a2c`, `trpo` or `td3`.
+    /// Parses `ppo`, `a2c`, `trpo`, `td3` or `dagger`.
     pub fn parse(s: &str) -> Result<Algo, UnknownAlgo> {
         Algo::ALL
             .into_iter()
@@ -55,6 +59,7 @@ impl Algo {
             Algo::A2c => cfg.a2c.num_envs,
             Algo::Trpo => cfg.trpo.num_envs,
             Algo::Td3 => cfg.td3.num_envs,
+            Algo::Dagger => cfg.dagger.num_envs,
         }
     }
 
@@ -65,6 +70,7 @@ impl Algo {
             Algo::A2c => AnyLearner::A2c(Box::new(A2c::new(&cfg.a2c, seed))),
             Algo::Trpo => AnyLearner::Trpo(Box::new(Trpo::new(&cfg.trpo, seed))),
             Algo::Td3 => AnyLearner::Td3(Box::new(Td3::new(&cfg.td3, seed))),
+            Algo::Dagger => AnyLearner::Dagger(Box::new(Dagger::new(&cfg.dagger, seed))),
         }
     }
 }
@@ -77,7 +83,7 @@ impl std::fmt::Display for Algo {
 
 /// Not one of the algorithms.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown algorithm `{0}`: expected ppo, a2c, trpo or td3")]
+#[error("unknown algorithm `{0}`: expected ppo, a2c, trpo, td3 or dagger")]
 pub struct UnknownAlgo(pub String);
 
 /// Any algorithm's learner, as a training state saves it.
@@ -91,6 +97,8 @@ pub enum AnyLearner {
     Trpo(Box<Trpo>),
     /// TD3.
     Td3(Box<Td3>),
+    /// DAgger.
+    Dagger(Box<Dagger>),
 }
 
 impl AnyLearner {
@@ -101,6 +109,7 @@ impl AnyLearner {
             AnyLearner::A2c(_) => Algo::A2c,
             AnyLearner::Trpo(_) => Algo::Trpo,
             AnyLearner::Td3(_) => Algo::Td3,
+            AnyLearner::Dagger(_) => Algo::Dagger,
         }
     }
 
@@ -117,6 +126,7 @@ impl AnyLearner {
             AnyLearner::A2c(l) => l.round(slots, run, &cfg.a2c, at),
             AnyLearner::Trpo(l) => l.round(slots, run, &cfg.trpo, at),
             AnyLearner::Td3(l) => l.round(slots, run, &cfg.td3, at),
+            AnyLearner::Dagger(l) => l.round(slots, run, &cfg.dagger, at),
         }
     }
 
@@ -127,6 +137,7 @@ impl AnyLearner {
             AnyLearner::A2c(l) => l.policy(&cfg.a2c),
             AnyLearner::Trpo(l) => l.policy(&cfg.trpo),
             AnyLearner::Td3(l) => l.policy(&cfg.td3),
+            AnyLearner::Dagger(l) => l.policy(&cfg.dagger),
         }
     }
 
@@ -137,7 +148,40 @@ impl AnyLearner {
             AnyLearner::A2c(l) => l.finite(),
             AnyLearner::Trpo(l) => l.finite(),
             AnyLearner::Td3(l) => l.finite(),
+            AnyLearner::Dagger(l) => l.finite(),
         }
+    }
+
+    /// Sets the actor of a fresh learner to `init`'s (its critic, if any, stays fresh): the
+    /// start of a fine-tuning run. Fails with the reason when the shapes differ or the
+    /// algorithm cannot start from a policy.
+    pub fn start_from(&mut self, init: &PolicySnapshot, cfg: &Config) -> Result<(), String> {
+        if init.encoder_version != runtime::observation::ENCODER_VERSION {
+            return Err(format!(
+                "trained against observation encoder version {}, this build has {}",
+                init.encoder_version,
+                runtime::observation::ENCODER_VERSION
+            ));
+        }
+        let (actor, hidden) = match self {
+            AnyLearner::Ppo(l) => (&mut l.ac.actor, &cfg.ppo.actor_hidden),
+            AnyLearner::A2c(l) => (&mut l.ac.actor, &cfg.a2c.actor_hidden),
+            AnyLearner::Trpo(l) => (&mut l.ac.actor, &cfg.trpo.actor_hidden),
+            AnyLearner::Dagger(l) => (&mut l.actor, &cfg.dagger.actor_hidden),
+            AnyLearner::Td3(_) => {
+                return Err("td3 starts from fresh networks only (its target networks and critics would not match)".into())
+            }
+        };
+        ShapeError::net(
+            "its actor",
+            &init.actor,
+            runtime::observation::OBS_DIM,
+            hidden,
+            runtime::action::ACTION_DIM,
+        )
+        .map_err(|e| e.0)?;
+        *actor = init.actor.clone();
+        Ok(())
     }
 
     /// Whether a restored state fits `cfg`.
@@ -147,6 +191,7 @@ impl AnyLearner {
             AnyLearner::A2c(l) => l.check(&cfg.a2c),
             AnyLearner::Trpo(l) => l.check(&cfg.trpo),
             AnyLearner::Td3(l) => l.check(&cfg.td3),
+            AnyLearner::Dagger(l) => l.check(&cfg.dagger),
         }
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! A config file is TOML with a `[run]` table ([`RunConfig`]: what the driver does the same
 //! way for every algorithm, counted in environment steps), one table per algorithm (`[ppo]`,
-//! `[a2c]`, `[trpo]`, `[td3]`: what is distinctive about it) and `[reward]`. A run reads the
+//! `[a2c]`, `[trpo]`, `[td3]`, `[dagger]`: what is distinctive about it) and `[reward]`. A run reads the
 //! `[run]` table, its own algorithm's table and `[reward]`; the other tables may be present
 //! (one file can serve a comparison) and are validated all the same. Unknown keys are
 //! errors; missing keys take the documented defaults. Files written for the earlier two
@@ -11,6 +11,7 @@
 //! are refused with a message that says what to rename.
 
 use super::a2c::A2cConfig;
+use super::dagger::DaggerConfig;
 use super::ppo::PpoConfig;
 pub use super::schema::{ConfigError, Curriculum, RunConfig};
 use super::td3::Td3Config;
@@ -36,6 +37,8 @@ pub struct Config {
     pub trpo: TrpoConfig,
     /// TD3 hyperparameters.
     pub td3: Td3Config,
+    /// DAgger hyperparameters.
+    pub dagger: DaggerConfig,
     /// Reward constants.
     pub reward: RewardConfig,
 }
@@ -111,6 +114,7 @@ impl Config {
         self.a2c.validate()?;
         self.trpo.validate()?;
         self.td3.validate()?;
+        self.dagger.validate()?;
         Ok(self.reward.validate()?)
     }
 }

@@ -68,6 +68,14 @@ pub enum TrainError {
     /// A checkpoint could not be read or does not fit.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// `run.init` names a policy this run's actor cannot start from.
+    #[error("run.init = {path}: {why}")]
+    Init {
+        /// The file.
+        path: String,
+        /// Why not.
+        why: String,
+    },
     /// A step budget of 0.
     #[error("--steps must be at least 1")]
     NoBudget,
@@ -266,7 +274,16 @@ impl Run {
         let scenarios = Scenario::resolve_set(&spec.scenario)?;
         let scenario_files = scenario_file_hashes(&spec.scenario)?;
         cfg.run.check_mix_weights(&scenarios)?;
-        let learner = spec.algo.learner(cfg, spec.seed);
+        let mut learner = spec.algo.learner(cfg, spec.seed);
+        if !cfg.run.init.is_empty() {
+            let init = checkpoint::load_policy(Path::new(&cfg.run.init))?;
+            learner
+                .start_from(&init, cfg)
+                .map_err(|why| TrainError::Init {
+                    path: cfg.run.init.clone(),
+                    why,
+                })?;
+        }
         let slots = (0..spec.algo.num_envs(cfg))
             .map(|i| Slot::new(&scenarios, &cfg.reward, &cfg.run, spec.seed, i))
             .collect::<Result<Vec<_>, _>>()?;
@@ -628,6 +645,12 @@ mod tests {
         c.td3.learning_starts = 512;
         c.td3.batch = 32;
         c.td3.buffer = 4096;
+        c.dagger.num_envs = 2;
+        c.dagger.rollout_steps = 64;
+        c.dagger.buffer = 4096;
+        c.dagger.updates = 4;
+        c.dagger.minibatch = 32;
+        c.dagger.actor_hidden = vec![16];
         RunSpec {
             algo,
             scenario: scenario.into(),
@@ -761,6 +784,7 @@ mod tests {
             (Algo::A2c, 700),
             (Algo::Trpo, 600),
             (Algo::Td3, 777),
+            (Algo::Dagger, 650),
         ] {
             let spec = tiny(algo, "mix:paper-1,random-2", 5);
             let (a, b) = (dir(&format!("{algo}-whole")), dir(&format!("{algo}-split")));
@@ -790,6 +814,55 @@ mod tests {
             let _ = std::fs::remove_dir_all(&a);
             let _ = std::fs::remove_dir_all(&b);
         }
+    }
+
+    #[test]
+    fn a_run_started_from_another_runs_policy_flies_its_actor_and_bad_inits_are_refused() {
+        use crate::learn::RunConfig;
+        // A tiny distillation, then PPO from its policy.ckpt.
+        let first = tiny(Algo::Dagger, "paper-1", 3);
+        let d = dir("init-from");
+        train(&first, &d, None);
+        let ckpt = d.join("policy.ckpt");
+        let distilled = checkpoint::load_policy(&ckpt).unwrap();
+        let mut spec = tiny(Algo::Ppo, "paper-1", 3);
+        spec.config.ppo.actor_hidden = vec![16];
+        spec.config.run.init = ckpt.display().to_string();
+        let r = Run::new(spec.clone()).unwrap();
+        assert_eq!(
+            r.policy().actor,
+            distilled.actor,
+            "the run starts from the init actor"
+        );
+        let fresh = Run::new(RunSpec {
+            config: Config {
+                run: RunConfig {
+                    init: String::new(),
+                    ..spec.config.run.clone()
+                },
+                ..spec.config.clone()
+            },
+            ..spec.clone()
+        })
+        .unwrap();
+        assert_ne!(fresh.policy().actor, distilled.actor);
+        // Another actor shape, an algorithm that cannot start from a policy, a missing file:
+        // one line each, naming the file.
+        let err = |s: &RunSpec| Run::new(s.clone()).err().expect("refused").to_string();
+        let mut wide = spec.clone();
+        wide.config.ppo.actor_hidden = vec![32];
+        let e = err(&wide);
+        assert!(e.starts_with("run.init = ") && e.contains("widths"), "{e}");
+        let mut td3 = spec.clone();
+        td3.algo = Algo::Td3;
+        assert!(err(&td3).contains("td3 starts from fresh networks only"));
+        let mut missing = spec.clone();
+        missing.config.run.init = d.join("none.ckpt").display().to_string();
+        assert!(err(&missing).contains("none.ckpt"));
+        for e in [err(&wide), err(&td3), err(&missing)] {
+            assert!(!e.contains('\n'), "{e}");
+        }
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]

@@ -12,6 +12,8 @@
 //!   a shape check).
 //! - [`ppo`], [`a2c`], [`trpo`], [`td3`]: each algorithm's config table and its distinctive
 //!   update, nothing else.
+//! - [`dagger`]: distillation of the classical planner ([`crate::planner`]) into the same
+//!   actor, by DAgger.
 //! - [`config`]: the one config schema (`[run]`, one table per algorithm, `[reward]`),
 //!   validated, with what to rename in files of the earlier schemas.
 //! - [`algo`]: [`Algo`] and the learner of any algorithm.
@@ -24,6 +26,7 @@ pub mod a2c;
 pub mod algo;
 pub mod config;
 pub mod curve;
+pub mod dagger;
 pub mod driver;
 pub mod gaussian;
 pub mod learner;

@@ -198,6 +198,11 @@ impl Slot {
         Ok(())
     }
 
+    /// The environment of the episode in flight (what an expert reads to label a state).
+    pub fn env(&self) -> &Env {
+        &self.envs[self.scenario]
+    }
+
     /// The current observation.
     pub fn observation(&self) -> Observation {
         self.envs[self.scenario].observation()

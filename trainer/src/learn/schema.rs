@@ -38,6 +38,10 @@ pub struct RunConfig {
     pub curriculum_ramp: f32,
     /// Relative weight of each scenario of the set, in its order (empty = equal).
     pub mix_weights: Vec<f32>,
+    /// Start the actor from this policy (a `policy.ckpt` or `last.ckpt` of another run, e.g.
+    /// a distilled one) instead of fresh weights; empty: fresh. Read when the run starts,
+    /// not on resume (the state then holds the networks).
+    pub init: String,
 }
 
 impl Default for RunConfig {
@@ -53,6 +57,7 @@ impl Default for RunConfig {
             curriculum: Curriculum::Mixture,
             curriculum_ramp: 0.5,
             mix_weights: Vec::new(),
+            init: String::new(),
         }
     }
 }
