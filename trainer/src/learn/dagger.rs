@@ -81,6 +81,9 @@ pub struct DaggerConfig {
     /// Replan when the recon is farther than this from its planned position, km (0 never
     /// replans).
     pub replan_km: f32,
+    /// L2 penalty on the weights (not the biases), added to the gradient: imitation of the
+    /// planner's bang-bang turns otherwise grows large weights, which int8 rounds coarsely.
+    pub weight_decay: f32,
     /// Actor hidden widths.
     pub actor_hidden: Vec<usize>,
     /// Log standard deviation recorded in the snapshot (the deployed policy is its mean;
@@ -105,6 +108,7 @@ impl Default for DaggerConfig {
             max_grad_norm: 1.0,
             turn_weight: 1.0,
             replan_km: 2.0,
+            weight_decay: 0.0,
             actor_hidden: vec![64, 32],
             log_std: -1.0,
         }
@@ -128,6 +132,7 @@ impl DaggerConfig {
         check_pos("dagger.max_grad_norm", self.max_grad_norm)?;
         check_pos("dagger.turn_weight", self.turn_weight)?;
         check_nonneg("dagger.replan_km", self.replan_km)?;
+        check_nonneg("dagger.weight_decay", self.weight_decay)?;
         check_hidden("dagger.actor_hidden", &self.actor_hidden)?;
         check_log_std("dagger.log_std", self.log_std)
     }
@@ -255,6 +260,13 @@ impl Dagger {
             .collect();
         let mut g = Grads::zeros_like(&self.actor);
         backward_batch(&self.actor, &mut self.tape, &dout, &mut g);
+        if cfg.weight_decay > 0.0 {
+            for (l, (gw, _)) in self.actor.layers.iter().zip(&mut g.layers) {
+                for (d, w) in gw.iter_mut().zip(&l.weights) {
+                    *d += 2.0 * cfg.weight_decay * w;
+                }
+            }
+        }
         clip_grad_norm(&mut [&mut g], &mut [], cfg.max_grad_norm);
         let mut params = param_slices(&mut self.actor);
         self.opt.step(&mut params, &grad_slices(&g), lr);
@@ -438,5 +450,42 @@ mod tests {
             last = l.update(&c, &obs, &act, 3e-3);
         }
         assert!(last < 0.05 * first, "{first} -> {last}");
+    }
+
+    #[test]
+    fn weight_decay_keeps_the_weights_smaller() {
+        let mut r = stream_rng(4, 0);
+        let obs: Vec<f32> = (0..32 * OBS_DIM).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let act: Vec<f32> = obs
+            .chunks(OBS_DIM)
+            .flat_map(|o| [3.0 * o[0], -2.0 * o[1], 1.0, -1.0])
+            .collect();
+        let norm = |l: &Dagger| -> f32 {
+            l.actor
+                .layers
+                .iter()
+                .flat_map(|x| &x.weights)
+                .map(|w| w * w)
+                .sum()
+        };
+        let run = |wd: f32| {
+            let c = DaggerConfig {
+                actor_hidden: vec![16],
+                weight_decay: wd,
+                ..DaggerConfig::default()
+            };
+            let mut l = Dagger::new(&c, 1);
+            for _ in 0..200 {
+                l.update(&c, &obs, &act, 3e-3);
+            }
+            l
+        };
+        let (plain, decayed) = (run(0.0), run(0.05));
+        assert!(
+            norm(&decayed) < 0.8 * norm(&plain),
+            "{} vs {}",
+            norm(&decayed),
+            norm(&plain)
+        );
     }
 }
