@@ -45,7 +45,9 @@
 //!   and a refused one is counted in [`ComputerStats::signing`] and never reaches
 //!   [`MissionComputer::handle`] (which trusts what it is given).
 
+use crate::autopilot::{Autopilot, Profile, REPOSITION_LEAD_M};
 use crate::brain::Brain;
+use crate::command::{self, Ack, Cmd, VehicleLink, Wire};
 use crate::frame::{self, Msg, Parser, ParserStats, Received};
 use crate::protocol::{
     setpoint_in_envelope, SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID,
@@ -57,6 +59,7 @@ use mavlink::dialects::common::{
     HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::MessageData;
+use runtime::action::SPEED_MIN_MPS;
 use runtime::mission::{MissionState, ALTITUDE_KM};
 use runtime::{Setpoint, ThreatMap, Uav, Vec2};
 
@@ -91,6 +94,8 @@ pub struct Config {
     pub telemetry_timeout_us: u64,
     /// MAVLink 2 signing of everything sent and received; `None`: unsigned, as before.
     pub signing: Option<SigningConfig>,
+    /// Which autopilot flies each vehicle, and the map origin's latitude/longitude.
+    pub profile: Profile,
 }
 
 impl Default for Config {
@@ -102,6 +107,7 @@ impl Default for Config {
             heartbeat_us: 1_000_000,
             telemetry_timeout_us: 2_000_000,
             signing: None,
+            profile: Profile::both(Autopilot::Px4),
         }
     }
 }
@@ -144,6 +150,14 @@ pub struct ComputerStats {
     pub parser: ParserStats,
     /// Frames refused by signature verification, by kind (all zero without a key).
     pub signing: SigningStats,
+    /// COMMAND_LONG / COMMAND_INT frames sent (resends included).
+    pub commands_sent: u64,
+    /// Commands answered `MAV_RESULT_ACCEPTED`.
+    pub commands_accepted: u64,
+    /// Commands answered with any other result.
+    pub commands_refused: u64,
+    /// Commands given up after [`command::TRIES`] sends without an answer.
+    pub command_timeouts: u64,
 }
 
 /// A STATUSTEXT line from a vehicle.
@@ -222,6 +236,9 @@ pub struct MissionComputer<B: Brain> {
     candidates: [Option<Candidate>; 2],
     state: Option<MissionState>,
     setpoints: [Option<SetpointFields>; 2],
+    /// The setpoint of a slot changed since its commands were queued (ArduPlane profile).
+    changed: [bool; 2],
+    links: [VehicleLink; 2],
     loiter: bool,
     next_decision_us: u64,
     next_setpoint_us: u64,
@@ -249,6 +266,11 @@ impl<B: Brain> MissionComputer<B> {
             candidates: [None, None],
             state: None,
             setpoints: [None, None],
+            changed: [false; 2],
+            links: [
+                VehicleLink::new(cfg.profile.autopilots[0]),
+                VehicleLink::new(cfg.profile.autopilots[1]),
+            ],
             loiter: false,
             seq: 0,
             outbox: heapless::Vec::new(),
@@ -279,6 +301,11 @@ impl<B: Brain> MissionComputer<B> {
     /// Whether it is commanding the safe loiter.
     pub fn loitering(&self) -> bool {
         self.loiter
+    }
+
+    /// The command state of vehicle `slot` (0 recon, 1 jammer): its mode as last heard.
+    pub fn link(&self, slot: usize) -> Option<&VehicleLink> {
+        self.links.get(slot)
     }
 
     /// The oldest STATUSTEXT line received from a vehicle and not yet taken.
@@ -391,7 +418,20 @@ impl<B: Brain> MissionComputer<B> {
                     self.stats.events_dropped += 1;
                 }
             }
-            Msg::Heartbeat(_) | Msg::Other => {}
+            Msg::Heartbeat(d) => {
+                let armed = d
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                self.links[slot].heard(d.custom_mode, armed);
+            }
+            Msg::CommandAck { command, result } => {
+                match self.links[slot].acked(*command, *result) {
+                    Ack::Accepted => self.stats.commands_accepted += 1,
+                    Ack::Refused => self.stats.commands_refused += 1,
+                    Ack::Unexpected => {}
+                }
+            }
+            Msg::Other => {}
         }
     }
 
@@ -426,6 +466,7 @@ impl<B: Brain> MissionComputer<B> {
             self.loiter_setpoint(0, now_us),
             self.loiter_setpoint(1, now_us),
         ];
+        self.changed = [true; 2];
     }
 
     fn decide(&mut self, now_us: u64) {
@@ -469,8 +510,13 @@ impl<B: Brain> MissionComputer<B> {
                 vel_ned_mps: [sp.vn_mps, sp.ve_mps, sp.vd_mps],
             });
         }
-        if sps.iter().flatten().all(setpoint_in_envelope) {
+        let guided_in_envelope = sps.iter().flatten().all(|f| {
+            self.cfg.profile.autopilots[usize::from(f.target_system - 1)] == Autopilot::Px4
+                || setpoint_in_envelope(&guided_point(f))
+        });
+        if sps.iter().flatten().all(setpoint_in_envelope) && guided_in_envelope {
             self.setpoints = sps;
+            self.changed = [true; 2];
         } else {
             self.stats.envelope_blocked += 1;
             self.enter_loiter(now_us, say::ENVELOPE);
@@ -520,6 +566,9 @@ impl<B: Brain> MissionComputer<B> {
         }
         if now_us >= self.next_setpoint_us {
             for slot in 0..2 {
+                if !self.links[slot].autopilot.streams_setpoints() {
+                    continue;
+                }
                 if let Some(mut f) = self.setpoints[slot] {
                     if !setpoint_in_envelope(&f) {
                         continue; // unreachable by construction; never send one anyway
@@ -527,13 +576,84 @@ impl<B: Brain> MissionComputer<B> {
                     f.time_boot_ms = (now_us / 1000) as u32;
                     self.send(&setpoint(&f), now_us, &mut out);
                     self.stats.setpoints_sent += 1;
+                    self.links[slot].streamed = self.links[slot].streamed.saturating_add(1);
                 }
             }
             while self.next_setpoint_us <= now_us {
                 self.next_setpoint_us += self.cfg.setpoint_us;
             }
         }
+        self.command(now_us, &mut out);
     }
+
+    /// The profile's commands: the ArduPlane reposition and speed for a new setpoint, the
+    /// mode entry once the computer commands a vehicle, and every command due (new or
+    /// resent).
+    fn command(&mut self, now_us: u64, out: &mut impl FnMut(&[u8])) {
+        let alt_m = ALTITUDE_KM * 1000.0;
+        for slot in 0..2 {
+            let Some(f) = self.setpoints[slot] else {
+                continue; // nothing commanded yet: the vehicle flies as it was
+            };
+            let link = &mut self.links[slot];
+            if link.autopilot == Autopilot::ArduPlane && self.changed[slot] {
+                let p = guided_point(&f);
+                if setpoint_in_envelope(&p) {
+                    let (lat_e7, lon_e7) = self
+                        .cfg
+                        .profile
+                        .home
+                        .to_global(p.pos_ned_m[0], p.pos_ned_m[1]);
+                    let [vn, ve, _] = f.vel_ned_mps;
+                    let speed = libm::sqrtf(vn * vn + ve * ve);
+                    // Radius 0: the vehicle's WP_LOITER_RAD once it is there.
+                    link.queue(
+                        Cmd::Reposition {
+                            lat_e7,
+                            lon_e7,
+                            alt_m,
+                            radius_m: 0.0,
+                        },
+                        now_us,
+                    );
+                    link.queue(
+                        Cmd::Speed(if speed > 0.0 { speed } else { SPEED_MIN_MPS }),
+                        now_us,
+                    );
+                }
+            }
+            self.changed[slot] = false;
+            link.engage(now_us);
+        }
+        for slot in 0..2 {
+            let mut due: heapless::Vec<(Cmd, u8), 4> = heapless::Vec::new();
+            self.stats.command_timeouts += self.links[slot].due(now_us, |c, n| {
+                let _ = due.push((*c, n)); // at most one per slot: never full
+            });
+            for (c, n) in due {
+                match command::encode(&c, slot as u8 + 1, n) {
+                    Wire::Long(d) => self.send(&d, now_us, out),
+                    Wire::Int(d) => self.send(&d, now_us, out),
+                }
+                self.stats.commands_sent += 1;
+            }
+        }
+    }
+}
+
+/// Where the ArduPlane profile sends a vehicle for setpoint `f`: [`REPOSITION_LEAD_M`]
+/// beyond the setpoint position along its velocity (the commanded heading), or the
+/// setpoint position itself for a loiter (velocity zero). Same velocity, so the envelope
+/// check applies to it as to the setpoint.
+pub fn guided_point(f: &SetpointFields) -> SetpointFields {
+    let [vn, ve, _] = f.vel_ned_mps;
+    let speed = libm::sqrtf(vn * vn + ve * ve);
+    let mut p = *f;
+    if speed > 0.0 {
+        p.pos_ned_m[0] += vn / speed * REPOSITION_LEAD_M;
+        p.pos_ned_m[1] += ve / speed * REPOSITION_LEAD_M;
+    }
+    p
 }
 
 /// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.

@@ -13,7 +13,7 @@
 //! - the CRC-extra byte comes from the `common` dialect table (`mavlink` crate), so every
 //!   common message is verified, not only the ones the computer reads; an id outside the
 //!   dialect fails its CRC like garbage (as in the `mavlink` crate's own reader);
-//! - frames the computer reads (HEARTBEAT, LOCAL_POSITION_NED, STATUSTEXT) are decoded with
+//! - frames the computer reads (HEARTBEAT, LOCAL_POSITION_NED, STATUSTEXT, COMMAND_ACK) are decoded with
 //!   the dialect's deserialisers; a payload that does not decode (an invalid enum value) is
 //!   counted as malformed; other verified frames are passed on as [`Msg::Other`].
 //!
@@ -23,7 +23,7 @@
 //! [`Parser::next_frame_checked`]; [`Parser::next_frame`] takes a signed frame unchecked.
 
 use mavlink::dialects::common::{
-    MavMessage, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA,
+    MavMessage, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, MessageData};
 
@@ -62,6 +62,14 @@ pub enum Msg {
     LocalPosition(LOCAL_POSITION_NED_DATA),
     /// STATUSTEXT.
     Statustext(STATUSTEXT_DATA),
+    /// COMMAND_ACK: the command id and `MAV_RESULT`, read from the payload's first three
+    /// bytes (the rest are extensions the computer does not need).
+    CommandAck {
+        /// `MAV_CMD` id.
+        command: u16,
+        /// `MAV_RESULT`.
+        result: u8,
+    },
     /// Any other CRC-valid message of the common dialect.
     Other,
 }
@@ -237,6 +245,15 @@ impl Parser {
                 Msg::LocalPosition(LOCAL_POSITION_NED_DATA::deser(v2, payload).ok()?)
             }
             STATUSTEXT_DATA::ID => Msg::Statustext(STATUSTEXT_DATA::deser(v2, payload).ok()?),
+            // Raw, not through the dialect's enums: an ACK for a command id or result this
+            // build does not know is still an answer to match against what was sent.
+            COMMAND_ACK_DATA::ID => {
+                let b = |i: usize| payload.get(i).copied().unwrap_or(0);
+                Msg::CommandAck {
+                    command: u16::from_le_bytes([b(0), b(1)]),
+                    result: b(2),
+                }
+            }
             _ => Msg::Other,
         };
         Some(Received {

@@ -8,6 +8,10 @@
 //! - [`computer`]: [`MissionComputer`]: tracks from `LOCAL_POSITION_NED`, one decision per
 //!   period through `runtime::encode` and a [`Brain`], `SET_POSITION_TARGET_LOCAL_NED` at
 //!   20 Hz, HEARTBEAT, STATUSTEXT, the telemetry-loss safe loiter and the envelope guard.
+//! - [`autopilot`]: the autopilot profiles ([`Autopilot::Px4`]: local setpoints and
+//!   OFFBOARD; [`Autopilot::ArduPlane`]: GUIDED, a reposition point and a speed per
+//!   decision), their `custom_mode` numbers and the map's [`Home`].
+//! - [`command`]: the command protocol per vehicle (mode entry, arming, resends, ACKs).
 //! - [`brain`]: what decides ([`Brain`]; [`PolicyBrain`] runs a runtime model blob).
 //! - [`frame`]: MAVLink 2 framing: a streaming [`frame::Parser`] in a fixed 280-byte buffer
 //!   that resynchronises on garbage and never panics, and the encoder of the frames the
@@ -28,12 +32,15 @@
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 
+pub mod autopilot;
 pub mod brain;
+pub mod command;
 pub mod computer;
 pub mod frame;
 pub mod protocol;
 pub mod signing;
 
+pub use autopilot::{Autopilot, Home, HomeError, Profile};
 pub use brain::{Brain, PolicyBrain};
 pub use computer::{Briefing, BriefingError, ComputerStats, Config, MissionComputer, VehicleEvent};
 pub use protocol::{setpoint_in_envelope, SetpointFields, ENVELOPE_MARGIN_M};
