@@ -122,11 +122,17 @@ def main():
             check(ver is not None and ver.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2, f"{sysid}: version")
             if ver is not None:
                 v["flight_sw_version"] = ver.flight_sw_version
-        # A command the vehicles do not act on.
-        conn.mav.command_long_send(sysid, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
-        ack = wait(lambda m: of(m, "COMMAND_ACK") and m.command == M.MAV_CMD_COMPONENT_ARM_DISARM, "ACK arm")
-        check(ack is not None and ack.result == M.MAV_RESULT_UNSUPPORTED, f"{sysid}: arm {ack and ack.result}")
+        # A command the vehicles do not have.
+        conn.mav.command_long_send(sysid, 1, M.MAV_CMD_DO_SET_SERVO, 0, 0, 0, 0, 0, 0, 0, 0)
+        ack = wait(lambda m: of(m, "COMMAND_ACK") and m.command == M.MAV_CMD_DO_SET_SERVO, "ACK servo")
+        check(ack is not None and ack.result == M.MAV_RESULT_UNSUPPORTED, f"{sysid}: servo {ack and ack.result}")
         v["unsupported_ack"] = ack and ack.result
+        # Disarming in flight: refused (from the mirror nothing steers; from the paired
+        # mission computer, PX4 refuses an unforced disarm in the air).
+        conn.mav.command_long_send(sysid, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
+        ack = wait(lambda m: of(m, "COMMAND_ACK") and m.command == M.MAV_CMD_COMPONENT_ARM_DISARM, "ACK disarm")
+        check(ack is not None and ack.result == M.MAV_RESULT_DENIED, f"{sysid}: disarm {ack and ack.result}")
+        v["disarm_ack"] = ack and ack.result
 
         # The mission protocol: nothing stored.
         for mtype in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE):

@@ -7,6 +7,7 @@ use firmware_sim::brain::{default_model, Homing, PolicyBrain};
 use firmware_sim::link::{Faults, GcsLink, Link, LinkError, MemoryLink, UdpLink};
 use firmware_sim::sim::{self, Report, RunConfig};
 use firmware_sim::world::Environment;
+use mission_computer::{Autopilot, Home, Profile};
 use std::path::PathBuf;
 
 mod split;
@@ -48,6 +49,8 @@ struct PilArgs {
     /// Link faults and weather, as for `run --transport memory` (the bridge is in memory).
     #[command(flatten)]
     conditions: Conditions,
+    #[command(flatten)]
+    autopilot: AutopilotArgs,
     /// The mission image (ELF).
     #[arg(
         long,
@@ -107,6 +110,53 @@ struct Conditions {
     noise: f32,
 }
 
+/// Who flies the vehicles, and where the map lies on the earth (docs/autopilots.md).
+#[derive(Args, Clone)]
+pub(crate) struct AutopilotArgs {
+    /// The vehicles' autopilot: `px4` (OFFBOARD: local position + velocity setpoints at
+    /// 20 Hz, the default) or `ardupilot` (ArduPlane GUIDED: DO_REPOSITION and
+    /// DO_CHANGE_SPEED per decision); one for both vehicles, or `RECON,JAMMER`.
+    #[arg(long, default_value = "px4", value_name = "AP[,AP]")]
+    autopilot: String,
+    /// Latitude,longitude (degrees) of the map origin, the south-west corner, for the
+    /// commands that carry latitude/longitude. Default: ArduPilot SITL's CMAC.
+    #[arg(
+        long,
+        default_value = "-35.363261,149.165230",
+        value_name = "LAT,LON",
+        allow_hyphen_values = true
+    )]
+    home: String,
+}
+
+/// The profile of `--autopilot` and `--home`.
+pub(crate) fn profile(a: &AutopilotArgs) -> Result<Profile> {
+    let ap = |s: &str| {
+        Autopilot::from_name(s.trim()).with_context(|| {
+            format!("--autopilot: {s:?} is not px4 or ardupilot (one, or RECON,JAMMER)")
+        })
+    };
+    let autopilots = match a.autopilot.split(',').collect::<Vec<_>>()[..] {
+        [one] => [ap(one)?; 2],
+        [r, j] => [ap(r)?, ap(j)?],
+        _ => bail!(
+            "--autopilot takes one autopilot or RECON,JAMMER, got {:?}",
+            a.autopilot
+        ),
+    };
+    let deg = |s: &str| s.trim().parse::<f64>().ok();
+    let home = match a.home.split(',').map(deg).collect::<Vec<_>>()[..] {
+        [Some(lat), Some(lon)] => {
+            Home::from_deg(lat, lon).map_err(|e| anyhow::anyhow!("--home {}: {e}", a.home))?
+        }
+        _ => bail!(
+            "--home takes LAT,LON in degrees (e.g. -35.363261,149.165230), got {:?}",
+            a.home
+        ),
+    };
+    Ok(Profile { autopilots, home })
+}
+
 #[derive(Args, Clone)]
 struct Common {
     /// Model blob (`trainer export`); default: the shipped policy embedded in the binary.
@@ -118,6 +168,8 @@ struct Common {
     scenario: String,
     #[command(flatten)]
     conditions: Conditions,
+    #[command(flatten)]
+    autopilot: AutopilotArgs,
     /// Transport between the vehicles and the mission computer.
     #[arg(long, value_enum, default_value_t = Transport::Udp)]
     transport: Transport,
@@ -225,7 +277,7 @@ fn fly(
     Ok(r)
 }
 
-fn env(c: &Conditions, seed: u64) -> Result<Environment> {
+fn env(c: &Conditions, a: &AutopilotArgs, seed: u64) -> Result<Environment> {
     if !(c.wind.is_finite() && (0.0..=60.0).contains(&c.wind)) {
         bail!("--wind must be between 0 and 60 m/s, got {}", c.wind);
     }
@@ -236,6 +288,7 @@ fn env(c: &Conditions, seed: u64) -> Result<Environment> {
         wind_mps: c.wind,
         noise_m: c.noise,
         seed,
+        profile: profile(a)?,
         ..Environment::default()
     })
 }
@@ -276,7 +329,7 @@ fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
 fn run(a: RunArgs) -> Result<()> {
     let scenario = Scenario::resolve(&a.common.scenario)?;
     link_faults(&a.common.conditions)?;
-    let environment = env(&a.common.conditions, a.seed)?;
+    let environment = env(&a.common.conditions, &a.common.autopilot, a.seed)?;
     let gcs = match &a.gcs {
         Some(addr) => {
             if !addr.starts_with("udpout:") {
@@ -312,7 +365,7 @@ fn pil(a: PilArgs) -> Result<()> {
     let cfg = RunConfig {
         scenario: Scenario::resolve(&a.scenario)?,
         seed: a.seed,
-        env: env(&a.conditions, a.seed)?,
+        env: env(&a.conditions, &a.autopilot, a.seed)?,
         realtime: false,
     };
     let pc = PilConfig {
@@ -361,7 +414,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     }
     let scenario = Scenario::resolve(&a.common.scenario)?;
     link_faults(&a.common.conditions)?;
-    env(&a.common.conditions, a.seed)?;
+    env(&a.common.conditions, &a.common.autopilot, a.seed)?;
     let key = signing_key(&a.common)?;
     let blob = load_blob(a.common.model.as_deref())?;
     let mut outcomes = std::collections::BTreeMap::<String, u64>::new();
@@ -375,7 +428,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         let cfg = RunConfig {
             scenario: scenario.clone(),
             seed,
-            env: env(&a.common.conditions, seed)?,
+            env: env(&a.common.conditions, &a.common.autopilot, seed)?,
             realtime: false,
         };
         let r = fly(&a.common, blob.as_deref(), &cfg, None, key)?.report;

@@ -1,12 +1,36 @@
 //! The simulated autopilot's parameters: a small table a ground station reads and sets with
 //! the MAVLink parameter protocol (`PARAM_REQUEST_LIST`, `PARAM_REQUEST_READ`, `PARAM_SET`),
-//! named as PX4 names them (docs/firmware-sim.md has the table). Every parameter is used by
+//! named as the vehicle's autopilot names them: PX4 ([`TABLE`]) or ArduPlane
+//! ([`ARDUPLANE_TABLE`]); docs/firmware-sim.md and docs/autopilots.md have the tables. Every parameter is used by
 //! the vehicle ([`crate::vehicle`]); the defaults are the constants the vehicles flew with
 //! before the table existed, so a run that sets nothing flies exactly as before.
 //!
 //! Values are `MAV_PARAM_TYPE_REAL32` on the wire, in the unit of the PX4 parameter (seconds,
 //! m/s, deg/s); they are stored in SI units (the turn rate in rad/s) so that the defaults are
 //! bit-identical to the former constants.
+
+use mission_computer::Autopilot;
+
+/// Which value of [`Params`] a parameter is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    /// Setpoint-stream loss time, s.
+    FailsafeS,
+    /// Slowest airspeed, m/s.
+    MinAirspeed,
+    /// Fastest airspeed, m/s.
+    MaxAirspeed,
+    /// Turn-rate limit (wire unit deg/s, stored rad/s).
+    MaxTurnRate,
+    /// Cruise airspeed, m/s (ArduPlane: what GUIDED and CRUISE fly; DO_CHANGE_SPEED sets it).
+    CruiseAirspeed,
+    /// L1 period, s.
+    L1Period,
+    /// L1 damping ratio.
+    L1Damping,
+    /// Loiter radius, m.
+    LoiterRadius,
+}
 
 /// One parameter of the table.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -21,38 +45,116 @@ pub struct ParamDef {
     pub max: f32,
     /// What it does in the simulated vehicle.
     pub meaning: &'static str,
+    /// The value it is.
+    pub field: Field,
 }
 
-/// The table, in `param_index` order.
+const fn def(
+    name: &'static str,
+    unit: &'static str,
+    min: f32,
+    max: f32,
+    field: Field,
+    meaning: &'static str,
+) -> ParamDef {
+    ParamDef {
+        name,
+        unit,
+        min,
+        max,
+        meaning,
+        field,
+    }
+}
+
+/// The PX4 vehicle's table, in `param_index` order (PX4 names and units).
 pub const TABLE: [ParamDef; 4] = [
-    ParamDef {
-        name: "COM_OF_LOSS_T",
-        unit: "s",
-        min: 0.1,
-        max: 60.0,
-        meaning: "setpoint-stream loss time before the failsafe (hold heading and speed)",
-    },
-    ParamDef {
-        name: "FW_AIRSPD_MIN",
-        unit: "m/s",
-        min: 20.0,
-        max: 200.0,
-        meaning: "slowest airspeed flown (commanded speeds are clamped to it)",
-    },
-    ParamDef {
-        name: "FW_AIRSPD_MAX",
-        unit: "m/s",
-        min: 50.0,
-        max: 250.0,
-        meaning: "fastest airspeed flown (commanded speeds are clamped to it)",
-    },
-    ParamDef {
-        name: "FW_Y_RMAX",
-        unit: "deg/s",
-        min: 5.0,
-        max: 90.0,
-        meaning: "turn (yaw) rate limit",
-    },
+    def(
+        "COM_OF_LOSS_T",
+        "s",
+        0.1,
+        60.0,
+        Field::FailsafeS,
+        "setpoint-stream loss time before the failsafe (OFFBOARD -> Position mode)",
+    ),
+    def(
+        "FW_AIRSPD_MIN",
+        "m/s",
+        20.0,
+        200.0,
+        Field::MinAirspeed,
+        "slowest airspeed flown (commanded speeds are clamped to it)",
+    ),
+    def(
+        "FW_AIRSPD_MAX",
+        "m/s",
+        50.0,
+        250.0,
+        Field::MaxAirspeed,
+        "fastest airspeed flown (commanded speeds are clamped to it)",
+    ),
+    def(
+        "FW_Y_RMAX",
+        "deg/s",
+        5.0,
+        90.0,
+        Field::MaxTurnRate,
+        "turn (yaw) rate limit",
+    ),
+];
+
+/// The ArduPlane vehicle's table, in `param_index` order (ArduPlane 4.5 names and units).
+/// Its turn-rate limit is the airframe's (0.6 rad/s), not a parameter: ArduPlane limits
+/// bank angle, and the simulated airframe is the same for both autopilots.
+pub const ARDUPLANE_TABLE: [ParamDef; 6] = [
+    def(
+        "AIRSPEED_MIN",
+        "m/s",
+        20.0,
+        200.0,
+        Field::MinAirspeed,
+        "slowest airspeed flown",
+    ),
+    def(
+        "AIRSPEED_MAX",
+        "m/s",
+        50.0,
+        250.0,
+        Field::MaxAirspeed,
+        "fastest airspeed flown",
+    ),
+    def(
+        "AIRSPEED_CRUISE",
+        "m/s",
+        20.0,
+        250.0,
+        Field::CruiseAirspeed,
+        "airspeed of CRUISE and GUIDED (DO_CHANGE_SPEED sets it)",
+    ),
+    def(
+        "NAVL1_PERIOD",
+        "s",
+        1.0,
+        60.0,
+        Field::L1Period,
+        "L1 navigation period",
+    ),
+    def(
+        "NAVL1_DAMPING",
+        "",
+        0.6,
+        1.0,
+        Field::L1Damping,
+        "L1 navigation damping",
+    ),
+    def(
+        "WP_LOITER_RAD",
+        "m",
+        1.0,
+        32767.0,
+        Field::LoiterRadius,
+        "loiter radius when a command gives none",
+    ),
 ];
 
 /// Why a `PARAM_SET` was refused.
@@ -71,31 +173,48 @@ pub enum ParamError {
         /// Range, wire unit.
         max: f32,
     },
-    /// FW_AIRSPD_MIN would not be below FW_AIRSPD_MAX.
-    #[error("FW_AIRSPD_MIN must stay below FW_AIRSPD_MAX")]
+    /// The minimum airspeed would not be below the maximum.
+    #[error("the minimum airspeed must stay below the maximum")]
     MinNotBelowMax,
 }
 
-/// The values the vehicle flies with (SI units).
+/// The values the vehicle flies with (SI units), and whose names they carry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
-    /// COM_OF_LOSS_T, s.
+    /// Whose table (names) a ground station sees.
+    pub autopilot: Autopilot,
+    /// COM_OF_LOSS_T, s (PX4 only).
     pub failsafe_s: f32,
-    /// FW_AIRSPD_MIN, m/s.
+    /// FW_AIRSPD_MIN / AIRSPEED_MIN, m/s.
     pub min_airspeed_mps: f32,
-    /// FW_AIRSPD_MAX, m/s.
+    /// FW_AIRSPD_MAX / AIRSPEED_MAX, m/s.
     pub max_airspeed_mps: f32,
-    /// FW_Y_RMAX, rad/s.
+    /// FW_Y_RMAX, rad/s (ArduPlane: the airframe's, fixed).
     pub max_turn_rate: f32,
+    /// AIRSPEED_CRUISE, m/s (ArduPlane only).
+    pub cruise_airspeed_mps: f32,
+    /// NAVL1_PERIOD, s (ArduPlane only).
+    pub l1_period_s: f32,
+    /// NAVL1_DAMPING (ArduPlane only).
+    pub l1_damping: f32,
+    /// WP_LOITER_RAD, m (ArduPlane only).
+    pub loiter_radius_m: f32,
 }
 
 /// The defaults: the values the vehicles flew with before the table existed (the
-/// `crate::vehicle` constants are these).
+/// `crate::vehicle` constants are these); ArduPlane's cruise speed is the mission's start
+/// speed, its L1 period and damping ArduPlane's defaults (17 s, 0.75), its loiter radius
+/// ArduPlane's default 60 m.
 pub const DEFAULTS: Params = Params {
+    autopilot: Autopilot::Px4,
     failsafe_s: 3.0,
     min_airspeed_mps: 50.0,
     max_airspeed_mps: 200.0,
     max_turn_rate: 0.6,
+    cruise_airspeed_mps: 125.0,
+    l1_period_s: 17.0,
+    l1_damping: 0.75,
+    loiter_radius_m: 60.0,
 };
 
 impl Default for Params {
@@ -105,30 +224,62 @@ impl Default for Params {
 }
 
 impl Params {
-    /// Number of parameters (`param_count`).
+    /// Number of parameters of the PX4 table.
     pub const COUNT: u16 = TABLE.len() as u16;
 
-    /// The index of `name`, if it is one of ours.
-    pub fn index_of(name: &str) -> Option<u16> {
-        TABLE.iter().position(|p| p.name == name).map(|i| i as u16)
+    /// The defaults under `autopilot`'s names.
+    pub fn for_autopilot(autopilot: Autopilot) -> Params {
+        Params {
+            autopilot,
+            ..DEFAULTS
+        }
+    }
+
+    /// The table a ground station sees.
+    pub fn table(&self) -> &'static [ParamDef] {
+        match self.autopilot {
+            Autopilot::Px4 => &TABLE,
+            Autopilot::ArduPlane => &ARDUPLANE_TABLE,
+        }
+    }
+
+    /// `param_count`.
+    pub fn count(&self) -> u16 {
+        self.table().len() as u16
+    }
+
+    /// The index of `name` in this table, if it is one of ours.
+    pub fn index_of(&self, name: &str) -> Option<u16> {
+        self.table()
+            .iter()
+            .position(|p| p.name == name)
+            .map(|i| i as u16)
+    }
+
+    fn value(&self, f: Field) -> f32 {
+        match f {
+            Field::FailsafeS => self.failsafe_s,
+            Field::MinAirspeed => self.min_airspeed_mps,
+            Field::MaxAirspeed => self.max_airspeed_mps,
+            Field::MaxTurnRate => self.max_turn_rate.to_degrees(),
+            Field::CruiseAirspeed => self.cruise_airspeed_mps,
+            Field::L1Period => self.l1_period_s,
+            Field::L1Damping => self.l1_damping,
+            Field::LoiterRadius => self.loiter_radius_m,
+        }
     }
 
     /// The value of parameter `index` in its wire unit.
     pub fn get(&self, index: u16) -> Option<f32> {
-        Some(match index {
-            0 => self.failsafe_s,
-            1 => self.min_airspeed_mps,
-            2 => self.max_airspeed_mps,
-            3 => self.max_turn_rate.to_degrees(),
-            _ => return None,
-        })
+        let d = self.table().get(usize::from(index))?;
+        Some(self.value(d.field))
     }
 
     /// Sets parameter `name` to `value` (wire unit) if it is known, finite, in range and
     /// consistent with the others; otherwise nothing changes.
     pub fn set(&mut self, name: &str, value: f32) -> Result<u16, ParamError> {
-        let i = Params::index_of(name).ok_or(ParamError::Unknown)?;
-        let def = TABLE[usize::from(i)];
+        let i = self.index_of(name).ok_or(ParamError::Unknown)?;
+        let def = self.table()[usize::from(i)];
         if !(value.is_finite() && (def.min..=def.max).contains(&value)) {
             return Err(ParamError::OutOfRange {
                 value,
@@ -137,11 +288,15 @@ impl Params {
             });
         }
         let mut next = *self;
-        match i {
-            0 => next.failsafe_s = value,
-            1 => next.min_airspeed_mps = value,
-            2 => next.max_airspeed_mps = value,
-            _ => next.max_turn_rate = value.to_radians(),
+        match def.field {
+            Field::FailsafeS => next.failsafe_s = value,
+            Field::MinAirspeed => next.min_airspeed_mps = value,
+            Field::MaxAirspeed => next.max_airspeed_mps = value,
+            Field::MaxTurnRate => next.max_turn_rate = value.to_radians(),
+            Field::CruiseAirspeed => next.cruise_airspeed_mps = value,
+            Field::L1Period => next.l1_period_s = value,
+            Field::L1Damping => next.l1_damping = value,
+            Field::LoiterRadius => next.loiter_radius_m = value,
         }
         if next.min_airspeed_mps >= next.max_airspeed_mps {
             return Err(ParamError::MinNotBelowMax);
@@ -161,12 +316,22 @@ mod tests {
         assert_eq!(p.failsafe_s, 3.0);
         assert_eq!((p.min_airspeed_mps, p.max_airspeed_mps), (50.0, 200.0));
         assert_eq!(p.max_turn_rate, 0.6);
-        for (i, d) in TABLE.iter().enumerate() {
-            let v = p.get(i as u16).unwrap();
-            assert!((d.min..=d.max).contains(&v), "{} = {v}", d.name);
-            assert!(d.name.len() <= 16);
+        for a in [Autopilot::Px4, Autopilot::ArduPlane] {
+            let p = Params::for_autopilot(a);
+            for (i, d) in p.table().iter().enumerate() {
+                let v = p.get(i as u16).unwrap();
+                assert!((d.min..=d.max).contains(&v), "{} = {v}", d.name);
+                assert!(d.name.len() <= 16);
+            }
+            assert_eq!(p.get(p.count()), None);
         }
-        assert_eq!(p.get(Params::COUNT), None);
+        let ap = Params::for_autopilot(Autopilot::ArduPlane);
+        assert_eq!(ap.index_of("NAVL1_PERIOD"), Some(3));
+        assert_eq!(
+            ap.index_of("FW_AIRSPD_MAX"),
+            None,
+            "PX4 names are not ArduPlane's"
+        );
     }
 
     #[test]

@@ -37,6 +37,7 @@ use crate::tlog::Tlog;
 use crate::wire::{decode_datagram, Frame};
 use crate::world::{Environment, World};
 use ::world::scenario::{Scenario, ScenarioError};
+use mission_computer::Profile;
 use runtime::mission::MAX_STEPS;
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -206,9 +207,11 @@ pub fn unix_now_us() -> u64 {
 }
 
 /// The mission computer's configuration for a link signed with `key` (or unsigned), its
-/// signing clock starting at the Unix time `unix_start_us`.
-pub fn computer_config(key: Option<SecretKey>, unix_start_us: u64) -> Config {
+/// signing clock starting at the Unix time `unix_start_us`, commanding the vehicles as
+/// `profile` says.
+pub fn computer_config(key: Option<SecretKey>, unix_start_us: u64, profile: Profile) -> Config {
     Config {
+        profile,
         signing: key.map(|key| mission_computer::SigningConfig {
             key,
             link_id: mission_computer::protocol::COMPANION_LINK_ID,
@@ -226,7 +229,7 @@ pub fn run_signed<B: Brain>(
     gcs: Option<&GcsLink>,
     key: Option<SecretKey>,
 ) -> Result<RunResult, SimError> {
-    let mc_cfg = computer_config(key, unix_now_us());
+    let mc_cfg = computer_config(key, unix_now_us(), cfg.env.profile);
     let mut mc = MissionComputer::new(mc_cfg, briefing(cfg)?, brain);
     run_with_signing(cfg, &mut mc, link, gcs, key)
 }

@@ -265,8 +265,12 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
     let limit = limit_us(a.duration)?;
     let scenario = Scenario::resolve(&a.common.scenario)?;
     let ep = scenario.episode(a.seed)?;
-    let mut world =
-        World::new(&ep.state, a.seed, env(&a.common.conditions, a.seed)?).with_signing(key);
+    let mut world = World::new(
+        &ep.state,
+        a.seed,
+        env(&a.common.conditions, &a.common.autopilot, a.seed)?,
+    )
+    .with_signing(key);
     let listen = address("--listen", &a.listen, a.allow_remote)?;
     let fixed = a
         .companion
@@ -453,7 +457,15 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
     // whole seconds even if we heard them late.
     let t0_ms = newest_telemetry(&first).unwrap_or(0);
     // Created after the hellos: its signing clock (+10 µs) is then past their timestamps.
-    let mut mc = MissionComputer::new(computer_config(key, unix_now_us() + 10), brief, brain);
+    let mut mc = MissionComputer::new(
+        computer_config(
+            key,
+            unix_now_us() + 10,
+            crate::profile(&a.common.autopilot)?,
+        ),
+        brief,
+        brain,
+    );
     let mut now = u64::from(t0_ms) * 1000 / TICK_US * TICK_US;
     let shifted =
         |now: u64| Instant::now() - Duration::from_secs_f64(now as f64 * 1e-6 / a.speedup);

@@ -44,6 +44,8 @@ use mavlink::dialects::common::{
     AUTOPILOT_VERSION_DATA, FILE_TRANSFER_PROTOCOL_DATA, PARAM_VALUE_DATA,
 };
 use mavlink::Message;
+use mission_computer::autopilot::{arduplane, px4};
+use mission_computer::{Autopilot, Home};
 use runtime::geometry::wrap_angle;
 use runtime::mission::{ALTITUDE_KM, MAP_KM};
 use runtime::Vec2;
@@ -122,11 +124,68 @@ impl Airframe {
             }
             None => (0.0, self.airspeed_mps),
         };
+        self.fly(rate_cmd, speed_cmd, wind, dt);
+    }
+
+    /// Integrates `dt` seconds of a commanded turn rate (rad/s, already within the limit)
+    /// and airspeed, through the roll and speed lags.
+    pub fn fly(&mut self, rate_cmd: f32, speed_cmd: f32, wind: Vec2, dt: f32) {
         self.turn_rate += (rate_cmd - self.turn_rate) * (dt / TURN_LAG_S).min(1.0);
         self.psi = wrap_angle(self.psi + self.turn_rate * dt);
         self.airspeed_mps += (speed_cmd - self.airspeed_mps) * (dt / SPEED_LAG_S).min(1.0);
         let v = self.ground_velocity(wind);
         self.pos = self.pos + v * (dt / 1000.0);
+    }
+}
+
+/// ArduPlane's guided point (GUIDED, LOITER): fly to it, then circle it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guided {
+    /// The point, km.
+    pub to: Vec2,
+    /// Loiter radius, m (0: `WP_LOITER_RAD`).
+    pub radius_m: f32,
+    /// Circle counter-clockwise (DO_REPOSITION param4 non-zero), else clockwise.
+    pub ccw: bool,
+}
+
+impl Airframe {
+    /// The turn rate ArduPlane's L1 controller (`libraries/AP_L1_Control`, `update_loiter`)
+    /// commands toward guided point `g`, within the airframe's turn-rate limit.
+    ///
+    /// L1 distance = damping * period * ground speed / pi, gain `4 * damping^2`. Farther
+    /// than the loiter radius plus L1 from the point it captures: lateral acceleration
+    /// `gain * v^2 / L1 * sin(nu)`, `nu` the angle from the ground track to the point
+    /// (clamped to +-90 degrees), i.e. it turns onto the bearing to the point. Closer it
+    /// circles: the centripetal rate of the circle plus the same gain on the error to a
+    /// course that converges on the circle (a simpler form of L1's circle tracking). The
+    /// radius is at least the tightest circle the airframe can fly (airspeed over the
+    /// turn-rate limit).
+    pub fn l1_rate(&self, g: &Guided, wind: Vec2, p: &Params) -> f32 {
+        use std::f32::consts::FRAC_PI_2;
+        let v = self.ground_velocity(wind);
+        let gs = v.norm().max(1.0);
+        let l1 = (p.l1_damping * p.l1_period_s * gs / std::f32::consts::PI).max(1.0);
+        let k = 4.0 * p.l1_damping * p.l1_damping;
+        let to = (g.to - self.pos) * 1000.0;
+        let dist = to.norm();
+        let radius = if g.radius_m > 0.0 {
+            g.radius_m
+        } else {
+            p.loiter_radius_m
+        };
+        let r = radius.max(1.05 * self.airspeed_mps / p.max_turn_rate);
+        let rate = if dist > r + l1 {
+            let nu = wrap_angle(to.heading() - v.heading()).clamp(-FRAC_PI_2, FRAC_PI_2);
+            k * gs / l1 * nu.sin()
+        } else {
+            let around = (self.pos - g.to).heading();
+            let dir = if g.ccw { 1.0 } else { -1.0 };
+            // Tangent, turned toward the circle by the radial error over half L1.
+            let course = around + dir * (FRAC_PI_2 + ((dist - r) / (0.5 * l1)).atan());
+            dir * gs / r + k * gs / l1 * wrap_angle(course - v.heading())
+        };
+        rate.clamp(-p.max_turn_rate, p.max_turn_rate)
     }
 }
 
@@ -150,6 +209,19 @@ pub struct Vehicle {
     pub accepted: u64,
     /// Frames refused (wrong source, wrong target, wrong frame or mask, bad values).
     pub rejected: u64,
+    /// Setpoints from the mission computer its autopilot does not act on (ArduPlane:
+    /// horizontal SET_POSITION_TARGET_*), dropped as the real one drops them.
+    pub ignored: u64,
+    /// Who flies it.
+    pub autopilot: Autopilot,
+    /// The map origin's latitude/longitude (for commands that carry them).
+    pub home: Home,
+    /// `HEARTBEAT.custom_mode` of the mode it flies in.
+    pub mode: u32,
+    /// PX4 Hold point, km.
+    hold: Vec2,
+    /// ArduPlane guided (or loiter) point.
+    guided: Option<Guided>,
 }
 
 /// A frame to send: from this vehicle, with its sequence number.
@@ -164,6 +236,19 @@ pub enum Channel {
     Gcs,
 }
 
+/// The commands that steer: acted on only from the mission computer on the mission link.
+const FLIGHT_COMMANDS: [MavCmd; 5] = [
+    MavCmd::MAV_CMD_DO_SET_MODE,
+    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+    MavCmd::MAV_CMD_DO_REPOSITION,
+    MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+    MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+];
+
+fn valid_latlon(lat_e7: i32, lon_e7: i32) -> bool {
+    lat_e7.abs() <= 900_000_000 && lon_e7.abs() <= 1_800_000_000
+}
+
 /// `AUTOPILOT_VERSION`'s message id, as `MAV_CMD_REQUEST_MESSAGE` names it in param1.
 pub const AUTOPILOT_VERSION_ID: u32 = 148;
 /// `COMMAND_ACK`'s and `MISSION_COUNT`'s message ids (sent from raw payloads: their
@@ -172,8 +257,20 @@ const COMMAND_ACK_ID: u32 = 77;
 const MISSION_COUNT_ID: u32 = 44;
 
 impl Vehicle {
-    /// A vehicle at `air`, not yet commanded (it flies straight until the first setpoint).
+    /// A PX4 vehicle at `air` in Position mode (it flies straight until OFFBOARD).
     pub fn new(sysid: u8, air: Airframe, now_us: u64) -> Vehicle {
+        Vehicle::flown_by(sysid, air, now_us, Autopilot::Px4, Home::default())
+    }
+
+    /// A vehicle at `air` flown by `autopilot`, in the mode that autopilot holds course
+    /// in (PX4 Position, ArduPlane CRUISE) until the mission computer takes it over.
+    pub fn flown_by(
+        sysid: u8,
+        air: Airframe,
+        now_us: u64,
+        autopilot: Autopilot,
+        home: Home,
+    ) -> Vehicle {
         Vehicle {
             sysid,
             air,
@@ -182,11 +279,25 @@ impl Vehicle {
             failsafe: false,
             seq: 0,
             gcs_seq: 0,
-            params: Params::default(),
+            params: Params::for_autopilot(autopilot),
             answered: 0,
             accepted: 0,
             rejected: 0,
+            ignored: 0,
+            autopilot,
+            home,
+            mode: match autopilot {
+                Autopilot::Px4 => px4::POSCTL,
+                Autopilot::ArduPlane => arduplane::CRUISE,
+            },
+            hold: air.pos,
+            guided: None,
         }
+    }
+
+    /// The ArduPlane guided (or loiter) point, if any.
+    pub fn guided(&self) -> Option<Guided> {
+        self.guided
     }
 
     /// Whether the vehicle is holding heading and speed for lack of setpoints.
@@ -212,6 +323,17 @@ impl Vehicle {
             return false; // for the other vehicle: not ours to count
         }
         let from_companion = wire::source(&f.header) == Some((COMPANION_SYSID, COMPANION_COMPID));
+        if self.autopilot == Autopilot::ArduPlane {
+            // ArduPlane acts on SET_POSITION_TARGET_LOCAL_NED only in GUIDED, only in
+            // MAV_FRAME_LOCAL_OFFSET_NED, and then only on the altitude
+            // (ArduPlane/GCS_Mavlink.cpp): the horizontal setpoint is dropped.
+            if from_companion {
+                self.ignored += 1;
+            } else {
+                self.rejected += 1;
+            }
+            return false;
+        }
         let vals = [d.x, d.y, d.z, d.vx, d.vy, d.vz];
         let finite = vals.iter().all(|v| v.is_finite());
         let in_envelope = finite
@@ -241,27 +363,219 @@ impl Vehicle {
     }
 
     /// Integrates physics from `from_us` to `to_us` and returns failsafe announcements.
+    ///
+    /// PX4: OFFBOARD flies the setpoint; a stream silent for `COM_OF_LOSS_T` in OFFBOARD
+    /// switches to Position mode (`COM_OBL_RC_ACT` 0: hold course and speed), which it
+    /// keeps until it is asked for OFFBOARD again; Hold orbits its hold point. ArduPlane:
+    /// CRUISE holds course at `AIRSPEED_CRUISE`, GUIDED and LOITER fly the L1 controller to
+    /// their point and circle it; it has no offboard-loss failsafe (GUIDED just carries on).
     pub fn advance(&mut self, from_us: u64, to_us: u64, wind: Vec2) -> Vec<Outgoing> {
         let mut out = Vec::new();
-        let limit = self.params.failsafe_s;
-        let stale = to_us.saturating_sub(self.last_valid_us) as f32 * 1e-6 >= limit;
-        if stale && !self.failsafe {
-            self.failsafe = true;
-            out.push(self.text(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("FAILSAFE no setpoint {limit}s: holding heading+speed"),
-            ));
-        } else if !stale && self.failsafe {
-            self.failsafe = false;
-            out.push(self.text(MavSeverity::MAV_SEVERITY_NOTICE, "setpoints restored"));
+        if self.autopilot == Autopilot::Px4 {
+            let limit = self.params.failsafe_s;
+            let stale = to_us.saturating_sub(self.last_valid_us) as f32 * 1e-6 >= limit;
+            if stale && !self.failsafe && self.mode == px4::OFFBOARD {
+                self.failsafe = true;
+                self.mode = px4::POSCTL;
+                out.push(self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("FAILSAFE no setpoint {limit}s: holding heading+speed"),
+                ));
+            } else if !stale && self.failsafe {
+                self.failsafe = false;
+                out.push(self.text(MavSeverity::MAV_SEVERITY_NOTICE, "setpoints restored"));
+            }
         }
-        let target = if self.failsafe { None } else { self.target };
         let steps = ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32;
         let p = self.params;
-        for _ in 0..steps {
-            self.air.step(target, wind, PHYSICS_DT_S, &p);
+        match (self.autopilot, self.mode, self.guided) {
+            (Autopilot::Px4, px4::OFFBOARD, _) => {
+                for _ in 0..steps {
+                    self.air.step(self.target, wind, PHYSICS_DT_S, &p);
+                }
+            }
+            (Autopilot::Px4, px4::HOLD, _) => {
+                let hold = Target {
+                    pos: self.hold,
+                    vel: Vec2::new(0.0, 0.0),
+                };
+                for _ in 0..steps {
+                    self.air.step(Some(hold), wind, PHYSICS_DT_S, &p);
+                }
+            }
+            (Autopilot::ArduPlane, arduplane::GUIDED | arduplane::LOITER, Some(g)) => {
+                let speed = p
+                    .cruise_airspeed_mps
+                    .clamp(p.min_airspeed_mps, p.max_airspeed_mps);
+                for _ in 0..steps {
+                    let rate = self.air.l1_rate(&g, wind, &p);
+                    self.air.fly(rate, speed, wind, PHYSICS_DT_S);
+                }
+            }
+            (Autopilot::ArduPlane, _, _) => {
+                let speed = p
+                    .cruise_airspeed_mps
+                    .clamp(p.min_airspeed_mps, p.max_airspeed_mps);
+                for _ in 0..steps {
+                    self.air.fly(0.0, speed, wind, PHYSICS_DT_S);
+                }
+            }
+            // Position mode (and anything else): course and speed held.
+            _ => {
+                for _ in 0..steps {
+                    self.air.step(None, wind, PHYSICS_DT_S, &p);
+                }
+            }
         }
         out
+    }
+
+    /// Whether PX4 would enter OFFBOARD now: a valid setpoint within `COM_OF_LOSS_T`.
+    fn offboard_signal(&self, now_us: u64) -> bool {
+        self.accepted > 0
+            && now_us.saturating_sub(self.last_valid_us) as f32 * 1e-6 < self.params.failsafe_s
+    }
+
+    fn guided_here(&self) -> Guided {
+        Guided {
+            to: self.air.pos,
+            radius_m: 0.0,
+            ccw: false,
+        }
+    }
+
+    /// A flight command from the mission computer (`long`: COMMAND_LONG params 1..7;
+    /// `int`: COMMAND_INT's frame and x, y, z), as the vehicle's autopilot answers it.
+    fn fly_command(
+        &mut self,
+        cmd: MavCmd,
+        p: [f32; 7],
+        int: Option<(MavFrame, i32, i32, f32)>,
+        now_us: u64,
+    ) -> MavResult {
+        use MavCmd as C;
+        use MavResult as R;
+        let custom = (p[0] as u32) & 1 == 1;
+        match (self.autopilot, cmd) {
+            (_, C::MAV_CMD_COMPONENT_ARM_DISARM) if p[0] == 1.0 => R::MAV_RESULT_ACCEPTED,
+            // In flight, not forced: PX4 and ArduPlane both refuse to disarm.
+            (Autopilot::Px4, C::MAV_CMD_COMPONENT_ARM_DISARM) => R::MAV_RESULT_DENIED,
+            (Autopilot::ArduPlane, C::MAV_CMD_COMPONENT_ARM_DISARM) => R::MAV_RESULT_FAILED,
+            // PX4 Commander: main mode in param2, sub mode in param3; a mode whose checks
+            // fail (OFFBOARD without a live setpoint stream) is TEMPORARILY_REJECTED.
+            (Autopilot::Px4, C::MAV_CMD_DO_SET_MODE) => {
+                let mode = px4::custom_mode(p[1] as u8, p[2] as u8);
+                match mode {
+                    _ if !custom => R::MAV_RESULT_TEMPORARILY_REJECTED,
+                    px4::OFFBOARD if self.offboard_signal(now_us) => {
+                        self.mode = mode;
+                        R::MAV_RESULT_ACCEPTED
+                    }
+                    px4::POSCTL => {
+                        self.mode = mode;
+                        R::MAV_RESULT_ACCEPTED
+                    }
+                    px4::HOLD => {
+                        self.mode = mode;
+                        self.hold = self.air.pos;
+                        R::MAV_RESULT_ACCEPTED
+                    }
+                    _ => R::MAV_RESULT_TEMPORARILY_REJECTED,
+                }
+            }
+            // PX4 reposition: Hold at the point (COMMAND_INT or COMMAND_LONG, degrees in
+            // param5/6 for the latter).
+            (Autopilot::Px4, C::MAV_CMD_DO_REPOSITION) => {
+                let (lat, lon) = match int {
+                    Some((_, x, y, _)) => (x, y),
+                    None => (
+                        (f64::from(p[4]) * 1e7) as i32,
+                        (f64::from(p[5]) * 1e7) as i32,
+                    ),
+                };
+                if !valid_latlon(lat, lon) {
+                    return R::MAV_RESULT_DENIED;
+                }
+                let (n, e) = self.home.to_local(lat, lon);
+                self.hold = Vec2::new(e / 1000.0, n / 1000.0);
+                self.mode = px4::HOLD;
+                R::MAV_RESULT_ACCEPTED
+            }
+            // ArduPlane: the mode number in param2; set_mode fails for a number it does
+            // not have (and here for the modes not simulated).
+            (Autopilot::ArduPlane, C::MAV_CMD_DO_SET_MODE) => {
+                let mode = p[1] as u32;
+                match mode {
+                    _ if !custom => R::MAV_RESULT_FAILED,
+                    arduplane::CRUISE => {
+                        self.mode = mode;
+                        self.guided = None;
+                        R::MAV_RESULT_ACCEPTED
+                    }
+                    // Entering GUIDED (or LOITER) sets the point to where it is.
+                    arduplane::GUIDED | arduplane::LOITER => {
+                        if self.mode != mode {
+                            self.guided = Some(self.guided_here());
+                        }
+                        self.mode = mode;
+                        R::MAV_RESULT_ACCEPTED
+                    }
+                    _ => R::MAV_RESULT_FAILED,
+                }
+            }
+            // handle_command_int_do_reposition: only as COMMAND_INT (COMMAND_LONG falls
+            // through to the common handler: UNSUPPORTED).
+            (Autopilot::ArduPlane, C::MAV_CMD_DO_REPOSITION) => {
+                let Some((frame, x, y, z)) = int else {
+                    return R::MAV_RESULT_UNSUPPORTED;
+                };
+                use MavFrame as F;
+                #[allow(deprecated)]
+                let global = matches!(
+                    frame,
+                    F::MAV_FRAME_GLOBAL
+                        | F::MAV_FRAME_GLOBAL_RELATIVE_ALT
+                        | F::MAV_FRAME_GLOBAL_INT
+                        | F::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+                        | F::MAV_FRAME_GLOBAL_TERRAIN_ALT
+                        | F::MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
+                );
+                if !valid_latlon(x, y) || !z.is_finite() || z.abs() > 83_000.0 || !global {
+                    return R::MAV_RESULT_DENIED;
+                }
+                let change_mode = (p[1] as i32) & 1 == 1;
+                if !(change_mode || self.mode == arduplane::GUIDED) {
+                    return R::MAV_RESULT_FAILED;
+                }
+                let (n, e) = self.home.to_local(x, y);
+                self.mode = arduplane::GUIDED;
+                self.guided = Some(Guided {
+                    to: Vec2::new(e / 1000.0, n / 1000.0),
+                    radius_m: if p[2].is_finite() { p[2].abs() } else { 0.0 },
+                    ccw: p[3] != 0.0,
+                });
+                self.accepted += 1;
+                R::MAV_RESULT_ACCEPTED
+            }
+            // Only in GUIDED or AUTO (or AVOID_ADSB); the speed is taken when within
+            // AIRSPEED_MIN..AIRSPEED_MAX, and ACCEPTED is the answer either way
+            // (do_change_speed ignores an out-of-range speed without failing).
+            (Autopilot::ArduPlane, C::MAV_CMD_DO_CHANGE_SPEED) => {
+                if !matches!(self.mode, arduplane::GUIDED | arduplane::AUTO) {
+                    return R::MAV_RESULT_FAILED;
+                }
+                let (kind, v) = (p[0], p[1]);
+                let pr = self.params;
+                if (kind == 0.0 || kind == 1.0)
+                    && v.is_finite()
+                    && (pr.min_airspeed_mps..=pr.max_airspeed_mps).contains(&v)
+                {
+                    self.params.cruise_airspeed_mps = v;
+                }
+                R::MAV_RESULT_ACCEPTED
+            }
+            _ => R::MAV_RESULT_UNSUPPORTED,
+        }
     }
 
     /// The next frame from this vehicle on the mission link.
@@ -291,10 +605,10 @@ impl Vehicle {
     }
 
     fn param_value(&mut self, index: u16, ch: Channel) -> Outgoing {
-        let def = crate::params::TABLE[usize::from(index)];
+        let def = self.params.table()[usize::from(index)];
         let msg = MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
             param_value: self.params.get(index).unwrap_or(f32::NAN),
-            param_count: Params::COUNT,
+            param_count: self.params.count(),
             param_index: index,
             param_id: def.name.into(),
             param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
@@ -366,7 +680,27 @@ impl Vehicle {
         self.raw_on(COMMAND_ACK_ID, &payload, ch)
     }
 
-    fn command(&mut self, cmd: MavCmd, param1: f32, to: (u8, u8), ch: Channel) -> Vec<Outgoing> {
+    #[allow(clippy::too_many_arguments)]
+    fn command(
+        &mut self,
+        cmd: MavCmd,
+        p: [f32; 7],
+        int: Option<(MavFrame, i32, i32, f32)>,
+        to: (u8, u8),
+        ch: Channel,
+        now_us: u64,
+    ) -> Vec<Outgoing> {
+        let param1 = p[0];
+        if FLIGHT_COMMANDS.contains(&cmd) {
+            // Obeyed only from the mission computer on the mission link; nothing from the
+            // ground-station mirror or another sender steers (docs/spec.md section 9.1).
+            let result = if ch == Channel::Link && to == (COMPANION_SYSID, COMPANION_COMPID) {
+                self.fly_command(cmd, p, int, now_us)
+            } else {
+                MavResult::MAV_RESULT_DENIED
+            };
+            return vec![self.ack(cmd, result, to, ch)];
+        }
         match cmd {
             MavCmd::MAV_CMD_REQUEST_MESSAGE if param1 == AUTOPILOT_VERSION_ID as f32 => vec![
                 self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, to, ch),
@@ -392,6 +726,12 @@ impl Vehicle {
     /// [`Vehicle::handle`], or nobody). The answers, possibly none (a parameter it does not
     /// have: no PARAM_VALUE, as ArduPlane and PX4 do), otherwise.
     pub fn request(&mut self, f: &Frame, ch: Channel) -> Option<Vec<Outgoing>> {
+        self.request_at(f, ch, self.last_valid_us)
+    }
+
+    /// [`Vehicle::request`] at `now_us` (mode changes depend on how fresh the setpoint
+    /// stream is).
+    pub fn request_at(&mut self, f: &Frame, ch: Channel, now_us: u64) -> Option<Vec<Outgoing>> {
         use MavMessage as M;
         let is_request = matches!(
             f.msg,
@@ -413,13 +753,13 @@ impl Vehicle {
         }
         let from = wire::source(&f.header)?;
         let out = match &f.msg {
-            M::PARAM_REQUEST_LIST(_) => (0..Params::COUNT)
+            M::PARAM_REQUEST_LIST(_) => (0..self.params.count())
                 .map(|i| self.param_value(i, ch))
                 .collect(),
             M::PARAM_REQUEST_READ(d) => {
                 let index = match u16::try_from(d.param_index) {
-                    Ok(i) => Some(i).filter(|&i| i < Params::COUNT),
-                    Err(_) => Params::index_of(&wire::param_name(&d.param_id[..])),
+                    Ok(i) => Some(i).filter(|&i| i < self.params.count()),
+                    Err(_) => self.params.index_of(&wire::param_name(&d.param_id[..])),
                 };
                 index.map(|i| self.param_value(i, ch)).into_iter().collect()
             }
@@ -439,13 +779,22 @@ impl Vehicle {
                             MavSeverity::MAV_SEVERITY_WARNING,
                             &format!("{name}: {e}"),
                         );
-                        let i = Params::index_of(&name).unwrap_or(0);
+                        let i = self.params.index_of(&name).unwrap_or(0);
                         vec![self.frame_on(&t, ch), self.param_value(i, ch)]
                     }
                 }
             }
-            M::COMMAND_LONG(d) => self.command(d.command, d.param1, from, ch),
-            M::COMMAND_INT(d) => self.command(d.command, d.param1, from, ch),
+            M::COMMAND_LONG(d) => {
+                let p = [
+                    d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7,
+                ];
+                self.command(d.command, p, None, from, ch, now_us)
+            }
+            M::COMMAND_INT(d) => {
+                let p = [d.param1, d.param2, d.param3, d.param4, 0.0, 0.0, 0.0];
+                let int = Some((d.frame, d.x, d.y, d.z));
+                self.command(d.command, p, int, from, ch, now_us)
+            }
             M::MISSION_REQUEST_LIST(_) => {
                 // count 0, target = the sender, mission_type (an extension) echoed.
                 let mission_type = wire::payload(&f.bytes).get(2).copied().unwrap_or(0);
@@ -455,7 +804,17 @@ impl Vehicle {
             M::FILE_TRANSFER_PROTOCOL(d) => vec![self.ftp_nak(&d.payload, from, ch)],
             _ => return None,
         };
-        self.answered += 1;
+        // The mission computer's own flight commands are the mission, not a ground
+        // station's request.
+        let cmd = match &f.msg {
+            M::COMMAND_LONG(d) => Some(d.command),
+            M::COMMAND_INT(d) => Some(d.command),
+            _ => None,
+        };
+        let mission = ch == Channel::Link
+            && from == (COMPANION_SYSID, COMPANION_COMPID)
+            && cmd.is_some_and(|c| FLIGHT_COMMANDS.contains(&c));
+        self.answered += u64::from(!mission);
         Some(out)
     }
 
@@ -482,7 +841,7 @@ impl Vehicle {
 
     /// HEARTBEAT from this vehicle.
     pub fn heartbeat(&mut self) -> Outgoing {
-        let msg = wire::vehicle_heartbeat(self.failsafe);
+        let msg = wire::vehicle_heartbeat(self.autopilot, self.mode, self.failsafe);
         self.frame(&msg)
     }
 }
@@ -505,6 +864,23 @@ mod tests {
         decode_datagram(&encode(header(sys, comp, 0), &msg))
             .frames
             .remove(0)
+    }
+
+    /// `v` in OFFBOARD the way the mission computer gets it there: a setpoint, then
+    /// DO_SET_MODE on the mission link.
+    fn offboard(v: &mut Vehicle, now_us: u64) {
+        assert!(v.handle(&frame_from(1, 191, sp_to(v.sysid)), now_us));
+        let mut m = command_long(MavCmd::MAV_CMD_DO_SET_MODE, 1.0);
+        if let MavMessage::COMMAND_LONG(d) = &mut m {
+            d.param2 = 6.0;
+            d.target_system = v.sysid;
+        }
+        let out = v
+            .request_at(&frame_from(1, 191, m), Channel::Link, now_us)
+            .unwrap();
+        let ack = decode_datagram(&out[0]).frames.remove(0);
+        assert_eq!(ack_of(&ack).1, 0, "OFFBOARD accepted");
+        assert_eq!(v.mode, px4::OFFBOARD);
     }
 
     fn sp_to(target_system: u8) -> MavMessage {
@@ -716,6 +1092,7 @@ mod tests {
         // In range: set, echoed, flown.
         let got = ask(&mut v, param_set(1, "FW_AIRSPD_MAX", 150.0)).unwrap();
         assert_eq!(value_of(&got[0]), ("FW_AIRSPD_MAX".into(), 150.0, 2, 4));
+        offboard(&mut v, 0);
         for k in 0..10u64 {
             assert!(v.handle(&frame_from(1, 191, sp_to(1)), k * 1_000_000));
             v.advance(k * 1_000_000, (k + 1) * 1_000_000, Vec2::new(0.0, 0.0));
@@ -747,7 +1124,7 @@ mod tests {
     fn com_of_loss_t_moves_the_failsafe_and_fw_y_rmax_the_turn_rate() {
         let mut v = Vehicle::new(1, level(0.3, 125.0), 0);
         ask(&mut v, param_set(1, "COM_OF_LOSS_T", 1.5)).unwrap();
-        assert!(v.handle(&frame_from(1, 191, sp_to(1)), 0));
+        offboard(&mut v, 0);
         assert!(v.advance(0, 1_000_000, Vec2::new(0.0, 0.0)).is_empty());
         let said = v.advance(1_000_000, 1_500_000, Vec2::new(0.0, 0.0));
         assert!(v.in_failsafe(), "failsafe after 1.5 s");
@@ -797,10 +1174,10 @@ mod tests {
     }
 
     #[test]
-    fn every_other_command_is_unsupported_and_changes_nothing() {
+    fn flight_commands_from_the_mirror_are_denied_and_the_rest_unsupported() {
         let mut v = Vehicle::new(1, level(0.0, 125.0), 0);
         assert!(v.handle(&frame_from(1, 191, sp_to(1)), 0));
-        let before = (v.target(), v.params);
+        let before = (v.target(), v.params, v.mode);
         for cmd in [
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
             MavCmd::MAV_CMD_DO_SET_MODE,
@@ -808,8 +1185,10 @@ mod tests {
         ] {
             let got = ask(&mut v, command_long(cmd, 1.0)).unwrap();
             assert_eq!(got.len(), 1);
-            assert_eq!(ack_of(&got[0]), (cmd as u16, 3, 255, 190), "UNSUPPORTED");
+            assert_eq!(ack_of(&got[0]), (cmd as u16, 2, 255, 190), "DENIED");
         }
+        let got = ask(&mut v, command_long(MavCmd::MAV_CMD_DO_SET_SERVO, 1.0)).unwrap();
+        assert_eq!(ack_of(&got[0]).1, MavResult::MAV_RESULT_UNSUPPORTED as u8);
         let int = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
             param1: 0.0,
             param2: 0.0,
@@ -826,8 +1205,8 @@ mod tests {
             autocontinue: 0,
         });
         let got = ask(&mut v, int).unwrap();
-        assert_eq!(ack_of(&got[0]).1, MavResult::MAV_RESULT_UNSUPPORTED as u8);
-        assert_eq!((v.target(), v.params), before);
+        assert_eq!(ack_of(&got[0]).1, MavResult::MAV_RESULT_DENIED as u8);
+        assert_eq!((v.target(), v.params, v.mode), before);
         // A setpoint is no request: request() leaves it alone (the world counts it).
         assert!(ask(&mut v, sp_to(1)).is_none());
     }
@@ -888,7 +1267,7 @@ mod tests {
     #[test]
     fn failsafe_after_three_seconds_holds_heading_and_speed() {
         let mut v = Vehicle::new(1, level(0.3, 125.0), 0);
-        assert!(v.handle(&frame_from(1, 191, sp_to(1)), 0));
+        offboard(&mut v, 0);
         assert!(v.advance(0, 2_000_000, Vec2::new(0.0, 0.0)).is_empty());
         let said = v.advance(2_000_000, 3_000_000, Vec2::new(0.0, 0.0));
         assert_eq!(said.len(), 1);

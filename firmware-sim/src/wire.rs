@@ -14,6 +14,7 @@ use mavlink::dialects::common::{
 use mavlink::{
     MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
 };
+use mission_computer::Autopilot;
 
 pub use mission_computer::protocol::{
     SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID, JAMMER_SYSID,
@@ -159,15 +160,33 @@ pub fn companion_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(mission_computer::computer::heartbeat())
 }
 
-/// A vehicle's HEARTBEAT: a fixed-wing under a generic autopilot, armed, guided.
-pub fn vehicle_heartbeat(failsafe: bool) -> MavMessage {
+/// A vehicle's HEARTBEAT: a fixed-wing, `MAV_AUTOPILOT_PX4` or `_ARDUPILOTMEGA`, armed, its
+/// mode in `custom_mode` as that autopilot encodes it, `MAV_STATE_CRITICAL` in failsafe.
+pub fn vehicle_heartbeat(autopilot: Autopilot, custom_mode: u32, failsafe: bool) -> MavMessage {
+    use mission_computer::autopilot::{arduplane, px4};
+    // Both autopilots always set CUSTOM_MODE_ENABLED (the mode is in custom_mode) and
+    // SAFETY_ARMED when armed (always, in flight); the other flags as each one sets them
+    // for its modes (PX4 commander's get_mavlink_mode_state, ArduPlane's base_mode()).
+    let stabilize = MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+    let guided = MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED | stabilize;
+    let flags = match (autopilot, custom_mode) {
+        (Autopilot::Px4, px4::OFFBOARD) | (Autopilot::Px4, px4::HOLD) => {
+            guided | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+        }
+        (Autopilot::Px4, _) => guided | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+        (Autopilot::ArduPlane, arduplane::CRUISE) => stabilize,
+        (Autopilot::ArduPlane, _) => guided,
+    };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
+        custom_mode,
         mavtype: MavType::MAV_TYPE_FIXED_WING,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
-        base_mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
-            | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
-            | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED,
+        autopilot: match autopilot {
+            Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
+            Autopilot::ArduPlane => MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        },
+        base_mode: flags
+            | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
         system_status: if failsafe {
             MavState::MAV_STATE_CRITICAL
         } else {
@@ -261,7 +280,10 @@ mod tests {
             header(1, 1, 0),
             &local_position(5, [1.0, 2.0, -5000.0], [3.0, 4.0, 0.0]),
         );
-        let b = encode(header(2, 1, 0), &vehicle_heartbeat(false));
+        let b = encode(
+            header(2, 1, 0),
+            &vehicle_heartbeat(Autopilot::Px4, 0, false),
+        );
         let mut bytes = vec![0xFD, 0x00, 0x13, 0x37];
         bytes.extend_from_slice(&a);
         bytes.extend_from_slice(b"\xfe\xfdnoise");

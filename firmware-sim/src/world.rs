@@ -35,6 +35,7 @@ use crate::wire::Frame;
 use ::world::metrics::EpisodeStats;
 use mavlink::dialects::common::MavSeverity;
 use mavlink::Message;
+use mission_computer::Profile;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
@@ -53,6 +54,8 @@ pub struct Environment {
     pub telemetry_us: u64,
     /// Decision period of the judge (1 s).
     pub decision_us: u64,
+    /// Which autopilot flies each vehicle, and where the map origin is on the earth.
+    pub profile: Profile,
 }
 
 impl Default for Environment {
@@ -63,6 +66,7 @@ impl Default for Environment {
             seed: 0,
             telemetry_us: 50_000,
             decision_us: 1_000_000,
+            profile: Profile::default(),
         }
     }
 }
@@ -102,8 +106,20 @@ impl World {
         };
         World {
             vehicles: [
-                Vehicle::new(crate::wire::RECON_SYSID, air(&start.recon), 0),
-                Vehicle::new(crate::wire::JAMMER_SYSID, air(&start.jammer), 0),
+                Vehicle::flown_by(
+                    crate::wire::RECON_SYSID,
+                    air(&start.recon),
+                    0,
+                    env.profile.autopilots[0],
+                    env.profile.home,
+                ),
+                Vehicle::flown_by(
+                    crate::wire::JAMMER_SYSID,
+                    air(&start.jammer),
+                    0,
+                    env.profile.autopilots[1],
+                    env.profile.home,
+                ),
             ],
             stats: EpisodeStats::start(seed, start),
             prev_suppression: start.suppression,
@@ -169,6 +185,11 @@ impl World {
         self.vehicles.iter().map(|v| v.rejected).sum()
     }
 
+    /// Setpoints from the mission computer the vehicles' autopilots do not act on.
+    pub fn ignored(&self) -> u64 {
+        self.vehicles.iter().map(|v| v.ignored).sum()
+    }
+
     /// Delivers a received frame to both vehicles (each keeps what is addressed to it);
     /// `false` when the link refused it (signing on and the signature not accepted).
     pub fn handle(&mut self, f: &Frame, now_us: u64) -> bool {
@@ -178,7 +199,7 @@ impl World {
             }
         }
         for v in &mut self.vehicles {
-            match v.request(f, Channel::Link) {
+            match v.request_at(f, Channel::Link, now_us) {
                 Some(answers) => self.outbox.extend(answers),
                 None => {
                     v.handle(f, now_us);

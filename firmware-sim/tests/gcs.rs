@@ -72,6 +72,7 @@ fn check_report(o: &Output) {
         assert_eq!(veh["params"]["FW_AIRSPD_MAX"], 200.0, "{v}");
         assert_eq!(veh["set_echo"], 4.0, "{v}");
         assert_eq!(veh["unsupported_ack"], 3, "{v}");
+        assert_eq!(veh["disarm_ack"], 2, "{v}");
         assert_eq!(veh["mission_count"], 0, "{v}");
         assert_eq!(veh["ftp_nak"], true, "{v}");
     }

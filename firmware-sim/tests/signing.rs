@@ -118,7 +118,7 @@ impl Hostile {
             severity: MavSeverity::MAV_SEVERITY_NOTICE,
             text: "MISSION END success step 1 FORGED".into(),
         };
-        let hb = match wire::vehicle_heartbeat(false) {
+        let hb = match wire::vehicle_heartbeat(mission_computer::Autopilot::Px4, 0, false) {
             firmware_sim::mavlink::dialects::common::MavMessage::HEARTBEAT(h) => h,
             _ => HEARTBEAT_DATA::default(),
         };
