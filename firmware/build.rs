@@ -5,7 +5,9 @@
 //! written by `trainer export --fixtures` (tools/mcu-check does all of it). The mission image's
 //! policy blob is `$MC_MODEL`, default `../models/default.bin`; its MAVLink 2 signing key is
 //! `$MC_SIGNING_KEY` (a key file of 64 hex characters, as `firmware-sim --signing-key`),
-//! default none: the image then speaks unsigned MAVLink.
+//! default none: the image then speaks unsigned MAVLink. Its autopilot profile is
+//! `$MC_AUTOPILOT`, `px4` (default) or `ardupilot`, for both vehicles (cfg `mc_ardupilot`);
+//! the home position is the `mission-computer` default.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -65,4 +67,12 @@ fn main() {
         }
     };
     fs::write(out.join("signing_key.bin"), key).unwrap();
+    // The autopilot profile: a cfg, so the image links only the code it flies.
+    println!("cargo::rustc-check-cfg=cfg(mc_ardupilot)");
+    println!("cargo:rerun-if-env-changed=MC_AUTOPILOT");
+    match env::var("MC_AUTOPILOT").as_deref() {
+        Err(_) | Ok("px4") => {}
+        Ok("ardupilot") => println!("cargo:rustc-cfg=mc_ardupilot"),
+        Ok(other) => panic!("MC_AUTOPILOT={other}: expected px4 or ardupilot"),
+    }
 }

@@ -10,7 +10,11 @@ Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
   - fields within range (docs/spec.md section 9): senders and ids, the mission computer's
     heartbeat type/autopilot, setpoint frame 1 and type_mask 3520, finite values inside
     the envelope, altitude 5000 m, timestamps from 2026-01-01 on and never going back;
-  - setpoint rate >= 10 Hz to each vehicle (1 and 2), telemetry >= 10 Hz from each;
+  - each vehicle's HEARTBEAT: a fixed wing under PX4 (autopilot 12) or ArduPilot (3); a
+    PX4 vehicle must be flown in OFFBOARD at some point, an ArduPilot one in GUIDED (modes
+    named by pymavlink's mode_string_v10);
+  - setpoint rate >= 10 Hz to each PX4 vehicle, DO_REPOSITION (COMMAND_INT, from 1/191)
+    >= 0.9 Hz to each ArduPilot vehicle (one per decision); telemetry >= 10 Hz from each;
   - the story holds: setpoints only from the mission computer (1/191), STATUSTEXT only from
     the mission computer and the vehicles, the MISSION END only from the recon's autopilot
     (1/1, where the judge speaks) and at most once, no vehicle's telemetry silent for more
@@ -73,7 +77,10 @@ def check(path, report=None):
     failures = []
     counts = Counter()
     setpoint_times = defaultdict(list)
+    reposition_times = defaultdict(list)
     telemetry_times = defaultdict(list)
+    autopilots = {}
+    modes = defaultdict(set)
     end_texts = []
     bad = 0
     last_t = None
@@ -110,6 +117,20 @@ def check(path, report=None):
                     fail(f"companion HEARTBEAT type {m.type} autopilot {m.autopilot}, want 18/8")
             elif src not in VEHICLES:
                 fail(f"HEARTBEAT from unexpected sender {src}")
+            else:
+                if m.type != 1 or m.autopilot not in (3, 12):
+                    fail(f"vehicle {src} HEARTBEAT type {m.type} autopilot {m.autopilot}, want 1 and 12 or 3")
+                elif autopilots.setdefault(src[0], m.autopilot) != m.autopilot:
+                    fail(f"vehicle {src} changed autopilot to {m.autopilot}")
+                modes[src[0]].add(mavutil.mode_string_v10(m))
+        elif t == "COMMAND_INT" and m.command == 192:  # MAV_CMD_DO_REPOSITION
+            if src != COMPANION:
+                fail(f"DO_REPOSITION from {src}, not the mission computer")
+            if m.target_system not in (1, 2) or m.frame not in (3, 6):
+                fail(f"DO_REPOSITION to {m.target_system} in frame {m.frame}")
+            if not (abs(m.x) <= 900_000_000 and abs(m.y) <= 1_800_000_000 and finite(m.z)):
+                fail(f"DO_REPOSITION to lat/lon {m.x}/{m.y} alt {m.z}")
+            reposition_times[m.target_system].append(ts)
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             if src != COMPANION:
                 fail(f"setpoint from {src}, not the mission computer")
@@ -164,15 +185,28 @@ def check(path, report=None):
         fail(f"tlog structure: {broken}")
     elif records != sum(counts.values()):
         fail(f"{records} records but pymavlink decoded {sum(counts.values())} messages")
+    px4 = [s for s in (1, 2) if autopilots.get(s, 12) == 12]
     for t in EXPECTED:
-        if counts[t] == 0:
+        if counts[t] == 0 and (t != "SET_POSITION_TARGET_LOCAL_NED" or px4):
             fail(f"no {t}")
     rates = {}
     for sysid in (1, 2):
-        r = rate_hz(setpoint_times[sysid])
-        rates[f"setpoint_hz_{sysid}"] = round(r, 3)
-        if r < 10.0:
-            fail(f"setpoint rate to vehicle {sysid}: {r:.2f} Hz < 10 Hz")
+        if sysid in px4:
+            r = rate_hz(setpoint_times[sysid])
+            rates[f"setpoint_hz_{sysid}"] = round(r, 3)
+            if r < 10.0:
+                fail(f"setpoint rate to vehicle {sysid}: {r:.2f} Hz < 10 Hz")
+            want = "OFFBOARD"
+        else:
+            r = rate_hz(reposition_times[sysid])
+            rates[f"reposition_hz_{sysid}"] = round(r, 3)
+            if r < 0.9:
+                fail(f"DO_REPOSITION rate to vehicle {sysid}: {r:.2f} Hz < 0.9 Hz")
+            if setpoint_times[sysid]:
+                fail(f"setpoints streamed to ArduPilot vehicle {sysid} (it ignores them)")
+            want = "GUIDED"
+        if want not in modes[sysid]:
+            fail(f"vehicle {sysid} never reported {want} (modes seen: {sorted(modes[sysid])})")
         r = rate_hz(telemetry_times[sysid])
         rates[f"telemetry_hz_{sysid}"] = round(r, 3)
         if r < 10.0:
@@ -184,6 +218,8 @@ def check(path, report=None):
         "bad_packets": bad,
         "duration_s": round((last_t or 0) - (first_t or 0), 3),
         **rates,
+        "autopilots": {str(k): v for k, v in sorted(autopilots.items())},
+        "modes": {str(k): sorted(v) for k, v in sorted(modes.items())},
         "mission_end": end_texts[-1] if end_texts else None,
     }
     if report is not None:
@@ -245,6 +281,17 @@ def check_signatures(path, key):
     return []
 
 
+def commanded(summary):
+    """How each vehicle was commanded: the setpoint or the reposition rate."""
+    parts = []
+    for sysid in (1, 2):
+        if f"setpoint_hz_{sysid}" in summary:
+            parts.append(f"setpoints to {sysid} {summary[f'setpoint_hz_{sysid}']} Hz")
+        else:
+            parts.append(f"repositions to {sysid} {summary.get(f'reposition_hz_{sysid}')} Hz")
+    return ", ".join(parts)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("tlog")
@@ -284,8 +331,9 @@ def main():
         print(json.dumps(summary))
     else:
         print(f"tlog_check: {a.tlog}: {sum(summary['messages'].values())} messages {summary['messages']}, "
-              f"{summary['duration_s']} s, setpoints {summary['setpoint_hz_1']}/{summary['setpoint_hz_2']} Hz, "
-              f"telemetry {summary['telemetry_hz_1']}/{summary['telemetry_hz_2']} Hz; {summary['mission_end']}")
+              f"{summary['duration_s']} s, {commanded(summary)}, "
+              f"telemetry {summary['telemetry_hz_1']}/{summary['telemetry_hz_2']} Hz, "
+              f"modes {summary['modes']}; {summary['mission_end']}")
         for f in failures:
             print(f"  FAIL {f}")
         print("tlog_check: OK" if not failures else f"tlog_check: {len(failures)} failure(s)")

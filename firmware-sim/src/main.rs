@@ -460,6 +460,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     let out = serde_json::json!({
         "scenario": scenario.name,
         "episodes": a.episodes,
+        "autopilot": a.common.autopilot.autopilot,
         "loss": a.common.conditions.loss,
         "wind_mps": a.common.conditions.wind,
         "mcr_pct": 100.0 * success as f64 / n,

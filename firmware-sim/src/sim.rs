@@ -114,6 +114,18 @@ pub struct Report {
     /// Frames from the ground station addressed to a vehicle that were not requests
     /// (setpoints and other commands): ignored.
     pub gcs_ignored: u64,
+    /// The vehicles' autopilots (`px4`, `ardupilot`), recon then jammer.
+    pub autopilot: [&'static str; 2],
+    /// COMMAND_LONG / COMMAND_INT the mission computer sent (mode entry, reposition,
+    /// speed; resends included).
+    pub commands_sent: u64,
+    /// Of them answered other than ACCEPTED.
+    pub commands_refused: u64,
+    /// Of them given up unanswered after three sends.
+    pub command_timeouts: u64,
+    /// Setpoints from the mission computer a vehicle's autopilot does not act on
+    /// (ArduPlane: horizontal SET_POSITION_TARGET_*).
+    pub setpoints_ignored: u64,
 }
 
 /// Run errors.
@@ -352,6 +364,11 @@ pub fn run_with_signing(
         refused_by_vehicles: world.signing_stats().into(),
         gcs_answered: world.answered(),
         gcs_ignored: world.gcs_ignored(),
+        autopilot: cfg.env.profile.autopilots.map(|a| a.name()),
+        commands_sent: cs.commands_sent,
+        commands_refused: cs.commands_refused,
+        command_timeouts: cs.command_timeouts,
+        setpoints_ignored: world.ignored(),
     };
     Ok(RunResult {
         report,

@@ -138,7 +138,10 @@ fn an_arduplane_fed_todays_setpoint_stream_keeps_loitering_where_a_px4_follows_i
 
     // PX4 in OFFBOARD with the same stream: follows it north.
     let mut p = vehicle(Autopilot::Px4);
-    p.handle(&from(MC, &todays_setpoint(&p, 1.5708, 0)), 0);
+    p.handle(
+        &from(MC, &todays_setpoint(&p, std::f32::consts::FRAC_PI_2, 0)),
+        0,
+    );
     assert_eq!(result(&mut p, MC, &set_mode(6.0), Channel::Link, 0), 0);
     let start = p.air.pos;
     feed_todays_stream(&mut p, 0, 60);

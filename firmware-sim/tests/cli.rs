@@ -95,7 +95,7 @@ fn the_default_run_flies_the_embedded_policy_or_says_why_not() {
 fn bad_input_is_a_clear_error_not_a_panic() {
     let garbage = tmp("garbage.bin");
     std::fs::write(&garbage, b"definitely not a model").unwrap();
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 13] = [
         (
             &["run", "--loss", "1.5"],
             "--loss must be in [0, 1], got 1.5",
@@ -123,6 +123,19 @@ fn bad_input_is_a_clear_error_not_a_panic() {
         (
             &["run", "--model", "homing", "--gcs", "tcp:1.2.3.4:5"],
             "udpout",
+        ),
+        (
+            &["run", "--autopilot", "inav"],
+            "--autopilot: \"inav\" is not px4 or ardupilot",
+        ),
+        (
+            &["eval", "--autopilot", "px4,px4,px4"],
+            "--autopilot takes one autopilot or RECON,JAMMER",
+        ),
+        (&["run", "--home", "47.3,abc"], "--home takes LAT,LON"),
+        (
+            &["run", "--home=89.5,8.5"],
+            "--home 89.5,8.5: home must be finite",
         ),
     ];
     for (args, want) in cases {

@@ -185,7 +185,7 @@ impl core::fmt::Display for HomeError {
 }
 
 /// Metres per 1e-7 degree of latitude (ArduPilot's `LOCATION_SCALING_FACTOR`).
-pub const METRES_PER_E7: f32 = 0.011_131_884_502;
+pub const METRES_PER_E7: f32 = 0.011_131_884_5;
 
 impl Home {
     /// A home position in degrees, checked (see [`HomeError`]).
@@ -198,8 +198,8 @@ impl Home {
             return Err(HomeError::OutOfRange);
         }
         Ok(Home {
-            lat_e7: (lat * 1e7).round() as i32,
-            lon_e7: (lon * 1e7).round() as i32,
+            lat_e7: libm::round(lat * 1e7) as i32,
+            lon_e7: libm::round(lon * 1e7) as i32,
         })
     }
 

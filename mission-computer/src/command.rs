@@ -316,7 +316,8 @@ mod tests {
         l.queue(Cmd::Speed(80.0), 0);
         let mut confirmations = Vec::new();
         let mut given_up = 0;
-        for k in 0..10u64 {
+        // Sends at 0, 200 and 400 ms; given up at 600 ms.
+        for k in 0..20u64 {
             given_up += l.due(k * 50_000, |_, n| confirmations.push(n));
         }
         assert_eq!(confirmations, [0, 1, 2]);

@@ -4,8 +4,9 @@
 //! Wiring (CMSDK APB UARTs, polled, no interrupts):
 //!
 //! - **UART0 (0x4000_4000): MAVLink 2**, both ways, exactly the bytes a companion computer
-//!   exchanges with its autopilots: telemetry, heartbeats and STATUSTEXT in; heartbeats,
-//!   STATUSTEXT and setpoints out.
+//!   exchanges with its autopilots: telemetry, heartbeats, STATUSTEXT and COMMAND_ACK in;
+//!   heartbeats, STATUSTEXT, setpoints (PX4 profile) and commands out. The profile is
+//!   chosen at build time: `MC_AUTOPILOT=px4` (default) or `ardupilot`.
 //! - **UART1 (0x4000_5000): the lock-step clock line** of the PIL bridge (`firmware-sim pil`),
 //!   not MAVLink. First the briefing record (`u16` length + `Briefing::to_bytes`), then per
 //!   control tick an 8-byte header `now_ms: u32, n: u32` (little-endian): the simulated time
@@ -212,6 +213,13 @@ fn config() -> Config {
         });
     Config {
         signing,
+        profile: mission_computer::Profile::both(AUTOPILOT),
         ..Config::default()
     }
 }
+
+/// The autopilot of both vehicles, chosen at build time (`MC_AUTOPILOT`, see build.rs).
+#[cfg(not(mc_ardupilot))]
+const AUTOPILOT: mission_computer::Autopilot = mission_computer::Autopilot::Px4;
+#[cfg(mc_ardupilot)]
+const AUTOPILOT: mission_computer::Autopilot = mission_computer::Autopilot::ArduPlane;
