@@ -17,13 +17,20 @@
 //! - is pushed by a constant wind (ground velocity = air velocity + wind) if one is set;
 //! - holds altitude (down = -5000 m).
 //!
-//! # MAVLink face
+//! # MAVLink face: a PX4 or an ArduPlane (docs/autopilots.md)
 //!
-//! Accepts `SET_POSITION_TARGET_LOCAL_NED` only from the mission computer (system 1,
-//! component 191), addressed to itself (target component 1 or 0), in MAV_FRAME_LOCAL_NED with
-//! type_mask 0x0DC0 and finite, in-envelope values; everything else is counted in
-//! [`Vehicle::rejected`] and ignored. Without a valid setpoint for [`FAILSAFE_S`] it holds its
-//! heading and speed and says so in STATUSTEXT (once per outage).
+//! A PX4 vehicle accepts `SET_POSITION_TARGET_LOCAL_NED` only from the mission computer
+//! (system 1, component 191), addressed to itself (target component 1 or 0), in
+//! MAV_FRAME_LOCAL_NED with type_mask 0x0DC0 and finite, in-envelope values; everything else
+//! is counted in [`Vehicle::rejected`] and ignored. It flies them only in OFFBOARD, which
+//! `MAV_CMD_DO_SET_MODE` enters only while they stream; without a valid setpoint for
+//! [`FAILSAFE_S`] in OFFBOARD it falls back to Position mode (heading and speed held) and
+//! says so in STATUSTEXT (once per outage). An ArduPlane vehicle drops horizontal setpoints
+//! ([`Vehicle::ignored`]) and flies GUIDED: `MAV_CMD_DO_REPOSITION` (COMMAND_INT) sets the
+//! point its L1-style controller ([`Airframe::l1_rate`]) flies to and circles,
+//! `MAV_CMD_DO_CHANGE_SPEED` its airspeed. Both report their mode in `HEARTBEAT.custom_mode`
+//! as the real autopilot encodes it, and answer flight commands only from the mission
+//! computer on the mission link.
 //!
 //! # Ground-station face
 //!
@@ -205,7 +212,7 @@ pub struct Vehicle {
     pub params: Params,
     /// Ground-station requests answered.
     pub answered: u64,
-    /// Setpoints accepted.
+    /// Setpoints (PX4) or repositions (ArduPlane) accepted.
     pub accepted: u64,
     /// Frames refused (wrong source, wrong target, wrong frame or mask, bad values).
     pub rejected: u64,

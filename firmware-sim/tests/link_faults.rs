@@ -259,6 +259,27 @@ fn an_uplink_blackout_puts_the_vehicles_in_failsafe_and_they_say_so() {
             .count(),
         2
     );
+    // PX4 falls back to Position mode and stays there when the stream returns; the
+    // computer sees it in the heartbeat and asks for OFFBOARD again (the requests sent
+    // into the blackout are given up): two entries per vehicle, every vehicle back in
+    // OFFBOARD by the end.
+    assert_eq!(r.computer.commands_accepted, 4);
+    let last_modes: Vec<u32> = [1u8, 2]
+        .iter()
+        .map(|&sys| {
+            frames(r.tlog.bytes())
+                .into_iter()
+                .filter(|f| wire::source(&f.header) == Some((sys, 1)))
+                .filter_map(|f| match f.msg {
+                    MavMessage::HEARTBEAT(h) => Some(h.custom_mode),
+                    _ => None,
+                })
+                .last()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(last_modes, [393_216, 393_216], "OFFBOARD again");
+    assert_eq!(r.report.outcome, "success");
 }
 
 /// A recorded stream of real frames, both directions.
