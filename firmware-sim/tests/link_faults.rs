@@ -269,12 +269,12 @@ fn an_uplink_blackout_puts_the_vehicles_in_failsafe_and_they_say_so() {
         .map(|&sys| {
             frames(r.tlog.bytes())
                 .into_iter()
+                .rev()
                 .filter(|f| wire::source(&f.header) == Some((sys, 1)))
-                .filter_map(|f| match f.msg {
+                .find_map(|f| match f.msg {
                     MavMessage::HEARTBEAT(h) => Some(h.custom_mode),
                     _ => None,
                 })
-                .last()
                 .unwrap()
         })
         .collect();
