@@ -31,7 +31,12 @@
 //!   and turns it into [`Setpoint::for_command`]: where each vehicle should be at the next
 //!   decision.
 //! - Every [`Config::setpoint_us`] (default 50 ms, 20 Hz) it sends the current
-//!   `SET_POSITION_TARGET_LOCAL_NED` to each vehicle; a HEARTBEAT every second.
+//!   `SET_POSITION_TARGET_LOCAL_NED` to each PX4 vehicle; a HEARTBEAT every second.
+//! - Autopilot profiles ([`Config::profile`], [`crate::autopilot`]): a PX4 vehicle is asked
+//!   into OFFBOARD once its stream has run; an ArduPlane vehicle gets no stream but, per
+//!   new setpoint, `MAV_CMD_DO_REPOSITION` to [`guided_point`] and `MAV_CMD_DO_CHANGE_SPEED`,
+//!   after `DO_SET_MODE` GUIDED. Both are asked into their mode again whenever their
+//!   HEARTBEAT shows another one; commands are resent until answered ([`crate::command`]).
 //! - Telemetry timeout: a vehicle silent for more than [`Config::telemetry_timeout_us`]
 //!   (default 2 s, shorter than the vehicles' 3 s failsafe) makes it command a safe loiter to
 //!   both vehicles (orbit the last known position at minimum speed) and say so in STATUSTEXT;

@@ -6,8 +6,10 @@
 //! Layers, top-down:
 //!
 //! - [`computer`]: [`MissionComputer`]: tracks from `LOCAL_POSITION_NED`, one decision per
-//!   period through `runtime::encode` and a [`Brain`], `SET_POSITION_TARGET_LOCAL_NED` at
-//!   20 Hz, HEARTBEAT, STATUSTEXT, the telemetry-loss safe loiter and the envelope guard.
+//!   period through `runtime::encode` and a [`Brain`], said as each vehicle's autopilot
+//!   needs it (`SET_POSITION_TARGET_LOCAL_NED` at 20 Hz for PX4, a reposition and a speed
+//!   per decision for ArduPlane), HEARTBEAT, STATUSTEXT, the telemetry-loss safe loiter and
+//!   the envelope guard.
 //! - [`autopilot`]: the autopilot profiles ([`Autopilot::Px4`]: local setpoints and
 //!   OFFBOARD; [`Autopilot::ArduPlane`]: GUIDED, a reposition point and a speed per
 //!   decision), their `custom_mode` numbers and the map's [`Home`].
