@@ -123,6 +123,9 @@ pub struct Report {
     pub commands_refused: u64,
     /// Of them given up unanswered after three sends.
     pub command_timeouts: u64,
+    /// Vehicle HEARTBEATs naming another autopilot than the vehicle's profile (the
+    /// computer says so once per vehicle in STATUSTEXT).
+    pub autopilot_mismatches: u64,
     /// Setpoints from the mission computer a vehicle's autopilot does not act on
     /// (ArduPlane: horizontal SET_POSITION_TARGET_*).
     pub setpoints_ignored: u64,
@@ -368,6 +371,7 @@ pub fn run_with_signing(
         commands_sent: cs.commands_sent,
         commands_refused: cs.commands_refused,
         command_timeouts: cs.command_timeouts,
+        autopilot_mismatches: cs.autopilot_mismatches,
         setpoints_ignored: world.ignored(),
     };
     Ok(RunResult {

@@ -387,3 +387,43 @@ fn mixed_profiles_fly_together() {
     });
     assert_eq!(r.report.outcome, "success", "{:?}", r.report);
 }
+
+#[test]
+fn a_computer_whose_profile_is_not_the_vehicles_autopilot_says_so() {
+    // The computer speaks PX4, the vehicles are ArduPlanes: they drop its stream, and it
+    // sees MAV_AUTOPILOT_ARDUPILOTMEGA in their heartbeats.
+    let cfg = RunConfig {
+        scenario: Scenario::resolve("paper-3").unwrap(),
+        seed: 0,
+        env: Environment {
+            profile: Profile::both(Autopilot::ArduPlane),
+            ..Environment::default()
+        },
+        realtime: false,
+    };
+    let brain = PolicyBrain::from_bytes(default_model().expect("embedded policy")).unwrap();
+    let mc_cfg = firmware_sim::sim::computer_config(None, 0, Profile::both(Autopilot::Px4));
+    let brief = firmware_sim::sim::briefing(&cfg).unwrap();
+    let mut mc = firmware_sim::computer::MissionComputer::new(mc_cfg, brief, brain);
+    let mut link = MemoryLink::new(Faults::default(), 0).unwrap();
+    let r = firmware_sim::sim::run_with(&cfg, &mut mc, &mut link, None).expect("run");
+    assert!(r.report.autopilot_mismatches > 0);
+    assert!(
+        r.report.setpoints_ignored > 0,
+        "the ArduPlanes dropped the stream"
+    );
+    let said = frames_text(r.tlog.bytes(), "MC vehicle autopilot is not");
+    assert_eq!(said, 2, "once per vehicle");
+}
+
+fn frames_text(tlog: &[u8], prefix: &str) -> usize {
+    firmware_sim::tlog::parse(tlog)
+        .unwrap()
+        .into_iter()
+        .flat_map(|(_, p)| decode_datagram(p).frames)
+        .filter(|f| match &f.msg {
+            MavMessage::STATUSTEXT(t) => wire::statustext_str(t).starts_with(prefix),
+            _ => false,
+        })
+        .count()
+}

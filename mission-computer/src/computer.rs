@@ -163,6 +163,8 @@ pub struct ComputerStats {
     pub commands_refused: u64,
     /// Commands given up after [`command::TRIES`] sends without an answer.
     pub command_timeouts: u64,
+    /// Vehicle HEARTBEATs whose `autopilot` is not the one of the vehicle's profile.
+    pub autopilot_mismatches: u64,
 }
 
 /// A STATUSTEXT line from a vehicle.
@@ -229,6 +231,7 @@ mod say {
     pub const LOST: &str = "MC telemetry lost: safe loiter";
     pub const RESTORED: &str = "MC telemetry restored: resuming";
     pub const ENVELOPE: &str = "MC setpoint outside envelope: safe loiter";
+    pub const MISMATCH: &str = "MC vehicle autopilot is not its profile's";
 }
 
 /// The mission computer (see the module docs).
@@ -244,13 +247,15 @@ pub struct MissionComputer<B: Brain> {
     /// The setpoint of a slot changed since its commands were queued (ArduPlane profile).
     changed: [bool; 2],
     links: [VehicleLink; 2],
+    mismatch_said: [bool; 2],
     loiter: bool,
     next_decision_us: u64,
     next_setpoint_us: u64,
     next_heartbeat_us: u64,
     seq: u8,
-    /// At most three texts can be due in one poll (start, lost or envelope, restored).
-    outbox: heapless::Vec<(MavSeverity, &'static str), 4>,
+    /// At most five texts can be due in one poll (start, lost or envelope, restored, an
+    /// autopilot mismatch per vehicle).
+    outbox: heapless::Vec<(MavSeverity, &'static str), 6>,
     stats: ComputerStats,
     events: heapless::Deque<VehicleEvent, 16>,
     signing: Option<Signing>,
@@ -276,6 +281,7 @@ impl<B: Brain> MissionComputer<B> {
                 VehicleLink::new(cfg.profile.autopilots[0]),
                 VehicleLink::new(cfg.profile.autopilots[1]),
             ],
+            mismatch_said: [false; 2],
             loiter: false,
             seq: 0,
             outbox: heapless::Vec::new(),
@@ -427,7 +433,17 @@ impl<B: Brain> MissionComputer<B> {
                 let armed = d
                     .base_mode
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                self.links[slot].heard(d.custom_mode, armed);
+                let link = &mut self.links[slot];
+                link.heard(d.custom_mode, armed);
+                // A vehicle flown by another autopilot than its profile says reads every
+                // command differently: counted, and said once per vehicle.
+                if d.autopilot as u8 != link.autopilot.mav_autopilot() {
+                    self.stats.autopilot_mismatches += 1;
+                    if !self.mismatch_said[slot] {
+                        self.mismatch_said[slot] = true;
+                        self.say(MavSeverity::MAV_SEVERITY_CRITICAL, say::MISMATCH);
+                    }
+                }
             }
             Msg::CommandAck { command, result } => {
                 match self.links[slot].acked(*command, *result) {
@@ -456,7 +472,7 @@ impl<B: Brain> MissionComputer<B> {
     }
 
     fn say(&mut self, severity: MavSeverity, text: &'static str) {
-        // Capacity 4 > the three texts one poll can queue; a fifth would be a logic error,
+        // Capacity 6 > the five texts one poll can queue; a seventh would be a logic error,
         // and dropping a text is the harmless way to meet it.
         let _ = self.outbox.push((severity, text));
     }
