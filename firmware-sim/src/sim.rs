@@ -37,6 +37,7 @@ use crate::tlog::Tlog;
 use crate::wire::{decode_datagram, Frame};
 use crate::world::{Environment, World};
 use ::world::scenario::{Scenario, ScenarioError};
+use mission_computer::Profile;
 use runtime::mission::MAX_STEPS;
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -113,6 +114,21 @@ pub struct Report {
     /// Frames from the ground station addressed to a vehicle that were not requests
     /// (setpoints and other commands): ignored.
     pub gcs_ignored: u64,
+    /// The vehicles' autopilots (`px4`, `ardupilot`), recon then jammer.
+    pub autopilot: [&'static str; 2],
+    /// COMMAND_LONG / COMMAND_INT the mission computer sent (mode entry, reposition,
+    /// speed; resends included).
+    pub commands_sent: u64,
+    /// Of them answered other than ACCEPTED.
+    pub commands_refused: u64,
+    /// Of them given up unanswered after three sends.
+    pub command_timeouts: u64,
+    /// Vehicle HEARTBEATs naming another autopilot than the vehicle's profile (the
+    /// computer says so once per vehicle in STATUSTEXT).
+    pub autopilot_mismatches: u64,
+    /// Setpoints from the mission computer a vehicle's autopilot does not act on
+    /// (ArduPlane: horizontal SET_POSITION_TARGET_*).
+    pub setpoints_ignored: u64,
 }
 
 /// Run errors.
@@ -206,9 +222,11 @@ pub fn unix_now_us() -> u64 {
 }
 
 /// The mission computer's configuration for a link signed with `key` (or unsigned), its
-/// signing clock starting at the Unix time `unix_start_us`.
-pub fn computer_config(key: Option<SecretKey>, unix_start_us: u64) -> Config {
+/// signing clock starting at the Unix time `unix_start_us`, commanding the vehicles as
+/// `profile` says.
+pub fn computer_config(key: Option<SecretKey>, unix_start_us: u64, profile: Profile) -> Config {
     Config {
+        profile,
         signing: key.map(|key| mission_computer::SigningConfig {
             key,
             link_id: mission_computer::protocol::COMPANION_LINK_ID,
@@ -226,7 +244,7 @@ pub fn run_signed<B: Brain>(
     gcs: Option<&GcsLink>,
     key: Option<SecretKey>,
 ) -> Result<RunResult, SimError> {
-    let mc_cfg = computer_config(key, unix_now_us());
+    let mc_cfg = computer_config(key, unix_now_us(), cfg.env.profile);
     let mut mc = MissionComputer::new(mc_cfg, briefing(cfg)?, brain);
     run_with_signing(cfg, &mut mc, link, gcs, key)
 }
@@ -349,6 +367,12 @@ pub fn run_with_signing(
         refused_by_vehicles: world.signing_stats().into(),
         gcs_answered: world.answered(),
         gcs_ignored: world.gcs_ignored(),
+        autopilot: cfg.env.profile.autopilots.map(|a| a.name()),
+        commands_sent: cs.commands_sent,
+        commands_refused: cs.commands_refused,
+        command_timeouts: cs.command_timeouts,
+        autopilot_mismatches: cs.autopilot_mismatches,
+        setpoints_ignored: world.ignored(),
     };
     Ok(RunResult {
         report,

@@ -31,7 +31,12 @@
 //!   and turns it into [`Setpoint::for_command`]: where each vehicle should be at the next
 //!   decision.
 //! - Every [`Config::setpoint_us`] (default 50 ms, 20 Hz) it sends the current
-//!   `SET_POSITION_TARGET_LOCAL_NED` to each vehicle; a HEARTBEAT every second.
+//!   `SET_POSITION_TARGET_LOCAL_NED` to each PX4 vehicle; a HEARTBEAT every second.
+//! - Autopilot profiles ([`Config::profile`], [`crate::autopilot`]): a PX4 vehicle is asked
+//!   into OFFBOARD once its stream has run; an ArduPlane vehicle gets no stream but, per
+//!   new setpoint, `MAV_CMD_DO_REPOSITION` to [`guided_point`] and `MAV_CMD_DO_CHANGE_SPEED`,
+//!   after `DO_SET_MODE` GUIDED. Both are asked into their mode again whenever their
+//!   HEARTBEAT shows another one; commands are resent until answered ([`crate::command`]).
 //! - Telemetry timeout: a vehicle silent for more than [`Config::telemetry_timeout_us`]
 //!   (default 2 s, shorter than the vehicles' 3 s failsafe) makes it command a safe loiter to
 //!   both vehicles (orbit the last known position at minimum speed) and say so in STATUSTEXT;
@@ -45,7 +50,9 @@
 //!   and a refused one is counted in [`ComputerStats::signing`] and never reaches
 //!   [`MissionComputer::handle`] (which trusts what it is given).
 
+use crate::autopilot::{Autopilot, Profile, REPOSITION_LEAD_M};
 use crate::brain::Brain;
+use crate::command::{self, Ack, Cmd, VehicleLink, Wire};
 use crate::frame::{self, Msg, Parser, ParserStats, Received};
 use crate::protocol::{
     setpoint_in_envelope, SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID,
@@ -57,6 +64,7 @@ use mavlink::dialects::common::{
     HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::MessageData;
+use runtime::action::SPEED_MIN_MPS;
 use runtime::mission::{MissionState, ALTITUDE_KM};
 use runtime::{Setpoint, ThreatMap, Uav, Vec2};
 
@@ -91,6 +99,8 @@ pub struct Config {
     pub telemetry_timeout_us: u64,
     /// MAVLink 2 signing of everything sent and received; `None`: unsigned, as before.
     pub signing: Option<SigningConfig>,
+    /// Which autopilot flies each vehicle, and the map origin's latitude/longitude.
+    pub profile: Profile,
 }
 
 impl Default for Config {
@@ -102,6 +112,7 @@ impl Default for Config {
             heartbeat_us: 1_000_000,
             telemetry_timeout_us: 2_000_000,
             signing: None,
+            profile: Profile::both(Autopilot::Px4),
         }
     }
 }
@@ -144,6 +155,16 @@ pub struct ComputerStats {
     pub parser: ParserStats,
     /// Frames refused by signature verification, by kind (all zero without a key).
     pub signing: SigningStats,
+    /// COMMAND_LONG / COMMAND_INT frames sent (resends included).
+    pub commands_sent: u64,
+    /// Commands answered `MAV_RESULT_ACCEPTED`.
+    pub commands_accepted: u64,
+    /// Commands answered with any other result.
+    pub commands_refused: u64,
+    /// Commands given up after [`command::TRIES`] sends without an answer.
+    pub command_timeouts: u64,
+    /// Vehicle HEARTBEATs whose `autopilot` is not the one of the vehicle's profile.
+    pub autopilot_mismatches: u64,
 }
 
 /// A STATUSTEXT line from a vehicle.
@@ -210,6 +231,7 @@ mod say {
     pub const LOST: &str = "MC telemetry lost: safe loiter";
     pub const RESTORED: &str = "MC telemetry restored: resuming";
     pub const ENVELOPE: &str = "MC setpoint outside envelope: safe loiter";
+    pub const MISMATCH: &str = "MC vehicle autopilot is not its profile's";
 }
 
 /// The mission computer (see the module docs).
@@ -222,13 +244,18 @@ pub struct MissionComputer<B: Brain> {
     candidates: [Option<Candidate>; 2],
     state: Option<MissionState>,
     setpoints: [Option<SetpointFields>; 2],
+    /// The setpoint of a slot changed since its commands were queued (ArduPlane profile).
+    changed: [bool; 2],
+    links: [VehicleLink; 2],
+    mismatch_said: [bool; 2],
     loiter: bool,
     next_decision_us: u64,
     next_setpoint_us: u64,
     next_heartbeat_us: u64,
     seq: u8,
-    /// At most three texts can be due in one poll (start, lost or envelope, restored).
-    outbox: heapless::Vec<(MavSeverity, &'static str), 4>,
+    /// At most five texts can be due in one poll (start, lost or envelope, restored, an
+    /// autopilot mismatch per vehicle).
+    outbox: heapless::Vec<(MavSeverity, &'static str), 6>,
     stats: ComputerStats,
     events: heapless::Deque<VehicleEvent, 16>,
     signing: Option<Signing>,
@@ -249,6 +276,12 @@ impl<B: Brain> MissionComputer<B> {
             candidates: [None, None],
             state: None,
             setpoints: [None, None],
+            changed: [false; 2],
+            links: [
+                VehicleLink::new(cfg.profile.autopilots[0]),
+                VehicleLink::new(cfg.profile.autopilots[1]),
+            ],
+            mismatch_said: [false; 2],
             loiter: false,
             seq: 0,
             outbox: heapless::Vec::new(),
@@ -279,6 +312,11 @@ impl<B: Brain> MissionComputer<B> {
     /// Whether it is commanding the safe loiter.
     pub fn loitering(&self) -> bool {
         self.loiter
+    }
+
+    /// The command state of vehicle `slot` (0 recon, 1 jammer): its mode as last heard.
+    pub fn link(&self, slot: usize) -> Option<&VehicleLink> {
+        self.links.get(slot)
     }
 
     /// The oldest STATUSTEXT line received from a vehicle and not yet taken.
@@ -391,7 +429,30 @@ impl<B: Brain> MissionComputer<B> {
                     self.stats.events_dropped += 1;
                 }
             }
-            Msg::Heartbeat(_) | Msg::Other => {}
+            Msg::Heartbeat(d) => {
+                let armed = d
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                let link = &mut self.links[slot];
+                link.heard(d.custom_mode, armed);
+                // A vehicle flown by another autopilot than its profile says reads every
+                // command differently: counted, and said once per vehicle.
+                if d.autopilot as u8 != link.autopilot.mav_autopilot() {
+                    self.stats.autopilot_mismatches += 1;
+                    if !self.mismatch_said[slot] {
+                        self.mismatch_said[slot] = true;
+                        self.say(MavSeverity::MAV_SEVERITY_CRITICAL, say::MISMATCH);
+                    }
+                }
+            }
+            Msg::CommandAck { command, result } => {
+                match self.links[slot].acked(*command, *result) {
+                    Ack::Accepted => self.stats.commands_accepted += 1,
+                    Ack::Refused => self.stats.commands_refused += 1,
+                    Ack::Unexpected => {}
+                }
+            }
+            Msg::Other => {}
         }
     }
 
@@ -411,7 +472,7 @@ impl<B: Brain> MissionComputer<B> {
     }
 
     fn say(&mut self, severity: MavSeverity, text: &'static str) {
-        // Capacity 4 > the three texts one poll can queue; a fifth would be a logic error,
+        // Capacity 6 > the five texts one poll can queue; a seventh would be a logic error,
         // and dropping a text is the harmless way to meet it.
         let _ = self.outbox.push((severity, text));
     }
@@ -426,6 +487,7 @@ impl<B: Brain> MissionComputer<B> {
             self.loiter_setpoint(0, now_us),
             self.loiter_setpoint(1, now_us),
         ];
+        self.changed = [true; 2];
     }
 
     fn decide(&mut self, now_us: u64) {
@@ -469,8 +531,13 @@ impl<B: Brain> MissionComputer<B> {
                 vel_ned_mps: [sp.vn_mps, sp.ve_mps, sp.vd_mps],
             });
         }
-        if sps.iter().flatten().all(setpoint_in_envelope) {
+        let guided_in_envelope = sps.iter().flatten().all(|f| {
+            self.cfg.profile.autopilots[usize::from(f.target_system - 1)] == Autopilot::Px4
+                || setpoint_in_envelope(&guided_point(f))
+        });
+        if sps.iter().flatten().all(setpoint_in_envelope) && guided_in_envelope {
             self.setpoints = sps;
+            self.changed = [true; 2];
         } else {
             self.stats.envelope_blocked += 1;
             self.enter_loiter(now_us, say::ENVELOPE);
@@ -520,6 +587,9 @@ impl<B: Brain> MissionComputer<B> {
         }
         if now_us >= self.next_setpoint_us {
             for slot in 0..2 {
+                if !self.links[slot].autopilot.streams_setpoints() {
+                    continue;
+                }
                 if let Some(mut f) = self.setpoints[slot] {
                     if !setpoint_in_envelope(&f) {
                         continue; // unreachable by construction; never send one anyway
@@ -527,13 +597,84 @@ impl<B: Brain> MissionComputer<B> {
                     f.time_boot_ms = (now_us / 1000) as u32;
                     self.send(&setpoint(&f), now_us, &mut out);
                     self.stats.setpoints_sent += 1;
+                    self.links[slot].streamed = self.links[slot].streamed.saturating_add(1);
                 }
             }
             while self.next_setpoint_us <= now_us {
                 self.next_setpoint_us += self.cfg.setpoint_us;
             }
         }
+        self.command(now_us, &mut out);
     }
+
+    /// The profile's commands: the ArduPlane reposition and speed for a new setpoint, the
+    /// mode entry once the computer commands a vehicle, and every command due (new or
+    /// resent).
+    fn command(&mut self, now_us: u64, out: &mut impl FnMut(&[u8])) {
+        let alt_m = ALTITUDE_KM * 1000.0;
+        for slot in 0..2 {
+            let Some(f) = self.setpoints[slot] else {
+                continue; // nothing commanded yet: the vehicle flies as it was
+            };
+            let link = &mut self.links[slot];
+            if link.autopilot == Autopilot::ArduPlane && self.changed[slot] {
+                let p = guided_point(&f);
+                if setpoint_in_envelope(&p) {
+                    let (lat_e7, lon_e7) = self
+                        .cfg
+                        .profile
+                        .home
+                        .to_global(p.pos_ned_m[0], p.pos_ned_m[1]);
+                    let [vn, ve, _] = f.vel_ned_mps;
+                    let speed = libm::sqrtf(vn * vn + ve * ve);
+                    // Radius 0: the vehicle's WP_LOITER_RAD once it is there.
+                    link.queue(
+                        Cmd::Reposition {
+                            lat_e7,
+                            lon_e7,
+                            alt_m,
+                            radius_m: 0.0,
+                        },
+                        now_us,
+                    );
+                    link.queue(
+                        Cmd::Speed(if speed > 0.0 { speed } else { SPEED_MIN_MPS }),
+                        now_us,
+                    );
+                }
+            }
+            self.changed[slot] = false;
+            link.engage(now_us);
+        }
+        for slot in 0..2 {
+            let mut due: heapless::Vec<(Cmd, u8), 4> = heapless::Vec::new();
+            self.stats.command_timeouts += self.links[slot].due(now_us, |c, n| {
+                let _ = due.push((*c, n)); // at most one per slot: never full
+            });
+            for (c, n) in due {
+                match command::encode(&c, slot as u8 + 1, n) {
+                    Wire::Long(d) => self.send(&d, now_us, out),
+                    Wire::Int(d) => self.send(&d, now_us, out),
+                }
+                self.stats.commands_sent += 1;
+            }
+        }
+    }
+}
+
+/// Where the ArduPlane profile sends a vehicle for setpoint `f`: [`REPOSITION_LEAD_M`]
+/// beyond the setpoint position along its velocity (the commanded heading), or the
+/// setpoint position itself for a loiter (velocity zero). Same velocity, so the envelope
+/// check applies to it as to the setpoint.
+pub fn guided_point(f: &SetpointFields) -> SetpointFields {
+    let [vn, ve, _] = f.vel_ned_mps;
+    let speed = libm::sqrtf(vn * vn + ve * ve);
+    let mut p = *f;
+    if speed > 0.0 {
+        p.pos_ned_m[0] += vn / speed * REPOSITION_LEAD_M;
+        p.pos_ned_m[1] += ve / speed * REPOSITION_LEAD_M;
+    }
+    p
 }
 
 /// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.
