@@ -61,11 +61,6 @@ impl Planner {
         self.path.as_ref()
     }
 
-    /// How far along its path the recon has come, km.
-    pub fn progress_km(&self) -> f32 {
-        self.progress_km
-    }
-
     /// How far the recon is from where its plan says it should be, km (infinite without a
     /// plan).
     pub fn off_path_km(&self, env: &Env) -> f32 {
@@ -225,7 +220,7 @@ mod tests {
             assert_eq!(x.0, y.0);
             e.step(x);
         }
-        assert!(a.progress_km() > 10.0, "the recon made progress");
+        assert!(a.state().progress_km > 10.0, "the recon made progress");
     }
 
     #[test]
@@ -244,11 +239,12 @@ mod tests {
         let path = p.path().unwrap();
         assert_eq!(path.points[0], s.jammer.pos);
         let lead = s.jammer.pos.dist(s.recon.pos);
-        assert!((p.progress_km() - lead).abs() < 1e-4);
-        assert!(path.at(p.progress_km()).0.dist(s.recon.pos) < 1e-3);
+        let progress = p.state().progress_km;
+        assert!((progress - lead).abs() < 1e-4);
+        assert!(path.at(progress).0.dist(s.recon.pos) < 1e-3);
         assert!(p.off_path_km(&e) < 1e-3);
         // The escort point (TRAIL_KM behind) is on the leg from the jammer, not on the recon.
-        let escort = path.at((p.progress_km() - TRAIL_KM).max(0.0)).0;
+        let escort = path.at((progress - TRAIL_KM).max(0.0)).0;
         assert!(escort.dist(s.recon.pos) >= TRAIL_KM.min(lead) - 1e-3);
     }
 }

@@ -30,7 +30,7 @@ use super::learner::{Learner, Progress, Round, ShapeError, Stats};
 use super::rollout::{stream_rng, Slot, LEARNER_STREAM};
 use super::schema::{
     check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
-    RunConfig,
+    RunConfig, Schedule,
 };
 use crate::checkpoint::PolicySnapshot;
 use crate::nn::{
@@ -69,10 +69,11 @@ pub struct DaggerConfig {
     pub updates: usize,
     /// Samples per Adam step.
     pub minibatch: usize,
-    /// Adam learning rate at the start (annealed linearly to `lr_end_fraction` of it).
+    /// Adam learning rate at the start (annealed linearly to `lr_final_frac` of it, as
+    /// PPO's `lr_schedule = "linear"`).
     pub lr: f32,
-    /// Learning rate at the end of the run, as a fraction of `lr`.
-    pub lr_end_fraction: f32,
+    /// Learning rate at the end of the run, as a fraction of `lr` (PPO's key).
+    pub lr_final_frac: f32,
     /// Global gradient-norm clip.
     pub max_grad_norm: f32,
     /// Weight of the two turn components in the loss against the two speeds (the turn is
@@ -104,7 +105,7 @@ impl Default for DaggerConfig {
             updates: 64,
             minibatch: 512,
             lr: 1e-3,
-            lr_end_fraction: 0.1,
+            lr_final_frac: 0.1,
             max_grad_norm: 1.0,
             turn_weight: 1.0,
             replan_km: 2.0,
@@ -128,7 +129,7 @@ impl DaggerConfig {
         check_range("dagger.updates", self.updates, 1, 1 << 16)?;
         check_range("dagger.minibatch", self.minibatch, 1, 1 << 16)?;
         check_pos("dagger.lr", self.lr)?;
-        check_unit("dagger.lr_end_fraction", self.lr_end_fraction)?;
+        check_unit("dagger.lr_final_frac", self.lr_final_frac)?;
         check_pos("dagger.max_grad_norm", self.max_grad_norm)?;
         check_pos("dagger.turn_weight", self.turn_weight)?;
         check_nonneg("dagger.replan_km", self.replan_km)?;
@@ -326,9 +327,9 @@ impl Learner for Dagger {
         at: Progress,
     ) -> Result<Round, ScenarioError> {
         self.experts_for(slots);
-        let beta = c.beta(at.fraction());
-        let student = Prepared::new(&self.actor);
         let progress = at.fraction();
+        let beta = c.beta(progress);
+        let student = Prepared::new(&self.actor);
         let rounds: Vec<SlotRound> = slots
             .par_iter_mut()
             .zip(self.experts.par_iter_mut())
@@ -343,7 +344,7 @@ impl Learner for Dagger {
             round.steps += (r.act.len() / ACTION_DIM) as u64;
             round.finished.extend(r.finished);
         }
-        let lr = c.lr * (1.0 - (1.0 - c.lr_end_fraction) * progress.min(1.0));
+        let lr = Schedule::Linear.at(c.lr, c.lr_final_frac, progress);
         let n = self.labels.len();
         let mb = c.minibatch.min(n);
         let (mut obs, mut act) = (

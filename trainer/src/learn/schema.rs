@@ -16,6 +16,27 @@ pub enum Curriculum {
     Progressive,
 }
 
+/// How a learning rate (or PPO's clip value) moves over training (the paper's "adaptive
+/// learning rate and adaptive clip value": kept high early, reduced later).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// Constant at the initial value.
+    Constant,
+    /// Linear from the initial value at step 0 to `initial * final_frac` at the last step.
+    Linear,
+}
+
+impl Schedule {
+    /// The value at training `progress` (0..1) of one that starts at `initial`.
+    pub fn at(self, initial: f32, final_frac: f32, progress: f32) -> f32 {
+        match self {
+            Schedule::Constant => initial,
+            Schedule::Linear => initial * (1.0 - (1.0 - final_frac) * progress.clamp(0.0, 1.0)),
+        }
+    }
+}
+
 /// What every run does the same way (the `[run]` table). Step counts are environment
 /// steps over all slots; a schedule point falls at the end of the first round that reaches it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

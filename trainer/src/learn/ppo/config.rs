@@ -3,22 +3,12 @@
 //! read from the paper's Table 1). The schedule of evaluations, checkpoints and the curve,
 //! and the training mixture, are the `[run]` table every algorithm shares.
 
+pub use crate::learn::schema::Schedule;
 use crate::learn::schema::{
     check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
     ConfigError,
 };
 use serde::{Deserialize, Serialize};
-
-/// How the learning rate and the clip value move over training (the paper's "adaptive
-/// learning rate and adaptive clip value": kept high early, reduced later).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Schedule {
-    /// Constant at the initial value.
-    Constant,
-    /// Linear from the initial value at step 0 to `initial * final_frac` at the last step.
-    Linear,
-}
 
 /// PPO hyperparameters (the `[ppo]` table).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -8,7 +8,7 @@
 //! for the global clip) is applied by each side at the start of minibatch `i + 1`, so one
 //! join per minibatch does all the work and no core waits while the other runs Adam.
 
-use super::config::{PpoConfig, Schedule};
+use super::config::PpoConfig;
 use crate::checkpoint::PolicySnapshot;
 use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
 use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
@@ -35,13 +35,6 @@ pub struct Ppo {
     update: Update,
     #[serde(skip)]
     batch: Batch,
-}
-
-fn scheduled(initial: f32, s: Schedule, final_frac: f32, progress: f32) -> f32 {
-    match s {
-        Schedule::Constant => initial,
-        Schedule::Linear => initial * (1.0 - (1.0 - final_frac) * progress.clamp(0.0, 1.0)),
-    }
 }
 
 impl Ppo {
@@ -84,8 +77,8 @@ impl Learner for Ppo {
         // Schedules run over updates: the budget rounded up to whole rollouts.
         let total = at.budget.div_ceil(p.rollout_steps as u64).max(1);
         let progress = at.updates as f32 / total as f32;
-        let lr = scheduled(p.lr, p.lr_schedule, p.lr_final_frac, progress);
-        let clip = scheduled(p.clip, p.clip_schedule, p.clip_final_frac, progress);
+        let lr = p.lr_schedule.at(p.lr, p.lr_final_frac, progress);
+        let clip = p.clip_schedule.at(p.clip, p.clip_final_frac, progress);
         let rc = RolloutCfg {
             steps: p.rollout_steps / p.num_envs,
             gamma: p.gamma,
@@ -483,13 +476,14 @@ fn split_moments<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::schema::Schedule;
 
     #[test]
     fn schedules_anneal_linearly() {
-        assert_eq!(scheduled(1.0, Schedule::Constant, 0.1, 0.7), 1.0);
-        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.0) - 1.0).abs() < 1e-7);
-        assert!((scheduled(1.0, Schedule::Linear, 0.1, 0.5) - 0.55).abs() < 1e-6);
-        assert!((scheduled(1.0, Schedule::Linear, 0.1, 1.0) - 0.1).abs() < 1e-6);
+        assert_eq!(Schedule::Constant.at(1.0, 0.1, 0.7), 1.0);
+        assert!((Schedule::Linear.at(1.0, 0.1, 0.0) - 1.0).abs() < 1e-7);
+        assert!((Schedule::Linear.at(1.0, 0.1, 0.5) - 0.55).abs() < 1e-6);
+        assert!((Schedule::Linear.at(1.0, 0.1, 1.0) - 0.1).abs() < 1e-6);
     }
     use crate::learn::gaussian::log_prob;
     use rand::SeedableRng;
