@@ -9,7 +9,7 @@ use common::*;
 use firmware_sim::mavlink::dialects::common::{MavMessage, MavSeverity};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
 use std::net::UdpSocket;
-use std::process::{Child, Output};
+use std::process::Child;
 use std::time::Duration;
 
 /// A split-mode process (`vehicles` or `companion` with its address flags in `args`) flying
@@ -27,7 +27,9 @@ fn homing_side(speedup: &str, args: &[&str]) -> Child {
     spawn(&all)
 }
 
-fn json(o: &Output, what: &str) -> serde_json::Value {
+/// The JSON report of a split-mode process that must end successfully within `limit`.
+fn report(c: Child, limit: Duration, what: &str) -> serde_json::Value {
+    let o = finish(c, limit, what);
     assert!(
         o.status.success(),
         "{what}: {}",
@@ -113,14 +115,8 @@ fn split_mode_survives_issue_15s_attacks_without_signing() {
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    let c = json(
-        &finish(companion, Duration::from_secs(60), "companion"),
-        "companion",
-    );
-    let v = json(
-        &finish(vehicles, Duration::from_secs(30), "vehicles"),
-        "vehicles",
-    );
+    let c = report(companion, Duration::from_secs(60), "companion");
+    let v = report(vehicles, Duration::from_secs(30), "vehicles");
     while let Ok(n) = evil.recv(&mut buf) {
         stolen += u64::from(n > 0);
     }
@@ -221,14 +217,8 @@ fn an_explicit_companion_address_is_the_only_one_paired_even_if_a_stranger_says_
             "--json",
         ],
     );
-    let c = json(
-        &finish(companion, Duration::from_secs(30), "companion"),
-        "companion",
-    );
-    let v = json(
-        &finish(vehicles, Duration::from_secs(10), "vehicles"),
-        "vehicles",
-    );
+    let c = report(companion, Duration::from_secs(30), "companion");
+    let v = report(vehicles, Duration::from_secs(10), "vehicles");
     assert_eq!(v["companion"], caddr.as_str(), "{v}");
     // (the first hellos may come before the vehicles bound their socket)
     assert!(v["foreign_datagrams"].as_u64().unwrap() >= 5, "{v}");
@@ -285,14 +275,8 @@ fn split_mode_at_speedup_ten_flies_to_the_end_and_reports_its_pace() {
             "--json",
         ],
     );
-    let c = json(
-        &finish(companion, Duration::from_secs(30), "companion"),
-        "companion",
-    );
-    let v = json(
-        &finish(vehicles, Duration::from_secs(10), "vehicles"),
-        "vehicles",
-    );
+    let c = report(companion, Duration::from_secs(30), "companion");
+    let v = report(vehicles, Duration::from_secs(10), "vehicles");
     // Counts, not timings (the speedup and drift reached are measured and reported, see
     // docs/firmware-sim.md, not asserted: a loaded machine must not fail a test): both sides
     // fly the whole 20 s and report what they measured.

@@ -2,29 +2,15 @@
 //! sends a PX4 and an ArduPlane vehicle for the same decision, and its mode entry.
 
 mod common;
-use common::{brief, straight};
+use common::{brief, straight, telemetry};
 use mission_computer::autopilot::{px4, Profile, REPOSITION_LEAD_M};
 use mission_computer::frame::encode;
 use mission_computer::mavlink::dialects::common::{
     MavAutopilot, MavCmd, MavModeFlag, MavState, MavType, COMMAND_INT_DATA, COMMAND_LONG_DATA,
-    HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mission_computer::mavlink::{MavlinkVersion, MessageData};
 use mission_computer::{Autopilot, Config, MissionComputer};
-
-/// Vehicle `sys` at (east, north) km, flying north-east at 124.5 m/s.
-fn telemetry(sys: u8, t_ms: u32, east_km: f32, north_km: f32) -> Vec<u8> {
-    let d = LOCAL_POSITION_NED_DATA {
-        time_boot_ms: t_ms,
-        x: north_km * 1000.0,
-        y: east_km * 1000.0,
-        z: -5000.0,
-        vx: 88.0,
-        vy: 88.0,
-        vz: 0.0,
-    };
-    encode(sys, 1, 0, &d).raw_bytes().to_vec()
-}
 
 fn heartbeat(sys: u8, custom_mode: u32) -> Vec<u8> {
     let d = HEARTBEAT_DATA {
@@ -88,8 +74,8 @@ fn computer(a: Autopilot) -> MissionComputer<fn(&runtime::Observation) -> runtim
 #[test]
 fn arduplane_gets_a_reposition_on_the_commanded_heading_and_a_speed_not_a_stream() {
     let mut mc = computer(Autopilot::ArduPlane);
-    mc.receive(&telemetry(1, 0, 30.0, 30.0), 0);
-    mc.receive(&telemetry(2, 0, 28.0, 28.0), 0);
+    mc.receive(&telemetry(1, 1, 0, 30.0, 30.0), 0);
+    mc.receive(&telemetry(2, 1, 0, 28.0, 28.0), 0);
     let s = poll(&mut mc, 0);
     assert!(
         s.setpoints.is_empty(),
@@ -148,8 +134,8 @@ fn px4_asks_for_offboard_after_the_stream_ran_and_again_when_it_falls_out() {
     let mut requests = Vec::new();
     for k in 0..10u64 {
         let now = k * 50_000;
-        mc.receive(&telemetry(1, (now / 1000) as u32, 30.0, 30.0), now);
-        mc.receive(&telemetry(2, (now / 1000) as u32, 28.0, 28.0), now);
+        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 30.0, 30.0), now);
+        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 28.0, 28.0), now);
         mc.receive(&heartbeat(1, px4::POSCTL), now);
         let s = poll(&mut mc, now);
         assert_eq!(
@@ -174,8 +160,8 @@ fn px4_asks_for_offboard_after_the_stream_ran_and_again_when_it_falls_out() {
     let mut again = Vec::new();
     for k in 10..40u64 {
         let now = k * 50_000;
-        mc.receive(&telemetry(1, (now / 1000) as u32, 30.0, 30.0), now);
-        mc.receive(&telemetry(2, (now / 1000) as u32, 28.0, 28.0), now);
+        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 30.0, 30.0), now);
+        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 28.0, 28.0), now);
         let s = poll(&mut mc, now);
         again.extend(
             s.longs

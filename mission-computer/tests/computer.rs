@@ -3,28 +3,15 @@
 //! counted and ignored, never a panic.
 
 mod common;
-use common::{brief, straight};
+use common::{brief, straight, telemetry};
 use mission_computer::frame::{encode, Msg, Parser, Received};
 use mission_computer::mavlink::dialects::common::{
-    MavSeverity, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+    MavSeverity, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use mission_computer::mavlink::{MavlinkVersion, MessageData};
 use mission_computer::{setpoint_in_envelope, Briefing, Config, MissionComputer, SetpointFields};
 use proptest::prelude::*;
 use runtime::{Action, Observation, Vec2};
-
-fn telemetry(sys: u8, comp: u8, t_ms: u32, east_km: f32, north_km: f32) -> Vec<u8> {
-    let d = LOCAL_POSITION_NED_DATA {
-        time_boot_ms: t_ms,
-        x: north_km * 1000.0,
-        y: east_km * 1000.0,
-        z: -5000.0,
-        vx: 88.0,
-        vy: 88.0,
-        vz: 0.0,
-    };
-    encode(sys, comp, 0, &d).raw_bytes().to_vec()
-}
 
 /// Everything one poll sends, parsed back.
 fn poll<B: mission_computer::Brain>(mc: &mut MissionComputer<B>, now: u64) -> Vec<Received> {
