@@ -1,10 +1,12 @@
 //! The one observation encoder: mission state in, a fixed vector of bounded features out.
 //!
 //! The trainer's environment and the mission computer both call [`encode`]. The layout is
-//! versioned by [`ENCODER_VERSION`], which every model blob records; a runtime refuses a
-//! blob trained against another version.
+//! versioned by [`ENCODER_VERSION`], which every model blob records. Version 2 extends
+//! version 1: its first [`V1_DIM`] features are version 1's, bit for bit, so a blob
+//! trained against version 1 reads the first [`V1_DIM`] features of the same vector
+//! ([`input_dim`] gives each version's width); any other version is refused.
 //!
-//! # Layout (`OBS_DIM` = 50, all features bounded)
+//! # Layout, version 1 (features 0..50, all bounded)
 //!
 //! | index | feature | range |
 //! | --- | --- | --- |
@@ -24,6 +26,24 @@
 //! | 48 | recon track progress, consecutive exposed steps / 5 | [0, 1] |
 //! | 49 | jammer track progress, consecutive steps inside the SAM / 5 | [0, 1] |
 //!
+//! # Layout, version 2 (`OBS_DIM` = 122): version 1, then the threats as entities
+//!
+//! Version 1's twelve readings 30 degrees apart cannot resolve a 1-2 km gap between two
+//! suppressed discs until the recon is in it (issue 12). Version 2 adds every threat as
+//! an entity: [`ENTITY_SLOTS`] slots of [`ENTITY_DIM`] features from index 50, the threats
+//! sorted by the recon's distance to their effective boundary (nearest first, ties by
+//! map index), empty slots all 0. Slot `k` starts at `50 + 8k`:
+//!
+//! | offset | feature | range |
+//! | --- | --- | --- |
+//! | 0 | present (1 for a threat, 0 for an empty slot) | {0, 1} |
+//! | 1 | is the SAM site | {0, 1} |
+//! | 2, 3 | centre relative to the recon in its heading frame, (ahead, left) / 60 km, clamped | [-1, 1] |
+//! | 4 | recon distance to the effective boundary / 30 km, clamped (0 inside) | [0, 1] |
+//! | 5 | effective radius / 30 km, clamped | [0, 1] |
+//! | 6 | suppressed | {0, 1} |
+//! | 7 | jammer distance to the centre / 50 km (0.5 at the jamming range), clamped | [0, 1] |
+//!
 //! A bearing to a point at zero distance reads (0, 1) (dead ahead). Positions outside the
 //! map (only possible on a terminal step) are clamped into the range. Non-finite inputs
 //! give non-finite features; the policy sanitises its input (see the model docs).
@@ -31,12 +51,22 @@
 use crate::geometry::{ray_square, Vec2};
 use crate::kinematics::Uav;
 use crate::mission::{MissionState, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
-use crate::threat::{Suppression, ThreatMap};
+use crate::threat::{Suppression, ThreatKind, ThreatMap, MAX_THREATS};
 
 /// Version of the feature layout above; bump on any change to it.
-pub const ENCODER_VERSION: u16 = 1;
-/// Number of features.
-pub const OBS_DIM: usize = 50;
+pub const ENCODER_VERSION: u16 = 2;
+/// Number of features (version 2).
+pub const OBS_DIM: usize = V1_DIM + ENTITY_SLOTS * ENTITY_DIM;
+/// Number of features of version 1, the prefix of version 2.
+pub const V1_DIM: usize = 50;
+/// Threat entity slots (every threat of the largest map).
+pub const ENTITY_SLOTS: usize = MAX_THREATS;
+/// Features per threat entity.
+pub const ENTITY_DIM: usize = 8;
+/// Entity centres are divided by this, km, and clamped to [-1, 1].
+pub const ENTITY_POS_SCALE_KM: f32 = 60.0;
+/// The jammer's distance to an entity is divided by this, km (twice the jamming range).
+pub const ENTITY_JAM_SCALE_KM: f32 = 2.0 * crate::threat::JAM_RANGE_KM;
 /// Range readings per UAV.
 pub const RAYS: usize = 12;
 /// Range readings are capped at this distance, km.
@@ -51,6 +81,16 @@ pub const SEPARATION_SCALE_KM: f32 = 30.0;
 pub const TARGET_DIST_SCALE_KM: f32 = MAP_KM * core::f32::consts::SQRT_2;
 /// Speeds are divided by this, m/s.
 pub const SPEED_SCALE_MPS: f32 = 200.0;
+
+/// The input width of a policy trained against observation encoder `version`: the
+/// length of the prefix of [`encode`]'s vector it reads; `None` for an unknown version.
+pub const fn input_dim(version: u16) -> Option<usize> {
+    match version {
+        1 => Some(V1_DIM),
+        2 => Some(OBS_DIM),
+        _ => None,
+    }
+}
 
 /// An encoded observation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -187,7 +227,44 @@ pub fn encode(m: &MissionState) -> Observation {
     o[SHARED + 7] = (1.0 - m.step as f32 / MAX_STEPS as f32).clamp(0.0, 1.0);
     o[SHARED + 8] = (m.recon_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
     o[SHARED + 9] = (m.jammer_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
+    encode_entities(&mut o[V1_DIM..], m);
     Observation(o)
+}
+
+/// The threat entities of version 2 (see the module docs), written into `out`.
+fn encode_entities(out: &mut [f32], m: &MissionState) {
+    let (r, j) = (&m.recon, &m.jammer);
+    let h = Vec2::from_heading(r.psi);
+    let threats = m.threats.all();
+    let mut key = [0.0f32; MAX_THREATS];
+    for (k, (t, i)) in key.iter_mut().zip(threats.iter().zip(0..)) {
+        *k = r.pos.dist(t.centre) - t.effective_radius(m.suppression.is(i));
+    }
+    // Rank by counting, not a data-dependent sort: the same comparisons for every input.
+    // `total_cmp` orders NaN too and ties go by index, so the ranks are a permutation
+    // whatever the keys.
+    let n = threats.len();
+    for i in 0..n {
+        let rank = (0..n)
+            .filter(|&o| match key[o].total_cmp(&key[i]) {
+                core::cmp::Ordering::Less => true,
+                core::cmp::Ordering::Equal => o < i,
+                core::cmp::Ordering::Greater => false,
+            })
+            .count();
+        let t = &threats[i];
+        let s = m.suppression.is(i);
+        let w = t.centre - r.pos;
+        let e = &mut out[rank * ENTITY_DIM..(rank + 1) * ENTITY_DIM];
+        e[0] = 1.0;
+        e[1] = if t.kind == ThreatKind::Sam { 1.0 } else { 0.0 };
+        e[2] = (h.dot(w) / ENTITY_POS_SCALE_KM).clamp(-1.0, 1.0);
+        e[3] = (h.cross(w) / ENTITY_POS_SCALE_KM).clamp(-1.0, 1.0);
+        e[4] = (key[i] / RANGE_CAP_KM).clamp(0.0, 1.0);
+        e[5] = (t.effective_radius(s) / RANGE_CAP_KM).clamp(0.0, 1.0);
+        e[6] = if s { 1.0 } else { 0.0 };
+        e[7] = (j.pos.dist(t.centre) / ENTITY_JAM_SCALE_KM).clamp(0.0, 1.0);
+    }
 }
 
 /// Lower and upper bound of every feature (for documentation, tests and the model blob).
@@ -200,6 +277,11 @@ pub fn bounds() -> [(f32, f32); OBS_DIM] {
     }
     for f in &mut b[SHARED + 1..SHARED + 5] {
         *f = (-1.0, 1.0);
+    }
+    for slot in 0..ENTITY_SLOTS {
+        let base = V1_DIM + slot * ENTITY_DIM;
+        b[base + 2] = (-1.0, 1.0);
+        b[base + 3] = (-1.0, 1.0);
     }
     b
 }
@@ -284,6 +366,81 @@ mod tests {
         assert_eq!(o[SHARED + 7], 1.0);
     }
 
+    fn slot(o: &[f32; OBS_DIM], k: usize) -> &[f32] {
+        &o[V1_DIM + k * ENTITY_DIM..V1_DIM + (k + 1) * ENTITY_DIM]
+    }
+
+    #[test]
+    fn entities_golden_nearest_boundary_first() {
+        // Recon at (20, 40) heading east, jammer at (90, 5) (suppresses nothing).
+        // Radar (50, 40) r 15: 30 km ahead -> 0.5, 0 left; boundary 15 km -> 0.5; r 0.5;
+        // jammer sqrt(40^2 + 35^2) = 53.2 km -> 1 (clamped).
+        // SAM (80, 80) r 20: 60 ahead, 40 left -> (1, 2/3); boundary sqrt(5200) - 20 = 52.1
+        // -> 1; r 2/3; jammer sqrt(10^2 + 75^2) -> 1. The radar's boundary is nearer: slot 0.
+        let m = state((20.0, 40.0, 0.0), (90.0, 5.0, 0.0), &[(50.0, 40.0)]);
+        let o = encode(&m).0;
+        let want0 = [1.0, 0.0, 0.5, 0.0, 0.5, 0.5, 0.0, 1.0];
+        let want1 = [1.0, 1.0, 1.0, 2.0 / 3.0, 1.0, 2.0 / 3.0, 0.0, 1.0];
+        for (g, w) in slot(&o, 0)
+            .iter()
+            .zip(want0)
+            .chain(slot(&o, 1).iter().zip(want1))
+        {
+            assert!((g - w).abs() < 1e-5, "{:?} {:?}", slot(&o, 0), slot(&o, 1));
+        }
+        assert!(o[V1_DIM + 2 * ENTITY_DIM..].iter().all(|&x| x == 0.0));
+    }
+
+    #[test]
+    fn a_suppressed_radar_reads_half_radius_and_its_jammer_distance() {
+        // Heading north from (20, 40): radars at (50, 40) (30 km right) and (20, 75) (35 km
+        // ahead), both r 15. Jammer at (20, 60) is 15 km from the second: suppressed, r 7.5,
+        // boundary 35 - 7.5 = 27.5 against the first's 30 - 15 = 15. First: ahead 0, left
+        // -30/60, jammer sqrt(30^2 + 20^2) / 50; second: ahead 35/60, left 0, jammer 15/50.
+        let m = state(
+            (20.0, 40.0, core::f32::consts::FRAC_PI_2),
+            (20.0, 60.0, 0.0),
+            &[(50.0, 40.0), (20.0, 75.0)],
+        );
+        let o = encode(&m).0;
+        let want0 = [1.0, 0.0, 0.0, -0.5, 0.5, 0.5, 0.0, 1300f32.sqrt() / 50.0];
+        let want1 = [1.0, 0.0, 35.0 / 60.0, 0.0, 27.5 / 30.0, 0.25, 1.0, 0.3];
+        for (g, w) in slot(&o, 0)
+            .iter()
+            .zip(want0)
+            .chain(slot(&o, 1).iter().zip(want1))
+        {
+            assert!((g - w).abs() < 1e-5, "{:?} {:?}", slot(&o, 0), slot(&o, 1));
+        }
+        // The SAM is last.
+        assert_eq!(slot(&o, 2)[1], 1.0);
+    }
+
+    #[test]
+    fn equal_keys_go_by_map_index_and_nan_still_fills_every_slot() {
+        // Two radars mirror-imaged about the recon's track: the same key; index 1 first.
+        let m = state(
+            (20.0, 40.0, 0.0),
+            (90.0, 5.0, 0.0),
+            &[(50.0, 60.0), (50.0, 20.0)],
+        );
+        let o = encode(&m).0;
+        assert!(slot(&o, 0)[3] > 0.0 && slot(&o, 1)[3] < 0.0);
+        let mut bad = m.clone();
+        bad.recon.pos = Vec2::new(f32::NAN, 40.0);
+        let o = encode(&bad).0;
+        let present: f32 = (0..ENTITY_SLOTS).map(|k| slot(&o, k)[0]).sum();
+        assert_eq!(present, 3.0);
+    }
+
+    #[test]
+    fn version_1_blobs_read_the_first_50_features() {
+        assert_eq!(input_dim(1), Some(50));
+        assert_eq!(input_dim(ENCODER_VERSION), Some(OBS_DIM));
+        assert_eq!(input_dim(0), None);
+        assert_eq!(input_dim(ENCODER_VERSION + 1), None);
+    }
+
     proptest! {
         #[test]
         fn every_feature_stays_in_its_documented_bounds(
@@ -300,6 +457,16 @@ mod tests {
             let o = encode(&m).0;
             for (i, (v, (lo, hi))) in o.iter().zip(bounds()).enumerate() {
                 prop_assert!(*v >= lo && *v <= hi, "feature {} = {} outside [{}, {}]", i, v, lo, hi);
+            }
+            // Every threat in exactly one slot, nearest boundary first, the rest empty.
+            let n = m.threats.all().len();
+            for k in 0..ENTITY_SLOTS {
+                prop_assert_eq!(slot(&o, k)[0], if k < n { 1.0 } else { 0.0 });
+            }
+            let sams = (0..n).filter(|&k| slot(&o, k)[1] == 1.0).count();
+            prop_assert_eq!(sams, 1);
+            for k in 1..n {
+                prop_assert!(slot(&o, k - 1)[4] <= slot(&o, k)[4]);
             }
         }
 

@@ -46,11 +46,17 @@ fn ser<T: serde::Serialize>(v: &T) -> Vec<u8> {
     buf
 }
 
+/// A header of an observation-encoder-1 blob (50 inputs, the prefix of the current
+/// observation), as most hand-made blobs here are; [`header_v`] for another version.
 fn header(q: Quantization, dims: &[u16]) -> Header {
+    header_v(1, q, dims)
+}
+
+fn header_v(encoder_version: u16, q: Quantization, dims: &[u16]) -> Header {
     Header {
         magic: format::MAGIC,
         format_version: format::FORMAT_VERSION,
-        encoder_version: ENCODER_VERSION,
+        encoder_version,
         quantization: q,
         hidden_activation: Activation::Tanh,
         activation_frac_bits: ACT_FRAC_BITS,
@@ -147,7 +153,8 @@ fn assert_unit_actions(p: &Policy<'_>) {
 fn shipped_blobs_load_and_act_in_range() {
     for (name, blob) in SHIPPED {
         let p = Policy::from_bytes(blob).unwrap_or_else(|e| panic!("{name}: {e}"));
-        assert_eq!(p.dims()[0], OBS_DIM);
+        // Observation encoder 1 blobs (50 inputs): older blobs keep loading.
+        assert_eq!((p.encoder_version(), p.dims()[0]), (1, 50), "{name}");
         assert!(blob.len() <= 8192, "{name}: {} bytes", blob.len());
         assert_unit_actions(&p);
     }
@@ -236,6 +243,29 @@ fn hand_made_blob_is_accepted_and_computes_the_documented_value() {
 }
 
 #[test]
+fn each_encoder_version_reads_its_prefix_of_the_observation() {
+    // All weights 1, scale 0.01: out = 0.01 * the sum of the inputs the blob reads. The
+    // observation holds 0.5 in version 1's 50 features and 1.0 in version 2's others.
+    let mut o = [1.0f32; OBS_DIM];
+    o[..50].fill(0.5);
+    let o = Observation(o);
+    let q = Quantization::Int8;
+    let b1 = int8_blob(&[50, 4], header_v(1, q, &[50, 4]));
+    let v1 = Policy::from_bytes(&b1).unwrap();
+    assert_eq!((v1.encoder_version(), v1.dims()[0]), (1, 50));
+    let d = OBS_DIM as u16;
+    let b2 = int8_blob(&[d, 4], header_v(2, q, &[d, 4]));
+    let v2 = Policy::from_bytes(&b2).unwrap();
+    assert_eq!((v2.encoder_version(), v2.dims()[0]), (2, OBS_DIM));
+    // 1.0 quantises to 4095 / 4096 in Q4.12.
+    let want2 = 0.01 * (25.0 + (OBS_DIM - 50) as f32 * 4095.0 / 4096.0);
+    for (a1, a2) in v1.act(&o).0.into_iter().zip(v2.act(&o).0) {
+        assert!((a1 - 0.25).abs() < 1e-6, "{a1}");
+        assert!((a2 - want2).abs() < 1e-5, "{a2} against {want2}");
+    }
+}
+
+#[test]
 fn header_and_capacity_errors_by_phase() {
     let q = Quantization::Int8;
     let mut h = header(q, &[50, 4]);
@@ -255,7 +285,27 @@ fn header_and_capacity_errors_by_phase() {
     );
     assert_eq!(
         Policy::from_bytes(&int8_blob(&[49, 4], header(q, &[49, 4]))).unwrap_err(),
-        LoadError::HeaderInputWidth { found: 49 }
+        LoadError::HeaderInputWidth {
+            found: 49,
+            expected: 50
+        }
+    );
+    // A version-2 header with version 1's width.
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 4], header_v(2, q, &[50, 4]))).unwrap_err(),
+        LoadError::HeaderInputWidth {
+            found: 50,
+            expected: OBS_DIM as u16
+        }
+    );
+    let mut h = header(q, &[50, 4]);
+    h.encoder_version = 0;
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[50, 4], h)).unwrap_err(),
+        LoadError::HeaderEncoderVersion {
+            found: 0,
+            expected: ENCODER_VERSION
+        }
     );
     assert_eq!(
         Policy::from_bytes(&int8_blob(&[50, 3], header(q, &[50, 3]))).unwrap_err(),

@@ -25,7 +25,8 @@
 //! magic, version, kind, payload length against the file length (truncation), CRC, the
 //! payload's decoding (serde's bounded pre-allocation means a huge declared count cannot
 //! allocate before the bytes run out) and that it is consumed exactly, then the policy's
-//! shapes (consecutive widths, the 50-in/4-out policy, log-std length) and finiteness. Any
+//! shapes (consecutive widths, the input width of the snapshot's encoder version and 4
+//! outputs, log-std length) and finiteness. Any
 //! failure is a [`CheckpointError`] naming the file, never a panic.
 //!
 //! # Format version 1
@@ -39,7 +40,7 @@
 //! resume, with an error that says so.
 use crate::nn::{Dense, Mlp};
 use runtime::action::ACTION_DIM;
-use runtime::observation::OBS_DIM;
+use runtime::observation::input_dim;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -96,11 +97,19 @@ impl PolicySnapshot {
             }
             inputs = l.outputs;
         }
-        if a.inputs() != OBS_DIM || a.outputs() != ACTION_DIM {
+        let Some(obs) = input_dim(self.encoder_version) else {
             return Err(format!(
-                "actor is {} -> {}, expected {OBS_DIM} -> {ACTION_DIM}",
+                "observation encoder version {} is not one this build reads (1 to {})",
+                self.encoder_version,
+                runtime::observation::ENCODER_VERSION
+            ));
+        };
+        if a.inputs() != obs || a.outputs() != ACTION_DIM {
+            return Err(format!(
+                "actor is {} -> {}, expected {obs} -> {ACTION_DIM} (encoder version {})",
                 a.inputs(),
-                a.outputs()
+                a.outputs(),
+                self.encoder_version
             ));
         }
         if self.log_std.len() != ACTION_DIM || !self.log_std.iter().all(|v| v.is_finite()) {
@@ -548,7 +557,8 @@ mod tests {
         let path = root.join("models/ppo-mixture/policy.ckpt");
         let bytes = read(&path).unwrap();
         let p = decode_policy("policy.ckpt", &bytes).unwrap();
-        assert_eq!(p.actor.inputs(), OBS_DIM);
+        // Trained against observation encoder 1: 50 inputs, the prefix of version 2's.
+        assert_eq!((p.encoder_version, p.actor.inputs()), (1, 50));
         let widths: Vec<usize> = p.actor.layers.iter().map(|l| l.outputs).collect();
         assert_eq!(widths, [64, 32, 4]);
         // The same network, written in format 2, decodes to the same bits.

@@ -25,6 +25,7 @@ use runtime::model::format::{self, WeightLayout, ACT_FRAC_BITS, WIRE_MAX_DIMS};
 use runtime::model::{
     Activation, Header, LayerRecord, Policy, Quantization, MAX_LAYERS, MAX_WIDTH,
 };
+use runtime::observation::input_dim;
 use runtime::{Action, Observation, ENCODER_VERSION, OBS_DIM};
 use world::scenario::Scenario;
 
@@ -32,7 +33,7 @@ use world::scenario::Scenario;
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
     /// The snapshot was trained against another observation encoder.
-    #[error("snapshot uses observation encoder {found}, this build has {ENCODER_VERSION}")]
+    #[error("snapshot uses observation encoder {found}, this build reads 1 to {ENCODER_VERSION}")]
     EncoderVersion {
         /// The snapshot's version.
         found: u16,
@@ -56,23 +57,24 @@ pub enum ExportError {
     SelfCheck(runtime::LoadError),
 }
 
-/// Checks that `mlp` is an actor the runtime can run: `OBS_DIM` inputs, `ACTION_DIM`
-/// outputs, 1..=`MAX_LAYERS` layers of width <= `MAX_WIDTH`, consistent shapes.
-pub fn check_shape(mlp: &Mlp) -> Result<(), ExportError> {
+/// Checks that `mlp` is an actor the runtime can run: `inputs` inputs (the width of its
+/// encoder version), `ACTION_DIM` outputs, 1..=`MAX_LAYERS` layers of width <=
+/// `MAX_WIDTH`, consistent shapes.
+pub fn check_shape(mlp: &Mlp, inputs: usize) -> Result<(), ExportError> {
     let n = mlp.layers.len();
     if n == 0 || n > MAX_LAYERS {
         return Err(ExportError::Shape(format!(
             "{n} layers, the runtime runs 1 to {MAX_LAYERS}"
         )));
     }
-    if mlp.inputs() != OBS_DIM || mlp.outputs() != ACTION_DIM {
+    if mlp.inputs() != inputs || mlp.outputs() != ACTION_DIM {
         return Err(ExportError::Shape(format!(
-            "{} inputs and {} outputs, expected {OBS_DIM} and {ACTION_DIM}",
+            "{} inputs and {} outputs, expected {inputs} and {ACTION_DIM}",
             mlp.inputs(),
             mlp.outputs()
         )));
     }
-    let mut prev = OBS_DIM;
+    let mut prev = inputs;
     for (k, l) in mlp.layers.iter().enumerate() {
         if l.inputs != prev
             || l.weights.len() != l.inputs * l.outputs
@@ -281,7 +283,7 @@ pub fn export_blob(snap: &PolicySnapshot, q: Quantization) -> Result<Vec<u8>, Ex
 pub fn layer_inputs(mlp: &Mlp, obs: &[Observation], layer: usize) -> Vec<Vec<f32>> {
     obs.iter()
         .map(|o| {
-            let mut cur = o.0.to_vec();
+            let mut cur = o.0[..mlp.inputs()].to_vec();
             for l in &mlp.layers[..layer] {
                 let mut next = l.bias.clone();
                 for (r, n) in next.iter_mut().enumerate() {
@@ -317,15 +319,13 @@ pub fn export_blob_as(
 ) -> Result<Vec<u8>, ExportError> {
     let layout = WeightLayout::of_version(format_version)
         .ok_or(ExportError::FormatVersion(format_version))?;
-    if snap.encoder_version != ENCODER_VERSION {
-        return Err(ExportError::EncoderVersion {
-            found: snap.encoder_version,
-        });
-    }
+    let inputs = input_dim(snap.encoder_version).ok_or(ExportError::EncoderVersion {
+        found: snap.encoder_version,
+    })?;
     let mlp = &snap.actor;
-    check_shape(mlp)?;
+    check_shape(mlp, inputs)?;
     let mut dims = heapless::Vec::<u16, WIRE_MAX_DIMS>::new();
-    dims.push(OBS_DIM as u16).expect("capacity");
+    dims.push(inputs as u16).expect("capacity");
     for l in &mlp.layers {
         dims.push(l.outputs as u16).expect("checked by check_shape");
     }
@@ -381,7 +381,7 @@ pub fn export_blob_as(
 /// The trainer-side reference action: `Mlp::forward_reference` then the runtime's
 /// sanitising clamp (what the runtime's f32 path must reproduce).
 pub fn reference_action(mlp: &Mlp, obs: &Observation) -> Action {
-    let y = mlp.forward_reference(&obs.0);
+    let y = mlp.forward_reference(&obs.0[..mlp.inputs()]);
     let mut a = [0.0; ACTION_DIM];
     a.copy_from_slice(&y[..ACTION_DIM]);
     Action(a).sanitized()
@@ -390,8 +390,14 @@ pub fn reference_action(mlp: &Mlp, obs: &Observation) -> Action {
 /// A seeded random actor of the given hidden widths (uniform `±1/sqrt(inputs)` weights,
 /// small biases): for CI, tests and demos before a trained policy exists.
 pub fn synthetic_snapshot(hidden: &[usize], seed: u64) -> PolicySnapshot {
+    synthetic_snapshot_for(ENCODER_VERSION, hidden, seed)
+}
+
+/// As [`synthetic_snapshot`], against observation encoder `encoder_version` (its input
+/// width; this build's width for an unknown version, which export then refuses).
+pub fn synthetic_snapshot_for(encoder_version: u16, hidden: &[usize], seed: u64) -> PolicySnapshot {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut widths = vec![OBS_DIM];
+    let mut widths = vec![input_dim(encoder_version).unwrap_or(OBS_DIM)];
     widths.extend_from_slice(hidden);
     widths.push(ACTION_DIM);
     let layers = widths
@@ -409,7 +415,7 @@ pub fn synthetic_snapshot(hidden: &[usize], seed: u64) -> PolicySnapshot {
         })
         .collect();
     PolicySnapshot {
-        encoder_version: ENCODER_VERSION,
+        encoder_version,
         actor: Mlp { layers },
         log_std: vec![-0.5; ACTION_DIM],
     }
@@ -576,7 +582,8 @@ mod tests {
         let p8 = Policy::from_bytes(&b8).unwrap();
         let r = parity(|o| p8.act(o), |o| reference_action(&snap.actor, o), &obs);
         assert!(r.max_abs_diff <= 0.02, "{r:?}");
-        assert!(b8.len() <= 8192, "{} bytes", b8.len());
+        // The MCU budget (issue 12): at most 16 KiB.
+        assert!(b8.len() <= 16_384, "{} bytes", b8.len());
     }
 
     #[test]
@@ -649,8 +656,10 @@ mod tests {
     #[test]
     fn exporter_reproduces_the_shipped_blobs() {
         // runtime's corruption tests and benches use these files; regenerate with `trainer
-        // export --synthetic H --seed S --quantize Q --calibration-obs 0 --format-version V
-        // --out runtime/tests/data/F` (nearest rounding, as `export_blob_as(.., &[], V)`).
+        // export --synthetic H --encoder-version 1 --seed S --quantize Q --calibration-obs 0
+        // --format-version V --out runtime/tests/data/F` (nearest rounding, as
+        // `export_blob_as(.., &[], V)`). They are observation-encoder-1 blobs (50 inputs):
+        // the runtime's tests thereby also prove that such blobs keep loading.
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/tests/data");
         // (file, hidden widths, seed, quantisation, format version: `--format-version`)
         let cases: [(&str, &[usize], u64, Quantization, u16); 5] = [
@@ -686,7 +695,8 @@ mod tests {
         ];
         for (file, hidden, seed, q, version) in cases {
             let want = std::fs::read(dir.join(file)).unwrap();
-            let got = export_blob_as(&synthetic_snapshot(hidden, seed), q, &[], version).unwrap();
+            let snap = synthetic_snapshot_for(1, hidden, seed);
+            let got = export_blob_as(&snap, q, &[], version).unwrap();
             assert!(
                 got == want,
                 "{file}: exporter output changed (format or quantisation drift)"
@@ -726,10 +736,12 @@ mod tests {
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
-        // magic, version 2, encoder 1, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 50 8 4,
-        // then action scale 1.0 x4 (00 00 80 3f) and offset 0.0 x4.
+        // magic, version 2, encoder 2, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 122 8 4
+        // (122 < 128: one varint byte), then action scale 1.0 x4 (00 00 80 3f) and offset
+        // 0.0 x4.
+        assert_eq!((ENCODER_VERSION, OBS_DIM), (2, 122));
         let mut want = b"UAVM".to_vec();
-        want.extend([2, 1, 1, 0, 12, 3, 50, 8, 4]);
+        want.extend([2, 2, 1, 0, 12, 3, 122, 8, 4]);
         for _ in 0..4 {
             want.extend(1.0f32.to_le_bytes());
         }
@@ -737,7 +749,7 @@ mod tests {
         assert_eq!(&blob[..want.len()], &want[..]);
         // A flipped encoder version is caught by the checksum first.
         let mut bad = blob.clone();
-        bad[5] = 2;
+        bad[5] = 1;
         assert!(matches!(
             Policy::from_bytes(&bad),
             Err(LoadError::EnvelopeChecksum { .. })

@@ -36,16 +36,8 @@ pub fn resolve(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
                     why: e.to_string(),
                 }
             })?;
-            if snap.encoder_version != runtime::observation::ENCODER_VERSION {
-                return Err(PolicyError::Load {
-                    path: arg.to_string(),
-                    why: format!(
-                        "trained against observation encoder version {}, this build encodes version {}",
-                        snap.encoder_version,
-                        runtime::observation::ENCODER_VERSION
-                    ),
-                });
-            }
+            // Any version the snapshot check accepted: an older actor reads its prefix of
+            // the observation (see runtime::observation::input_dim).
             let actor = snap.actor;
             Ok(Box::new(move || {
                 Box::new(crate::pilot::MeanPilot::new(actor.clone())) as Box<dyn Pilot>

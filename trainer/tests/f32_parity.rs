@@ -144,13 +144,15 @@ fn batched_training_forward_is_within_tolerance_of_the_scalar_reference() {
         synthetic_snapshot(&[7, 5, 3], 2).actor,
     ];
     let obs = random_observations(2_000, 9);
-    let x: Vec<f32> = obs.iter().flat_map(|o| o.0).collect();
     for (k, m) in nets.iter().enumerate() {
+        // The shipped actor reads observation encoder 1's prefix: rows of its own width.
+        let n = m.inputs();
+        let x: Vec<f32> = obs.iter().flat_map(|o| o.0[..n].to_vec()).collect();
         forward_batch(m, &x, obs.len(), &mut tape);
         let out = tape.output();
         let mut worst = 0.0f32;
         for (i, o) in obs.iter().enumerate() {
-            let want = m.forward_reference(&o.0);
+            let want = m.forward_reference(&o.0[..n]);
             for (g, w) in out[i * 4..(i + 1) * 4].iter().zip(&want) {
                 worst = worst.max((g - w).abs());
             }

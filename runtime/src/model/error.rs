@@ -39,10 +39,12 @@ pub enum LoadError {
         /// The blob's value.
         found: u8,
     },
-    /// Header: input width is not the observation width.
+    /// Header: input width is not the width of the blob's observation encoder version.
     HeaderInputWidth {
         /// The blob's input width.
         found: u16,
+        /// The width of its encoder version.
+        expected: u16,
     },
     /// Header: output width is not the action width.
     HeaderOutputWidth {
@@ -143,17 +145,16 @@ impl fmt::Display for LoadError {
             LoadError::HeaderMalformed => write!(f, "header: malformed postcard header"),
             LoadError::HeaderEncoderVersion { found, expected } => write!(
                 f,
-                "header: trained against observation encoder {found}, this runtime has {expected}"
+                "header: trained against observation encoder {found}, this runtime encodes 1 to {expected}"
             ),
             LoadError::HeaderActivationBits { found } => write!(
                 f,
                 "header: activation fraction bits {found} not supported (expected {})",
                 super::format::ACT_FRAC_BITS
             ),
-            LoadError::HeaderInputWidth { found } => write!(
+            LoadError::HeaderInputWidth { found, expected } => write!(
                 f,
-                "header: input width {found}, the observation has {}",
-                crate::observation::OBS_DIM
+                "header: input width {found}, the blob's observation encoder has {expected}"
             ),
             LoadError::HeaderOutputWidth { found } => write!(
                 f,

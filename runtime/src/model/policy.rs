@@ -9,9 +9,16 @@ use super::kernels;
 use super::{MAX_LAYERS, MAX_WIDTH};
 use crate::action::{Action, ACTION_DIM};
 use crate::kinematics::clamp_unit;
-use crate::observation::{Observation, ENCODER_VERSION, OBS_DIM};
+use crate::observation::{input_dim, Observation, ENCODER_VERSION, OBS_DIM};
 
-const _: () = assert!(OBS_DIM <= MAX_WIDTH && ACTION_DIM <= MAX_WIDTH);
+const _: () = assert!(ACTION_DIM <= MAX_WIDTH);
+/// Activation buffer length: the widest input (the observation) or hidden layer.
+const BUF: usize = if OBS_DIM > MAX_WIDTH {
+    OBS_DIM
+} else {
+    MAX_WIDTH
+};
+const _: () = assert!(BUF % 2 == 0);
 // The paired int8 path keeps activations as whole pairs.
 const _: () = assert!(MAX_WIDTH % 2 == 0);
 
@@ -28,10 +35,14 @@ const _: () = assert!(MAX_WIDTH % 2 == 0);
 /// - the output is scaled by the header's action scaling and clamped to `[-1, 1]`.
 ///
 /// The struct is small (a few slices per layer); the activation buffers live on the stack
-/// during [`Policy::act`] (at most `2 * MAX_WIDTH` words).
+/// during [`Policy::act`] (at most `2 * max(OBS_DIM, MAX_WIDTH)` words).
+///
+/// A blob trained against an older observation encoder reads the prefix of the
+/// observation that its version defines (see [`crate::observation::input_dim`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Policy<'a> {
     quantization: Quantization,
+    encoder_version: u16,
     format_version: u16,
     layout: WeightLayout,
     n_layers: usize,
@@ -238,12 +249,12 @@ impl<'a> Policy<'a> {
         // is malformed.
         let layout =
             WeightLayout::of_version(h.format_version).ok_or(LoadError::HeaderMalformed)?;
-        if h.encoder_version != ENCODER_VERSION {
+        let Some(obs_width) = input_dim(h.encoder_version) else {
             return Err(LoadError::HeaderEncoderVersion {
                 found: h.encoder_version,
                 expected: ENCODER_VERSION,
             });
-        }
+        };
         let Activation::Tanh = h.hidden_activation;
         if h.activation_frac_bits != ACT_FRAC_BITS {
             return Err(LoadError::HeaderActivationBits {
@@ -254,8 +265,11 @@ impl<'a> Policy<'a> {
         if n_layers == 0 || n_layers > MAX_LAYERS {
             return Err(LoadError::CapacityLayers { found: n_layers });
         }
-        if h.dims[0] as usize != OBS_DIM {
-            return Err(LoadError::HeaderInputWidth { found: h.dims[0] });
+        if h.dims[0] as usize != obs_width {
+            return Err(LoadError::HeaderInputWidth {
+                found: h.dims[0],
+                expected: obs_width as u16,
+            });
         }
         if h.dims[n_layers] as usize != ACTION_DIM {
             return Err(LoadError::HeaderOutputWidth {
@@ -263,7 +277,8 @@ impl<'a> Policy<'a> {
             });
         }
         let mut dims = [0usize; MAX_LAYERS + 1];
-        for (k, (d, &w)) in dims.iter_mut().zip(h.dims.iter()).enumerate() {
+        dims[0] = obs_width;
+        for (k, (d, &w)) in dims.iter_mut().zip(h.dims.iter()).enumerate().skip(1) {
             if w == 0 || w as usize > MAX_WIDTH {
                 return Err(LoadError::CapacityWidth {
                     layer: k.saturating_sub(1) as u8,
@@ -298,6 +313,7 @@ impl<'a> Policy<'a> {
         }
         Ok(Policy {
             quantization: h.quantization,
+            encoder_version: h.encoder_version,
             format_version: h.format_version,
             layout,
             n_layers,
@@ -318,9 +334,9 @@ impl<'a> Policy<'a> {
     }
 
     fn forward_f32(&self, obs: &Observation) -> [f32; ACTION_DIM] {
-        let mut a = [0.0f32; MAX_WIDTH];
-        let mut b = [0.0f32; MAX_WIDTH];
-        for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
+        let mut a = [0.0f32; BUF];
+        let mut b = [0.0f32; BUF];
+        for (x, &o) in a.iter_mut().zip(&obs.0[..self.dims[0]]) {
             *x = clamp_unit(o);
         }
         let (mut cur, mut next) = (&mut a, &mut b);
@@ -352,9 +368,10 @@ impl<'a> Policy<'a> {
     /// The int8 output layer's accumulators, version 2 layout: activations travel as
     /// packed `i16` pairs.
     fn accumulate_paired(&self, obs: &Observation) -> [i32; ACTION_DIM] {
-        let mut x = [0u32; MAX_WIDTH / 2];
+        let mut x = [0u32; BUF / 2];
         let mut acc = [0i32; MAX_WIDTH];
-        kernels::quantize_input_pairs(&obs.0, &mut x[..OBS_DIM.div_ceil(2)]);
+        let n_obs = self.dims[0];
+        kernels::quantize_input_pairs(&obs.0[..n_obs], &mut x[..n_obs.div_ceil(2)]);
         for k in 0..self.n_layers {
             let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
             let l = &self.layers[k];
@@ -372,9 +389,9 @@ impl<'a> Policy<'a> {
 
     /// The int8 output layer's accumulators, version 1 layout.
     fn accumulate_row_blocks(&self, obs: &Observation) -> [i32; ACTION_DIM] {
-        let mut a = [0i32; MAX_WIDTH];
-        let mut b = [0i32; MAX_WIDTH];
-        for (x, &o) in a.iter_mut().zip(obs.0.iter()) {
+        let mut a = [0i32; BUF];
+        let mut b = [0i32; BUF];
+        for (x, &o) in a.iter_mut().zip(&obs.0[..self.dims[0]]) {
             *x = kernels::quantize_input(o);
         }
         let (mut cur, mut next) = (&mut a, &mut b);
@@ -395,6 +412,12 @@ impl<'a> Policy<'a> {
     /// The storage and arithmetic of this policy.
     pub fn quantization(&self) -> Quantization {
         self.quantization
+    }
+
+    /// The observation encoder version the blob was trained against (its input is that
+    /// version's prefix of the observation).
+    pub fn encoder_version(&self) -> u16 {
+        self.encoder_version
     }
 
     /// The blob's format version (one of [`SUPPORTED_VERSIONS`]).

@@ -36,6 +36,11 @@ pub struct ExportArgs {
     /// Seed of `--synthetic`.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Observation encoder version of `--synthetic`'s actor (1: the 50-feature prefix;
+    /// default this build's version).
+    #[arg(long, requires = "synthetic", default_value_t = runtime::ENCODER_VERSION,
+          value_parser = clap::value_parser!(u16).range(1..=runtime::ENCODER_VERSION as i64))]
+    pub encoder_version: u16,
     /// Weight storage and arithmetic.
     #[arg(long, value_enum, default_value = "int8")]
     pub quantize: QuantizeArg,
@@ -83,7 +88,7 @@ pub struct InspectArgs {
 fn snapshot(a: &ExportArgs) -> Result<PolicySnapshot> {
     match (&a.checkpoint, &a.synthetic) {
         (Some(c), _) => Ok(load_policy(c)?),
-        (None, Some(h)) => Ok(ex::synthetic_snapshot(h, a.seed)),
+        (None, Some(h)) => Ok(ex::synthetic_snapshot_for(a.encoder_version, h, a.seed)),
         (None, None) => bail!("give --checkpoint or --synthetic"),
     }
 }

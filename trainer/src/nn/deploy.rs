@@ -37,6 +37,7 @@ struct Layer {
 #[derive(Clone, Debug)]
 pub struct DeployedActor {
     layers: Vec<Layer>,
+    inputs: usize,
     a: Vec<f32>,
     b: Vec<f32>,
 }
@@ -66,6 +67,7 @@ impl DeployedActor {
                     outputs: l.outputs,
                 })
                 .collect(),
+            inputs: m.inputs(),
             a: Vec::new(),
             b: Vec::new(),
         }
@@ -76,7 +78,9 @@ impl DeployedActor {
     /// [`dense_f32`] per layer (tanh on the hidden ones), then [`scaled_action`].
     pub fn act(&mut self, obs: &[f32]) -> Action {
         self.a.clear();
-        self.a.extend(obs.iter().map(|&x| clamp_unit(x)));
+        // An actor of an older encoder version reads its prefix of the observation.
+        self.a
+            .extend(obs.iter().take(self.inputs).map(|&x| clamp_unit(x)));
         let depth = self.layers.len();
         for (k, l) in self.layers.iter().enumerate() {
             self.b.clear();
