@@ -281,7 +281,7 @@ impl<'a> Policy<'a> {
         for (k, (d, &w)) in dims.iter_mut().zip(h.dims.iter()).enumerate().skip(1) {
             if w == 0 || w as usize > MAX_WIDTH {
                 return Err(LoadError::CapacityWidth {
-                    layer: k.saturating_sub(1) as u8,
+                    layer: (k - 1) as u8,
                     found: w,
                 });
             }
