@@ -346,8 +346,14 @@ pub fn decode_state<T: DeserializeOwned>(path: &str, bytes: &[u8]) -> Result<T, 
     let (policy, _): (PolicySnapshot, _) =
         postcard::take_from_bytes(f.payload).map_err(|e| malformed(path, e))?;
     policy.check().map_err(|e| malformed(path, e))?;
-    let (state, rest): (T, _) =
-        postcard::take_from_bytes(f.payload).map_err(|e| malformed(path, e))?;
+    // The policy decoded, so a failure here is the rest of the state: most likely a
+    // last.ckpt of another trainer build, whose state had other fields.
+    let (state, rest): (T, _) = postcard::take_from_bytes(f.payload).map_err(|e| {
+        malformed(
+            path,
+            format!("its training state does not decode in this trainer build's layout (written by another build? its policy still loads for eval, export and run.init): {e}"),
+        )
+    })?;
     if !rest.is_empty() {
         return Err(malformed(path, format!("{} bytes left over", rest.len())));
     }
@@ -479,6 +485,25 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("use last.ckpt"), "{e}");
+        // A state of another layout (a build whose state had other fields): the policy
+        // still loads, the state is refused saying why.
+        #[derive(Serialize, Deserialize, PartialEq, Debug)]
+        struct Older {
+            policy: PolicySnapshot,
+            steps: u64,
+        }
+        let b = encode_state(&Older {
+            policy: snapshot(),
+            steps: 77,
+        });
+        assert_eq!(decode_policy("last.ckpt", &b).unwrap(), s.policy);
+        let e = decode_state::<State>("last.ckpt", &b)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("checkpoint last.ckpt: malformed: its training state does not decode in this trainer build's layout"),
+            "{e}"
+        );
     }
 
     #[test]

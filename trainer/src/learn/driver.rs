@@ -11,7 +11,8 @@
 //! `config.toml` (every value used, with the command line that started the run and the
 //! FNV-1a 64 hash of every `.toml` scenario file it trains on, [`ScenarioFileHash`]),
 //! `curve.csv` ([`super::curve`]), `policy.ckpt` (the best validation: highest mean MCR over
-//! the training scenarios, ties broken by mean return, [`Best::improved_by`]) and
+//! the training scenarios, weighted by `run.eval_weights`, ties broken by mean return,
+//! [`Best::improved_by`]) and
 //! `last.ckpt` (the training state, rewritten every `run.checkpoint_every` steps and at the
 //! end). All writes are atomic.
 
@@ -35,24 +36,31 @@ use world::scenario::{Scenario, ScenarioError};
 pub const EVAL_SEED_BASE: u64 = 500_000;
 
 /// The checkpoint-selection score of a deterministic actor, the same rule for every
-/// algorithm: the mean over `scenarios` of MCR % and of the return, `episodes` episodes each
-/// on the validation seeds `EVAL_SEED_BASE ..`.
+/// algorithm: the mean over `scenarios` of MCR % and of the return, weighted by `weights`
+/// (one per scenario; empty = equal; a scenario of weight 0 is not flown), `episodes`
+/// episodes each on the validation seeds `EVAL_SEED_BASE ..`.
 pub fn validation_score(
     actor: &Mlp,
     scenarios: &[Scenario],
+    weights: &[f32],
     reward: &RewardConfig,
     episodes: usize,
 ) -> Result<(f64, f64), ScenarioError> {
     let actor = actor.clone();
     let make = move || Box::new(MeanPilot::new(actor.clone())) as Box<dyn Pilot>;
-    let (mut mcr, mut ret) = (0.0, 0.0);
-    for s in scenarios {
+    let (mut mcr, mut ret, mut total) = (0.0, 0.0, 0.0);
+    for (i, s) in scenarios.iter().enumerate() {
+        let w = weights.get(i).map_or(1.0, |w| *w as f64);
+        if w == 0.0 {
+            continue;
+        }
         let eps = evaluate(s, reward, &make, episodes, EVAL_SEED_BASE, false)?;
         let sum = Summary::of(&s.name, &eps);
-        mcr += sum.mcr_pct;
-        ret += sum.mean_return;
+        mcr += w * sum.mcr_pct;
+        ret += w * sum.mean_return;
+        total += w;
     }
-    let k = scenarios.len().max(1) as f64;
+    let k = if total > 0.0 { total } else { 1.0 };
     Ok((mcr / k, ret / k))
 }
 
@@ -500,6 +508,7 @@ impl Run {
         let score = validation_score(
             &policy.actor,
             &self.scenarios,
+            &self.config.run.eval_weights,
             &self.config.reward,
             self.config.run.eval_episodes,
         )?;
@@ -998,9 +1007,14 @@ mod tests {
         let e = Run::new(s.clone()).err().unwrap().to_string();
         assert_eq!(
             e,
-            "mix_weights has 8 entries but the training set has 2 scenarios (random-1, random-2): give one weight per scenario in that order, or none for equal weights"
+            "run.mix_weights has 8 entries but the training set has 2 scenarios (random-1, random-2): give one weight per scenario in that order, or none for equal weights"
         );
         s.config.run.mix_weights = vec![1.0, 3.0];
+        assert!(Run::new(s.clone()).is_ok());
+        s.config.run.eval_weights = vec![1.0];
+        let e = Run::new(s.clone()).err().unwrap().to_string();
+        assert!(e.starts_with("run.eval_weights has 1 entries"), "{e}");
+        s.config.run.eval_weights = vec![0.0, 2.0];
         assert!(Run::new(s.clone()).is_ok());
         s.steps = 0;
         assert!(matches!(Run::new(s.clone()), Err(TrainError::NoBudget)));

@@ -15,6 +15,15 @@
 //! Training episodes use seeds `>= TRAIN_SEED_BASE` (2^32); the periodic validation that
 //! picks the best checkpoint uses seeds from [`super::driver::EVAL_SEED_BASE`]; the reported
 //! evaluation (`trainer eval`) uses 0..999. The three sets are disjoint.
+//!
+//! # Replay of failures
+//!
+//! With `run.replay_failures = p > 0` each slot queues the layouts it failed (scenario and
+//! episode seed: a drawn belt is a function of the seed) and starts its next episode, with
+//! probability `p`, on the oldest of them instead of a fresh draw, up to
+//! `run.replay_limit` times while it keeps failing. The queue is the slot's own, so slots
+//! stay independent and the run deterministic; with `p = 0` no random number is drawn for
+//! it and a run is the same as before replay existed.
 
 use super::gaussian::{ActorCritic, Inference, Sampler};
 use super::schema::{Curriculum, RunConfig};
@@ -27,6 +36,7 @@ use runtime::action::ACTION_DIM;
 use runtime::observation::OBS_DIM;
 use runtime::{Action, Observation, Outcome};
 use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
 use world::scenario::{Scenario, ScenarioError};
 
 /// First seed of training episodes.
@@ -51,6 +61,20 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
+/// Failed layouts a slot keeps for replay at most; a newer failure pushes out the oldest.
+pub const REPLAY_QUEUE: usize = 64;
+
+/// A failed layout queued for replay.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Replay {
+    /// Index of its scenario in the training set.
+    pub scenario: u32,
+    /// Its episode seed.
+    pub episode_seed: u64,
+    /// Replays left.
+    pub left: u32,
+}
+
 /// What a slot saves: its generator and the episode in flight (replayed on restore).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SlotState {
@@ -63,6 +87,10 @@ pub struct SlotState {
     pub episode_seed: u64,
     /// Actions applied so far in the current episode.
     pub actions: Vec<[f32; ACTION_DIM]>,
+    /// Replays left of the current episode's layout should it fail (`None`: a fresh one).
+    pub replays_left: Option<u32>,
+    /// Failed layouts queued for replay, oldest first.
+    pub failed: Vec<Replay>,
 }
 
 /// Picks the scenario of the next episode: by `mix_weights`, among the scenarios the
@@ -117,6 +145,8 @@ pub struct Slot {
     scenario: usize,
     episode_seed: u64,
     actions: Vec<[f32; ACTION_DIM]>,
+    replays_left: Option<u32>,
+    failed: VecDeque<Replay>,
     sampler: Sampler,
     /// The last rollout.
     pub buf: Batch,
@@ -138,6 +168,8 @@ impl Slot {
             scenario: 0,
             episode_seed: 0,
             actions: Vec::new(),
+            replays_left: None,
+            failed: VecDeque::new(),
             sampler: Sampler::default(),
             buf: Batch::default(),
         })
@@ -171,6 +203,8 @@ impl Slot {
             env.step(Action(*a));
         }
         s.actions = st.actions.clone();
+        s.replays_left = st.replays_left;
+        s.failed = st.failed.iter().copied().collect();
         Ok(s)
     }
 
@@ -181,6 +215,8 @@ impl Slot {
             scenario: self.scenario as u32,
             episode_seed: self.episode_seed,
             actions: self.actions.clone(),
+            replays_left: self.replays_left,
+            failed: self.failed.iter().copied().collect(),
         }
     }
 
@@ -189,11 +225,58 @@ impl Slot {
         &mut self.rng
     }
 
+    /// Failed layouts queued for replay, oldest first.
+    pub fn failed(&self) -> impl Iterator<Item = &Replay> {
+        self.failed.iter()
+    }
+
+    /// The current episode's scenario index and seed.
+    pub fn episode(&self) -> (usize, u64) {
+        (self.scenario, self.episode_seed)
+    }
+
+    /// Queues the episode that just ended for replay if it failed and has replays left.
+    fn queue_failure(&mut self, run: &RunConfig, success: bool) {
+        if run.replay_failures <= 0.0 || success {
+            return;
+        }
+        let left = self.replays_left.unwrap_or(run.replay_limit);
+        if left == 0 {
+            return;
+        }
+        if self.failed.len() == REPLAY_QUEUE {
+            self.failed.pop_front();
+        }
+        self.failed.push_back(Replay {
+            scenario: self.scenario as u32,
+            episode_seed: self.episode_seed,
+            left,
+        });
+    }
+
     fn next_episode(&mut self, run: &RunConfig, progress: f32) -> Result<(), ScenarioError> {
-        let k = pick(&mut self.rng, run, self.envs.len(), progress);
-        self.scenario = k;
-        self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
-        self.envs[k].reset(self.episode_seed)?;
+        let replay = run.replay_failures > 0.0
+            && !self.failed.is_empty()
+            && self.rng.gen::<f32>() < run.replay_failures;
+        let queued = if replay {
+            self.failed.pop_front()
+        } else {
+            None
+        };
+        match queued {
+            Some(r) => {
+                self.scenario = (r.scenario as usize).min(self.envs.len() - 1);
+                self.episode_seed = r.episode_seed;
+                self.replays_left = Some(r.left - 1);
+            }
+            None => {
+                let k = pick(&mut self.rng, run, self.envs.len(), progress);
+                self.scenario = k;
+                self.episode_seed = TRAIN_SEED_BASE + (self.rng.gen::<u64>() >> 16);
+                self.replays_left = None;
+            }
+        }
+        self.envs[self.scenario].reset(self.episode_seed)?;
         self.actions.clear();
         Ok(())
     }
@@ -222,10 +305,12 @@ impl Slot {
         let mut finished = None;
         if r.terminated || r.truncated {
             let env = &self.envs[self.scenario];
+            let success = env.outcome() == Some(Outcome::Success);
             finished = Some(Finished {
                 ret: env.stats().episode_return,
-                success: env.outcome() == Some(Outcome::Success),
+                success,
             });
+            self.queue_failure(run, success);
             self.next_episode(run, progress)?;
         }
         Ok(Transition {
@@ -524,5 +609,72 @@ mod tests {
             assert_eq!(ta.finished, tb.finished);
         }
         assert_eq!(a.state(), b.state());
+    }
+
+    /// Steps `slot` with `action` until an episode ends; that episode's result.
+    fn fly_to_the_end(slot: &mut Slot, run: &RunConfig, action: [f32; ACTION_DIM]) -> Finished {
+        for _ in 0..100_000 {
+            if let Some(f) = slot.step(action, run, 0.0).unwrap().finished {
+                return f;
+            }
+        }
+        panic!("no episode ended");
+    }
+
+    #[test]
+    fn a_failed_layout_is_replayed_up_to_the_limit_then_a_fresh_one_is_drawn() {
+        let scen = [
+            Scenario::by_name("paper-1").unwrap(),
+            Scenario::by_name("random-2").unwrap(),
+        ];
+        let reward = RewardConfig::default();
+        let run = RunConfig {
+            replay_failures: 1.0,
+            replay_limit: 2,
+            ..RunConfig::default()
+        };
+        // Full throttle away from everything: every episode fails.
+        let away = [-1.0, 1.0, -1.0, 1.0];
+        let mut a = Slot::new(&scen, &reward, &run, 4, 0).unwrap();
+        let first = a.episode();
+        let mut seen = vec![first];
+        for _ in 0..3 {
+            assert!(!fly_to_the_end(&mut a, &run, away).success);
+            seen.push(a.episode());
+        }
+        // The failure is flown twice more (the limit), then a fresh layout is drawn.
+        assert_eq!(&seen[..3], &[first, first, first]);
+        assert_ne!(seen[3], first);
+        assert_eq!(a.failed().count(), 0);
+        // The fresh layout fails too and is queued; the state carries the queue.
+        assert!(!fly_to_the_end(&mut a, &run, away).success);
+        assert_eq!(a.episode(), seen[3]);
+        let st = a.state();
+        assert_eq!(st.replays_left, Some(1));
+        let b = Slot::restore(&scen, &reward, &st).unwrap();
+        assert_eq!(b.state(), st);
+    }
+
+    #[test]
+    fn without_replay_a_failure_is_not_queued_and_the_draws_are_unchanged() {
+        let scen = [Scenario::by_name("random-2").unwrap()];
+        let reward = RewardConfig::default();
+        let off = RunConfig::default();
+        assert_eq!(off.replay_failures, 0.0);
+        let mut a = Slot::new(&scen, &reward, &off, 4, 0).unwrap();
+        // The draws of the fresh episodes, computed as next_episode makes them.
+        let mut r = stream_rng(4, 1);
+        let mut want = Vec::new();
+        for _ in 0..3 {
+            let k = pick(&mut r, &off, 1, 0.0);
+            want.push((k, TRAIN_SEED_BASE + (r.gen::<u64>() >> 16)));
+        }
+        let mut got = vec![a.episode()];
+        for _ in 0..2 {
+            assert!(!fly_to_the_end(&mut a, &off, [-1.0, 1.0, -1.0, 1.0]).success);
+            got.push(a.episode());
+        }
+        assert_eq!(got, want);
+        assert_eq!(a.failed().count(), 0);
     }
 }

@@ -59,6 +59,15 @@ pub struct RunConfig {
     pub curriculum_ramp: f32,
     /// Relative weight of each scenario of the set, in its order (empty = equal).
     pub mix_weights: Vec<f32>,
+    /// Probability that a slot's next episode replays the oldest layout it failed (the
+    /// same scenario and episode seed, so the same drawn belt) instead of a fresh draw,
+    /// when it has one queued (0 = never: prioritised replay of failures off).
+    pub replay_failures: f32,
+    /// Times a failed layout is replayed (while it keeps failing) before it is dropped.
+    pub replay_limit: u32,
+    /// Relative weight of each scenario in the validation score that picks policy.ckpt, in
+    /// the set's order (empty = equal).
+    pub eval_weights: Vec<f32>,
     /// Start the actor from this policy (a `policy.ckpt` or `last.ckpt` of another run, e.g.
     /// a distilled one) instead of fresh weights; empty: fresh. Read when the run starts,
     /// not on resume (the state then holds the networks).
@@ -78,6 +87,9 @@ impl Default for RunConfig {
             curriculum: Curriculum::Mixture,
             curriculum_ramp: 0.5,
             mix_weights: Vec::new(),
+            replay_failures: 0.0,
+            replay_limit: 3,
+            eval_weights: Vec::new(),
             init: String::new(),
         }
     }
@@ -111,9 +123,11 @@ pub enum ConfigError {
     /// A reward constant out of range.
     #[error(transparent)]
     Reward(#[from] crate::reward::RewardError),
-    /// `mix_weights` of another length than the training set.
-    #[error("mix_weights has {given} entries but the training set has {scenarios} scenarios ({names}): give one weight per scenario in that order, or none for equal weights")]
+    /// `mix_weights` or `eval_weights` of another length than the training set.
+    #[error("{key} has {given} entries but the training set has {scenarios} scenarios ({names}): give one weight per scenario in that order, or none for equal weights")]
     MixWeights {
+        /// Which key, `run.mix_weights` or `run.eval_weights`.
+        key: &'static str,
         /// Weights given.
         given: usize,
         /// Scenarios in the set.
@@ -213,35 +227,49 @@ impl RunConfig {
                 "must be in (0, 1]",
             ));
         }
-        if self.mix_weights.iter().any(|w| !w.is_finite() || *w < 0.0)
-            || (!self.mix_weights.is_empty() && self.mix_weights.iter().all(|w| *w == 0.0))
-        {
-            return Err(invalid(
-                "run.mix_weights",
-                format!("{:?}", self.mix_weights),
-                "finite, >= 0, not all zero",
-            ));
-        }
+        check_weights("run.mix_weights", &self.mix_weights)?;
+        check_weights("run.eval_weights", &self.eval_weights)?;
+        check_unit("run.replay_failures", self.replay_failures)?;
+        check_range("run.replay_limit", self.replay_limit as usize, 1, 1000)?;
         Ok(())
     }
 
-    /// Refuses `mix_weights` of another length than the training set.
+    /// Refuses `mix_weights` or `eval_weights` of another length than the training set.
     pub fn check_mix_weights(
         &self,
         scenarios: &[world::scenario::Scenario],
     ) -> Result<(), ConfigError> {
-        let w = &self.mix_weights;
-        if w.is_empty() || w.len() == scenarios.len() {
-            return Ok(());
+        for (key, w) in [
+            ("run.mix_weights", &self.mix_weights),
+            ("run.eval_weights", &self.eval_weights),
+        ] {
+            if !(w.is_empty() || w.len() == scenarios.len()) {
+                return Err(ConfigError::MixWeights {
+                    key,
+                    given: w.len(),
+                    scenarios: scenarios.len(),
+                    names: scenarios
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                });
+            }
         }
-        Err(ConfigError::MixWeights {
-            given: w.len(),
-            scenarios: scenarios.len(),
-            names: scenarios
-                .iter()
-                .map(|s| s.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+        Ok(())
     }
+}
+
+/// Scenario weights: finite, `>= 0`, not all zero (or none).
+fn check_weights(field: &'static str, w: &[f32]) -> Result<(), ConfigError> {
+    if w.iter().any(|w| !w.is_finite() || *w < 0.0)
+        || (!w.is_empty() && w.iter().all(|w| *w == 0.0))
+    {
+        return Err(invalid(
+            field,
+            format!("{w:?}"),
+            "finite, >= 0, not all zero",
+        ));
+    }
+    Ok(())
 }
