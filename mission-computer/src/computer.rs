@@ -66,7 +66,7 @@ use mavlink::dialects::common::{
 use mavlink::MessageData;
 use runtime::action::SPEED_MIN_MPS;
 use runtime::mission::{MissionState, ALTITUDE_KM};
-use runtime::{Setpoint, ThreatMap, Uav, Vec2};
+use runtime::{Observation, Setpoint, ThreatMap, Uav, Vec2};
 
 /// How far a telemetry sample's `time_boot_ms` may run ahead of the track's clock anchor
 /// (vehicle clock minus local clock at the first sample), ms. Genuine samples run at most a
@@ -239,6 +239,9 @@ pub struct MissionComputer<B: Brain> {
     cfg: Config,
     brief: Briefing,
     brain: B,
+    /// The last decision's observation: a field, not a local, so that its 632 bytes sit in
+    /// static RAM with the computer instead of on the MCU's 4 KiB stack.
+    obs: Observation,
     parser: Parser,
     tracks: [Option<Track>; 2],
     candidates: [Option<Candidate>; 2],
@@ -271,6 +274,7 @@ impl<B: Brain> MissionComputer<B> {
             cfg,
             brief,
             brain,
+            obs: Observation::default(),
             parser: Parser::new(),
             tracks: [None, None],
             candidates: [None, None],
@@ -518,8 +522,8 @@ impl<B: Brain> MissionComputer<B> {
             self.say(MavSeverity::MAV_SEVERITY_NOTICE, say::RESTORED);
         }
         let Some(s) = &self.state else { return };
-        let obs = runtime::encode(s);
-        let (cr, cj) = self.brain.act(&obs).decode();
+        runtime::observation::encode_into(s, &mut self.obs);
+        let (cr, cj) = self.brain.act(&self.obs).decode();
         self.stats.decisions += 1;
         let mut sps = [None, None];
         for (slot, (uav, cmd)) in [(s.recon, cr), (s.jammer, cj)].into_iter().enumerate() {

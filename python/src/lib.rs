@@ -428,7 +428,7 @@ impl PyVecEnv {
 
     /// Resets the sub-envs whose `mask` is true (all when `mask` is None): sub-env `i`
     /// starts episode `seeds[i]`, and its `k`-th autoreset episode is
-    /// `seeds[i] + k * num_envs`. Returns all observations `(num_envs, 122)` and the
+    /// `seeds[i] + k * num_envs`. Returns all observations `(num_envs, 158)` and the
     /// episode seeds.
     #[pyo3(signature = (seeds, mask=None))]
     #[allow(clippy::type_complexity)]
@@ -636,8 +636,8 @@ impl PyBlobPolicy {
         Ok(PyBlobPolicy { bytes })
     }
 
-    /// Actions `(n, 4)` for observations `(n, 122)` (a blob trained against observation
-    /// encoder 1 reads the first 50 columns).
+    /// Actions `(n, 4)` for observations `(n, 158)` (a blob trained against an earlier
+    /// observation encoder reads its version's first columns: 50 for 1, 122 for 2).
     fn act<'py>(
         &self,
         py: Python<'py>,
@@ -662,7 +662,7 @@ impl PyBlobPolicy {
 
 /// Flies episode `seed` with a `trainer --policy` (`straight`, `planner`, `.ckpt`, `.bin`)
 /// through the trainer's own loop (`trainer::env::Env`, as `trainer eval` flies it) and
-/// returns every step: `obs` `(T + 1, 122)`, `actions` `(T, 4)`, `rewards`, `terminated`,
+/// returns every step: `obs` `(T + 1, 158)`, `actions` `(T, 4)`, `rewards`, `terminated`,
 /// `truncated` `(T,)`, and `metrics` (the episode's statistics).
 #[pyfunction]
 #[pyo3(signature = (scenario, policy, seed, reward_json=None, reward_path=None))]

@@ -24,7 +24,7 @@ def test_check_env_passes_without_warnings():
 
 def test_spaces_come_from_the_runtime_bounds():
     env = ReconJammerEnv()
-    assert env.observation_space.shape == (122,) and env.observation_space.dtype == np.float32
+    assert env.observation_space.shape == (158,) and env.observation_space.dtype == np.float32
     assert env.action_space.shape == (4,)
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
     obs, _ = env.reset(seed=0)
@@ -140,7 +140,7 @@ def test_scenario_toml_path(root):
         pytest.skip("no scenario files shipped")
     env = ReconJammerEnv(str(files[0]))
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (122,)
+    assert obs.shape == (158,)
 
 
 def test_termination_and_truncation_split():

@@ -1,10 +1,11 @@
 //! The one observation encoder: mission state in, a fixed vector of bounded features out.
 //!
 //! The trainer's environment and the mission computer both call [`encode`]. The layout is
-//! versioned by [`ENCODER_VERSION`], which every model blob records. Version 2 extends
-//! version 1: its first [`V1_DIM`] features are version 1's, bit for bit, so a blob
-//! trained against version 1 reads the first [`V1_DIM`] features of the same vector
-//! ([`input_dim`] gives each version's width); any other version is refused.
+//! versioned by [`ENCODER_VERSION`], which every model blob records. Each version extends
+//! the one before: version 3's first [`V2_DIM`] features are version 2's and its first
+//! [`V1_DIM`] version 1's, bit for bit, so a blob trained against an earlier version reads
+//! the prefix of the same vector that is its version's ([`input_dim`] gives each
+//! version's width); any other version is refused.
 //!
 //! # Layout, version 1 (features 0..50, all bounded)
 //!
@@ -44,6 +45,23 @@
 //! | 6 | suppressed | {0, 1} |
 //! | 7 | jammer distance to the centre / 50 km (0.5 at the jamming range), clamped | [0, 1] |
 //!
+//! # Layout, version 3 (`OBS_DIM` = 158): version 2, then the passages between threats
+//!
+//! Which corridor through a dense belt leads somewhere depends on the gaps between discs,
+//! a function of pairs of entities that a small network does not compute from centres and
+//! radii (issue 12: the version-2 policy flew into pockets closed by three discs). Version
+//! 3 adds, for the threat in each entity slot (same order, from index 122, slot `k` at
+//! `122 + 4k`), its two narrowest clearances to another threat with both discs at their
+//! *suppressed* radius (what an escorted recon can fly between: the planner plans against
+//! the same discs), and where the narrowest one is. `n - 1` pairs per threat, whatever
+//! the layout; empty slots all 0.
+//!
+//! | offset | feature | range |
+//! | --- | --- | --- |
+//! | 0 | narrowest clearance, centre distance minus both suppressed radii, / 10 km, clamped (0: the discs touch or overlap; 1 when the threat is alone) | [0, 1] |
+//! | 1, 2 | unit vector from the threat's centre toward that neighbour's, in the recon's heading frame (ahead, left); (0, 0) when alone | [-1, 1] |
+//! | 3 | second narrowest clearance, the same scale | [0, 1] |
+//!
 //! A bearing to a point at zero distance reads (0, 1) (dead ahead). Positions outside the
 //! map (only possible on a terminal step) are clamped into the range. Non-finite inputs
 //! give non-finite features; the policy sanitises its input (see the model docs).
@@ -54,11 +72,17 @@ use crate::mission::{MissionState, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
 use crate::threat::{Suppression, ThreatKind, ThreatMap, MAX_THREATS};
 
 /// Version of the feature layout above; bump on any change to it.
-pub const ENCODER_VERSION: u16 = 2;
-/// Number of features (version 2).
-pub const OBS_DIM: usize = V1_DIM + ENTITY_SLOTS * ENTITY_DIM;
-/// Number of features of version 1, the prefix of version 2.
+pub const ENCODER_VERSION: u16 = 3;
+/// Number of features (version 3).
+pub const OBS_DIM: usize = V2_DIM + ENTITY_SLOTS * PASSAGE_DIM;
+/// Number of features of version 1, the prefix of versions 2 and 3.
 pub const V1_DIM: usize = 50;
+/// Number of features of version 2, the prefix of version 3.
+pub const V2_DIM: usize = V1_DIM + ENTITY_SLOTS * ENTITY_DIM;
+/// Passage features per threat entity (version 3).
+pub const PASSAGE_DIM: usize = 4;
+/// Passage clearances are divided by this, km, and clamped to [0, 1].
+pub const PASSAGE_SCALE_KM: f32 = 10.0;
 /// Threat entity slots (every threat of the largest map).
 pub const ENTITY_SLOTS: usize = MAX_THREATS;
 /// Features per threat entity.
@@ -87,7 +111,8 @@ pub const SPEED_SCALE_MPS: f32 = 200.0;
 pub const fn input_dim(version: u16) -> Option<usize> {
     match version {
         1 => Some(V1_DIM),
-        2 => Some(OBS_DIM),
+        2 => Some(V2_DIM),
+        3 => Some(OBS_DIM),
         _ => None,
     }
 }
@@ -207,7 +232,16 @@ fn encode_uav(out: &mut [f32], m: &MissionState, u: &Uav) {
 
 /// Encodes a mission state (positions after the last move, suppression as recorded in it).
 pub fn encode(m: &MissionState) -> Observation {
-    let mut o = [0.0f32; OBS_DIM];
+    let mut o = Observation::default();
+    encode_into(m, &mut o);
+    o
+}
+
+/// [`encode`] into `out` (every feature written), for a caller that keeps the observation
+/// out of its stack: on the MCU it is 632 bytes of a 4 KiB stack.
+pub fn encode_into(m: &MissionState, out: &mut Observation) {
+    let o = &mut out.0;
+    o.fill(0.0);
     encode_uav(&mut o[..UAV_BLOCK], m, &m.recon);
     encode_uav(&mut o[UAV_BLOCK..SHARED], m, &m.jammer);
     let (r, j) = (&m.recon, &m.jammer);
@@ -228,7 +262,6 @@ pub fn encode(m: &MissionState) -> Observation {
     o[SHARED + 8] = (m.recon_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
     o[SHARED + 9] = (m.jammer_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
     encode_entities(&mut o[V1_DIM..], m);
-    Observation(o)
 }
 
 /// The threat entities of version 2 (see the module docs), written into `out`.
@@ -244,6 +277,7 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
     // `total_cmp` orders NaN too and ties go by index, so the ranks are a permutation
     // whatever the keys.
     let n = threats.len();
+    let (entities, passages) = out.split_at_mut(ENTITY_SLOTS * ENTITY_DIM);
     for i in 0..n {
         let rank = (0..n)
             .filter(|&o| match key[o].total_cmp(&key[i]) {
@@ -255,7 +289,7 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
         let t = &threats[i];
         let s = m.suppression.is(i);
         let w = t.centre - r.pos;
-        let e = &mut out[rank * ENTITY_DIM..(rank + 1) * ENTITY_DIM];
+        let e = &mut entities[rank * ENTITY_DIM..(rank + 1) * ENTITY_DIM];
         e[0] = 1.0;
         e[1] = if t.kind == ThreatKind::Sam { 1.0 } else { 0.0 };
         e[2] = (h.dot(w) / ENTITY_POS_SCALE_KM).clamp(-1.0, 1.0);
@@ -264,7 +298,45 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
         e[5] = (t.effective_radius(s) / RANGE_CAP_KM).clamp(0.0, 1.0);
         e[6] = if s { 1.0 } else { 0.0 };
         e[7] = (j.pos.dist(t.centre) / ENTITY_JAM_SCALE_KM).clamp(0.0, 1.0);
+        encode_passages(
+            &mut passages[rank * PASSAGE_DIM..(rank + 1) * PASSAGE_DIM],
+            threats,
+            i,
+            h,
+        );
     }
+}
+
+/// The passage features of version 3 for threat `i` (see the module docs): its two
+/// narrowest clearances to another threat, both discs at their suppressed radius (what an
+/// escorted recon can fly between), and the heading-frame direction to the narrowest.
+/// `n - 1` pairs for every threat, whatever the layout.
+fn encode_passages(out: &mut [f32], threats: &[crate::threat::Threat], i: usize, h: Vec2) {
+    let t = &threats[i];
+    let (mut first, mut second, mut toward) = (f32::INFINITY, f32::INFINITY, None);
+    for (o, other) in threats.iter().enumerate() {
+        if o == i {
+            continue;
+        }
+        let c =
+            t.centre.dist(other.centre) - t.effective_radius(true) - other.effective_radius(true);
+        if c < first {
+            second = first;
+            first = c;
+            toward = Some(other.centre - t.centre);
+        } else if c < second {
+            second = c;
+        }
+    }
+    out[0] = (first / PASSAGE_SCALE_KM).clamp(0.0, 1.0);
+    if let Some(w) = toward {
+        let d = w.norm();
+        if d > 0.0 {
+            out[1] = h.dot(w) / d;
+            out[2] = h.cross(w) / d;
+        }
+    }
+    out[3] = (second / PASSAGE_SCALE_KM).clamp(0.0, 1.0);
 }
 
 /// Lower and upper bound of every feature (for documentation, tests and the model blob).
@@ -282,6 +354,9 @@ pub fn bounds() -> [(f32, f32); OBS_DIM] {
         let base = V1_DIM + slot * ENTITY_DIM;
         b[base + 2] = (-1.0, 1.0);
         b[base + 3] = (-1.0, 1.0);
+        let base = V2_DIM + slot * PASSAGE_DIM;
+        b[base + 1] = (-1.0, 1.0);
+        b[base + 2] = (-1.0, 1.0);
     }
     b
 }
@@ -388,7 +463,7 @@ mod tests {
         {
             assert!((g - w).abs() < 1e-5, "{:?} {:?}", slot(&o, 0), slot(&o, 1));
         }
-        assert!(o[V1_DIM + 2 * ENTITY_DIM..].iter().all(|&x| x == 0.0));
+        assert!(o[V1_DIM + 2 * ENTITY_DIM..V2_DIM].iter().all(|&x| x == 0.0));
     }
 
     #[test]
@@ -433,9 +508,48 @@ mod tests {
         assert_eq!(present, 3.0);
     }
 
+    fn passage(o: &[f32; OBS_DIM], k: usize) -> &[f32] {
+        &o[V2_DIM + k * PASSAGE_DIM..V2_DIM + (k + 1) * PASSAGE_DIM]
+    }
+
+    #[test]
+    fn passages_golden_narrowest_clearances_at_suppressed_radii() {
+        // Recon at (20, 40) heading east; radars (r 15, suppressed 7.5) A (40, 40), B (40,
+        // 60), C (40, 72); SAM (80, 80) r 20, suppressed 10. Slots by boundary distance: A 5,
+        // B sqrt(800) - 15 = 13.3, C sqrt(1424) - 15 = 22.7, SAM 52.1.
+        // A: B 20 - 15 = 5 -> 0.5, toward B (0, 1) -> ahead 0, left 1; next C 32 - 15 = 17 -> 1.
+        // B: C 12 - 15 < 0 -> 0, toward C: left 1; next A 5 -> 0.5.
+        // C: B -> 0, toward B: left -1; next A 17, SAM sqrt(1664) - 17.5 = 23.3 -> 1.
+        // SAM: C 23.3 (B sqrt(2000) - 17.5 = 27.2, A 39.1) -> 1, toward C (-40, -8) / 40.79.
+        let m = state(
+            (20.0, 40.0, 0.0),
+            (90.0, 5.0, 0.0),
+            &[(40.0, 40.0), (40.0, 60.0), (40.0, 72.0)],
+        );
+        let o = encode(&m).0;
+        let d = 1664f32.sqrt();
+        let want = [
+            [0.5, 0.0, 1.0, 1.0],
+            [0.0, 0.0, 1.0, 0.5],
+            [0.0, 0.0, -1.0, 1.0],
+            [1.0, -40.0 / d, -8.0 / d, 1.0],
+        ];
+        for (k, w) in want.iter().enumerate() {
+            for (g, w) in passage(&o, k).iter().zip(w) {
+                assert!((g - w).abs() < 1e-5, "slot {k}: {:?}", passage(&o, k));
+            }
+        }
+        assert_eq!(slot(&o, 3)[1], 1.0, "the SAM is slot 3");
+        assert!(o[V2_DIM + 4 * PASSAGE_DIM..].iter().all(|&x| x == 0.0));
+        // Alone (no radar): the SAM's passages are open and point nowhere.
+        let o = encode(&state((20.0, 40.0, 0.0), (90.0, 5.0, 0.0), &[])).0;
+        assert_eq!(passage(&o, 0), &[1.0, 0.0, 0.0, 1.0]);
+    }
+
     #[test]
     fn version_1_blobs_read_the_first_50_features() {
         assert_eq!(input_dim(1), Some(50));
+        assert_eq!(input_dim(2), Some(122));
         assert_eq!(input_dim(ENCODER_VERSION), Some(OBS_DIM));
         assert_eq!(input_dim(0), None);
         assert_eq!(input_dim(ENCODER_VERSION + 1), None);
@@ -462,6 +576,14 @@ mod tests {
             let n = m.threats.all().len();
             for k in 0..ENTITY_SLOTS {
                 prop_assert_eq!(slot(&o, k)[0], if k < n { 1.0 } else { 0.0 });
+                if k >= n {
+                    prop_assert!(passage(&o, k).iter().all(|&x| x == 0.0));
+                } else {
+                    // The direction to the narrowest passage's neighbour is a unit vector.
+                    let (a, l) = (passage(&o, k)[1], passage(&o, k)[2]);
+                    prop_assert!((a * a + l * l - 1.0).abs() < 1e-4);
+                    prop_assert!(passage(&o, k)[0] <= passage(&o, k)[3]);
+                }
             }
             let sams = (0..n).filter(|&k| slot(&o, k)[1] == 1.0).count();
             prop_assert_eq!(sams, 1);

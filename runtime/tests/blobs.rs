@@ -245,23 +245,32 @@ fn hand_made_blob_is_accepted_and_computes_the_documented_value() {
 #[test]
 fn each_encoder_version_reads_its_prefix_of_the_observation() {
     // All weights 1, scale 0.01: out = 0.01 * the sum of the inputs the blob reads. The
-    // observation holds 0.5 in version 1's 50 features and 1.0 in version 2's others.
-    let mut o = [1.0f32; OBS_DIM];
+    // observation holds 0.5 in version 1's 50 features, 0.75 in version 2's other 72 and
+    // 0.25 in version 3's other 36 (0.25, 0.79 and 0.88: below the action clip at 1).
+    let mut o = [0.75f32; OBS_DIM];
     o[..50].fill(0.5);
+    o[122..].fill(0.25);
     let o = Observation(o);
     let q = Quantization::Int8;
     let b1 = int8_blob(&[50, 4], header_v(1, q, &[50, 4]));
     let v1 = Policy::from_bytes(&b1).unwrap();
     assert_eq!((v1.encoder_version(), v1.dims()[0]), (1, 50));
-    let d = OBS_DIM as u16;
-    let b2 = int8_blob(&[d, 4], header_v(2, q, &[d, 4]));
+    let b2 = int8_blob(&[122, 4], header_v(2, q, &[122, 4]));
     let v2 = Policy::from_bytes(&b2).unwrap();
-    assert_eq!((v2.encoder_version(), v2.dims()[0]), (2, OBS_DIM));
-    // 1.0 quantises to 4095 / 4096 in Q4.12.
-    let want2 = 0.01 * (25.0 + (OBS_DIM - 50) as f32 * 4095.0 / 4096.0);
-    for (a1, a2) in v1.act(&o).0.into_iter().zip(v2.act(&o).0) {
+    assert_eq!((v2.encoder_version(), v2.dims()[0]), (2, 122));
+    assert_eq!(OBS_DIM, 158);
+    let d = OBS_DIM as u16;
+    let b3 = int8_blob(&[d, 4], header_v(3, q, &[d, 4]));
+    let v3 = Policy::from_bytes(&b3).unwrap();
+    assert_eq!((v3.encoder_version(), v3.dims()[0]), (3, OBS_DIM));
+    // 0.75 and 0.25 are exact in Q4.12.
+    let want2 = 0.01 * (25.0 + 72.0 * 0.75);
+    let want3 = want2 + 0.01 * 36.0 * 0.25;
+    let acts = v1.act(&o).0.into_iter().zip(v2.act(&o).0).zip(v3.act(&o).0);
+    for ((a1, a2), a3) in acts {
         assert!((a1 - 0.25).abs() < 1e-6, "{a1}");
         assert!((a2 - want2).abs() < 1e-5, "{a2} against {want2}");
+        assert!((a3 - want3).abs() < 1e-5, "{a3} against {want3}");
     }
 }
 
@@ -290,11 +299,18 @@ fn header_and_capacity_errors_by_phase() {
             expected: 50
         }
     );
-    // A version-2 header with version 1's width.
+    // A version-2 header with version 1's width, a version-3 one with version 2's.
     assert_eq!(
         Policy::from_bytes(&int8_blob(&[50, 4], header_v(2, q, &[50, 4]))).unwrap_err(),
         LoadError::HeaderInputWidth {
             found: 50,
+            expected: 122
+        }
+    );
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[122, 4], header_v(3, q, &[122, 4]))).unwrap_err(),
+        LoadError::HeaderInputWidth {
+            found: 122,
             expected: OBS_DIM as u16
         }
     );

@@ -736,12 +736,12 @@ mod tests {
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
-        // magic, version 2, encoder 2, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 122 8 4
-        // (122 < 128: one varint byte), then action scale 1.0 x4 (00 00 80 3f) and offset
+        // magic, version 2, encoder 3, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 158 8 4
+        // (158 >= 128: varint 0x9e 0x01), then action scale 1.0 x4 (00 00 80 3f) and offset
         // 0.0 x4.
-        assert_eq!((ENCODER_VERSION, OBS_DIM), (2, 122));
+        assert_eq!((ENCODER_VERSION, OBS_DIM), (3, 158));
         let mut want = b"UAVM".to_vec();
-        want.extend([2, 2, 1, 0, 12, 3, 122, 8, 4]);
+        want.extend([2, 3, 1, 0, 12, 3, 0x9e, 0x01, 8, 4]);
         for _ in 0..4 {
             want.extend(1.0f32.to_le_bytes());
         }
