@@ -95,6 +95,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         r
     };
     if run.finished() {
+        // Writes final.ckpt should a run of an earlier build lack it; trains nothing.
+        run.run(&a.out, RunOptions::default())?;
         eprintln!("{}: run already complete", a.out.display());
         return Ok(());
     }

@@ -14,7 +14,8 @@
 //! the training scenarios, weighted by `run.eval_weights`, ties broken by mean return,
 //! [`Best::improved_by`]) and
 //! `last.ckpt` (the training state, rewritten every `run.checkpoint_every` steps and at the
-//! end). All writes are atomic.
+//! end) and `final.ckpt` (the policy at the end of the budget, policy-only). All writes are
+//! atomic.
 
 use super::algo::{Algo, AnyLearner};
 use super::config::{Config, ConfigError};
@@ -547,7 +548,8 @@ impl Run {
 
     /// Runs (or continues) to the end of the budget, writing into `out` (created if needed):
     /// `config.toml` at the start, `policy.ckpt` at each better validation, `last.ckpt` and
-    /// `curve.csv` on the checkpoint schedule and at the end.
+    /// `curve.csv` on the checkpoint schedule and at the end, `final.ckpt` (the last
+    /// policy, policy-only) at the end.
     pub fn run(&mut self, out: &Path, mut opts: RunOptions) -> Result<(), TrainError> {
         std::fs::create_dir_all(out).map_err(io_error(out))?;
         let cfg_path = out.join("config.toml");
@@ -622,6 +624,13 @@ impl Run {
                 break;
             }
         }
+        if self.finished() {
+            // The policy at the end of the budget, policy-only (last.ckpt holds it too, in
+            // a training state that can be hundreds of MB: DAgger's replay ring).
+            let path = out.join("final.ckpt");
+            world::files::write_atomic(&path, &checkpoint::encode_policy(&self.policy()))
+                .map_err(io_error(&path))?;
+        }
         Ok(())
     }
 }
@@ -675,7 +684,13 @@ mod tests {
         d
     }
 
-    const FILES: [&str; 4] = ["curve.csv", "policy.ckpt", "last.ckpt", "config.toml"];
+    const FILES: [&str; 5] = [
+        "curve.csv",
+        "policy.ckpt",
+        "last.ckpt",
+        "config.toml",
+        "final.ckpt",
+    ];
 
     fn outputs(d: &Path) -> Vec<Vec<u8>> {
         FILES
@@ -800,6 +815,10 @@ mod tests {
             let whole = train(&spec, &a, None);
             let first = train(&spec, &b, Some(stop));
             assert!(first.steps() >= stop && !first.finished(), "{algo}");
+            assert!(
+                !b.join("final.ckpt").exists(),
+                "{algo}: final.ckpt before the end"
+            );
             assert_ne!(
                 std::fs::read(a.join("curve.csv")).unwrap(),
                 std::fs::read(b.join("curve.csv")).unwrap(),
@@ -816,9 +835,13 @@ mod tests {
             for (f, (x, y)) in FILES.iter().zip(wa.iter().zip(&wb)) {
                 assert!(x == y, "{algo}: {f} differs after resume");
             }
+            // The final policy is the state's.
+            let fin = checkpoint::load_policy(&b.join("final.ckpt")).unwrap();
+            assert_eq!(fin, resumed.policy(), "{algo}");
             // Resuming a complete run trains nothing and changes nothing.
-            let again = Run::resume(&b.join("last.ckpt"), &spec, true).unwrap();
+            let mut again = Run::resume(&b.join("last.ckpt"), &spec, true).unwrap();
             assert!(again.finished());
+            again.run(&b, RunOptions::default()).unwrap();
             assert_eq!(outputs(&b), wb);
             let _ = std::fs::remove_dir_all(&a);
             let _ = std::fs::remove_dir_all(&b);
