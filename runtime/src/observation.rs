@@ -69,7 +69,7 @@
 use crate::geometry::{ray_square, Vec2};
 use crate::kinematics::Uav;
 use crate::mission::{MissionState, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
-use crate::threat::{Suppression, ThreatKind, ThreatMap, MAX_THREATS};
+use crate::threat::{Suppression, Threat, ThreatKind, ThreatMap, MAX_THREATS};
 
 /// Version of the feature layout above; bump on any change to it.
 pub const ENCODER_VERSION: u16 = 3;
@@ -311,15 +311,15 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
 /// narrowest clearances to another threat, both discs at their suppressed radius (what an
 /// escorted recon can fly between), and the heading-frame direction to the narrowest.
 /// `n - 1` pairs for every threat, whatever the layout.
-fn encode_passages(out: &mut [f32], threats: &[crate::threat::Threat], i: usize, h: Vec2) {
+fn encode_passages(out: &mut [f32], threats: &[Threat], i: usize, h: Vec2) {
     let t = &threats[i];
+    let own = t.effective_radius(true);
     let (mut first, mut second, mut toward) = (f32::INFINITY, f32::INFINITY, None);
     for (o, other) in threats.iter().enumerate() {
         if o == i {
             continue;
         }
-        let c =
-            t.centre.dist(other.centre) - t.effective_radius(true) - other.effective_radius(true);
+        let c = t.centre.dist(other.centre) - own - other.effective_radius(true);
         if c < first {
             second = first;
             first = c;

@@ -282,7 +282,7 @@ impl Run {
         }
         let scenarios = Scenario::resolve_set(&spec.scenario)?;
         let scenario_files = scenario_file_hashes(&spec.scenario)?;
-        cfg.run.check_mix_weights(&scenarios)?;
+        cfg.run.check_weight_counts(&scenarios)?;
         let mut learner = spec.algo.learner(cfg, spec.seed);
         if !cfg.run.init.is_empty() {
             let init = checkpoint::load_policy(Path::new(&cfg.run.init))?;
@@ -374,7 +374,7 @@ impl Run {
         };
         st.learner.check(&config).map_err(|e| bad(e.to_string()))?;
         let scenarios = Scenario::resolve_set(&st.scenario)?;
-        config.run.check_mix_weights(&scenarios)?;
+        config.run.check_weight_counts(&scenarios)?;
         let want = st.algo.num_envs(&config);
         if st.slots.len() != want {
             return Err(bad(format!(

@@ -125,7 +125,7 @@ pub enum ConfigError {
     Reward(#[from] crate::reward::RewardError),
     /// `mix_weights` or `eval_weights` of another length than the training set.
     #[error("{key} has {given} entries but the training set has {scenarios} scenarios ({names}): give one weight per scenario in that order, or none for equal weights")]
-    MixWeights {
+    WeightCount {
         /// Which key, `run.mix_weights` or `run.eval_weights`.
         key: &'static str,
         /// Weights given.
@@ -235,7 +235,7 @@ impl RunConfig {
     }
 
     /// Refuses `mix_weights` or `eval_weights` of another length than the training set.
-    pub fn check_mix_weights(
+    pub fn check_weight_counts(
         &self,
         scenarios: &[world::scenario::Scenario],
     ) -> Result<(), ConfigError> {
@@ -244,7 +244,7 @@ impl RunConfig {
             ("run.eval_weights", &self.eval_weights),
         ] {
             if !(w.is_empty() || w.len() == scenarios.len()) {
-                return Err(ConfigError::MixWeights {
+                return Err(ConfigError::WeightCount {
                     key,
                     given: w.len(),
                     scenarios: scenarios.len(),
