@@ -17,6 +17,7 @@
 
 use crate::checkpoint::PolicySnapshot;
 use crate::env::Env;
+use crate::nn::quant::weight_scale;
 use crate::nn::{Dense, Mlp};
 use crate::reward::RewardConfig;
 use rand::{Rng, SeedableRng};
@@ -212,10 +213,7 @@ pub fn quantize_layer_calibrated(
     };
     let one = (1u32 << ACT_FRAC_BITS) as f64;
     for (row, &b) in l.weights.chunks_exact(l.inputs).zip(&l.bias) {
-        let amax = row.iter().fold(0.0f32, |m, w| m.max(w.abs()));
-        let s = (amax / 127.0)
-            .max(b.abs() * (2f32).powi(-18))
-            .max((2f32).powi(-30));
+        let s = weight_scale(row, b);
         if s.is_nan() || s > format::SCALE_LIMIT {
             return Err(ExportError::Value {
                 layer,

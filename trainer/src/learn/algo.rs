@@ -181,6 +181,9 @@ impl AnyLearner {
         )
         .map_err(|e| e.0)?;
         *actor = init.actor.clone();
+        if let AnyLearner::Ppo(l) = self {
+            l.anchor = Some(init.actor.clone());
+        }
         Ok(())
     }
 

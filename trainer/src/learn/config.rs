@@ -13,6 +13,7 @@
 use super::a2c::A2cConfig;
 use super::dagger::DaggerConfig;
 use super::ppo::PpoConfig;
+use super::schema::invalid;
 pub use super::schema::{ConfigError, Curriculum, RunConfig};
 use super::td3::Td3Config;
 use super::trpo::TrpoConfig;
@@ -111,6 +112,13 @@ impl Config {
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.run.validate()?;
         self.ppo.validate()?;
+        if self.ppo.anchor_coef > 0.0 && self.run.init.is_empty() {
+            return Err(invalid(
+                "ppo.anchor_coef",
+                self.ppo.anchor_coef,
+                "needs run.init, the policy to anchor to",
+            ));
+        }
         self.a2c.validate()?;
         self.trpo.validate()?;
         self.td3.validate()?;
@@ -139,6 +147,8 @@ mod tests {
             ("[run]\neval_weights = [1.0, -1.0]\n", "run.eval_weights"),
             ("[run]\nreplay_failures = 1.5\n", "run.replay_failures"),
             ("[run]\nreplay_limit = 0\n", "run.replay_limit"),
+            ("[ppo]\nanchor_coef = -1.0\n", "ppo.anchor_coef"),
+            ("[ppo]\nanchor_coef = 1.0\n", "ppo.anchor_coef"),
             ("[td3]\nbatch = 0\n", "td3.batch"),
             ("[ppo]\nlr = 2.0\n", "ppo.lr"),
             ("[ppo]\nactor_hidden = []\n", "ppo.actor_hidden"),

@@ -33,6 +33,7 @@ use super::schema::{
     RunConfig, Schedule,
 };
 use crate::checkpoint::PolicySnapshot;
+use crate::nn::quant::on_weight_grid;
 use crate::nn::{
     backward_batch, forward_batch, init::normal, Adam, Forward, Grads, Mlp, Prepared, Tape,
 };
@@ -90,6 +91,10 @@ pub struct DaggerConfig {
     /// Log standard deviation recorded in the snapshot (the deployed policy is its mean;
     /// this only matters to a learner that continues from it).
     pub log_std: f32,
+    /// Quantisation-aware training, as PPO's key: the student flies and takes its gradients
+    /// with its weights on the int8 grid of the exporter, and the saved policy is the
+    /// rounded one.
+    pub quant_aware: bool,
 }
 
 impl Default for DaggerConfig {
@@ -112,6 +117,7 @@ impl Default for DaggerConfig {
             weight_decay: 0.0,
             actor_hidden: vec![64, 32],
             log_std: -1.0,
+            quant_aware: false,
         }
     }
 }
@@ -219,6 +225,15 @@ impl Dagger {
         }
     }
 
+    /// The student as it flies and is saved: on the int8 grid when quantisation-aware.
+    fn flown(&self, c: &DaggerConfig) -> Mlp {
+        if c.quant_aware {
+            on_weight_grid(&self.actor)
+        } else {
+            self.actor.clone()
+        }
+    }
+
     /// The planners of `slots`: fresh for a new run, as saved after a restore.
     fn experts_for(&mut self, slots: &[Slot]) {
         if self.experts.len() == slots.len() {
@@ -242,7 +257,10 @@ impl Dagger {
     /// actor's mean and the labels. Returns the loss.
     pub fn update(&mut self, cfg: &DaggerConfig, obs: &[f32], act: &[f32], lr: f32) -> f32 {
         let n = act.len() / ACTION_DIM;
-        forward_batch(&self.actor, obs, n, &mut self.tape);
+        // Quantisation-aware: the rounded weights' gradients update the float ones.
+        let grid = cfg.quant_aware.then(|| on_weight_grid(&self.actor));
+        let net = grid.as_ref().unwrap_or(&self.actor);
+        forward_batch(net, obs, n, &mut self.tape);
         let w = [cfg.turn_weight, 1.0, cfg.turn_weight, 1.0];
         let inv_n = 1.0 / n as f32;
         let mut loss = 0.0f64;
@@ -260,7 +278,7 @@ impl Dagger {
             })
             .collect();
         let mut g = Grads::zeros_like(&self.actor);
-        backward_batch(&self.actor, &mut self.tape, &dout, &mut g);
+        backward_batch(net, &mut self.tape, &dout, &mut g);
         if cfg.weight_decay > 0.0 {
             for (l, (gw, _)) in self.actor.layers.iter().zip(&mut g.layers) {
                 for (d, w) in gw.iter_mut().zip(&l.weights) {
@@ -329,7 +347,7 @@ impl Learner for Dagger {
         self.experts_for(slots);
         let progress = at.fraction();
         let beta = c.beta(progress);
-        let student = Prepared::new(&self.actor);
+        let student = Prepared::new(&self.flown(c));
         let rounds: Vec<SlotRound> = slots
             .par_iter_mut()
             .zip(self.experts.par_iter_mut())
@@ -371,7 +389,7 @@ impl Learner for Dagger {
     }
 
     fn policy(&self, c: &Self::Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.actor, &[c.log_std; ACTION_DIM])
+        PolicySnapshot::new(&self.flown(c), &[c.log_std; ACTION_DIM])
     }
 
     fn finite(&self) -> bool {

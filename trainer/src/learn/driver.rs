@@ -894,7 +894,66 @@ mod tests {
         for e in [err(&wide), err(&td3), err(&missing)] {
             assert!(!e.contains('\n'), "{e}");
         }
-        let _ = std::fs::remove_dir_all(&d);
+        // Anchored to the distilled actor: the anchor changes what is learned, and it is in
+        // last.ckpt, so an interrupted run resumes to the same files as a whole one.
+        let mut anchored = spec.clone();
+        anchored.config.ppo.anchor_coef = 5.0;
+        let (wa, wb, wf) = (dir("anchor-whole"), dir("anchor-split"), dir("anchor-free"));
+        let whole = train(&anchored, &wa, None);
+        train(&anchored, &wb, Some(600));
+        let mut resumed = Run::resume(&wb.join("last.ckpt"), &anchored, true).unwrap();
+        resumed.run(&wb, RunOptions::default()).unwrap();
+        assert_eq!(outputs(&wa), outputs(&wb), "anchored run after resume");
+        let free = train(&spec, &wf, None);
+        assert_ne!(free.policy().actor, whole.policy().actor);
+        for p in [&d, &wa, &wb, &wf] {
+            let _ = std::fs::remove_dir_all(p);
+        }
+    }
+
+    #[test]
+    fn a_quantisation_aware_run_saves_the_policy_its_int8_blob_flies() {
+        use crate::export::{export_blob, export_blob_calibrated, record_observations};
+        use crate::nn::quant::on_weight_grid;
+        use runtime::model::Quantization;
+        for algo in [Algo::Ppo, Algo::Dagger] {
+            let spec = |quant_aware: bool| {
+                let mut s = tiny(algo, "paper-1", 4);
+                s.config.ppo.quant_aware = quant_aware;
+                s.config.dagger.quant_aware = quant_aware;
+                s
+            };
+            let (dq, df) = (dir(&format!("{algo}-qat")), dir(&format!("{algo}-float")));
+            train(&spec(true), &dq, None);
+            train(&spec(false), &df, None);
+            let load = |d: &Path, f: &str| checkpoint::load_policy(&d.join(f)).unwrap();
+            for f in ["policy.ckpt", "final.ckpt"] {
+                let snap = load(&dq, f);
+                assert_eq!(
+                    on_weight_grid(&snap.actor),
+                    snap.actor,
+                    "{algo} {f} on the grid"
+                );
+                // On the grid, GPTQ has no rounding error to spread: both roundings agree.
+                let sc = Scenario::resolve_set("paper-1").unwrap();
+                let calib = record_observations(&snap.actor, &sc, 200, 1000).unwrap();
+                assert_eq!(
+                    export_blob(&snap, Quantization::Int8).unwrap(),
+                    export_blob_calibrated(&snap, Quantization::Int8, &calib).unwrap(),
+                    "{algo} {f}"
+                );
+            }
+            let free = load(&df, "final.ckpt");
+            assert_ne!(
+                on_weight_grid(&free.actor),
+                free.actor,
+                "{algo}: a float run is not"
+            );
+            assert_ne!(free.actor, load(&dq, "final.ckpt").actor, "{algo}");
+            for p in [&dq, &df] {
+                let _ = std::fs::remove_dir_all(p);
+            }
+        }
     }
 
     #[test]

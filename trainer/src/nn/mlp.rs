@@ -15,7 +15,7 @@ pub struct Dense {
 }
 
 /// A multilayer perceptron: tanh after every layer but the last, which is linear.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Mlp {
     /// Layers, input first.
     pub layers: Vec<Dense>,

@@ -11,11 +11,13 @@
 //!   layer kernel (evaluation flies the exported blob's exact function).
 //! - [`init`]: orthogonal initialisation and the normal sampler.
 //! - [`adam`]: the optimiser.
+//! - [`quant`]: the exporter's int8 weight grid, for quantisation-aware training.
 pub mod adam;
 pub mod batch;
 pub mod deploy;
 pub mod init;
 mod mlp;
+pub mod quant;
 pub use adam::{Adam, AdamStep};
 pub use batch::{backward_batch, forward_batch, Forward, Grads, Prepared, Tape};
 pub use deploy::DeployedActor;

@@ -65,6 +65,17 @@ pub struct PpoConfig {
     /// Rewards are multiplied by this for learning (returns of about +-100 become +-10);
     /// reported returns are unscaled.
     pub reward_scale: f32,
+    /// Weight of the anchor: the squared distance between the actor's mean and the mean of
+    /// the policy the run started from (`run.init`), summed over the action components and
+    /// averaged over the minibatch (0 = none). With both policies' standard deviation
+    /// `sigma` it is `2 sigma^2` times their KL divergence. A fine-tuning run otherwise
+    /// forgets what the distillation taught on the layouts it draws least (docs/training.md).
+    pub anchor_coef: f32,
+    /// Quantisation-aware training: the actor flies, and its gradients are taken, with its
+    /// weights rounded onto the int8 grid of `trainer export --quantize int8` (the float
+    /// weights take the step: the straight-through estimator), and the saved policy is the
+    /// rounded one, so what the run selects is what the blob flies.
+    pub quant_aware: bool,
 }
 
 impl Default for PpoConfig {
@@ -103,6 +114,8 @@ impl Default for PpoConfig {
             // std 0.61: actions live in [-1, 1], a unit std would saturate half the samples.
             log_std_init: -0.5,
             reward_scale: 0.1,
+            anchor_coef: 0.0,
+            quant_aware: false,
         }
     }
 }
@@ -157,6 +170,7 @@ impl PpoConfig {
         check_hidden("ppo.actor_hidden", &self.actor_hidden)?;
         check_hidden("ppo.critic_hidden", &self.critic_hidden)?;
         check_log_std("ppo.log_std_init", self.log_std_init)?;
+        check_nonneg("ppo.anchor_coef", self.anchor_coef)?;
         check_pos("ppo.reward_scale", self.reward_scale)
     }
 }

@@ -14,6 +14,7 @@ use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
 use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
 use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
 use crate::learn::schema::RunConfig;
+use crate::nn::quant::{on_weight_grid, round_onto_grid};
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -31,6 +32,8 @@ pub struct Ppo {
     /// Optimiser state.
     pub adam: Adam,
     rng: ChaCha8Rng,
+    /// The actor the run started from (`run.init`), which `anchor_coef` pulls toward.
+    pub anchor: Option<Mlp>,
     #[serde(skip)]
     update: Update,
     #[serde(skip)]
@@ -57,6 +60,7 @@ impl Ppo {
             ac,
             adam,
             rng,
+            anchor: None,
             update: Update::default(),
             batch: Batch::default(),
         }
@@ -85,11 +89,24 @@ impl Learner for Ppo {
             lambda: p.gae_lambda,
             reward_scale: p.reward_scale,
         };
-        collect(slots, &self.ac, &rc, run, progress, &mut self.batch)?;
+        // A quantisation-aware run collects with the actor it will deploy.
+        let on_grid;
+        let flown = if p.quant_aware {
+            on_grid = ActorCritic {
+                actor: on_weight_grid(&self.ac.actor),
+                ..self.ac.clone()
+            };
+            &on_grid
+        } else {
+            &self.ac
+        };
+        collect(slots, flown, &rc, run, progress, &mut self.batch)?;
+        let anchor = self.anchor.as_ref().filter(|_| p.anchor_coef > 0.0);
         let st = self.update.run(
             &mut self.ac,
             &mut self.adam,
             &self.batch,
+            anchor,
             p,
             lr,
             clip,
@@ -110,8 +127,12 @@ impl Learner for Ppo {
         })
     }
 
-    fn policy(&self, _: &Self::Config) -> PolicySnapshot {
-        self.ac.policy()
+    fn policy(&self, c: &Self::Config) -> PolicySnapshot {
+        let mut p = self.ac.policy();
+        if c.quant_aware {
+            round_onto_grid(&mut p.actor);
+        }
+        p
     }
 
     fn finite(&self) -> bool {
@@ -138,6 +159,8 @@ pub struct UpdateStats {
     pub approx_kl: f32,
     /// Fraction of samples whose ratio left `[1 - clip, 1 + clip]`.
     pub clip_frac: f32,
+    /// Mean anchor loss over minibatches (before `anchor_coef`; 0 without an anchor).
+    pub anchor_loss: f32,
     /// Epochs actually run (fewer when `target_kl` stopped early).
     pub epochs: usize,
 }
@@ -145,6 +168,8 @@ pub struct UpdateStats {
 #[derive(Default)]
 struct ActorSide {
     tape: Tape,
+    /// The actor on the int8 weight grid (quantisation-aware runs).
+    grid: Mlp,
     grads: Option<Grads>,
     dmean: Vec<f32>,
     dlog_std: [f32; ACTION_DIM],
@@ -164,6 +189,9 @@ pub struct Update {
     critic: CriticSide,
     idx: Vec<usize>,
     obs: Vec<f32>,
+    /// The anchor's mean action for every sample of the batch (empty without an anchor).
+    anchor_mu: Vec<f32>,
+    anchor_tape: Tape,
 }
 
 /// Minibatch samples, gathered.
@@ -171,10 +199,13 @@ struct Mb<'a> {
     obs: &'a [f32],
     idx: &'a [usize],
     b: &'a Batch,
+    /// The anchor's means over the whole batch, indexed as the batch (empty: no anchor).
+    anchor_mu: &'a [f32],
 }
 
 struct ActorOut {
     loss: f32,
+    anchor: f32,
     kl: f32,
     clipped: usize,
     /// Squared norm of this minibatch's actor and log-std gradients.
@@ -229,7 +260,17 @@ impl ActorSide {
         let n = mb.idx.len();
         let grads = self.grads.get_or_insert_with(|| Grads::zeros_like(actor));
         grads.clear();
-        forward_batch(actor, mb.obs, n, &mut self.tape);
+        // Quantisation-aware: forward and backward through the rounded weights; their
+        // gradients update the float ones (straight-through).
+        let mut grid = std::mem::take(&mut self.grid);
+        let net = if cfg.quant_aware {
+            grid.clone_from(actor);
+            round_onto_grid(&mut grid);
+            &grid
+        } else {
+            actor
+        };
+        forward_batch(net, mb.obs, n, &mut self.tape);
         // Advantage normalisation over the minibatch (unbiased std, as torch's .std()).
         let advs: Vec<f32> = mb.idx.iter().map(|&i| mb.b.adv[i]).collect();
         let (mean, std) = if cfg.norm_adv && n > 1 {
@@ -244,6 +285,7 @@ impl ActorSide {
         self.dmean.resize(n * ACTION_DIM, 0.0);
         self.dlog_std = [0.0; ACTION_DIM];
         let (mut loss, mut kl, mut clipped) = (0.0f64, 0.0f64, 0usize);
+        let mut anchor = 0.0f64;
         let out = self.tape.output();
         for (j, &i) in mb.idx.iter().enumerate() {
             let a = &mb.b.act[i * ACTION_DIM..(i + 1) * ACTION_DIM];
@@ -283,15 +325,26 @@ impl ActorSide {
                 self.dmean[j * ACTION_DIM + k] = dlogp * z[k] * inv_std[k];
                 self.dlog_std[k] += dlogp * (z[k] * z[k] - 1.0);
             }
+            if !mb.anchor_mu.is_empty() {
+                // coef * mean_j sum_k (mu - mu_anchor)^2.
+                let r = &mb.anchor_mu[i * ACTION_DIM..(i + 1) * ACTION_DIM];
+                for k in 0..ACTION_DIM {
+                    let d = mu[k] - r[k];
+                    anchor += (d * d) as f64;
+                    self.dmean[j * ACTION_DIM + k] += 2.0 * cfg.anchor_coef * d / n as f32;
+                }
+            }
         }
         // Entropy bonus: loss -= ent_coef * H, dH/dlog_std = 1.
         for d in &mut self.dlog_std {
             *d -= cfg.ent_coef;
         }
-        backward_batch(actor, &mut self.tape, &self.dmean, grads);
+        backward_batch(net, &mut self.tape, &self.dmean, grads);
+        self.grid = grid;
         let sq_norm = grads.sq_norm() + crate::nn::batch::sq_sum(&self.dlog_std);
         ActorOut {
             loss: (loss / n as f64) as f32,
+            anchor: (anchor / n as f64) as f32,
             kl: (kl / n as f64) as f32,
             clipped,
             sq_norm,
@@ -353,13 +406,15 @@ pub fn adam_lens(ac: &ActorCritic) -> Vec<usize> {
 }
 
 impl Update {
-    /// Runs the epochs of one update over `b`, shuffling with `rng`.
+    /// Runs the epochs of one update over `b`, shuffling with `rng`; `anchor` (the actor
+    /// the run started from) adds `cfg.anchor_coef` times the anchor loss.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
         ac: &mut ActorCritic,
         adam: &mut Adam,
         b: &Batch,
+        anchor: Option<&Mlp>,
         cfg: &PpoConfig,
         lr: f32,
         clip: f32,
@@ -369,7 +424,14 @@ impl Update {
         let mut st = UpdateStats::default();
         let (mut pl, mut vl, mut mbs, mut clipped, mut seen) =
             (0.0f64, 0.0f64, 0usize, 0usize, 0usize);
+        let mut al = 0.0f64;
         let mut pending: Option<AdamStep> = None;
+        self.anchor_mu.clear();
+        if let Some(net) = anchor {
+            // The anchor is fixed: its means are computed once per update, not per epoch.
+            forward_batch(net, &b.obs, n, &mut self.anchor_tape);
+            self.anchor_mu.extend_from_slice(self.anchor_tape.output());
+        }
         for epoch in 0..cfg.epochs {
             self.idx.clear();
             self.idx.extend(0..n);
@@ -390,6 +452,7 @@ impl Update {
                     obs: &self.obs,
                     idx: chunk,
                     b,
+                    anchor_mu: &self.anchor_mu,
                 };
                 let (a_side, c_side) = (&mut self.actor, &mut self.critic);
                 let (am, cm, lm) = split_moments(&mut adam.m, ac);
@@ -415,6 +478,7 @@ impl Update {
                     },
                 );
                 pl += ao.loss as f64;
+                al += ao.anchor as f64;
                 vl += vloss as f64;
                 kl_sum += ao.kl as f64;
                 kl_n += 1;
@@ -435,6 +499,7 @@ impl Update {
         self.flush(pending, ac, adam);
         st.policy_loss = (pl / mbs.max(1) as f64) as f32;
         st.value_loss = (vl / mbs.max(1) as f64) as f32;
+        st.anchor_loss = (al / mbs.max(1) as f64) as f32;
         st.clip_frac = clipped as f32 / seen.max(1) as f32;
         st.entropy = entropy(&ac.log_std);
         st
@@ -490,6 +555,17 @@ mod tests {
 
     /// The PPO loss of the whole minibatch computed directly (f64), for finite differences.
     fn loss(ac: &ActorCritic, b: &Batch, cfg: &PpoConfig, clip: f32) -> f64 {
+        anchored_loss(ac, b, None, cfg, clip)
+    }
+
+    /// [`loss`] plus `anchor_coef` times the mean squared distance to `anchor`'s means.
+    fn anchored_loss(
+        ac: &ActorCritic,
+        b: &Batch,
+        anchor: Option<&Mlp>,
+        cfg: &PpoConfig,
+        clip: f32,
+    ) -> f64 {
         let n = b.len();
         let m = b.adv.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
         let sd =
@@ -506,9 +582,25 @@ mod tests {
             pl += -(r * a).min(c * a);
             let v = ac.critic.forward_reference(o)[0] as f64;
             vl += 0.5 * (v - b.ret[i] as f64).powi(2);
+            if let Some(net) = anchor {
+                let r = net.forward_reference(o);
+                let d2: f64 = mu
+                    .iter()
+                    .zip(&r)
+                    .map(|(m, r)| (*m as f64 - *r as f64).powi(2))
+                    .sum();
+                pl += cfg.anchor_coef as f64 * d2;
+            }
         }
         pl / n as f64 + cfg.vf_coef as f64 * vl / n as f64
             - cfg.ent_coef as f64 * entropy(&ac.log_std) as f64
+    }
+
+    /// The anchor's means over `b` (what [`Update::run`] computes once per update).
+    fn anchor_means(net: &Mlp, b: &Batch) -> Vec<f32> {
+        let mut tape = Tape::default();
+        forward_batch(net, &b.obs, b.len(), &mut tape);
+        tape.output().to_vec()
     }
 
     fn setup() -> (ActorCritic, Batch) {
@@ -538,17 +630,35 @@ mod tests {
 
     #[test]
     fn ppo_gradients_match_finite_differences() {
+        check_gradients(None, 0.0);
+    }
+
+    #[test]
+    fn anchored_gradients_match_finite_differences() {
+        // Another actor of the same widths: the anchor the run started from.
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let anchor = ActorCritic::new(&[8], &[8], -0.3, &mut rng).actor;
+        check_gradients(Some(&anchor), 0.7);
+    }
+
+    fn check_gradients(anchor: Option<&Mlp>, coef: f32) {
         let (ac, b) = setup();
         let cfg = PpoConfig {
             minibatch: b.len(),
+            anchor_coef: coef,
             ..PpoConfig::default()
         };
         let clip = 0.2;
         let idx: Vec<usize> = (0..b.len()).collect();
+        let anchor_mu = anchor.map(|net| anchor_means(net, &b)).unwrap_or_default();
+        let loss = |ac: &ActorCritic, b: &Batch, cfg: &PpoConfig, clip: f32| {
+            anchored_loss(ac, b, anchor, cfg, clip)
+        };
         let mb = Mb {
             obs: &b.obs,
             idx: &idx,
             b: &b,
+            anchor_mu: &anchor_mu,
         };
         let mut a = ActorSide::default();
         let mut c = CriticSide::default();
@@ -611,7 +721,7 @@ mod tests {
             let mut ac = ac0.clone();
             let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
             let mut rng = ChaCha8Rng::seed_from_u64(9);
-            let st = Update::default().run(&mut ac, &mut adam, &b, &cfg, 1e-3, 0.2, &mut rng);
+            let st = Update::default().run(&mut ac, &mut adam, &b, None, &cfg, 1e-3, 0.2, &mut rng);
             (ac, st)
         };
         let (a1, s1) = run();
@@ -620,6 +730,65 @@ mod tests {
         assert_eq!(s1, s2);
         assert!(loss(&a1, &b, &cfg, 0.2) < loss(&ac0, &b, &cfg, 0.2));
         assert_eq!(s1.epochs, 4);
+        assert_eq!(s1.anchor_loss, 0.0);
+    }
+
+    #[test]
+    fn the_anchor_pulls_the_actor_toward_the_policy_it_started_from() {
+        let (ac0, mut b) = setup();
+        // No advantage: without the anchor the surrogate has no gradient to follow.
+        b.adv.iter_mut().for_each(|a| *a = 0.0);
+        let mut rng = ChaCha8Rng::seed_from_u64(78);
+        let anchor = ActorCritic::new(&[8], &[8], -0.3, &mut rng).actor;
+        let dist = |ac: &ActorCritic| {
+            (0..b.len())
+                .map(|i| {
+                    let o = &b.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+                    let (m, r) = (ac.actor.forward_reference(o), anchor.forward_reference(o));
+                    m.iter().zip(&r).map(|(m, r)| (m - r).powi(2)).sum::<f32>()
+                })
+                .sum::<f32>()
+                / b.len() as f32
+        };
+        let fly = |coef: f32| {
+            let cfg = PpoConfig {
+                minibatch: 3,
+                epochs: 20,
+                norm_adv: false,
+                ent_coef: 0.0,
+                anchor_coef: coef,
+                ..PpoConfig::default()
+            };
+            let mut ac = ac0.clone();
+            let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            let st = Update::default().run(
+                &mut ac,
+                &mut adam,
+                &b,
+                Some(&anchor),
+                &cfg,
+                1e-2,
+                0.2,
+                &mut rng,
+            );
+            (ac, st)
+        };
+        let (free, st0) = fly(0.0);
+        let (held, st1) = fly(1.0);
+        // Coefficient 0 leaves the actor where it was; 1 halves the distance at least.
+        assert_eq!(free.actor, ac0.actor);
+        assert!(
+            st0.anchor_loss > 0.0,
+            "the anchor loss is reported even at 0"
+        );
+        assert!(
+            dist(&held) < 0.5 * dist(&ac0),
+            "{} vs {}",
+            dist(&held),
+            dist(&ac0)
+        );
+        assert!(st1.anchor_loss < st0.anchor_loss);
     }
 
     #[test]
@@ -639,7 +808,7 @@ mod tests {
         let mut ac1 = ac0.clone();
         let mut adam1 = Adam::new(&adam_lens(&ac1), 0.9, 0.999, 1e-5);
         let mut rng1 = ChaCha8Rng::seed_from_u64(3);
-        Update::default().run(&mut ac1, &mut adam1, &b, &cfg, lr, clip, &mut rng1);
+        Update::default().run(&mut ac1, &mut adam1, &b, None, &cfg, lr, clip, &mut rng1);
 
         let mut ac2 = ac0.clone();
         let mut adam2 = Adam::new(&adam_lens(&ac2), 0.9, 0.999, 1e-5);
@@ -661,6 +830,7 @@ mod tests {
                     obs: &obs,
                     idx: chunk,
                     b: &b,
+                    anchor_mu: &[],
                 };
                 a.run(&ac2.actor, &ac2.log_std, &mb, clip, &cfg);
                 c.run(&ac2.critic, &mb, clip, &cfg);
