@@ -33,7 +33,7 @@ use super::schema::{
     RunConfig, Schedule,
 };
 use crate::checkpoint::PolicySnapshot;
-use crate::nn::quant::on_weight_grid;
+use crate::nn::quant::{as_trained, round_onto_grid};
 use crate::nn::{
     backward_batch, forward_batch, init::normal, Adam, Forward, Grads, Mlp, Prepared, Tape,
 };
@@ -207,6 +207,9 @@ pub struct Dagger {
     experts: Vec<Planner>,
     #[serde(skip)]
     tape: Tape,
+    /// The student on the int8 grid (quantisation-aware runs; rebuilt before each use).
+    #[serde(skip)]
+    grid: Mlp,
 }
 
 impl Dagger {
@@ -222,15 +225,7 @@ impl Dagger {
             saved: Vec::new(),
             experts: Vec::new(),
             tape: Tape::default(),
-        }
-    }
-
-    /// The student as it flies and is saved: on the int8 grid when quantisation-aware.
-    fn flown(&self, c: &DaggerConfig) -> Mlp {
-        if c.quant_aware {
-            on_weight_grid(&self.actor)
-        } else {
-            self.actor.clone()
+            grid: Mlp::default(),
         }
     }
 
@@ -258,8 +253,7 @@ impl Dagger {
     pub fn update(&mut self, cfg: &DaggerConfig, obs: &[f32], act: &[f32], lr: f32) -> f32 {
         let n = act.len() / ACTION_DIM;
         // Quantisation-aware: the rounded weights' gradients update the float ones.
-        let grid = cfg.quant_aware.then(|| on_weight_grid(&self.actor));
-        let net = grid.as_ref().unwrap_or(&self.actor);
+        let net = as_trained(&self.actor, cfg.quant_aware, &mut self.grid);
         forward_batch(net, obs, n, &mut self.tape);
         let w = [cfg.turn_weight, 1.0, cfg.turn_weight, 1.0];
         let inv_n = 1.0 / n as f32;
@@ -347,7 +341,7 @@ impl Learner for Dagger {
         self.experts_for(slots);
         let progress = at.fraction();
         let beta = c.beta(progress);
-        let student = Prepared::new(&self.flown(c));
+        let student = Prepared::new(as_trained(&self.actor, c.quant_aware, &mut self.grid));
         let rounds: Vec<SlotRound> = slots
             .par_iter_mut()
             .zip(self.experts.par_iter_mut())
@@ -389,7 +383,11 @@ impl Learner for Dagger {
     }
 
     fn policy(&self, c: &Self::Config) -> PolicySnapshot {
-        PolicySnapshot::new(&self.flown(c), &[c.log_std; ACTION_DIM])
+        let mut p = PolicySnapshot::new(&self.actor, &[c.log_std; ACTION_DIM]);
+        if c.quant_aware {
+            round_onto_grid(&mut p.actor);
+        }
+        p
     }
 
     fn finite(&self) -> bool {

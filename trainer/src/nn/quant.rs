@@ -25,6 +25,17 @@ pub fn on_weight_grid(m: &Mlp) -> Mlp {
     q
 }
 
+/// The network a learner flies and differentiates: `m` itself, or when `quant_aware` its
+/// rounded copy, written into `scratch` (reused, so a training step allocates nothing).
+pub fn as_trained<'a>(m: &'a Mlp, quant_aware: bool, scratch: &'a mut Mlp) -> &'a Mlp {
+    if !quant_aware {
+        return m;
+    }
+    scratch.clone_from(m);
+    round_onto_grid(scratch);
+    scratch
+}
+
 /// [`on_weight_grid`] in place.
 pub fn round_onto_grid(m: &mut Mlp) {
     for l in &mut m.layers {
@@ -62,5 +73,8 @@ mod tests {
         assert_eq!(&w[3..], &[0.0, 0.0, 0.0]);
         assert_eq!(q.layers[0].bias, m.layers[0].bias);
         assert_eq!(on_weight_grid(&q), q, "rounding is idempotent");
+        let mut scratch = Mlp::default();
+        assert!(std::ptr::eq(as_trained(&m, false, &mut scratch), &m));
+        assert_eq!(*as_trained(&m, true, &mut scratch), q);
     }
 }

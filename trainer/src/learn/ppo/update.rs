@@ -14,7 +14,7 @@ use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
 use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
 use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
 use crate::learn::schema::RunConfig;
-use crate::nn::quant::{on_weight_grid, round_onto_grid};
+use crate::nn::quant::{as_trained, on_weight_grid, round_onto_grid};
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -262,14 +262,7 @@ impl ActorSide {
         grads.clear();
         // Quantisation-aware: forward and backward through the rounded weights; their
         // gradients update the float ones (straight-through).
-        let mut grid = std::mem::take(&mut self.grid);
-        let net = if cfg.quant_aware {
-            grid.clone_from(actor);
-            round_onto_grid(&mut grid);
-            &grid
-        } else {
-            actor
-        };
+        let net = as_trained(actor, cfg.quant_aware, &mut self.grid);
         forward_batch(net, mb.obs, n, &mut self.tape);
         // Advantage normalisation over the minibatch (unbiased std, as torch's .std()).
         let advs: Vec<f32> = mb.idx.iter().map(|&i| mb.b.adv[i]).collect();
@@ -340,7 +333,6 @@ impl ActorSide {
             *d -= cfg.ent_coef;
         }
         backward_batch(net, &mut self.tape, &self.dmean, grads);
-        self.grid = grid;
         let sq_norm = grads.sq_norm() + crate::nn::batch::sq_sum(&self.dlog_std);
         ActorOut {
             loss: (loss / n as f64) as f32,
