@@ -10,6 +10,38 @@ use firmware_sim::world::Environment;
 use mission_computer::{Autopilot, Home, Profile};
 use std::path::PathBuf;
 
+/// `println!` that hands a failed write back (`?`) instead of panicking: with the output
+/// piped into a reader that stops early (`trainer eval ... | head -1`), the command ends
+/// quietly with status 141, as a program killed by SIGPIPE does.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            return Err($crate::stdout_error(e).into());
+        }
+    }};
+}
+
+/// Standard output was closed by its reader (EPIPE): not an error to report.
+#[derive(Debug)]
+struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+fn stdout_error(e: std::io::Error) -> anyhow::Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        anyhow::Error::new(StdoutClosed)
+    } else {
+        anyhow::Error::new(e).context("writing to standard output")
+    }
+}
+
 mod split;
 
 #[derive(Parser)]
@@ -293,12 +325,12 @@ fn env(c: &Conditions, a: &AutopilotArgs, seed: u64) -> Result<Environment> {
     })
 }
 
-fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
-    println!(
+fn print_summary(r: &Report, tlog: Option<&PathBuf>) -> Result<()> {
+    out!(
         "firmware-sim: {} seed {} over {} -> {} after {} decisions ({:.1} s simulated in {:.0} ms wall)",
         r.scenario, r.seed, r.transport, r.outcome, r.steps, r.sim_time_s, r.wall_ms
     );
-    println!(
+    out!(
         "  recon exposed {} steps, in ring unexposed {} steps, FL {}",
         r.exposed_steps,
         r.ring_steps,
@@ -306,24 +338,28 @@ fn print_summary(r: &Report, tlog: Option<&PathBuf>) {
             .map(|f| format!("{f:.1} km"))
             .unwrap_or_else(|| "-".into())
     );
-    println!(
+    out!(
         "  setpoints sent {}, packets rejected {}, dropped {}, garbage bytes {}",
-        r.setpoints_sent, r.packets_rejected, r.packets_dropped, r.garbage_bytes
+        r.setpoints_sent,
+        r.packets_rejected,
+        r.packets_dropped,
+        r.garbage_bytes
     );
-    println!(
+    out!(
         "  control tick: worst {} us, p99 {} us ({} deadline misses of 50 ms); loiter entries {}, vehicle failsafes {}",
         r.max_tick_us, r.p99_tick_us, r.deadline_misses, r.loiter_entries, r.failsafe_events
     );
     if r.signed {
         let (c, v) = (&r.refused_by_computer, &r.refused_by_vehicles);
-        println!(
+        out!(
             "  signed links: refused by the computer {} (unsigned {}, bad signature {}, replay {}, stale {}, table full {}), by the vehicles {}",
             c.total(), c.unsigned, c.bad_signature, c.replay, c.stale, c.table_full, v.total()
         );
     }
     if let Some(p) = tlog {
-        println!("  tlog: {} ({} records)", p.display(), r.tlog_records);
+        out!("  tlog: {} ({} records)", p.display(), r.tlog_records);
     }
+    Ok(())
 }
 
 fn run(a: RunArgs) -> Result<()> {
@@ -353,9 +389,9 @@ fn run(a: RunArgs) -> Result<()> {
             .with_context(|| format!("writing {}", p.display()))?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&r.report)?);
+        out!("{}", serde_json::to_string(&r.report)?);
     } else {
-        print_summary(&r.report, a.tlog.as_ref());
+        print_summary(&r.report, a.tlog.as_ref())?;
     }
     Ok(())
 }
@@ -399,11 +435,11 @@ fn pil(a: PilArgs) -> Result<()> {
         "uart_load_pct_of_115200_from_mcu": 100.0 * m.bytes_from_mcu as f64 / secs / baud,
     });
     if a.json {
-        println!("{}", serde_json::to_string(&r.report)?);
+        out!("{}", serde_json::to_string(&r.report)?);
         eprintln!("pil: {pil}");
     } else {
-        print_summary(&r.report, a.tlog.as_ref());
-        println!("  pil: {pil}");
+        print_summary(&r.report, a.tlog.as_ref())?;
+        out!("  pil: {pil}");
     }
     Ok(())
 }
@@ -474,9 +510,9 @@ fn eval(a: EvalArgs) -> Result<()> {
         "refused_by_vehicles": refused_veh,
     });
     if a.json {
-        println!("{out}");
+        out!("{out}");
     } else {
-        println!(
+        out!(
             "firmware-sim eval {} ({} episodes, seeds {}..{}, loss {}, wind {} m/s): MCR {:.1} %, RT {:.2} %, PRC {:.2} %, mean steps {:.1}, worst tick {} us",
             scenario.name,
             a.episodes,
@@ -491,18 +527,27 @@ fn eval(a: EvalArgs) -> Result<()> {
             max_tick
         );
         for (k, v) in &outcomes {
-            println!("    {k:<18} {v:>6}");
+            out!("    {k:<18} {v:>6}");
         }
     }
     Ok(())
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+fn main() -> std::process::ExitCode {
+    let result = match Cli::parse().command {
         Command::Run(a) => run(a),
         Command::Eval(a) => eval(a),
         Command::Vehicles(a) => split::vehicles(a),
         Command::Companion(a) => split::companion(a),
         Command::Pil(a) => pil(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.is::<StdoutClosed>() => std::process::ExitCode::from(141),
+        Err(e) => {
+            // As `main() -> anyhow::Result` reports it.
+            eprintln!("Error: {e:?}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }

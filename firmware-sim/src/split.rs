@@ -379,9 +379,9 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
         "refused_by_vehicles": Refusals::from(world.signing_stats()),
     });
     if a.json {
-        println!("{report}");
+        out!("{report}");
     } else {
-        println!("firmware-sim vehicles: {report}");
+        out!("firmware-sim vehicles: {report}");
     }
     Ok(())
 }
@@ -562,9 +562,9 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
         "refused_by_computer": Refusals::from(s.signing),
     });
     if a.json {
-        println!("{report}");
+        out!("{report}");
     } else {
-        println!(
+        out!(
             "firmware-sim companion: {} after {:.1} s simulated ({:.1}x, drift <= {} ms); setpoints sent {}, rejected {}, foreign datagrams {}, loiter entries {}, tlog records {}",
             ended.as_deref().unwrap_or(if silent {
                 "no MISSION END heard, the vehicles fell silent"
@@ -582,7 +582,7 @@ fn fly_companion<B: Brain>(a: &CompanionArgs, brain: B) -> Result<()> {
         );
         if key.is_some() {
             let r = Refusals::from(s.signing);
-            println!(
+            out!(
                 "  signed: refused {} (unsigned {}, bad signature {}, replay {}, stale {}, table full {})",
                 r.total(), r.unsigned, r.bad_signature, r.replay, r.stale, r.table_full
             );

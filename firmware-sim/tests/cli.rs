@@ -249,3 +249,25 @@ fn gcs_mirror_sends_every_logged_frame_to_a_ground_station() {
     assert!(senders.contains(&Some((1, 191))), "{senders:?}");
     assert!(senders.contains(&Some((2, 1))), "{senders:?}");
 }
+
+#[test]
+fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
+    // `firmware-sim run --json | head -0`: before, println! panicked with a backtrace.
+    for args in [
+        &["run", "--transport", "memory", "--json"][..],
+        &["run", "--transport", "memory"][..],
+    ] {
+        let mut child = bin()
+            .args(args)
+            .args(["--model", "homing", "--scenario", open_sky()])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn firmware-sim");
+        drop(child.stdout.take());
+        let o = child.wait_with_output().expect("wait");
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(141), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

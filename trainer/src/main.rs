@@ -8,6 +8,38 @@ use trainer::report::terminal_safe;
 use trainer::reward::RewardConfig;
 use world::scenario::Scenario;
 
+/// `println!` that hands a failed write back (`?`) instead of panicking: with the output
+/// piped into a reader that stops early (`trainer eval ... | head -1`), the command ends
+/// quietly with status 141, as a program killed by SIGPIPE does.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            return Err($crate::stdout_error(e).into());
+        }
+    }};
+}
+
+/// Standard output was closed by its reader (EPIPE): not an error to report.
+#[derive(Debug)]
+struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
+
+fn stdout_error(e: std::io::Error) -> anyhow::Error {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        anyhow::Error::new(StdoutClosed)
+    } else {
+        anyhow::Error::new(e).context("writing to standard output")
+    }
+}
+
 mod cmd;
 
 #[derive(Parser)]
@@ -110,12 +142,12 @@ fn eval(a: EvalArgs) -> Result<()> {
     let mut s = trainer::eval::summarize(&scenario, &reward, &*make, a.episodes, a.seed, progress)?;
     if a.json {
         s.scenario = name;
-        println!("{}", serde_json::to_string(&s)?);
+        out!("{}", serde_json::to_string(&s)?);
         return Ok(());
     }
     let opt =
         |v: Option<f64>, p: usize| v.map(|x| format!("{x:.p$}")).unwrap_or_else(|| "-".into());
-    println!(
+    out!(
         "policy {} on {} ({} episodes, seeds {}..{})",
         terminal_safe(&a.policy),
         s.scenario,
@@ -123,20 +155,21 @@ fn eval(a: EvalArgs) -> Result<()> {
         a.seed,
         a.seed + a.episodes as u64 - 1
     );
-    println!("  {:<22} {:>8}", "metric", "value");
-    println!("  {:<22} {:>8.1}", "MCR %", s.mcr_pct);
-    println!("  {:<22} {:>8.2}", "RT % (exposed steps)", s.rt_pct);
-    println!("  {:<22} {:>8.2}", "PRC % (dwell steps)", s.prc_pct);
-    println!("  {:<22} {:>8}", "FL km", opt(s.fl_km, 1));
-    println!("  {:<22} {:>8}", "FL ratio", opt(s.fl_ratio, 3));
-    println!("  {:<22} {:>8.1}", "mean steps", s.mean_steps);
-    println!(
+    out!("  {:<22} {:>8}", "metric", "value");
+    out!("  {:<22} {:>8.1}", "MCR %", s.mcr_pct);
+    out!("  {:<22} {:>8.2}", "RT % (exposed steps)", s.rt_pct);
+    out!("  {:<22} {:>8.2}", "PRC % (dwell steps)", s.prc_pct);
+    out!("  {:<22} {:>8}", "FL km", opt(s.fl_km, 1));
+    out!("  {:<22} {:>8}", "FL ratio", opt(s.fl_ratio, 3));
+    out!("  {:<22} {:>8.1}", "mean steps", s.mean_steps);
+    out!(
         "  {:<22} {:>8.2}",
-        "jammer exposure %", s.jammer_exposure_pct
+        "jammer exposure %",
+        s.jammer_exposure_pct
     );
-    println!("  outcomes:");
+    out!("  outcomes:");
     for (k, v) in &s.outcomes {
-        println!("    {k:<18} {v:>6}");
+        out!("    {k:<18} {v:>6}");
     }
     Ok(())
 }
@@ -177,7 +210,8 @@ fn one_line(e: &anyhow::Error) -> String {
 }
 
 /// Runs the command; an error is printed as one line (never a backtrace, whatever
-/// `RUST_BACKTRACE` says) and exits with status 1.
+/// `RUST_BACKTRACE` says) and exits with status 1; a reader that closed standard output
+/// early ends it with status 141 and no message.
 fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::Eval(a) => eval(a),
@@ -191,6 +225,7 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.is::<StdoutClosed>() => std::process::ExitCode::from(141),
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
             std::process::ExitCode::FAILURE

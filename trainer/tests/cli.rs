@@ -551,3 +551,33 @@ fn bench_quick_flies_the_suite_writes_json_and_a_figure_and_refuses_bad_argument
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Runs the binary with its standard output a pipe whose reader is already gone.
+fn with_stdout_closed(mut c: Command) -> std::process::Output {
+    let mut child = c
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("wait")
+}
+
+#[test]
+fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
+    // `trainer eval ... | head -0`: before, println! panicked with a backtrace.
+    for args in [
+        &["eval", "--policy", "straight", "--episodes", "1", "--json"][..],
+        &["eval", "--policy", "straight", "--episodes", "1"][..],
+        &["inspect", "models/default.bin"][..],
+    ] {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_trainer"));
+        c.args(args)
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        let o = with_stdout_closed(c);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(141), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.trim().is_empty(), "{args:?}: {err}");
+    }
+}

@@ -121,7 +121,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         .iter()
         .map(|(n, g)| format!("{n}:{}", g.len()))
         .collect();
-    println!(
+    out!(
         "bench {}: {layouts} layouts (radars:layouts {}), {episodes} episodes each (seeds {}..{}), {} policies, {wall:.1} s",
         terminal_safe(&a.suite.display().to_string()),
         per.join(" "),
@@ -129,9 +129,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
         a.seed + episodes as u64 - 1,
         entries.len()
     );
-    println!();
+    out!();
     print!("{}", bench::mcr_table_md(&results));
-    println!();
+    out!();
     print!("{}", bench::detail_table_md(&results));
     if let Some(out) = &a.json {
         let doc = serde_json::json!({
@@ -179,7 +179,7 @@ pub fn generate(a: BenchGenerateArgs) -> Result<()> {
             files.len(),
             differ[0]
         );
-        println!(
+        out!(
             "{}: all {} files as generated from seed {SUITE_SEED}",
             a.out.display(),
             files.len()
@@ -191,7 +191,7 @@ pub fn generate(a: BenchGenerateArgs) -> Result<()> {
         world::files::write_atomic(&p, text.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
-    println!(
+    out!(
         "wrote {} layouts ({LAYOUTS_PER_COUNT} per radar count 1..={}) from seed {SUITE_SEED} into {}",
         files.len(),
         runtime::threat::MAX_RADARS,

@@ -139,11 +139,11 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
             |o| ex::reference_action(&snap.actor, o),
             &obs,
         );
-        println!(
+        out!(
             "parity vs f32 reference on {} observations from evaluation episodes: max |diff| {:.6}, mean |diff| {:.6}",
             r.observations, r.max_abs_diff, r.mean_abs_diff
         );
-        println!("{}", serde_json::to_string(&r)?);
+        out!("{}", serde_json::to_string(&r)?);
         if r.max_abs_diff.is_nan() || r.max_abs_diff > a.max_diff {
             bail!(
                 "max action difference {:.6} exceeds --max-diff {}: {} not written",
@@ -154,7 +154,7 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
         }
     }
     write_atomic(&a.out, &blob).with_context(|| format!("writing {}", a.out.display()))?;
-    println!(
+    out!(
         "wrote {} ({} bytes, format version {}, {:?}, dims {:?}, {} MACs)",
         a.out.display(),
         blob.len(),
@@ -173,59 +173,60 @@ pub fn run_export(a: ExportArgs) -> Result<()> {
                 format!("--fixtures {}: writing {}", dir.display(), p.display())
             })?;
         }
-        println!("wrote {} test vectors into {}", obs.len(), dir.display());
+        out!("wrote {} test vectors into {}", obs.len(), dir.display());
     }
     Ok(())
 }
 
-fn describe(path: &Path, bytes: &[u8]) {
-    println!("{}: {} bytes", path.display(), bytes.len());
+fn describe(path: &Path, bytes: &[u8]) -> Result<()> {
+    out!("{}: {} bytes", path.display(), bytes.len());
     match peek_header(bytes) {
         Ok((h, rest)) => {
             let header_len = bytes.len() - CRC_LEN - rest.len();
-            println!(
+            out!(
                 "  magic              {:?}",
                 String::from_utf8_lossy(&h.magic)
             );
             match format::WeightLayout::of_version(h.format_version) {
-                Some(l) => println!(
+                Some(l) => out!(
                     "  format version     {} (int8 layout {l:?})",
                     h.format_version
                 ),
-                None => println!("  format version     {}", h.format_version),
+                None => out!("  format version     {}", h.format_version),
             }
-            println!(
+            out!(
                 "  encoder version    {} (this runtime: {})",
                 h.encoder_version,
                 runtime::ENCODER_VERSION
             );
-            println!("  quantisation       {:?}", h.quantization);
-            println!(
+            out!("  quantisation       {:?}", h.quantization);
+            out!(
                 "  hidden activation  {:?} (output linear)",
                 h.hidden_activation
             );
-            println!(
+            out!(
                 "  activation format  Q{}.{}",
                 16 - h.activation_frac_bits,
                 h.activation_frac_bits
             );
-            println!("  dims               {:?}", &h.dims[..]);
-            println!("  action scale       {:?}", h.action_scale);
-            println!("  action offset      {:?}", h.action_offset);
-            println!("  header bytes       {header_len}");
-            println!("  layer bytes        {}", rest.len());
+            out!("  dims               {:?}", &h.dims[..]);
+            out!("  action scale       {:?}", h.action_scale);
+            out!("  action offset      {:?}", h.action_offset);
+            out!("  header bytes       {header_len}");
+            out!("  layer bytes        {}", rest.len());
         }
-        Err(e) => println!("  header             unreadable ({e})"),
+        Err(e) => out!("  header             unreadable ({e})"),
     }
     match format::checksum_verdict(bytes) {
         Some((stored, computed)) if stored == computed => {
-            println!("  checksum           ok (CRC-32 {stored:#010x})")
+            out!("  checksum           ok (CRC-32 {stored:#010x})")
         }
-        Some((stored, computed)) => println!(
-            "  checksum           MISMATCH (stored {stored:#010x}, computed {computed:#010x})"
-        ),
-        None => println!("  checksum           missing"),
+        Some((stored, computed)) => {
+            out!("  checksum           MISMATCH (stored {stored:#010x}, computed {computed:#010x})")
+        }
+        None => out!("  checksum           missing"),
     }
+    Ok(())
 }
 
 /// Runs `trainer inspect`.
@@ -239,15 +240,15 @@ pub fn run_inspect(a: InspectArgs) -> Result<()> {
             a.model.display()
         );
     }
-    describe(&a.model, &bytes);
+    describe(&a.model, &bytes)?;
     match Policy::from_bytes(&bytes) {
         Ok(p) => {
-            println!("  MACs per inference {}", p.macs());
-            println!("  verdict            accepted by the runtime");
+            out!("  MACs per inference {}", p.macs());
+            out!("  verdict            accepted by the runtime");
             Ok(())
         }
         Err(e) => {
-            println!("  verdict            REJECTED");
+            out!("  verdict            REJECTED");
             bail!("{}: rejected: {e}", a.model.display())
         }
     }
