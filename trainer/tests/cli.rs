@@ -411,14 +411,14 @@ fn export_writes_the_blob_only_after_the_parity_gate_and_refuses_bad_arguments()
 
 #[test]
 fn inspect_on_a_checkpoint_says_so_and_names_the_export_command() {
-    let o = trainer_bt(&["inspect", "models/default/policy.ckpt"]);
+    let o = trainer_bt(&["inspect", "models/default/final.ckpt"]);
     one_line_error(
         &o,
         &[
-            "models/default/policy.ckpt",
+            "models/default/final.ckpt",
             "checkpoint",
             "not a model blob",
-            "trainer export --checkpoint models/default/policy.ckpt",
+            "trainer export --checkpoint models/default/final.ckpt",
         ],
     );
 }

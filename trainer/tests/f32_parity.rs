@@ -27,7 +27,7 @@ use trainer::pilot::Pilot;
 use trainer::reward::RewardConfig;
 use world::scenario::Scenario;
 
-const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/default/policy.ckpt");
+const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/default/final.ckpt");
 
 /// Uniform observations inside `runtime::observation::bounds()`, plus a share of exact
 /// bound values (0, 1, -1 and the {0, 1} flag), where clamps and signs are decided.
@@ -104,7 +104,7 @@ fn shipped_checkpoint_flies_the_f32_blob_bit_for_bit() {
     let snap = load_policy(std::path::Path::new(SHIPPED)).unwrap();
     let obs = observation_set(&snap, 0);
     assert!(obs.len() >= 14_000);
-    assert_bit_identical(&snap, &obs, "models/default/policy.ckpt");
+    assert_bit_identical(&snap, &obs, "models/default/final.ckpt");
 }
 
 #[test]

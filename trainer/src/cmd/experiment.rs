@@ -108,7 +108,7 @@ pub struct GeneralizationArgs {
     runs: PathBuf,
     /// More policies to evaluate beside the algorithms, as `LABEL=PATH` (a `.ckpt` or a `.bin`
     /// model blob; repeatable),
-    /// e.g. `ppo-6M=models/default/policy.ckpt`.
+    /// e.g. `default=models/default/final.ckpt`.
     #[arg(long, value_name = "LABEL=PATH")]
     extra: Vec<String>,
     /// Episode seed of the trajectory figures.

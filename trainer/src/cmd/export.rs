@@ -22,7 +22,7 @@ pub enum QuantizeArg {
 /// Arguments of `trainer export`.
 #[derive(Args)]
 pub struct ExportArgs {
-    /// Checkpoint to export (e.g. models/default/policy.ckpt).
+    /// Checkpoint to export (e.g. models/default/final.ckpt).
     #[arg(
         long,
         required_unless_present = "synthetic",

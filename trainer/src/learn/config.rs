@@ -191,6 +191,9 @@ mod tests {
             "configs/mixture-random.toml",
             "configs/baselines/paper3.toml",
             "configs/baselines/mixture.toml",
+            "configs/dense.toml",
+            "configs/default-dagger.toml",
+            "configs/default.toml",
         ] {
             Config::from_file(&root.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         }
