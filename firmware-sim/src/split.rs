@@ -39,6 +39,7 @@
 //! signed frame from the mission computer's ids.
 
 use crate::{env, load_blob, Common, Transport};
+use ::world::out;
 use ::world::scenario::Scenario;
 use anyhow::{bail, Context, Result};
 use clap::Args;

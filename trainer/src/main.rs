@@ -6,39 +6,9 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use trainer::report::terminal_safe;
 use trainer::reward::RewardConfig;
+use world::out;
 use world::scenario::Scenario;
-
-/// `println!` that hands a failed write back (`?`) instead of panicking: with the output
-/// piped into a reader that stops early (`trainer eval ... | head -1`), the command ends
-/// quietly with status 141, as a program killed by SIGPIPE does.
-macro_rules! out {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
-            return Err($crate::stdout_error(e).into());
-        }
-    }};
-}
-
-/// Standard output was closed by its reader (EPIPE): not an error to report.
-#[derive(Debug)]
-struct StdoutClosed;
-
-impl std::fmt::Display for StdoutClosed {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("standard output closed")
-    }
-}
-
-impl std::error::Error for StdoutClosed {}
-
-fn stdout_error(e: std::io::Error) -> anyhow::Error {
-    if e.kind() == std::io::ErrorKind::BrokenPipe {
-        anyhow::Error::new(StdoutClosed)
-    } else {
-        anyhow::Error::new(e).context("writing to standard output")
-    }
-}
+use world::stdout::StdoutError;
 
 mod cmd;
 
@@ -225,7 +195,7 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) if e.is::<StdoutClosed>() => std::process::ExitCode::from(141),
+        Err(e) if e.chain().any(StdoutError::is_closed) => std::process::ExitCode::from(141),
         Err(e) => {
             eprintln!("error: {}", one_line(&e));
             std::process::ExitCode::FAILURE

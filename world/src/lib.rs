@@ -7,6 +7,8 @@
 //! - [`metrics`]: the paper's per-episode statistics and their aggregate summary.
 //! - [`files`]: atomic writes and size-capped reads (scenario files are read through
 //!   [`files::read_capped`] with [`scenario::MAX_SCENARIO_FILE_BYTES`]).
+//! - [`stdout`]: the command-line tools' standard output ([`out!`]), which a reader may
+//!   close early without a panic.
 //!
 //! It does not learn (no environment, rewards, policies or training: that is `trainer`),
 //! does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (the mission
@@ -19,3 +21,4 @@ pub mod files;
 pub mod metrics;
 pub mod path;
 pub mod scenario;
+pub mod stdout;

@@ -10,6 +10,7 @@ use trainer::pilot::Pilot;
 use trainer::planner::Planner;
 use trainer::report::terminal_safe;
 use world::bench::{LAYOUTS_PER_COUNT, SUITE_DIR, SUITE_SEED};
+use world::out;
 
 /// Arguments of `trainer bench`.
 #[derive(Args)]

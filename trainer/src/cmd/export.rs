@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use trainer::checkpoint::{load_policy, PolicySnapshot};
 use trainer::export::{self as ex, CHECK_SCENARIOS};
 use world::files::write_atomic;
+use world::out;
 use world::scenario::Scenario;
 
 /// Quantisation choices of `--quantize`.
