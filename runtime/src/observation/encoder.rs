@@ -1,138 +1,42 @@
-//! The one observation encoder: mission state in, a fixed vector of bounded features out.
+//! The one observation encoder: mission state in, the vector of [`super::LAYOUT`] out.
 //!
-//! The trainer's environment and the mission computer both call [`encode`]. The layout is
-//! versioned by [`ENCODER_VERSION`], which every model blob records. Each version extends
-//! the one before: version 3's first [`V2_DIM`] features are version 2's and its first
-//! [`V1_DIM`] version 1's, bit for bit, so a blob trained against an earlier version reads
-//! the prefix of the same vector that is its version's ([`input_dim`] gives each
-//! version's width); any other version is refused.
+//! The trainer's environment and the mission computer both call [`encode`]. Every value
+//! is written through a [`Slot`] of the layout table and normalised by its feature's
+//! scale and range; where each feature lies, its range and its unit are the table's
+//! ([`super::layout`]), not this file's. This file holds how each value is computed:
 //!
-//! # Layout, version 1 (features 0..50, all bounded)
+//! - the range readings: rays from the heading against the effective threat discs and
+//!   the map edge ([`range_readings_km`]);
+//! - bearings as (sin, cos) relative to a heading; a bearing to a point at zero distance
+//!   reads (0, 1) (dead ahead);
+//! - version 2's threat entities: twelve readings 30 degrees apart cannot resolve a 1-2
+//!   km gap between two suppressed discs until the recon is in it, so every threat is
+//!   also an entity, ranked by the recon's distance to its effective boundary (nearest
+//!   first, ties by map index) by counting, not by a data-dependent sort;
+//! - version 3's passages: which corridor through a dense belt leads somewhere depends on
+//!   the gaps between discs, a function of pairs of entities that a small network does
+//!   not compute from centres and radii (a version-2 policy flew into pockets closed by
+//!   three discs). So each entity also carries its two narrowest clearances to another
+//!   threat with both discs at their *suppressed* radius (what an escorted recon can fly
+//!   between: the planner plans against the same discs) and where the narrowest is,
+//!   `n - 1` pairs per threat whatever the layout.
 //!
-//! | index | feature | range |
-//! | --- | --- | --- |
-//! | 0..12 | recon range readings at `psi + k*30deg`, k = 0..11, to the nearest effective threat boundary or map edge, capped at 30 km, divided by 30 km; all 0 when inside a threat | [0, 1] |
-//! | 12, 13 | recon heading, (sin, cos) | [-1, 1] |
-//! | 14, 15 | bearing to target relative to recon heading, (sin, cos) | [-1, 1] |
-//! | 16 | recon distance to target / (100 km * sqrt 2) | [0, 1] |
-//! | 17, 18 | recon position (x, y) / 100 km | [0, 1] |
-//! | 19 | recon speed / 200 m/s | [0, 1] |
-//! | 20..40 | the same 20 features for the jammer | as above |
-//! | 40 | separation / 30 km, capped | [0, 1] |
-//! | 41, 42 | bearing to the jammer relative to recon heading, (sin, cos) | [-1, 1] |
-//! | 43, 44 | bearing to the recon relative to jammer heading, (sin, cos) | [-1, 1] |
-//! | 45 | SAM suppressed | {0, 1} |
-//! | 46 | dwell progress, dwell / 90 | [0, 1] |
-//! | 47 | time remaining, 1 - step / 500 | [0, 1] |
-//! | 48 | recon track progress, consecutive exposed steps / 5 | [0, 1] |
-//! | 49 | jammer track progress, consecutive steps inside the SAM / 5 | [0, 1] |
-//!
-//! # Layout, version 2 (`OBS_DIM` = 122): version 1, then the threats as entities
-//!
-//! Version 1's twelve readings 30 degrees apart cannot resolve a 1-2 km gap between two
-//! suppressed discs until the recon is in it (issue 12). Version 2 adds every threat as
-//! an entity: [`ENTITY_SLOTS`] slots of [`ENTITY_DIM`] features from index 50, the threats
-//! sorted by the recon's distance to their effective boundary (nearest first, ties by
-//! map index), empty slots all 0. Slot `k` starts at `50 + 8k`:
-//!
-//! | offset | feature | range |
-//! | --- | --- | --- |
-//! | 0 | present (1 for a threat, 0 for an empty slot) | {0, 1} |
-//! | 1 | is the SAM site | {0, 1} |
-//! | 2, 3 | centre relative to the recon in its heading frame, (ahead, left) / 60 km, clamped | [-1, 1] |
-//! | 4 | recon distance to the effective boundary / 30 km, clamped (0 inside) | [0, 1] |
-//! | 5 | effective radius / 30 km, clamped | [0, 1] |
-//! | 6 | suppressed | {0, 1} |
-//! | 7 | jammer distance to the centre / 50 km (0.5 at the jamming range), clamped | [0, 1] |
-//!
-//! # Layout, version 3 (`OBS_DIM` = 158): version 2, then the passages between threats
-//!
-//! Which corridor through a dense belt leads somewhere depends on the gaps between discs,
-//! a function of pairs of entities that a small network does not compute from centres and
-//! radii (issue 12: the version-2 policy flew into pockets closed by three discs). Version
-//! 3 adds, for the threat in each entity slot (same order, from index 122, slot `k` at
-//! `122 + 4k`), its two narrowest clearances to another threat with both discs at their
-//! *suppressed* radius (what an escorted recon can fly between: the planner plans against
-//! the same discs), and where the narrowest one is. `n - 1` pairs per threat, whatever
-//! the layout; empty slots all 0.
-//!
-//! | offset | feature | range |
-//! | --- | --- | --- |
-//! | 0 | narrowest clearance, centre distance minus both suppressed radii, / 10 km, clamped (0: the discs touch or overlap; 1 when the threat is alone) | [0, 1] |
-//! | 1, 2 | unit vector from the threat's centre toward that neighbour's, in the recon's heading frame (ahead, left); (0, 0) when alone | [-1, 1] |
-//! | 3 | second narrowest clearance, the same scale | [0, 1] |
-//!
-//! A bearing to a point at zero distance reads (0, 1) (dead ahead). Positions outside the
-//! map (only possible on a terminal step) are clamped into the range. Non-finite inputs
-//! give non-finite features; the policy sanitises its input (see the model docs).
+//! Positions outside the map (only possible on a terminal step) are clamped into the
+//! range. Non-finite inputs give non-finite features; the policy sanitises its input (see
+//! the model docs).
 
+use super::layout::{
+    Feature, DWELL, ENTITIES, ENTITY_BOUNDARY, ENTITY_CENTRE, ENTITY_IS_SAM,
+    ENTITY_JAMMER_DISTANCE, ENTITY_PRESENT, ENTITY_RADIUS, ENTITY_SUPPRESSED, JAMMER_BEARING,
+    JAMMER_TRACK, PASSAGES, PASSAGE_CLEARANCE, PASSAGE_SECOND, PASSAGE_TOWARD, RANGE_CAP_KM, RAYS,
+    RECON_BEARING, RECON_TRACK, SAM_SUPPRESSED, SEPARATION, SHARED, TIME_REMAINING, UAV_HEADING,
+    UAV_POSITION, UAV_RANGES, UAV_SPEED, UAV_TARGET_BEARING, UAV_TARGET_DISTANCE,
+};
+use super::vector::{Observation, Role};
 use crate::geometry::{ray_square, Vec2};
 use crate::kinematics::Uav;
-use crate::mission::{MissionState, DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
+use crate::mission::{MissionState, MAP_KM};
 use crate::threat::{Suppression, Threat, ThreatKind, ThreatMap, MAX_THREATS};
-
-/// Version of the feature layout above; bump on any change to it.
-pub const ENCODER_VERSION: u16 = 3;
-/// Number of features (version 3).
-pub const OBS_DIM: usize = V2_DIM + ENTITY_SLOTS * PASSAGE_DIM;
-/// Number of features of version 1, the prefix of versions 2 and 3.
-pub const V1_DIM: usize = 50;
-/// Number of features of version 2, the prefix of version 3.
-pub const V2_DIM: usize = V1_DIM + ENTITY_SLOTS * ENTITY_DIM;
-/// Passage features per threat entity (version 3).
-pub const PASSAGE_DIM: usize = 4;
-/// Passage clearances are divided by this, km, and clamped to [0, 1].
-pub const PASSAGE_SCALE_KM: f32 = 10.0;
-/// Threat entity slots (every threat of the largest map).
-pub const ENTITY_SLOTS: usize = MAX_THREATS;
-/// Features per threat entity.
-pub const ENTITY_DIM: usize = 8;
-/// Entity centres are divided by this, km, and clamped to [-1, 1].
-pub const ENTITY_POS_SCALE_KM: f32 = 60.0;
-/// The jammer's distance to an entity is divided by this, km (twice the jamming range).
-pub const ENTITY_JAM_SCALE_KM: f32 = 2.0 * crate::threat::JAM_RANGE_KM;
-/// Range readings per UAV.
-pub const RAYS: usize = 12;
-/// Range readings are capped at this distance, km.
-pub const RANGE_CAP_KM: f32 = 30.0;
-/// Features per UAV block.
-pub const UAV_BLOCK: usize = 20;
-/// Index of the first shared feature.
-pub const SHARED: usize = 2 * UAV_BLOCK;
-/// Separation is divided by this, km, and capped at 1.
-pub const SEPARATION_SCALE_KM: f32 = 30.0;
-/// Distance to target is divided by this (the map diagonal), km.
-pub const TARGET_DIST_SCALE_KM: f32 = MAP_KM * core::f32::consts::SQRT_2;
-/// Speeds are divided by this, m/s.
-pub const SPEED_SCALE_MPS: f32 = 200.0;
-
-/// The input width of a policy trained against observation encoder `version`: the
-/// length of the prefix of [`encode`]'s vector it reads; `None` for an unknown version.
-pub const fn input_dim(version: u16) -> Option<usize> {
-    match version {
-        1 => Some(V1_DIM),
-        2 => Some(V2_DIM),
-        3 => Some(OBS_DIM),
-        _ => None,
-    }
-}
-
-/// An encoded observation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Observation(pub [f32; OBS_DIM]);
-
-impl Default for Observation {
-    fn default() -> Self {
-        Observation([0.0; OBS_DIM])
-    }
-}
-
-impl Observation {
-    /// The recon's smallest range reading, km (0 when inside a threat).
-    pub fn recon_min_range_km(&self) -> f32 {
-        self.0[..RAYS].iter().fold(1.0f32, |m, &r| m.min(r)) * RANGE_CAP_KM
-    }
-}
 
 /// (cos, sin) of k * 30 degrees, k = 0..11: the ray offsets from the heading.
 const RAY_OFFSETS: [(f32, f32); RAYS] = {
@@ -163,7 +67,7 @@ pub fn range_readings_km(
     heading: Vec2,
 ) -> [f32; RAYS] {
     // Per-threat terms computed once, reused by every ray.
-    let mut rel = [(Vec2::default(), 0.0f32, 0.0f32); crate::threat::MAX_THREATS];
+    let mut rel = [(Vec2::default(), 0.0f32, 0.0f32); MAX_THREATS];
     let mut n = 0;
     for (i, t) in threats.all().iter().enumerate() {
         let w = t.centre - pos;
@@ -213,21 +117,40 @@ fn relative_bearing(from: Vec2, heading: Vec2, to: Vec2) -> (f32, f32) {
     }
 }
 
-fn encode_uav(out: &mut [f32], m: &MissionState, u: &Uav) {
+/// Writes `values` into feature `f` of `block` (one repetition of `f`'s group).
+#[inline]
+fn put<const N: usize>(block: &mut [f32], f: &Feature, values: [f32; N]) {
+    debug_assert_eq!(f.width, N, "{}", f.name);
+    for (o, v) in block[f.offset..f.offset + N].iter_mut().zip(values) {
+        *o = v;
+    }
+}
+
+/// Flag value of a condition.
+fn flag(b: bool) -> f32 {
+    if b {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// One UAV's group (see [`super::layout::UAV_FEATURES`]), written into its `block`.
+fn encode_uav(block: &mut [f32], m: &MissionState, u: &Uav) {
     let h = Vec2::from_heading(u.psi);
     let ranges = range_readings_km(&m.threats, m.suppression, u.pos, h);
-    for (o, r) in out[..RAYS].iter_mut().zip(ranges) {
-        *o = r / RANGE_CAP_KM;
+    let readings = &mut block[UAV_RANGES.offset..UAV_RANGES.end()];
+    for (o, r) in readings.iter_mut().zip(ranges) {
+        *o = r / UAV_RANGES.scale;
     }
-    out[12] = h.y;
-    out[13] = h.x;
+    put(block, &UAV_HEADING, [h.y, h.x]);
     let (bs, bc) = relative_bearing(u.pos, h, m.target);
-    out[14] = bs;
-    out[15] = bc;
-    out[16] = (u.pos.dist(m.target) / TARGET_DIST_SCALE_KM).clamp(0.0, 1.0);
-    out[17] = (u.pos.x / MAP_KM).clamp(0.0, 1.0);
-    out[18] = (u.pos.y / MAP_KM).clamp(0.0, 1.0);
-    out[19] = (u.speed_mps / SPEED_SCALE_MPS).clamp(0.0, 1.0);
+    put(block, &UAV_TARGET_BEARING, [bs, bc]);
+    let d = UAV_TARGET_DISTANCE.normalised(u.pos.dist(m.target));
+    put(block, &UAV_TARGET_DISTANCE, [d]);
+    let p = UAV_POSITION;
+    put(block, &p, [p.normalised(u.pos.x), p.normalised(u.pos.y)]);
+    put(block, &UAV_SPEED, [UAV_SPEED.normalised(u.speed_mps)]);
 }
 
 /// Encodes a mission state (positions after the last move, suppression as recorded in it).
@@ -240,32 +163,50 @@ pub fn encode(m: &MissionState) -> Observation {
 /// [`encode`] into `out` (every feature written), for a caller that keeps the observation
 /// out of its stack: on the MCU it is 632 bytes of a 4 KiB stack.
 pub fn encode_into(m: &MissionState, out: &mut Observation) {
-    let o = &mut out.0;
-    o.fill(0.0);
-    encode_uav(&mut o[..UAV_BLOCK], m, &m.recon);
-    encode_uav(&mut o[UAV_BLOCK..SHARED], m, &m.jammer);
+    out.0.fill(0.0);
+    encode_uav(Role::Recon.group().block_mut(&mut out.0, 0), m, &m.recon);
+    encode_uav(Role::Jammer.group().block_mut(&mut out.0, 0), m, &m.jammer);
+    // The bearings between the pair are relative to the headings just encoded.
+    let heading_of = |who| {
+        let (s, c) = out.heading(who);
+        Vec2::new(c, s)
+    };
+    let (hr, hj) = (heading_of(Role::Recon), heading_of(Role::Jammer));
     let (r, j) = (&m.recon, &m.jammer);
-    o[SHARED] = (r.pos.dist(j.pos) / SEPARATION_SCALE_KM).clamp(0.0, 1.0);
-    let (s, c) = relative_bearing(r.pos, Vec2::new(o[13], o[12]), j.pos);
-    o[SHARED + 1] = s;
-    o[SHARED + 2] = c;
-    let (s, c) = relative_bearing(
-        j.pos,
-        Vec2::new(o[UAV_BLOCK + 13], o[UAV_BLOCK + 12]),
-        r.pos,
+    let block = SHARED.block_mut(&mut out.0, 0);
+    put(
+        block,
+        &SEPARATION,
+        [SEPARATION.normalised(r.pos.dist(j.pos))],
     );
-    o[SHARED + 3] = s;
-    o[SHARED + 4] = c;
-    o[SHARED + 5] = if m.suppression.is(0) { 1.0 } else { 0.0 };
-    o[SHARED + 6] = (m.dwell as f32 / DWELL_STEPS as f32).clamp(0.0, 1.0);
-    o[SHARED + 7] = (1.0 - m.step as f32 / MAX_STEPS as f32).clamp(0.0, 1.0);
-    o[SHARED + 8] = (m.recon_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
-    o[SHARED + 9] = (m.jammer_track as f32 / TRACK_STEPS as f32).clamp(0.0, 1.0);
-    encode_entities(&mut o[V1_DIM..], m);
+    let (s, c) = relative_bearing(r.pos, hr, j.pos);
+    put(block, &JAMMER_BEARING, [s, c]);
+    let (s, c) = relative_bearing(j.pos, hj, r.pos);
+    put(block, &RECON_BEARING, [s, c]);
+    put(block, &SAM_SUPPRESSED, [flag(m.suppression.is(0))]);
+    put(block, &DWELL, [DWELL.normalised(m.dwell as f32)]);
+    let t = TIME_REMAINING;
+    put(
+        block,
+        &t,
+        [(1.0 - m.step as f32 / t.scale).clamp(t.range.0, t.range.1)],
+    );
+    put(
+        block,
+        &RECON_TRACK,
+        [RECON_TRACK.normalised(m.recon_track as f32)],
+    );
+    put(
+        block,
+        &JAMMER_TRACK,
+        [JAMMER_TRACK.normalised(m.jammer_track as f32)],
+    );
+    encode_entities(&mut out.0, m);
 }
 
-/// The threat entities of version 2 (see the module docs), written into `out`.
-fn encode_entities(out: &mut [f32], m: &MissionState) {
+/// The threat entities of version 2 and their passages of version 3 (see the module
+/// docs), written into the observation vector `o`.
+fn encode_entities(o: &mut [f32], m: &MissionState) {
     let (r, j) = (&m.recon, &m.jammer);
     let h = Vec2::from_heading(r.psi);
     let threats = m.threats.all();
@@ -277,7 +218,6 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
     // `total_cmp` orders NaN too and ties go by index, so the ranks are a permutation
     // whatever the keys.
     let n = threats.len();
-    let (entities, passages) = out.split_at_mut(ENTITY_SLOTS * ENTITY_DIM);
     for i in 0..n {
         let rank = (0..n)
             .filter(|&o| match key[o].total_cmp(&key[i]) {
@@ -289,29 +229,26 @@ fn encode_entities(out: &mut [f32], m: &MissionState) {
         let t = &threats[i];
         let s = m.suppression.is(i);
         let w = t.centre - r.pos;
-        let e = &mut entities[rank * ENTITY_DIM..(rank + 1) * ENTITY_DIM];
-        e[0] = 1.0;
-        e[1] = if t.kind == ThreatKind::Sam { 1.0 } else { 0.0 };
-        e[2] = (h.dot(w) / ENTITY_POS_SCALE_KM).clamp(-1.0, 1.0);
-        e[3] = (h.cross(w) / ENTITY_POS_SCALE_KM).clamp(-1.0, 1.0);
-        e[4] = (key[i] / RANGE_CAP_KM).clamp(0.0, 1.0);
-        e[5] = (t.effective_radius(s) / RANGE_CAP_KM).clamp(0.0, 1.0);
-        e[6] = if s { 1.0 } else { 0.0 };
-        e[7] = (j.pos.dist(t.centre) / ENTITY_JAM_SCALE_KM).clamp(0.0, 1.0);
-        encode_passages(
-            &mut passages[rank * PASSAGE_DIM..(rank + 1) * PASSAGE_DIM],
-            threats,
-            i,
-            h,
-        );
+        let e = ENTITIES.block_mut(o, rank);
+        put(e, &ENTITY_PRESENT, [1.0]);
+        put(e, &ENTITY_IS_SAM, [flag(t.kind == ThreatKind::Sam)]);
+        let c = ENTITY_CENTRE;
+        put(e, &c, [c.normalised(h.dot(w)), c.normalised(h.cross(w))]);
+        put(e, &ENTITY_BOUNDARY, [ENTITY_BOUNDARY.normalised(key[i])]);
+        let radius = t.effective_radius(s);
+        put(e, &ENTITY_RADIUS, [ENTITY_RADIUS.normalised(radius)]);
+        put(e, &ENTITY_SUPPRESSED, [flag(s)]);
+        let jd = ENTITY_JAMMER_DISTANCE.normalised(j.pos.dist(t.centre));
+        put(e, &ENTITY_JAMMER_DISTANCE, [jd]);
+        encode_passages(PASSAGES.block_mut(o, rank), threats, i, h);
     }
 }
 
-/// The passage features of version 3 for threat `i` (see the module docs): its two
+/// The passage features of version 3 for threat `i`, written into its `block`: its two
 /// narrowest clearances to another threat, both discs at their suppressed radius (what an
 /// escorted recon can fly between), and the heading-frame direction to the narrowest.
 /// `n - 1` pairs for every threat, whatever the layout.
-fn encode_passages(out: &mut [f32], threats: &[Threat], i: usize, h: Vec2) {
+fn encode_passages(block: &mut [f32], threats: &[Threat], i: usize, h: Vec2) {
     let t = &threats[i];
     let own = t.effective_radius(true);
     let (mut first, mut second, mut toward) = (f32::INFINITY, f32::INFINITY, None);
@@ -328,43 +265,31 @@ fn encode_passages(out: &mut [f32], threats: &[Threat], i: usize, h: Vec2) {
             second = c;
         }
     }
-    out[0] = (first / PASSAGE_SCALE_KM).clamp(0.0, 1.0);
+    put(
+        block,
+        &PASSAGE_CLEARANCE,
+        [PASSAGE_CLEARANCE.normalised(first)],
+    );
     if let Some(w) = toward {
         let d = w.norm();
         if d > 0.0 {
-            out[1] = h.dot(w) / d;
-            out[2] = h.cross(w) / d;
+            put(block, &PASSAGE_TOWARD, [h.dot(w) / d, h.cross(w) / d]);
         }
     }
-    out[3] = (second / PASSAGE_SCALE_KM).clamp(0.0, 1.0);
-}
-
-/// Lower and upper bound of every feature (for documentation, tests and the model blob).
-pub fn bounds() -> [(f32, f32); OBS_DIM] {
-    let mut b = [(0.0, 1.0); OBS_DIM];
-    for base in [0, UAV_BLOCK] {
-        for i in 12..16 {
-            b[base + i] = (-1.0, 1.0);
-        }
-    }
-    for f in &mut b[SHARED + 1..SHARED + 5] {
-        *f = (-1.0, 1.0);
-    }
-    for slot in 0..ENTITY_SLOTS {
-        let base = V1_DIM + slot * ENTITY_DIM;
-        b[base + 2] = (-1.0, 1.0);
-        b[base + 3] = (-1.0, 1.0);
-        let base = V2_DIM + slot * PASSAGE_DIM;
-        b[base + 1] = (-1.0, 1.0);
-        b[base + 2] = (-1.0, 1.0);
-    }
-    b
+    put(block, &PASSAGE_SECOND, [PASSAGE_SECOND.normalised(second)]);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::observation::layout::{
+        bounds, input_dim, ENCODER_VERSION, ENTITY_DIM, ENTITY_SLOTS, OBS_DIM, PASSAGE_DIM,
+        TARGET_DIST_SCALE_KM, V1_DIM, V2_DIM,
+    };
     use proptest::prelude::*;
+
+    /// Index of the first shared feature.
+    const SHARED_AT: usize = SHARED.offset;
 
     fn state(
         recon: (f32, f32, f32),
@@ -432,13 +357,13 @@ mod tests {
         assert!((o[16] - 57.0 * 2f32.sqrt() / TARGET_DIST_SCALE_KM).abs() < 1e-5);
         assert!((o[17] - 0.23).abs() < 1e-6 && (o[19] - 0.75).abs() < 1e-6);
         // Separation 3 sqrt 2 km.
-        assert!((o[SHARED] - 18f32.sqrt() / 30.0).abs() < 1e-5);
+        assert!((o[SHARED_AT] - 18f32.sqrt() / 30.0).abs() < 1e-5);
         // Jammer is south-west of the recon: 135 deg to the left of north-facing recon.
-        assert!((o[SHARED + 1] - h).abs() < 1e-5 && (o[SHARED + 2] + h).abs() < 1e-5);
+        assert!((o[SHARED_AT + 1] - h).abs() < 1e-5 && (o[SHARED_AT + 2] + h).abs() < 1e-5);
         // The recon is dead ahead-left of the east-facing jammer: 45 deg to the left.
-        assert!((o[SHARED + 3] - h).abs() < 1e-5 && (o[SHARED + 4] - h).abs() < 1e-5);
-        assert_eq!(o[SHARED + 5], 0.0);
-        assert_eq!(o[SHARED + 7], 1.0);
+        assert!((o[SHARED_AT + 3] - h).abs() < 1e-5 && (o[SHARED_AT + 4] - h).abs() < 1e-5);
+        assert_eq!(o[SHARED_AT + 5], 0.0);
+        assert_eq!(o[SHARED_AT + 7], 1.0);
     }
 
     fn slot(o: &[f32; OBS_DIM], k: usize) -> &[f32] {
