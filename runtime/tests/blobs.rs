@@ -275,6 +275,51 @@ fn each_encoder_version_reads_its_prefix_of_the_observation() {
 }
 
 #[test]
+fn the_input_width_is_the_encoder_versions_not_bounded_by_max_width() {
+    // The observation is wider than MAX_WIDTH: a blob reading all of it, with hidden
+    // layers at MAX_WIDTH, loads and acts (int8: paired inputs, and f32); one more hidden
+    // output is refused, by layer.
+    let (d, w) = (OBS_DIM as u16, MAX_WIDTH as u16);
+    assert!(OBS_DIM > MAX_WIDTH);
+    let q = Quantization::Int8;
+    let dims = [d, w, w, 4];
+    let blob = int8_blob(&dims, header_v(ENCODER_VERSION, q, &dims));
+    let p = Policy::from_bytes(&blob).unwrap();
+    assert_eq!(p.dims()[0], OBS_DIM);
+    for o in probe_observations() {
+        assert!(p.act(&o).0.iter().all(|a| a.is_finite() && a.abs() <= 1.0));
+    }
+    let f32_blob = with_crc({
+        let h = header_v(ENCODER_VERSION, Quantization::F32, &[d, 4]);
+        let mut body = ser(&h);
+        let weights: Vec<u8> = (0..OBS_DIM * 4)
+            .flat_map(|_| 0.01f32.to_le_bytes())
+            .collect();
+        let bias = vec![0u8; 16];
+        body.extend(ser(&LayerRecord {
+            weights: &weights,
+            bias: &bias,
+            scales: &[],
+            multipliers: &[],
+            shifts: &[],
+        }));
+        body
+    });
+    let p = Policy::from_bytes(&f32_blob).unwrap();
+    let a = p.act(&Observation([0.5; OBS_DIM]));
+    let want = 0.01 * 0.5 * OBS_DIM as f32;
+    assert!(a.0.iter().all(|&x| (x - want).abs() < 1e-4), "{a:?}");
+    let wide = [d, w, w + 1, 4];
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&wide, header_v(ENCODER_VERSION, q, &wide))).unwrap_err(),
+        LoadError::CapacityWidth {
+            layer: 1,
+            found: w + 1
+        }
+    );
+}
+
+#[test]
 fn header_and_capacity_errors_by_phase() {
     let q = Quantization::Int8;
     let mut h = header(q, &[50, 4]);

@@ -26,5 +26,10 @@ pub use policy::{check_envelope, peek_header, scaled_action, Policy};
 
 /// Most layers (hidden layers + the output layer) a policy may have.
 pub const MAX_LAYERS: usize = 4;
-/// Widest layer (the input, 50, included) a policy may have.
+/// Widest hidden or output layer a policy may have (a layer's outputs).
+///
+/// The input layer is not bounded by it: its width is fixed by the blob's observation
+/// encoder version ([`crate::observation::input_dim`], checked exactly at load, and wider
+/// than this for versions 2 and 3), not chosen by the blob, and the inference buffers are
+/// sized for the wider of the two (a compile-time check in `policy.rs`).
 pub const MAX_WIDTH: usize = 64;

@@ -19,6 +19,18 @@ const BUF: usize = if OBS_DIM > MAX_WIDTH {
     MAX_WIDTH
 };
 const _: () = assert!(BUF % 2 == 0);
+// Every input width a blob can declare is its encoder version's, and each fits the buffers
+// (the input is not bounded by MAX_WIDTH; see its docs).
+const _: () = {
+    let mut v = 1;
+    while v <= ENCODER_VERSION {
+        match input_dim(v) {
+            Some(w) => assert!(w <= BUF),
+            None => panic!("a version below ENCODER_VERSION without a layout"),
+        }
+        v += 1;
+    }
+};
 // The paired int8 path keeps activations as whole pairs.
 const _: () = assert!(MAX_WIDTH % 2 == 0);
 
