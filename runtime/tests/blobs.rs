@@ -280,7 +280,7 @@ fn the_input_width_is_the_encoder_versions_not_bounded_by_max_width() {
     // layers at MAX_WIDTH, loads and acts (int8: paired inputs, and f32); one more hidden
     // output is refused, by layer.
     let (d, w) = (OBS_DIM as u16, MAX_WIDTH as u16);
-    assert!(OBS_DIM > MAX_WIDTH);
+    const { assert!(OBS_DIM > MAX_WIDTH) };
     let q = Quantization::Int8;
     let dims = [d, w, w, 4];
     let blob = int8_blob(&dims, header_v(ENCODER_VERSION, q, &dims));
