@@ -6,7 +6,7 @@
 //! embedded in the binary. [`Homing`] is a hand-written brain for tests: it reads only the
 //! observation, like a learned policy would.
 
-use runtime::observation::{RAYS, UAV_BLOCK};
+use runtime::observation::Role;
 use runtime::{Action, Observation};
 
 pub use mission_computer::Brain;
@@ -25,11 +25,9 @@ impl Homing {
     /// Jammer circles inside this normalised target distance (about 21 km).
     pub const JAMMER_HOLD: f32 = 21.0 / runtime::observation::TARGET_DIST_SCALE_KM;
 
-    fn uav(obs: &Observation, block: usize, hold: f32) -> (f32, f32) {
-        let b = block * UAV_BLOCK;
-        let (sin_b, cos_b) = (obs.0[b + RAYS + 2], obs.0[b + RAYS + 3]);
-        let dist = obs.0[b + RAYS + 4];
-        if dist < hold {
+    fn uav(obs: &Observation, who: Role, hold: f32) -> (f32, f32) {
+        let (sin_b, cos_b) = obs.target_bearing(who);
+        if obs.target_distance(who) < hold {
             (1.0, -1.0)
         } else {
             let bearing = sin_b.atan2(cos_b);
@@ -40,8 +38,8 @@ impl Homing {
 
 impl Brain for Homing {
     fn act(&mut self, obs: &Observation) -> Action {
-        let (rt, rs) = Self::uav(obs, 0, Self::RECON_HOLD);
-        let (jt, js) = Self::uav(obs, 1, Self::JAMMER_HOLD);
+        let (rt, rs) = Self::uav(obs, Role::Recon, Self::RECON_HOLD);
+        let (jt, js) = Self::uav(obs, Role::Jammer, Self::JAMMER_HOLD);
         Action([rt, rs, jt, js])
     }
 }
