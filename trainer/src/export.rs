@@ -580,7 +580,7 @@ mod tests {
         let p8 = Policy::from_bytes(&b8).unwrap();
         let r = parity(|o| p8.act(o), |o| reference_action(&snap.actor, o), &obs);
         assert!(r.max_abs_diff <= 0.02, "{r:?}");
-        // The MCU budget (issue 12): at most 16 KiB.
+        // The MCU's flash budget for a model: at most 16 KiB.
         assert!(b8.len() <= 16_384, "{} bytes", b8.len());
     }
 
@@ -734,12 +734,25 @@ mod tests {
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
-        // magic, version 2, encoder 3, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 158 8 4
-        // (158 >= 128: varint 0x9e 0x01), then action scale 1.0 x4 (00 00 80 3f) and offset
-        // 0.0 x4.
-        assert_eq!((ENCODER_VERSION, OBS_DIM), (3, 158));
+        // magic, version 2, the encoder version, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims:
+        // OBS_DIM 8 4 (OBS_DIM is in 128..16384: a two-byte postcard varint, low 7 bits
+        // first with the continuation bit), then action scale 1.0 x4 (00 00 80 3f) and
+        // offset 0.0 x4. The width itself is pinned in the runtime's tests.
+        assert!(ENCODER_VERSION < 128 && (128..16_384).contains(&OBS_DIM));
+        let width = [(OBS_DIM & 0x7f) as u8 | 0x80, (OBS_DIM >> 7) as u8];
         let mut want = b"UAVM".to_vec();
-        want.extend([2, 3, 1, 0, 12, 3, 0x9e, 0x01, 8, 4]);
+        want.extend([
+            2,
+            ENCODER_VERSION as u8,
+            1,
+            0,
+            12,
+            3,
+            width[0],
+            width[1],
+            8,
+            4,
+        ]);
         for _ in 0..4 {
             want.extend(1.0f32.to_le_bytes());
         }
