@@ -1,10 +1,13 @@
 //! Standard output for the command-line tools, whose reader may stop early
 //! (`trainer eval --json | head -1`): a line is written or the failure handed back, never a
 //! `println!` panic. [`out!`](crate::out) is the tools' `println!`; their `main` ends
-//! quietly, with status 141 as after SIGPIPE, on [`StdoutError::Closed`].
+//! quietly, with status 141 as after SIGPIPE, on [`StdoutError::Closed`]. Text read from
+//! files (a scenario's `name`) goes through [`terminal_safe`] before a tool prints it.
 //!
-//! It does not format tables or escape text: callers do.
+//! It does not format tables: callers do.
 
+use std::borrow::Cow;
+use std::fmt::Write as _;
 use std::io::Write;
 
 /// Why a line did not reach standard output.
@@ -36,6 +39,30 @@ pub fn line(line: std::fmt::Arguments<'_>) -> Result<(), StdoutError> {
     })
 }
 
+/// `s` made safe to print on a terminal: control characters (C0, DEL and C1, so also the
+/// introducer of every terminal escape sequence) and the bidirectional-text controls are
+/// written as Rust escapes (`\u{1b}`, [`char::escape_default`] for the C0 ones), everything
+/// else as it is. For names read from files (a scenario's `name`) before a tool prints
+/// them; JSON output needs none of this (serde escapes control characters).
+pub fn terminal_safe(s: &str) -> Cow<'_, str> {
+    let unsafe_char = |c: char| {
+        c.is_control()
+            || matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+    };
+    if !s.chars().any(unsafe_char) {
+        return Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        if unsafe_char(c) {
+            let _ = write!(out, "{}", c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
+}
+
 /// `println!` that returns the failure from the enclosing function (`?`) instead of
 /// panicking; see [`stdout`](crate::stdout).
 #[macro_export]
@@ -51,6 +78,18 @@ macro_rules! out {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn terminal_safe_escapes_control_characters_and_keeps_the_rest() {
+        assert!(matches!(
+            terminal_safe("paper-3 ü 雷达"),
+            Cow::Borrowed("paper-3 ü 雷达")
+        ));
+        assert_eq!(
+            terminal_safe("a\u{1b}[2Jb\u{7}\tc\nd\u{9b}e\u{7f}\u{202e}f"),
+            "a\\u{1b}[2Jb\\u{7}\\tc\\nd\\u{9b}e\\u{7f}\\u{202e}f"
+        );
+    }
 
     #[test]
     fn only_a_closed_pipe_counts_as_closed() {
