@@ -1,13 +1,7 @@
 //! The `trainer` binary as a user runs it: exit codes, JSON shape, clear errors.
-use std::process::Command;
+mod common;
 
-fn trainer(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_trainer"))
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("trainer runs")
-}
+use common::{trainer, trainer_command};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = trainer(args);
@@ -72,9 +66,22 @@ fn planner_completes_the_paper_layouts() {
     }
 }
 
+/// Bad `eval` arguments the trainer itself refuses (not the argument parser): each with a
+/// piece of its message.
+const EVAL_USER_ERRORS: [(&[&str], &str); 2] = [
+    (
+        &["eval", "--policy", "straight", "--scenario", "missing.toml"],
+        "missing.toml",
+    ),
+    (
+        &["eval", "--policy", "straight", "--episodes", "0"],
+        "--episodes",
+    ),
+];
+
 #[test]
 fn bad_arguments_fail_with_a_clear_message() {
-    let cases: [(&[&str], &str); 5] = [
+    let more: [(&[&str], &str); 3] = [
         (
             &["eval", "--policy", "nope", "--scenario", "paper-3"],
             "unknown policy",
@@ -84,19 +91,11 @@ fn bad_arguments_fail_with_a_clear_message() {
             "unknown scenario",
         ),
         (
-            &["eval", "--policy", "straight", "--scenario", "missing.toml"],
-            "missing.toml",
-        ),
-        (
-            &["eval", "--policy", "straight", "--episodes", "0"],
-            "--episodes",
-        ),
-        (
             &["eval", "--policy", "straight", "--episodes", "many"],
             "invalid value",
         ),
     ];
-    for (args, needle) in cases {
+    for (args, needle) in EVAL_USER_ERRORS.into_iter().chain(more) {
         let out = trainer(args);
         assert!(!out.status.success(), "{args:?} should fail");
         let err = String::from_utf8_lossy(&out.stderr);
@@ -229,10 +228,8 @@ fn export_and_inspect_both_format_versions_and_reject_damage() {
 
 /// The trainer with `RUST_BACKTRACE=1`: user errors must still be one line.
 fn trainer_bt(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_trainer"))
-        .args(args)
+    trainer_command(args)
         .env("RUST_BACKTRACE", "1")
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .expect("trainer runs")
 }
@@ -265,15 +262,7 @@ const TINY_CONFIG: &str = "[run]\neval_every = 512\neval_episodes = 1\ncheckpoin
 
 #[test]
 fn user_errors_are_one_line_without_a_backtrace_even_with_rust_backtrace_1() {
-    let cases: [(&[&str], &str); 4] = [
-        (
-            &["eval", "--policy", "straight", "--scenario", "missing.toml"],
-            "missing.toml",
-        ),
-        (
-            &["eval", "--policy", "straight", "--episodes", "0"],
-            "--episodes",
-        ),
+    let more: [(&[&str], &str); 2] = [
         (
             &[
                 "train",
@@ -286,7 +275,7 @@ fn user_errors_are_one_line_without_a_backtrace_even_with_rust_backtrace_1() {
         ),
         (&["inspect", "missing.bin"], "missing.bin"),
     ];
-    for (args, needle) in cases {
+    for (args, needle) in EVAL_USER_ERRORS.into_iter().chain(more) {
         one_line_error(&trainer_bt(args), &[needle]);
     }
 }
@@ -553,7 +542,7 @@ fn bench_quick_flies_the_suite_writes_json_and_a_figure_and_refuses_bad_argument
 }
 
 /// Runs the binary with its standard output a pipe whose reader is already gone.
-fn with_stdout_closed(mut c: Command) -> std::process::Output {
+fn with_stdout_closed(mut c: std::process::Command) -> std::process::Output {
     let mut child = c
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -571,10 +560,7 @@ fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
         &["eval", "--policy", "straight", "--episodes", "1"][..],
         &["inspect", "models/default.bin"][..],
     ] {
-        let mut c = Command::new(env!("CARGO_BIN_EXE_trainer"));
-        c.args(args)
-            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
-        let o = with_stdout_closed(c);
+        let o = with_stdout_closed(trainer_command(args));
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(141), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");

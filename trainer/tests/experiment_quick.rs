@@ -1,16 +1,10 @@
 //! `trainer experiment ... --quick` as CI runs it: both experiments end to end on tiny
 //! budgets, their own output checks, and clear errors for bad arguments.
-use anyhow::{bail, ensure, Context, Result};
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn trainer(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_trainer"))
-        .args(args)
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .output()
-        .expect("trainer runs")
-}
+use anyhow::{bail, ensure, Context, Result};
+use common::trainer;
+use std::path::{Path, PathBuf};
 
 fn ok(args: &[&str]) -> String {
     let out = trainer(args);
