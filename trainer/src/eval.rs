@@ -62,28 +62,29 @@ pub fn progress_bar(len: u64, what: &str, show: bool) -> ProgressBar {
     bar
 }
 
-/// Flies `episodes` episodes with seeds `seed .. seed + episodes` on all cores. The result
-/// is in seed order and does not depend on the number of threads.
-pub fn evaluate(
+/// Flies `episodes` episodes with seeds `seed .. seed + episodes` on all cores (with a
+/// progress bar of its own when `progress`) and summarises them. The result does not depend
+/// on the number of threads.
+pub fn summarize(
     scenario: &Scenario,
     reward: &RewardConfig,
     make: &PilotFactory,
     episodes: usize,
     seed: u64,
     progress: bool,
-) -> Result<Vec<EpisodeStats>, ScenarioError> {
+) -> Result<Summary, ScenarioError> {
     let bar = progress_bar(
         episodes as u64,
         &format!("eval {}", scenario.name),
         progress,
     );
-    let out = evaluate_with(scenario, reward, make, episodes, seed, &bar);
+    let eps = evaluate_with(scenario, reward, make, episodes, seed, &bar);
     bar.finish_and_clear();
-    out
+    Ok(Summary::of(&scenario.name, &eps?))
 }
 
-/// [`evaluate`] advancing a progress bar the caller owns (one bar over many evaluations,
-/// as `trainer bench` draws it), one tick per episode.
+/// The episodes of [`summarize`], in seed order, advancing a progress bar the caller owns
+/// (one bar over many evaluations, as `trainer bench` draws it), one tick per episode.
 pub fn evaluate_with(
     scenario: &Scenario,
     reward: &RewardConfig,
@@ -100,17 +101,4 @@ pub fn evaluate_with(
             r
         })
         .collect()
-}
-
-/// [`evaluate`] and summarise.
-pub fn summarize(
-    scenario: &Scenario,
-    reward: &RewardConfig,
-    make: &PilotFactory,
-    episodes: usize,
-    seed: u64,
-    progress: bool,
-) -> Result<Summary, ScenarioError> {
-    let eps = evaluate(scenario, reward, make, episodes, seed, progress)?;
-    Ok(Summary::of(&scenario.name, &eps))
 }

@@ -23,14 +23,13 @@ use super::curve::{curve_csv, Best, CurveRow};
 use super::learner::{Progress, Round};
 use super::rollout::{Finished, Slot, SlotState};
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot};
-use crate::eval::evaluate;
+use crate::eval::summarize;
 use crate::nn::Mlp;
 use crate::pilot::{MeanPilot, Pilot};
 use crate::reward::RewardConfig;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::Path;
-use world::metrics::Summary;
 use world::scenario::{Scenario, ScenarioError};
 
 /// First seed of the periodic (checkpoint-selection) validation.
@@ -55,8 +54,7 @@ pub fn validation_score(
         if w == 0.0 {
             continue;
         }
-        let eps = evaluate(s, reward, &make, episodes, EVAL_SEED_BASE, false)?;
-        let sum = Summary::of(&s.name, &eps);
+        let sum = summarize(s, reward, &make, episodes, EVAL_SEED_BASE, false)?;
         mcr += w * sum.mcr_pct;
         ret += w * sum.mean_return;
         total += w;
