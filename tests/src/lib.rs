@@ -13,8 +13,8 @@ pub fn tiny_int8_blob(scenario: &str, seed: u64, updates: usize) -> Vec<u8> {
     config.ppo.rollout_steps = 256;
     config.ppo.epochs = 2;
     config.ppo.minibatch = 64;
-    config.ppo.actor_hidden = vec![16, 16];
-    config.ppo.critic_hidden = vec![16];
+    config.ppo.net.actor_hidden = vec![16, 16];
+    config.ppo.net.critic_hidden = vec![16];
     let mut t = Run::new(RunSpec {
         algo: Algo::Ppo,
         scenario: scenario.to_string(),

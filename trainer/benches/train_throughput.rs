@@ -9,7 +9,7 @@ use trainer::learn::{Algo, Config, Run, RunSpec};
 
 fn measure(label: &str, scenario: &str, actor: Vec<usize>, updates: u64) {
     let mut config = Config::default();
-    config.ppo.actor_hidden = actor;
+    config.ppo.net.actor_hidden = actor;
     let rollout = config.ppo.rollout_steps as u64;
     let mut t = Run::new(RunSpec {
         algo: Algo::Ppo,

@@ -1,16 +1,32 @@
-//! Which algorithm: [`Algo`] names it, [`AnyLearner`] holds its learner (as a training
-//! state saves it) and hands each round the algorithm's own config table.
+//! The algorithm registry: which algorithms there are ([`Algo`]), the config table each one
+//! reads ([`Config`]: `[run]`, one table per algorithm, `[reward]`) and the learner of any of
+//! them, as a training state saves it ([`AnyLearner`]), which hands each round the
+//! algorithm's own table.
+//!
+//! The algorithms are this module's children, one file each (PPO a folder): each holds its
+//! config table and what is distinctive about its learner, nothing else; what they share is
+//! the framework around them ([`super`]). Adding one takes its own file and its entry here:
+//! the `pub mod` line, a variant of [`Algo`] (with its name), a table of [`Config`], a variant
+//! of [`AnyLearner`] and its arms in the matches below. A new variant goes last: a training
+//! state names its learner by the variant's position.
 
-use super::a2c::A2c;
-use super::config::Config;
-use super::dagger::Dagger;
+pub mod a2c;
+pub mod dagger;
+pub mod ppo;
+pub mod td3;
+pub mod trpo;
+
 use super::learner::{Learner, Progress, Round, ShapeError};
-use super::ppo::Ppo;
 use super::rollout::Slot;
-use super::td3::Td3;
-use super::trpo::Trpo;
+use super::schema::{ConfigError, RunConfig};
 use crate::checkpoint::PolicySnapshot;
+use crate::reward::RewardConfig;
+use a2c::{A2c, A2cConfig};
+use dagger::{Dagger, DaggerConfig};
+use ppo::{Ppo, PpoConfig};
 use serde::{Deserialize, Serialize};
+use td3::{Td3, Td3Config};
+use trpo::{Trpo, TrpoConfig};
 use world::scenario::ScenarioError;
 
 /// A training algorithm.
@@ -86,6 +102,42 @@ impl std::fmt::Display for Algo {
 #[error("unknown algorithm `{0}`: expected ppo, a2c, trpo, td3 or dagger")]
 pub struct UnknownAlgo(pub String);
 
+/// A whole training config: `[run]`, one table per algorithm, `[reward]` (read, checked and
+/// written by [`super::config`]). A run reads the `[run]` table, its own algorithm's table and
+/// `[reward]`; the other tables may be present (one file can serve a comparison) and are
+/// validated all the same.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// The driver's schedule and the training mixture.
+    pub run: RunConfig,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// A2C hyperparameters.
+    pub a2c: A2cConfig,
+    /// TRPO hyperparameters.
+    pub trpo: TrpoConfig,
+    /// TD3 hyperparameters.
+    pub td3: Td3Config,
+    /// DAgger hyperparameters.
+    pub dagger: DaggerConfig,
+    /// Reward constants.
+    pub reward: RewardConfig,
+}
+
+impl Config {
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.run.validate()?;
+        self.ppo.validate(&self.run)?;
+        self.a2c.validate()?;
+        self.trpo.validate()?;
+        self.td3.validate()?;
+        self.dagger.validate()?;
+        Ok(self.reward.validate()?)
+    }
+}
+
 /// Any algorithm's learner, as a training state saves it.
 #[derive(Serialize, Deserialize)]
 pub enum AnyLearner {
@@ -153,8 +205,9 @@ impl AnyLearner {
     }
 
     /// Sets the actor of a fresh learner to `init`'s (its critic, if any, stays fresh): the
-    /// start of a fine-tuning run. Fails with the reason when the shapes differ or the
-    /// algorithm cannot start from a policy.
+    /// start of a fine-tuning run. Fails with the reason when the policy was trained against
+    /// another observation encoder, the widths differ or the algorithm cannot start from a
+    /// policy.
     pub fn start_from(&mut self, init: &PolicySnapshot, cfg: &Config) -> Result<(), String> {
         if init.encoder_version != runtime::observation::ENCODER_VERSION {
             return Err(format!(
@@ -164,9 +217,9 @@ impl AnyLearner {
             ));
         }
         let (actor, hidden) = match self {
-            AnyLearner::Ppo(l) => (&mut l.ac.actor, &cfg.ppo.actor_hidden),
-            AnyLearner::A2c(l) => (&mut l.ac.actor, &cfg.a2c.actor_hidden),
-            AnyLearner::Trpo(l) => (&mut l.ac.actor, &cfg.trpo.actor_hidden),
+            AnyLearner::Ppo(l) => (&mut l.ac.actor, &cfg.ppo.net.actor_hidden),
+            AnyLearner::A2c(l) => (&mut l.ac.actor, &cfg.a2c.net.actor_hidden),
+            AnyLearner::Trpo(l) => (&mut l.ac.actor, &cfg.trpo.net.actor_hidden),
             AnyLearner::Dagger(l) => (&mut l.actor, &cfg.dagger.actor_hidden),
             AnyLearner::Td3(_) => {
                 return Err("td3 starts from fresh networks only (its target networks and critics would not match)".into())
@@ -182,6 +235,7 @@ impl AnyLearner {
         .map_err(|e| e.0)?;
         *actor = init.actor.clone();
         if let AnyLearner::Ppo(l) = self {
+            // The anchor `ppo.anchor_coef` pulls toward.
             l.anchor = Some(init.actor.clone());
         }
         Ok(())

@@ -1,48 +1,20 @@
-//! The one training-config schema, shared by every algorithm (its shared parts, the range
-//! checks and the `[run]` table, are [`super::schema`]).
+//! A config file: read (size-capped, UTF-8, TOML), checked and written. The schema itself,
+//! [`Config`] (`[run]`, one table per algorithm, `[reward]`), is the algorithm registry's
+//! ([`super::algo`]); its shared parts, the range checks and the `[run]` table, are
+//! [`super::schema`], the network and Adam settings the algorithms' tables flatten are
+//! [`super::setup`].
 //!
-//! A config file is TOML with a `[run]` table ([`RunConfig`]: what the driver does the same
-//! way for every algorithm, counted in environment steps), one table per algorithm (`[ppo]`,
-//! `[a2c]`, `[trpo]`, `[td3]`, `[dagger]`: what is distinctive about it) and `[reward]`. A run reads the
-//! `[run]` table, its own algorithm's table and `[reward]`; the other tables may be present
-//! (one file can serve a comparison) and are validated all the same. Unknown keys are
-//! errors; missing keys take the documented defaults. Files written for the earlier two
-//! schemas (a `[common]` table, or PPO's schedule keys inside `[ppo]` counted in updates)
-//! are refused with a message that says what to rename.
+//! Unknown keys are errors, naming the keys the table takes; missing keys take the
+//! documented defaults. Files written for the earlier two schemas (a `[common]` table, or
+//! PPO's schedule keys inside `[ppo]` counted in updates) are refused with a message that
+//! says what to rename.
 
-use super::a2c::A2cConfig;
-use super::dagger::DaggerConfig;
-use super::ppo::PpoConfig;
-use super::schema::invalid;
-pub use super::schema::{ConfigError, Curriculum, RunConfig};
-use super::td3::Td3Config;
-use super::trpo::TrpoConfig;
-use crate::reward::RewardConfig;
-use serde::{Deserialize, Serialize};
+use super::algo::{Algo, Config};
+use super::schema::ConfigError;
 use std::path::Path;
 
 /// The largest config file read (the shipped ones are under 3 KiB).
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
-
-/// A whole training config: `[run]`, one table per algorithm, `[reward]`.
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Config {
-    /// The driver's schedule and the training mixture.
-    pub run: RunConfig,
-    /// PPO hyperparameters.
-    pub ppo: PpoConfig,
-    /// A2C hyperparameters.
-    pub a2c: A2cConfig,
-    /// TRPO hyperparameters.
-    pub trpo: TrpoConfig,
-    /// TD3 hyperparameters.
-    pub td3: Td3Config,
-    /// DAgger hyperparameters.
-    pub dagger: DaggerConfig,
-    /// Reward constants.
-    pub reward: RewardConfig,
-}
 
 /// Keys of the earlier schemas and what became of them.
 const MOVED_FROM_PPO: [(&str, &str); 7] = [
@@ -76,12 +48,39 @@ fn renamed(value: &toml::Value) -> Option<String> {
     })
 }
 
+/// The first key of an algorithm's table that the table does not take, in serde's words:
+/// unknown field \`x\`, expected one of \`a\`, \`b\`, .. serde names the keys it expected
+/// only for a table without flattened parts, and the algorithms' tables flatten the shared
+/// settings ([`super::setup`]); this names them again, in the order a written config (the
+/// defaults') lists them.
+fn unknown_key(value: &toml::Value) -> Option<String> {
+    let given = value.as_table()?;
+    let written = Config::default().to_toml();
+    Algo::ALL.into_iter().find_map(|algo| {
+        let table = given.get(algo.name())?.as_table()?;
+        let header = format!("[{}]", algo.name());
+        let known: Vec<&str> = written
+            .lines()
+            .skip_while(|l| *l != header)
+            .skip(1)
+            .take_while(|l| !l.starts_with('['))
+            .filter_map(|l| l.split_once(" = ").map(|(k, _)| k))
+            .collect();
+        let key = table.keys().find(|k| !known.contains(&k.as_str()))?;
+        let expected: Vec<String> = known.iter().map(|k| format!("`{k}`")).collect();
+        Some(format!(
+            "unknown field `{key}`, expected one of {}",
+            expected.join(", ")
+        ))
+    })
+}
+
 impl Config {
     /// Parses and validates a TOML config (`path` only names it in errors).
     pub fn parse(text: &str, path: Option<&Path>) -> Result<Config, ConfigError> {
         let path = path.map(|p| p.display().to_string());
         if let Ok(v) = text.parse::<toml::Value>() {
-            if let Some(why) = renamed(&v) {
+            if let Some(why) = renamed(&v).or_else(|| unknown_key(&v)) {
                 return Err(ConfigError::Parse { path, why });
             }
         }
@@ -106,24 +105,6 @@ impl Config {
     /// The config as TOML (every key, so a run's config.toml records all values used).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("every config value is representable in TOML")
-    }
-
-    /// Checks every value's range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        self.run.validate()?;
-        self.ppo.validate()?;
-        if self.ppo.anchor_coef > 0.0 && self.run.init.is_empty() {
-            return Err(invalid(
-                "ppo.anchor_coef",
-                self.ppo.anchor_coef,
-                "needs run.init, the policy to anchor to",
-            ));
-        }
-        self.a2c.validate()?;
-        self.trpo.validate()?;
-        self.td3.validate()?;
-        self.dagger.validate()?;
-        Ok(self.reward.validate()?)
     }
 }
 
@@ -161,6 +142,42 @@ mod tests {
     }
 
     #[test]
+    fn an_unknown_key_names_the_keys_of_its_table_flattened_parts_included() {
+        // The message serde gave before the shared settings were flattened into the table.
+        let e = Config::parse("[a2c]\nlr = 1e-3\nlearning_rate = 1e-3\n", None)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "config: unknown field `learning_rate`, expected one of `num_envs`, `n_steps`, \
+             `gamma`, `gae_lambda`, `lr`, `vf_coef`, `ent_coef`, `max_grad_norm`, `norm_adv`, \
+             `actor_hidden`, `critic_hidden`, `log_std_init`, `reward_scale`"
+        );
+        let e = Config::parse("[ppo]\nadam_beta3 = 0.5\n", Some(Path::new("c.toml")))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("config c.toml: unknown field `adam_beta3`, expected one of `num_envs`, `rollout_steps`,")
+                && e.contains("`max_grad_norm`, `adam_beta1`, `adam_beta2`, `adam_eps`, `norm_adv`")
+                && e.ends_with("`reward_scale`, `anchor_coef`, `quant_aware`"),
+            "{e}"
+        );
+        // A table without flattened parts gets serde's own message, the same.
+        let e = Config::parse("[td3]\nlog_std_init = -1.0\n", None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(
+                "config: unknown field `log_std_init`, expected one of `num_envs`, `buffer`,"
+            ),
+            "{e}"
+        );
+        // Every key a written config holds is known.
+        let c = Config::default();
+        assert_eq!(Config::parse(&c.to_toml(), None).unwrap(), c);
+    }
+
+    #[test]
     fn earlier_schemas_are_refused_with_what_to_rename() {
         let e = Config::parse("[common]\neval_every = 2048\n", Some(Path::new("old.toml")))
             .unwrap_err()
@@ -194,8 +211,31 @@ mod tests {
             "configs/dense.toml",
             "configs/default-dagger.toml",
             "configs/default.toml",
+            "models/default/config.toml",
+            "models/default-dagger/config.toml",
+            "models/dense/config.toml",
         ] {
             Config::from_file(&root.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
         }
+        // A run of this schema's writes its config back key for key, in the order it was
+        // written: the flattened settings ([`super::setup`]) stand where their keys always
+        // stood. (models/dense predates the replay keys, so its written form has more.)
+        for f in [
+            "models/default/config.toml",
+            "models/default-dagger/config.toml",
+        ] {
+            let text = std::fs::read_to_string(root.join(f)).unwrap();
+            let body: String = text
+                .lines()
+                .skip_while(|l| l.starts_with('#'))
+                .map(|l| format!("{l}\n"))
+                .collect();
+            assert_eq!(Config::parse(&text, None).unwrap().to_toml(), body, "{f}");
+        }
+        // Written for the earlier schema: refused with what to rename.
+        let e = Config::from_file(&root.join("models/ppo-mixture/config.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("moved to the `[run]` table"), "{e}");
     }
 }

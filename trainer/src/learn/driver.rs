@@ -17,11 +17,11 @@
 //! end) and `final.ckpt` (the policy at the end of the budget, policy-only). All writes are
 //! atomic.
 
-use super::algo::{Algo, AnyLearner};
-use super::config::{Config, ConfigError};
+use super::algo::{Algo, AnyLearner, Config};
 use super::curve::{curve_csv, Best, CurveRow};
 use super::learner::{Progress, Round};
 use super::rollout::{Finished, Slot, SlotState};
+use super::schema::ConfigError;
 use crate::checkpoint::{self, CheckpointError, PolicySnapshot};
 use crate::eval::summarize;
 use crate::nn::Mlp;
@@ -636,7 +636,7 @@ impl Run {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::config::Curriculum;
+    use crate::learn::schema::Curriculum;
 
     /// A tiny run of `algo`: every schedule point falls inside 1,536 steps.
     fn tiny(algo: Algo, scenario: &str, seed: u64) -> RunSpec {
@@ -651,8 +651,8 @@ mod tests {
         c.ppo.rollout_steps = 256;
         c.ppo.minibatch = 64;
         c.ppo.epochs = 2;
-        c.ppo.actor_hidden = vec![16];
-        c.ppo.critic_hidden = vec![16];
+        c.ppo.net.actor_hidden = vec![16];
+        c.ppo.net.critic_hidden = vec![16];
         c.a2c.num_envs = 2;
         c.trpo.num_envs = 2;
         c.trpo.rollout_steps = 256;
@@ -856,7 +856,7 @@ mod tests {
         let ckpt = d.join("policy.ckpt");
         let distilled = checkpoint::load_policy(&ckpt).unwrap();
         let mut spec = tiny(Algo::Ppo, "paper-1", 3);
-        spec.config.ppo.actor_hidden = vec![16];
+        spec.config.ppo.net.actor_hidden = vec![16];
         spec.config.run.init = ckpt.display().to_string();
         let r = Run::new(spec.clone()).unwrap();
         assert_eq!(
@@ -880,7 +880,7 @@ mod tests {
         // one line each, naming the file.
         let err = |s: &RunSpec| Run::new(s.clone()).err().expect("refused").to_string();
         let mut wide = spec.clone();
-        wide.config.ppo.actor_hidden = vec![32];
+        wide.config.ppo.net.actor_hidden = vec![32];
         let e = err(&wide);
         assert!(e.starts_with("run.init = ") && e.contains("widths"), "{e}");
         let mut td3 = spec.clone();

@@ -58,19 +58,13 @@ impl ActorCritic {
         PolicySnapshot::new(&self.actor, &self.log_std)
     }
 
-    /// Fails unless the networks have the configured hidden widths and `adam` (named
-    /// `what` in the error) is laid out for `adam_lens` of them.
-    pub fn check(
-        &self,
-        actor_hidden: &[usize],
-        critic_hidden: &[usize],
-        what: &str,
-        adam: &Adam,
-        adam_lens: &[usize],
-    ) -> Result<(), ShapeError> {
-        ShapeError::net("actor", &self.actor, OBS_DIM, actor_hidden, ACTION_DIM)?;
-        ShapeError::net("critic", &self.critic, OBS_DIM, critic_hidden, 1)?;
-        ShapeError::adam(what, adam, adam_lens)
+    /// The lengths of its parameter slices in the order one Adam state over all of it
+    /// steps them: the actor's layers (weights, bias), the critic's, then the log-std.
+    pub fn adam_lens(&self) -> Vec<usize> {
+        let mut lens = slice_lens(&self.actor);
+        lens.extend(slice_lens(&self.critic));
+        lens.push(self.log_std.len());
+        lens
     }
 
     /// Whether every parameter is finite.

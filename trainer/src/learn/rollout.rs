@@ -66,7 +66,7 @@ pub const REPLAY_QUEUE: usize = 64;
 
 /// A failed layout queued for replay.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Replay {
+pub struct FailedLayout {
     /// Index of its scenario in the training set.
     pub scenario: u32,
     /// Its episode seed.
@@ -90,7 +90,7 @@ pub struct SlotState {
     /// Replays left of the current episode's layout should it fail (`None`: a fresh one).
     pub replays_left: Option<u32>,
     /// Failed layouts queued for replay, oldest first.
-    pub failed: Vec<Replay>,
+    pub failed: Vec<FailedLayout>,
 }
 
 /// Picks the scenario of the next episode: by `mix_weights`, among the scenarios the
@@ -146,7 +146,7 @@ pub struct Slot {
     episode_seed: u64,
     actions: Vec<[f32; ACTION_DIM]>,
     replays_left: Option<u32>,
-    failed: VecDeque<Replay>,
+    failed: VecDeque<FailedLayout>,
     sampler: Sampler,
     /// The last rollout.
     pub buf: Batch,
@@ -226,7 +226,7 @@ impl Slot {
     }
 
     /// Failed layouts queued for replay, oldest first.
-    pub fn failed(&self) -> impl Iterator<Item = &Replay> {
+    pub fn failed(&self) -> impl Iterator<Item = &FailedLayout> {
         self.failed.iter()
     }
 
@@ -247,7 +247,7 @@ impl Slot {
         if self.failed.len() == REPLAY_QUEUE {
             self.failed.pop_front();
         }
-        self.failed.push_back(Replay {
+        self.failed.push_back(FailedLayout {
             scenario: self.scenario as u32,
             episode_seed: self.episode_seed,
             left,

@@ -1,6 +1,6 @@
 //! The parts of the config schema every algorithm's table builds on: [`ConfigError`], the
 //! range checks, and the `[run]` table ([`RunConfig`]: what the driver and the slots do the
-//! same way for every algorithm). The whole file's schema is [`super::config::Config`].
+//! same way for every algorithm). The whole file's schema is [`super::algo::Config`].
 
 use serde::{Deserialize, Serialize};
 
@@ -114,7 +114,7 @@ pub enum ConfigError {
     #[error("config: `{field}` = {value}: {why}")]
     Invalid {
         /// The key, `table.key`.
-        field: &'static str,
+        field: String,
         /// The value given.
         value: String,
         /// What is allowed.
@@ -142,20 +142,16 @@ fn at(path: &Option<String>) -> String {
 }
 
 /// A [`ConfigError::Invalid`].
-pub fn invalid(
-    field: &'static str,
-    value: impl std::fmt::Display,
-    why: impl Into<String>,
-) -> ConfigError {
+pub fn invalid(field: &str, value: impl std::fmt::Display, why: impl Into<String>) -> ConfigError {
     ConfigError::Invalid {
-        field,
+        field: field.to_string(),
         value: value.to_string(),
         why: why.into(),
     }
 }
 
 /// `v` in `[0, 1]`.
-pub fn check_unit(field: &'static str, v: f32) -> Result<(), ConfigError> {
+pub fn check_unit(field: &str, v: f32) -> Result<(), ConfigError> {
     if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
         return Err(invalid(field, v, "must be in [0, 1]"));
     }
@@ -163,7 +159,7 @@ pub fn check_unit(field: &'static str, v: f32) -> Result<(), ConfigError> {
 }
 
 /// `v` finite and `> 0`.
-pub fn check_pos(field: &'static str, v: f32) -> Result<(), ConfigError> {
+pub fn check_pos(field: &str, v: f32) -> Result<(), ConfigError> {
     if !(v.is_finite() && v > 0.0) {
         return Err(invalid(field, v, "must be finite and > 0"));
     }
@@ -171,7 +167,7 @@ pub fn check_pos(field: &'static str, v: f32) -> Result<(), ConfigError> {
 }
 
 /// `v` finite and `>= 0`.
-pub fn check_nonneg(field: &'static str, v: f32) -> Result<(), ConfigError> {
+pub fn check_nonneg(field: &str, v: f32) -> Result<(), ConfigError> {
     if !(v.is_finite() && v >= 0.0) {
         return Err(invalid(field, v, "must be finite and >= 0"));
     }
@@ -179,15 +175,28 @@ pub fn check_nonneg(field: &'static str, v: f32) -> Result<(), ConfigError> {
 }
 
 /// `v` in `lo..=hi` (the message says `must be lo..=hi`).
-pub fn check_range(field: &'static str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+pub fn check_range(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
     if !(lo..=hi).contains(&v) {
         return Err(invalid(field, v, format!("must be {lo}..={hi}")));
     }
     Ok(())
 }
 
+/// An on-policy rollout of `steps` over `envs` slots: a positive multiple of `envs` (each
+/// slot flies the same share), at most 2^22.
+pub fn check_rollout_steps(field: &str, steps: usize, envs: usize) -> Result<(), ConfigError> {
+    if steps == 0 || steps % envs != 0 || steps > 1 << 22 {
+        return Err(invalid(
+            field,
+            steps,
+            "must be a positive multiple of num_envs, at most 4194304",
+        ));
+    }
+    Ok(())
+}
+
 /// Hidden widths: 1 to 8 layers of width 1..=4096.
-pub fn check_hidden(field: &'static str, h: &[usize]) -> Result<(), ConfigError> {
+pub fn check_hidden(field: &str, h: &[usize]) -> Result<(), ConfigError> {
     if h.is_empty() || h.len() > 8 || h.iter().any(|&w| w == 0 || w > 4096) {
         return Err(invalid(
             field,
@@ -199,7 +208,7 @@ pub fn check_hidden(field: &'static str, h: &[usize]) -> Result<(), ConfigError>
 }
 
 /// The initial log-std, in `[-5, 2]`.
-pub fn check_log_std(field: &'static str, v: f32) -> Result<(), ConfigError> {
+pub fn check_log_std(field: &str, v: f32) -> Result<(), ConfigError> {
     if !(v.is_finite() && (-5.0..=2.0).contains(&v)) {
         return Err(invalid(field, v, "must be in [-5, 2]"));
     }
@@ -261,7 +270,7 @@ impl RunConfig {
 }
 
 /// Scenario weights: finite, `>= 0`, not all zero (or none).
-fn check_weights(field: &'static str, w: &[f32]) -> Result<(), ConfigError> {
+fn check_weights(field: &str, w: &[f32]) -> Result<(), ConfigError> {
     if w.iter().any(|w| !w.is_finite() || *w < 0.0)
         || (!w.is_empty() && w.iter().all(|w| *w == 0.0))
     {

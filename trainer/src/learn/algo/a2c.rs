@@ -4,20 +4,19 @@
 //! `-mean(A log pi(a|s)) + vf_coef * mean((V - R)^2) - ent_coef * H`.
 //!
 //! The networks, initialisation, rollout and optimiser are the ones every learner shares
-//! ([`super::gaussian`], [`super::rollout`], [`crate::nn`]); Adam instead of RMSprop (SB3's
-//! default) so that all learners share one optimiser.
+//! ([`crate::learn::setup`], [`crate::learn::gaussian`], [`crate::learn::rollout`],
+//! [`crate::nn`]); Adam instead of RMSprop (SB3's default) so that all learners share one
+//! optimiser.
 
-use super::gaussian::{
-    clip_grad_norm, grad_slices, param_slices, pg_grads, slice_lens, ActorCritic,
-};
-use super::learner::{Learner, Progress, Round, ShapeError, Stats};
-use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
-use super::schema::RunConfig;
-use super::schema::{
-    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
-};
 use crate::checkpoint::PolicySnapshot;
-use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
+use crate::learn::gaussian::{clip_grad_norm, grad_slices, param_slices, pg_grads, ActorCritic};
+use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
+use crate::learn::rollout::{collect, normalize, Batch, RolloutCfg, Slot};
+use crate::learn::schema::{
+    check_nonneg, check_pos, check_range, check_unit, ConfigError, RunConfig,
+};
+use crate::learn::setup::{AdamOver, AdamSettings, Fresh, Networks};
+use crate::nn::{backward_batch, forward_batch, Adam, Grads, Tape};
 use runtime::action::ACTION_DIM;
 use serde::{Deserialize, Serialize};
 use world::scenario::ScenarioError;
@@ -44,12 +43,9 @@ pub struct A2cConfig {
     pub max_grad_norm: f32,
     /// Normalise advantages per update (SB3: off).
     pub norm_adv: bool,
-    /// Actor hidden widths.
-    pub actor_hidden: Vec<usize>,
-    /// Critic hidden widths.
-    pub critic_hidden: Vec<usize>,
-    /// Initial log standard deviation.
-    pub log_std_init: f32,
+    /// The actor-critic (`actor_hidden`, `critic_hidden`, `log_std_init`), PPO's defaults.
+    #[serde(flatten)]
+    pub net: Networks,
     /// Learning-side reward multiplier (PPO's).
     pub reward_scale: f32,
 }
@@ -66,9 +62,7 @@ impl Default for A2cConfig {
             ent_coef: 0.01,
             max_grad_norm: 0.5,
             norm_adv: false,
-            actor_hidden: vec![64, 64],
-            critic_hidden: vec![64, 64],
-            log_std_init: -0.5,
+            net: Networks::default(),
             reward_scale: 0.1,
         }
     }
@@ -85,9 +79,7 @@ impl A2cConfig {
         check_nonneg("a2c.vf_coef", self.vf_coef)?;
         check_nonneg("a2c.ent_coef", self.ent_coef)?;
         check_pos("a2c.max_grad_norm", self.max_grad_norm)?;
-        check_hidden("a2c.actor_hidden", &self.actor_hidden)?;
-        check_hidden("a2c.critic_hidden", &self.critic_hidden)?;
-        check_log_std("a2c.log_std_init", self.log_std_init)?;
+        self.net.validate("a2c")?;
         check_pos("a2c.reward_scale", self.reward_scale)
     }
 }
@@ -107,17 +99,14 @@ pub struct A2c {
 }
 
 impl A2c {
-    /// Fresh networks from the learner's stream of `seed`.
+    /// Fresh networks from the learner's stream of `seed`, Adam over all of them with the
+    /// PPO reference implementations' constants.
     pub fn new(cfg: &A2cConfig, seed: u64) -> A2c {
-        let mut rng = stream_rng(seed, LEARNER_STREAM);
-        let ac = ActorCritic::new(
-            &cfg.actor_hidden,
-            &cfg.critic_hidden,
-            cfg.log_std_init,
-            &mut rng,
-        );
+        let Fresh { ac, adam, .. } =
+            cfg.net
+                .fresh(seed, AdamSettings::PPO_REFERENCE, AdamOver::ActorCritic);
         A2c {
-            opt: Adam::new(&adam_lens(&ac.actor, &ac.critic), 0.9, 0.999, 1e-5),
+            opt: adam,
             ac,
             tape_a: Tape::default(),
             tape_c: Tape::default(),
@@ -165,14 +154,6 @@ impl A2c {
     }
 }
 
-/// Adam's slices: the actor's, the critic's, then the log-std.
-fn adam_lens(actor: &Mlp, critic: &Mlp) -> Vec<usize> {
-    let mut lens = slice_lens(actor);
-    lens.extend(slice_lens(critic));
-    lens.push(ACTION_DIM);
-    lens
-}
-
 impl Learner for A2c {
     type Config = A2cConfig;
 
@@ -213,9 +194,8 @@ impl Learner for A2c {
     }
 
     fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
-        let lens = adam_lens(&self.ac.actor, &self.ac.critic);
-        self.ac
-            .check(&c.actor_hidden, &c.critic_hidden, "a2c", &self.opt, &lens)
+        c.net
+            .check(&self.ac, "a2c", &self.opt, AdamOver::ActorCritic)
     }
 }
 

@@ -12,8 +12,9 @@ use super::config::PpoConfig;
 use crate::checkpoint::PolicySnapshot;
 use crate::learn::gaussian::{clip_scale, entropy, ActorCritic, HALF_LN_2PI};
 use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
-use crate::learn::rollout::{collect, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
+use crate::learn::rollout::{collect, Batch, RolloutCfg, Slot};
 use crate::learn::schema::RunConfig;
+use crate::learn::setup::{AdamOver, Fresh};
 use crate::nn::quant::{as_trained, on_weight_grid, round_onto_grid};
 use crate::nn::{backward_batch, forward_batch, Adam, AdamStep, Grads, Mlp, Tape};
 use rand::Rng;
@@ -41,21 +42,10 @@ pub struct Ppo {
 }
 
 impl Ppo {
-    /// Fresh networks from the learner's stream of `seed`.
+    /// Fresh networks from the learner's stream of `seed`, which then shuffles the
+    /// minibatches; Adam over all of them.
     pub fn new(cfg: &PpoConfig, seed: u64) -> Ppo {
-        let mut rng = stream_rng(seed, LEARNER_STREAM);
-        let ac = ActorCritic::new(
-            &cfg.actor_hidden,
-            &cfg.critic_hidden,
-            cfg.log_std_init,
-            &mut rng,
-        );
-        let adam = Adam::new(
-            &adam_lens(&ac),
-            cfg.adam_beta1,
-            cfg.adam_beta2,
-            cfg.adam_eps,
-        );
+        let Fresh { ac, adam, rng } = cfg.net.fresh(seed, cfg.adam, AdamOver::ActorCritic);
         Ppo {
             ac,
             adam,
@@ -140,9 +130,8 @@ impl Learner for Ppo {
     }
 
     fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
-        let lens = adam_lens(&self.ac);
-        self.ac
-            .check(&c.actor_hidden, &c.critic_hidden, "ppo", &self.adam, &lens)
+        c.net
+            .check(&self.ac, "ppo", &self.adam, AdamOver::ActorCritic)
     }
 }
 
@@ -212,13 +201,14 @@ struct ActorOut {
     sq_norm: f64,
 }
 
-/// One side's slices of the Adam moments, in the order of [`adam_lens`].
+/// One side's slices of the Adam moments, in the order of [`ActorCritic::adam_lens`].
 struct Moments<'a> {
     m: &'a mut [Vec<f32>],
     v: &'a mut [Vec<f32>],
 }
 
-/// Applies `step` to `net` from `grads` (weights then bias per layer, as [`adam_lens`]).
+/// Applies `step` to `net` from `grads` (weights then bias per layer, as
+/// [`ActorCritic::adam_lens`]).
 fn adam_mlp(step: &AdamStep, net: &mut Mlp, grads: &Grads, mo: &mut Moments) {
     for (k, (l, (gw, gb))) in net.layers.iter_mut().zip(&grads.layers).enumerate() {
         step.apply(&mut l.weights, gw, &mut mo.m[2 * k], &mut mo.v[2 * k]);
@@ -226,25 +216,58 @@ fn adam_mlp(step: &AdamStep, net: &mut Mlp, grads: &Grads, mo: &mut Moments) {
     }
 }
 
+/// The actor side's share of the actor-critic and of its Adam moments.
+struct ActorParams<'a> {
+    net: &'a mut Mlp,
+    log_std: &'a mut [f32],
+    net_mo: Moments<'a>,
+    log_std_mo: Moments<'a>,
+}
+
+/// The critic side's share.
+struct CriticParams<'a> {
+    net: &'a mut Mlp,
+    mo: Moments<'a>,
+}
+
+/// Splits `ac` and `adam` (laid out as [`ActorCritic::adam_lens`]) into the two sides'
+/// shares, so that each side applies Adam to its own parameters.
+fn split<'a>(ac: &'a mut ActorCritic, adam: &'a mut Adam) -> (ActorParams<'a>, CriticParams<'a>) {
+    let layers = (2 * ac.actor.layers.len(), 2 * ac.critic.layers.len());
+    let (am, cm, lm) = split_moments(&mut adam.m, layers);
+    let (av, cv, lv) = split_moments(&mut adam.v, layers);
+    let ActorCritic {
+        actor,
+        critic,
+        log_std,
+    } = ac;
+    (
+        ActorParams {
+            net: actor,
+            log_std,
+            net_mo: Moments { m: am, v: av },
+            log_std_mo: Moments { m: lm, v: lv },
+        },
+        CriticParams {
+            net: critic,
+            mo: Moments { m: cm, v: cv },
+        },
+    )
+}
+
 impl ActorSide {
     /// Applies Adam's `pending` step to the actor and log-std (from the gradients this side
     /// kept from the previous minibatch).
-    fn apply(
-        &mut self,
-        pending: Option<AdamStep>,
-        (net, log_std): (&mut Mlp, &mut [f32]),
-        mut net_mo: Moments,
-        log_std_mo: Moments,
-    ) {
+    fn apply(&mut self, pending: Option<AdamStep>, p: &mut ActorParams) {
         let (Some(step), Some(grads)) = (pending, self.grads.as_ref()) else {
             return;
         };
-        adam_mlp(&step, net, grads, &mut net_mo);
+        adam_mlp(&step, p.net, grads, &mut p.net_mo);
         step.apply(
-            log_std,
+            p.log_std,
             &self.dlog_std,
-            &mut log_std_mo.m[0],
-            &mut log_std_mo.v[0],
+            &mut p.log_std_mo.m[0],
+            &mut p.log_std_mo.v[0],
         );
     }
 
@@ -346,9 +369,9 @@ impl ActorSide {
 
 impl CriticSide {
     /// Applies Adam's `pending` step to the critic.
-    fn apply(&mut self, pending: Option<AdamStep>, net: &mut Mlp, mut mo: Moments) {
+    fn apply(&mut self, pending: Option<AdamStep>, p: &mut CriticParams) {
         if let (Some(step), Some(grads)) = (pending, self.grads.as_ref()) {
-            adam_mlp(&step, net, grads, &mut mo);
+            adam_mlp(&step, p.net, grads, &mut p.mo);
         }
     }
 
@@ -383,18 +406,6 @@ impl CriticSide {
         backward_batch(critic, &mut self.tape, &self.dv, grads);
         ((loss / n as f64) as f32, grads.sq_norm())
     }
-}
-
-/// The Adam parameter-slice lengths of `ac`: actor layers (weights, bias), critic layers,
-/// log-std.
-pub fn adam_lens(ac: &ActorCritic) -> Vec<usize> {
-    let mut v = Vec::new();
-    for l in ac.actor.layers.iter().chain(&ac.critic.layers) {
-        v.push(l.weights.len());
-        v.push(l.bias.len());
-    }
-    v.push(ac.log_std.len());
-    v
 }
 
 impl Update {
@@ -447,26 +458,15 @@ impl Update {
                     anchor_mu: &self.anchor_mu,
                 };
                 let (a_side, c_side) = (&mut self.actor, &mut self.critic);
-                let (am, cm, lm) = split_moments(&mut adam.m, ac);
-                let (av, cv, lv) = split_moments(&mut adam.v, ac);
-                let ActorCritic {
-                    actor,
-                    critic,
-                    log_std,
-                } = &mut *ac;
+                let (mut ap, mut cp) = split(ac, adam);
                 let (ao, (vloss, c_sq)) = rayon::join(
                     || {
-                        a_side.apply(
-                            pending,
-                            (actor, log_std),
-                            Moments { m: am, v: av },
-                            Moments { m: lm, v: lv },
-                        );
-                        a_side.run(actor, log_std, &mb, clip, cfg)
+                        a_side.apply(pending, &mut ap);
+                        a_side.run(ap.net, ap.log_std, &mb, clip, cfg)
                     },
                     || {
-                        c_side.apply(pending, critic, Moments { m: cm, v: cv });
-                        c_side.run(critic, &mb, clip, cfg)
+                        c_side.apply(pending, &mut cp);
+                        c_side.run(cp.net, &mb, clip, cfg)
                     },
                 );
                 pl += ao.loss as f64;
@@ -499,34 +499,23 @@ impl Update {
 
     /// Applies a step decided after the last minibatch (each side on its own parameters).
     fn flush(&mut self, pending: Option<AdamStep>, ac: &mut ActorCritic, adam: &mut Adam) {
-        let (am, cm, lm) = split_moments(&mut adam.m, ac);
-        let (av, cv, lv) = split_moments(&mut adam.v, ac);
-        let ActorCritic {
-            actor,
-            critic,
-            log_std,
-        } = ac;
-        self.actor.apply(
-            pending,
-            (actor, log_std),
-            Moments { m: am, v: av },
-            Moments { m: lm, v: lv },
-        );
-        self.critic.apply(pending, critic, Moments { m: cm, v: cv });
+        let (mut ap, mut cp) = split(ac, adam);
+        self.actor.apply(pending, &mut ap);
+        self.critic.apply(pending, &mut cp);
     }
 }
 
 /// Per-slice optimiser state (one vector per parameter slice).
 type Slices<'a> = &'a mut [Vec<f32>];
 
-/// Splits per-slice optimiser state laid out as [`adam_lens`] into the actor's layers, the
-/// critic's layers and the log-std.
-fn split_moments<'a>(
-    all: &'a mut [Vec<f32>],
-    ac: &ActorCritic,
-) -> (Slices<'a>, Slices<'a>, Slices<'a>) {
-    let (actor, rest) = all.split_at_mut(2 * ac.actor.layers.len());
-    let (critic, log_std) = rest.split_at_mut(2 * ac.critic.layers.len());
+/// Splits per-slice optimiser state laid out as [`ActorCritic::adam_lens`] into the actor's
+/// slices, the critic's and the log-std's, given how many slices the actor and the critic have.
+fn split_moments(
+    all: &mut [Vec<f32>],
+    (actor, critic): (usize, usize),
+) -> (Slices<'_>, Slices<'_>, Slices<'_>) {
+    let (actor, rest) = all.split_at_mut(actor);
+    let (critic, log_std) = rest.split_at_mut(critic);
     (actor, critic, log_std)
 }
 
@@ -534,6 +523,7 @@ fn split_moments<'a>(
 mod tests {
     use super::*;
     use crate::learn::schema::Schedule;
+    use crate::learn::setup::AdamSettings;
 
     #[test]
     fn schedules_anneal_linearly() {
@@ -711,7 +701,7 @@ mod tests {
         };
         let run = || {
             let mut ac = ac0.clone();
-            let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
+            let mut adam = AdamSettings::PPO_REFERENCE.state(&ac.adam_lens());
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let st = Update::default().run(&mut ac, &mut adam, &b, None, &cfg, 1e-3, 0.2, &mut rng);
             (ac, st)
@@ -752,7 +742,7 @@ mod tests {
                 ..PpoConfig::default()
             };
             let mut ac = ac0.clone();
-            let mut adam = Adam::new(&adam_lens(&ac), 0.9, 0.999, 1e-5);
+            let mut adam = AdamSettings::PPO_REFERENCE.state(&ac.adam_lens());
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             let st = Update::default().run(
                 &mut ac,
@@ -798,12 +788,12 @@ mod tests {
         };
         let (lr, clip) = (1e-3, 0.2);
         let mut ac1 = ac0.clone();
-        let mut adam1 = Adam::new(&adam_lens(&ac1), 0.9, 0.999, 1e-5);
+        let mut adam1 = AdamSettings::PPO_REFERENCE.state(&ac1.adam_lens());
         let mut rng1 = ChaCha8Rng::seed_from_u64(3);
         Update::default().run(&mut ac1, &mut adam1, &b, None, &cfg, lr, clip, &mut rng1);
 
         let mut ac2 = ac0.clone();
-        let mut adam2 = Adam::new(&adam_lens(&ac2), 0.9, 0.999, 1e-5);
+        let mut adam2 = AdamSettings::PPO_REFERENCE.state(&ac2.adam_lens());
         let mut rng2 = ChaCha8Rng::seed_from_u64(3);
         let (mut a, mut c) = (ActorSide::default(), CriticSide::default());
         let (mut clipped_steps, mut plain_steps) = (0, 0);

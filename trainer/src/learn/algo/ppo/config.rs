@@ -5,9 +5,10 @@
 
 pub use crate::learn::schema::Schedule;
 use crate::learn::schema::{
-    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
-    ConfigError,
+    check_nonneg, check_pos, check_range, check_rollout_steps, check_unit, invalid, ConfigError,
+    RunConfig,
 };
+use crate::learn::setup::{AdamSettings, Networks};
 use serde::{Deserialize, Serialize};
 
 /// PPO hyperparameters (the `[ppo]` table).
@@ -46,22 +47,16 @@ pub struct PpoConfig {
     pub ent_coef: f32,
     /// Global gradient-norm clip over actor, critic and log-std.
     pub max_grad_norm: f32,
-    /// Adam beta1.
-    pub adam_beta1: f32,
-    /// Adam beta2.
-    pub adam_beta2: f32,
-    /// Adam epsilon.
-    pub adam_eps: f32,
+    /// Adam's constants (`adam_beta1`, `adam_beta2`, `adam_eps`).
+    #[serde(flatten)]
+    pub adam: AdamSettings,
     /// Normalise advantages per minibatch.
     pub norm_adv: bool,
     /// Stop the epochs of an update early once the approximate KL exceeds this (0 = never).
     pub target_kl: f32,
-    /// Actor hidden widths (tanh).
-    pub actor_hidden: Vec<usize>,
-    /// Critic hidden widths (tanh).
-    pub critic_hidden: Vec<usize>,
-    /// Initial state-independent log standard deviation of every action component.
-    pub log_std_init: f32,
+    /// The actor-critic (`actor_hidden`, `critic_hidden`, `log_std_init`).
+    #[serde(flatten)]
+    pub net: Networks,
     /// Rewards are multiplied by this for learning (returns of about +-100 become +-10);
     /// reported returns are unscaled.
     pub reward_scale: f32,
@@ -103,16 +98,10 @@ impl Default for PpoConfig {
             vf_coef: 0.5,
             ent_coef: 0.01,
             max_grad_norm: 0.5,
-            adam_beta1: 0.9,
-            adam_beta2: 0.999,
-            // As in the PPO reference implementations (not torch's 1e-8).
-            adam_eps: 1e-5,
+            adam: AdamSettings::PPO_REFERENCE,
             norm_adv: true,
             target_kl: 0.0,
-            actor_hidden: vec![64, 64],
-            critic_hidden: vec![64, 64],
-            // std 0.61: actions live in [-1, 1], a unit std would saturate half the samples.
-            log_std_init: -0.5,
+            net: Networks::default(),
             reward_scale: 0.1,
             anchor_coef: 0.0,
             quant_aware: false,
@@ -121,19 +110,11 @@ impl Default for PpoConfig {
 }
 
 impl PpoConfig {
-    /// Checks every value's range.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// Checks every value's range, and that an anchor has the policy `run.init` to anchor
+    /// to.
+    pub fn validate(&self, run: &RunConfig) -> Result<(), ConfigError> {
         check_range("ppo.num_envs", self.num_envs, 1, 1024)?;
-        if self.rollout_steps == 0
-            || self.rollout_steps % self.num_envs != 0
-            || self.rollout_steps > 1 << 22
-        {
-            return Err(invalid(
-                "ppo.rollout_steps",
-                self.rollout_steps,
-                "must be a positive multiple of num_envs, at most 4194304",
-            ));
-        }
+        check_rollout_steps("ppo.rollout_steps", self.rollout_steps, self.num_envs)?;
         check_range("ppo.minibatch", self.minibatch, 1, self.rollout_steps)?;
         check_range("ppo.epochs", self.epochs, 1, 1000)?;
         check_unit("ppo.gamma", self.gamma)?;
@@ -158,20 +139,18 @@ impl PpoConfig {
         check_nonneg("ppo.ent_coef", self.ent_coef)?;
         check_nonneg("ppo.target_kl", self.target_kl)?;
         check_pos("ppo.max_grad_norm", self.max_grad_norm)?;
-        for (f, b) in [
-            ("ppo.adam_beta1", self.adam_beta1),
-            ("ppo.adam_beta2", self.adam_beta2),
-        ] {
-            if !(b.is_finite() && (0.0..1.0).contains(&b)) {
-                return Err(invalid(f, b, "must be in [0, 1)"));
-            }
-        }
-        check_pos("ppo.adam_eps", self.adam_eps)?;
-        check_hidden("ppo.actor_hidden", &self.actor_hidden)?;
-        check_hidden("ppo.critic_hidden", &self.critic_hidden)?;
-        check_log_std("ppo.log_std_init", self.log_std_init)?;
+        self.adam.validate("ppo")?;
+        self.net.validate("ppo")?;
         check_nonneg("ppo.anchor_coef", self.anchor_coef)?;
-        check_pos("ppo.reward_scale", self.reward_scale)
+        check_pos("ppo.reward_scale", self.reward_scale)?;
+        if self.anchor_coef > 0.0 && run.init.is_empty() {
+            return Err(invalid(
+                "ppo.anchor_coef",
+                self.anchor_coef,
+                "needs run.init, the policy to anchor to",
+            ));
+        }
+        Ok(())
     }
 }
 #[cfg(test)]
@@ -186,7 +165,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(c.ppo.lr, 1e-3);
-        assert_eq!(c.ppo.actor_hidden, vec![48, 48]);
+        assert_eq!(c.ppo.net.actor_hidden, vec![48, 48]);
         assert_eq!(c.ppo.minibatch, super::PpoConfig::default().minibatch);
         let e = Config::parse("[ppo]\nrollout_steps = 100\nnum_envs = 8\n", None)
             .unwrap_err()

@@ -11,18 +11,18 @@
 //!    `max_kl` and whose surrogate improves; none accepted leaves the policy unchanged;
 //! 4. the critic by Adam on the squared error to the GAE returns.
 
-use super::gaussian::{
-    self, flat, grad_slices, grads_flat, grads_from_flat, jvp, param_slices, pg_grads, set_flat,
-    slice_lens, ActorCritic,
-};
-use super::learner::{Learner, Progress, Round, ShapeError, Stats};
-use super::rollout::{collect, normalize, stream_rng, Batch, RolloutCfg, Slot, LEARNER_STREAM};
-use super::schema::RunConfig;
-use super::schema::{
-    check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, invalid,
-    ConfigError,
-};
 use crate::checkpoint::PolicySnapshot;
+use crate::learn::gaussian::{
+    self, flat, grad_slices, grads_flat, grads_from_flat, jvp, param_slices, pg_grads, set_flat,
+    ActorCritic,
+};
+use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
+use crate::learn::rollout::{collect, normalize, Batch, RolloutCfg, Slot};
+use crate::learn::schema::{
+    check_nonneg, check_pos, check_range, check_rollout_steps, check_unit, invalid, ConfigError,
+    RunConfig,
+};
+use crate::learn::setup::{AdamOver, AdamSettings, Fresh, Networks};
 use crate::nn::{backward_batch, forward_batch, Adam, Grads, Mlp, Tape};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -63,12 +63,9 @@ pub struct TrpoConfig {
     pub vf_minibatch: usize,
     /// Normalise advantages per update.
     pub norm_adv: bool,
-    /// Actor hidden widths.
-    pub actor_hidden: Vec<usize>,
-    /// Critic hidden widths.
-    pub critic_hidden: Vec<usize>,
-    /// Initial log standard deviation.
-    pub log_std_init: f32,
+    /// The actor-critic (`actor_hidden`, `critic_hidden`, `log_std_init`), PPO's defaults.
+    #[serde(flatten)]
+    pub net: Networks,
     /// Learning-side reward multiplier (PPO's).
     pub reward_scale: f32,
 }
@@ -90,9 +87,7 @@ impl Default for TrpoConfig {
             vf_epochs: 10,
             vf_minibatch: 128,
             norm_adv: true,
-            actor_hidden: vec![64, 64],
-            critic_hidden: vec![64, 64],
-            log_std_init: -0.5,
+            net: Networks::default(),
             reward_scale: 0.1,
         }
     }
@@ -102,16 +97,7 @@ impl TrpoConfig {
     /// Checks every value's range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check_range("trpo.num_envs", self.num_envs, 1, 1024)?;
-        if self.rollout_steps == 0
-            || self.rollout_steps % self.num_envs != 0
-            || self.rollout_steps > 1 << 22
-        {
-            return Err(invalid(
-                "trpo.rollout_steps",
-                self.rollout_steps,
-                "must be a positive multiple of num_envs, at most 4194304",
-            ));
-        }
+        check_rollout_steps("trpo.rollout_steps", self.rollout_steps, self.num_envs)?;
         check_unit("trpo.gamma", self.gamma)?;
         check_unit("trpo.gae_lambda", self.gae_lambda)?;
         check_pos("trpo.max_kl", self.max_kl)?;
@@ -140,9 +126,7 @@ impl TrpoConfig {
             1,
             self.rollout_steps,
         )?;
-        check_hidden("trpo.actor_hidden", &self.actor_hidden)?;
-        check_hidden("trpo.critic_hidden", &self.critic_hidden)?;
-        check_log_std("trpo.log_std_init", self.log_std_init)?;
+        self.net.validate("trpo")?;
         check_pos("trpo.reward_scale", self.reward_scale)
     }
 }
@@ -323,17 +307,13 @@ pub struct Trpo {
 
 impl Trpo {
     /// Fresh networks from the learner's stream of `seed`, which then shuffles the critic's
-    /// minibatches.
+    /// minibatches; Adam over the critic with the PPO reference implementations' constants.
     pub fn new(cfg: &TrpoConfig, seed: u64) -> Trpo {
-        let mut rng = stream_rng(seed, LEARNER_STREAM);
-        let ac = ActorCritic::new(
-            &cfg.actor_hidden,
-            &cfg.critic_hidden,
-            cfg.log_std_init,
-            &mut rng,
-        );
+        let Fresh { ac, adam, rng } =
+            cfg.net
+                .fresh(seed, AdamSettings::PPO_REFERENCE, AdamOver::Critic);
         Trpo {
-            vf_opt: Adam::new(&slice_lens(&ac.critic), 0.9, 0.999, 1e-5),
+            vf_opt: adam,
             ac,
             rng,
             tape: Tape::default(),
@@ -500,14 +480,8 @@ impl Learner for Trpo {
     }
 
     fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {
-        let lens = slice_lens(&self.ac.critic);
-        self.ac.check(
-            &c.actor_hidden,
-            &c.critic_hidden,
-            "trpo critic",
-            &self.vf_opt,
-            &lens,
-        )
+        c.net
+            .check(&self.ac, "trpo critic", &self.vf_opt, AdamOver::Critic)
     }
 }
 

@@ -25,14 +25,17 @@
 //! Each slot's planner (path and progress) is part of the saved state, so a resumed run
 //! continues bit for bit.
 
-use super::gaussian::{clip_grad_norm, grad_slices, new_actor, param_slices, slice_lens};
-use super::learner::{Learner, Progress, Round, ShapeError, Stats};
-use super::rollout::{stream_rng, Slot, LEARNER_STREAM};
-use super::schema::{
+use crate::checkpoint::PolicySnapshot;
+use crate::learn::gaussian::{
+    clip_grad_norm, finite, grad_slices, new_actor, param_slices, slice_lens,
+};
+use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
+use crate::learn::rollout::{stream_rng, Finished, Slot, LEARNER_STREAM};
+use crate::learn::schema::{
     check_hidden, check_log_std, check_nonneg, check_pos, check_range, check_unit, ConfigError,
     RunConfig, Schedule,
 };
-use crate::checkpoint::PolicySnapshot;
+use crate::learn::setup::AdamSettings;
 use crate::nn::quant::{as_trained, round_onto_grid};
 use crate::nn::{
     backward_batch, forward_batch, init::normal, Adam, Forward, Grads, Mlp, Prepared, Tape,
@@ -189,7 +192,7 @@ impl Labels {
 struct SlotRound {
     obs: Vec<f32>,
     act: Vec<f32>,
-    finished: Vec<super::rollout::Finished>,
+    finished: Vec<Finished>,
 }
 
 /// The DAgger learner: the student actor, Adam, the labelled ring and the learner's
@@ -218,7 +221,7 @@ impl Dagger {
         let mut rng = stream_rng(seed, LEARNER_STREAM);
         let actor = new_actor(&cfg.actor_hidden, &mut rng);
         Dagger {
-            opt: Adam::new(&slice_lens(&actor), 0.9, 0.999, 1e-8),
+            opt: AdamSettings::TORCH.state(&slice_lens(&actor)),
             actor,
             rng,
             labels: Labels::default(),
@@ -391,7 +394,7 @@ impl Learner for Dagger {
     }
 
     fn finite(&self) -> bool {
-        super::gaussian::finite(&self.actor)
+        finite(&self.actor)
     }
 
     fn check(&self, c: &Self::Config) -> Result<(), ShapeError> {

@@ -5,7 +5,7 @@
 //!   **target policy smoothing** `a' = clamp(mu'(s') + clamp(sigma eps, -c, c), -1, 1)`
 //!   ([`target_value`], [`smoothed_action`]);
 //! - **delayed** actor and target updates: once every `policy_delay` critic updates;
-//! - a **replay buffer** ([`super::replay::Replay`]) filled by `num_envs` slots, uniformly
+//! - a **replay buffer** ([`ReplayBuffer`]) filled by `num_envs` slots, uniformly
 //!   random actions for the first `learning_starts` steps, then `mu(s)` plus Gaussian
 //!   exploration noise.
 //!
@@ -15,18 +15,18 @@
 //! penalty `bound_penalty * mean(relu(|mu| - 1)^2)` that pulls the mean back into range
 //! where the clamp has no gradient.
 
-use super::gaussian::{
+use crate::checkpoint::PolicySnapshot;
+use crate::learn::gaussian::{
     clip_grad_norm, finite, grad_slices, input_grad, new_actor, new_critic, param_slices,
     slice_lens,
 };
-use super::learner::{Learner, Progress, Round, ShapeError, Stats};
-use super::replay::{Replay, Sample};
-use super::rollout::{stream_rng, Slot, LEARNER_STREAM};
-use super::schema::RunConfig;
-use super::schema::{
-    check_hidden, check_nonneg, check_pos, check_range, check_unit, invalid, ConfigError,
+use crate::learn::learner::{Learner, Progress, Round, ShapeError, Stats};
+use crate::learn::replay_buffer::{ReplayBuffer, Sample};
+use crate::learn::rollout::{stream_rng, Slot, LEARNER_STREAM};
+use crate::learn::schema::{
+    check_hidden, check_nonneg, check_pos, check_range, check_unit, invalid, ConfigError, RunConfig,
 };
-use crate::checkpoint::PolicySnapshot;
+use crate::learn::setup::AdamSettings;
 use crate::nn::init::normal;
 use crate::nn::{backward_batch, forward_batch, Adam, Forward, Grads, Mlp, Tape};
 use rand::Rng;
@@ -197,7 +197,7 @@ pub struct Td3 {
     /// What was done so far.
     pub counts: Counts,
     rng: ChaCha8Rng,
-    replay: Replay,
+    replay: ReplayBuffer,
     since_train: u64,
     #[serde(skip)]
     tapes: [Tape; 4],
@@ -219,7 +219,7 @@ impl Td3 {
             new_critic(Q_IN, &cfg.critic_hidden, &mut rng),
             new_critic(Q_IN, &cfg.critic_hidden, &mut rng),
         ];
-        let adam = |m: &Mlp| Adam::new(&slice_lens(m), 0.9, 0.999, 1e-8);
+        let adam = |m: &Mlp| AdamSettings::TORCH.state(&slice_lens(m));
         Td3 {
             opt_a: adam(&actor),
             opt_q: [adam(&q[0]), adam(&q[1])],
@@ -229,7 +229,7 @@ impl Td3 {
             q,
             counts: Counts::default(),
             rng,
-            replay: Replay::new(cfg.buffer),
+            replay: ReplayBuffer::new(cfg.buffer),
             since_train: 0,
             tapes: Default::default(),
             sample: Sample::default(),
@@ -442,8 +442,8 @@ mod tests {
         }
     }
 
-    fn filled_replay(n: usize) -> Replay {
-        let mut r = Replay::new(n);
+    fn filled_replay(n: usize) -> ReplayBuffer {
+        let mut r = ReplayBuffer::new(n);
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         for _ in 0..n {
             let o: Vec<f32> = (0..OBS_DIM).map(|_| rng.gen_range(-1.0..1.0)).collect();

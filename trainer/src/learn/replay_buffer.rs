@@ -1,4 +1,6 @@
-//! A fixed-capacity replay buffer of transitions (ring buffer: the oldest is overwritten).
+//! A fixed-capacity replay buffer of transitions (ring buffer: the oldest is overwritten),
+//! what an off-policy learner (TD3) samples its minibatches from. (The replay of failed
+//! layouts, which re-flies whole episodes, is the slots' own: [`super::rollout::FailedLayout`].)
 //!
 //! In a TD3 training state the buffer is saved compactly ([`Saved`]): capacity, fill and
 //! write position, then only the filled rows of the five arrays (observations, actions,
@@ -14,7 +16,7 @@ use serde::{Deserialize, Serialize};
 /// Transitions in flat arrays, oldest overwritten once full.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(into = "Saved", try_from = "Saved")]
-pub struct Replay {
+pub struct ReplayBuffer {
     cap: usize,
     len: usize,
     pos: usize,
@@ -42,11 +44,11 @@ pub struct Sample {
     pub terminal: Vec<f32>,
 }
 
-impl Replay {
+impl ReplayBuffer {
     /// An empty buffer for `cap` transitions (at least 1).
-    pub fn new(cap: usize) -> Replay {
+    pub fn new(cap: usize) -> ReplayBuffer {
         let cap = cap.max(1);
-        Replay {
+        ReplayBuffer {
             cap,
             len: 0,
             pos: 0,
@@ -111,7 +113,7 @@ impl Replay {
     }
 }
 
-/// The saved form of a [`Replay`]: its counters and the filled rows only.
+/// The saved form of a [`ReplayBuffer`]: its counters and the filled rows only.
 #[derive(Serialize, Deserialize)]
 pub struct Saved {
     cap: u64,
@@ -124,8 +126,8 @@ pub struct Saved {
     terminal: Vec<f32>,
 }
 
-impl From<Replay> for Saved {
-    fn from(r: Replay) -> Saved {
+impl From<ReplayBuffer> for Saved {
+    fn from(r: ReplayBuffer) -> Saved {
         let n = r.len;
         let cut = |mut v: Vec<f32>, w: usize| {
             v.truncate(n * w);
@@ -147,19 +149,19 @@ impl From<Replay> for Saved {
 /// A saved replay buffer whose counters and rows do not fit together.
 #[derive(Debug, thiserror::Error)]
 #[error("replay buffer: {0}")]
-pub struct BadReplay(String);
+pub struct BadReplayBuffer(String);
 
-impl TryFrom<Saved> for Replay {
-    type Error = BadReplay;
+impl TryFrom<Saved> for ReplayBuffer {
+    type Error = BadReplayBuffer;
 
-    fn try_from(s: Saved) -> Result<Replay, BadReplay> {
+    fn try_from(s: Saved) -> Result<ReplayBuffer, BadReplayBuffer> {
         if s.cap == 0
             || s.cap > 10_000_000
             || s.len > s.cap
             || s.pos >= s.cap
             || (s.len < s.cap && s.pos != s.len)
         {
-            return Err(BadReplay(format!(
+            return Err(BadReplayBuffer(format!(
                 "fill {} / position {} impossible for capacity {}",
                 s.len, s.pos, s.cap
             )));
@@ -167,7 +169,7 @@ impl TryFrom<Saved> for Replay {
         let (cap, len) = (s.cap as usize, s.len as usize);
         let column = |mut v: Vec<f32>, w: usize, what: &str| {
             if v.len() != len * w {
-                return Err(BadReplay(format!(
+                return Err(BadReplayBuffer(format!(
                     "{what}: {} values, expected {}",
                     v.len(),
                     len * w
@@ -176,7 +178,7 @@ impl TryFrom<Saved> for Replay {
             v.resize(cap * w, 0.0);
             Ok(v)
         };
-        Ok(Replay {
+        Ok(ReplayBuffer {
             cap,
             len,
             pos: s.pos as usize,
@@ -200,7 +202,7 @@ mod tests {
 
     #[test]
     fn ring_overwrites_the_oldest_and_samples_only_stored_rows() {
-        let mut r = Replay::new(3);
+        let mut r = ReplayBuffer::new(3);
         assert!(r.is_empty());
         for k in 0..5 {
             let v = k as f32;
@@ -229,7 +231,7 @@ mod tests {
     fn save_keeps_only_the_filled_rows_and_loads_back_exactly() {
         let row = 4 * (2 * OBS_DIM + ACTION_DIM + 2);
         for (cap, pushed) in [(8usize, 0usize), (8, 5), (8, 8), (8, 13)] {
-            let mut r = Replay::new(cap);
+            let mut r = ReplayBuffer::new(cap);
             for k in 0..pushed {
                 let v = k as f32 * 0.25;
                 r.push(&obs(v), &[v; ACTION_DIM], -v, &obs(v + 1.0), k % 3 == 0);
@@ -242,18 +244,18 @@ mod tests {
                 "{cap} {pushed}: {}",
                 bytes.len()
             );
-            assert_eq!(postcard::from_bytes::<Replay>(&bytes).unwrap(), r);
+            assert_eq!(postcard::from_bytes::<ReplayBuffer>(&bytes).unwrap(), r);
         }
         // A fill the rows do not match, or a position the fill makes impossible, is refused.
-        let mut r = Replay::new(4);
+        let mut r = ReplayBuffer::new(4);
         r.push(&obs(1.0), &[0.0; ACTION_DIM], 0.0, &obs(2.0), false);
         let mut s = Saved::from(r.clone());
         s.len = 2;
-        let e = Replay::try_from(s).unwrap_err().to_string();
+        let e = ReplayBuffer::try_from(s).unwrap_err().to_string();
         assert!(e.contains("position 1 impossible for capacity 4"), "{e}");
         let mut s = Saved::from(r);
         s.rew.push(1.0);
-        let e = Replay::try_from(s).unwrap_err().to_string();
+        let e = ReplayBuffer::try_from(s).unwrap_err().to_string();
         assert_eq!(e, "replay buffer: rewards: 2 values, expected 1");
     }
 }
