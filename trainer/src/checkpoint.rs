@@ -35,9 +35,9 @@
 //! (policy), 2 (PPO state) and 3 (baseline state), and a hand-made little-endian payload
 //! that starts with the policy (u16 encoder version, u32 layer count, per layer u32 inputs,
 //! u32 outputs, f32 weights and biases; u32 count and f32 log-stds). Its policy still loads
-//! (`models/ppo-mixture/policy.ckpt`, the shipped default before issue 12, was written so);
-//! its training states do not
-//! resume, with an error that says so.
+//! (`models/ppo-mixture/policy.ckpt`, the shipped PPO default before the distilled one in
+//! `models/default/`, was written so); its training states do not resume, with an error
+//! that says so.
 use crate::nn::{Dense, Mlp};
 use runtime::action::ACTION_DIM;
 use runtime::observation::input_dim;

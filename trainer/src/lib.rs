@@ -10,9 +10,9 @@
 //!   benchmark suite flown by several policies, per radar count.
 //! - [`plot`]: trajectory figures in the style of the paper's Fig. 7; [`report`]: learning
 //!   curves, metric tables and metric-versus-radar-count figures (Figs. 6 and 9).
-//! - [`nn`]: MLPs, their gradients and Adam; [`learn`]: one learner interface, one driver,
-//!   and PPO, A2C, TRPO and TD3 on it; [`checkpoint`]: the checkpoint frame; [`export`]: model
-//!   blobs for the runtime.
+//! - [`nn`]: MLPs, their gradients and Adam; [`learn`]: one learner interface, one setup, one
+//!   driver, and PPO, A2C, TRPO, TD3 and DAgger (the planner distilled into the actor) on it;
+//!   [`checkpoint`]: the checkpoint frame; [`export`]: model blobs for the runtime.
 //!
 //! It does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (that is
 //! `runtime`).
