@@ -7,12 +7,11 @@
 //! Each link is flown unsigned and MAVLink 2 signed (`--signing-key`: the computer's no_std
 //! SHA-256 signing, the vehicles' `mavlink` crate signing), interleaved run by run so both
 //! see the same machine load; the last column is the signed median over the unsigned one
-//! (issue 15 target: signing costs <= 5 %).
+//! (target: signing costs <= 5 %).
 
-use firmware_sim::link::{Faults, Link, MemoryLink, UdpLink};
+use firmware_sim::link::Transport;
 use firmware_sim::signing::SecretKey;
-use firmware_sim::sim::{run_signed, RunConfig};
-use firmware_sim::world::Environment;
+use firmware_sim::sim::{self, Attached, Computer, Flight, Model};
 use runtime::Action;
 use std::time::Instant;
 use world::scenario::Scenario;
@@ -23,12 +22,8 @@ fn main() {
         "/scenarios/open-sky.toml"
     ))
     .expect("scenario");
-    let cfg = RunConfig {
-        scenario,
-        seed: 0,
-        env: Environment::default(),
-        realtime: false,
-    };
+    // The computer is the bench's own (a circling brain); the model is not flown.
+    let base = Flight::new(scenario, Computer::Host(Model::Homing));
     let runs = 9;
     let key = SecretKey::new([0xA5; 32]);
     println!("firmware-sim bench: full 500 s mission, lock-step, {runs} runs each");
@@ -36,20 +31,28 @@ fn main() {
         "  {:<8} {:<8} {:>10} {:>10} {:>10} {:>12} {:>8} {:>14}",
         "link", "signing", "min ms", "median ms", "max ms", "max tick us", "steps", "signed/plain"
     );
-    for name in ["udp", "memory"] {
+    for (name, transport) in [("udp", Transport::Udp), ("memory", Transport::Memory)] {
         // [unsigned, signed]
         let mut walls = [Vec::new(), Vec::new()];
         let mut tick = [0, 0];
         let mut steps = [0, 0];
         for _ in 0..runs {
-            for (i, k) in [None, Some(key)].into_iter().enumerate() {
-                let mut link: Box<dyn Link> = match name {
-                    "udp" => Box::new(UdpLink::new(Faults::default(), 0).expect("udp link")),
-                    _ => Box::new(MemoryLink::new(Faults::default(), 0).expect("memory link")),
+            for (i, signing) in [None, Some(key)].into_iter().enumerate() {
+                let flight = Flight {
+                    signing,
+                    ..base.clone()
                 };
+                // Opened before the clock starts: the bench times the mission, not the sockets.
+                let mut link = transport.open(flight.faults, flight.seed).expect(name);
                 let circle = |_: &runtime::Observation| Action([1.0, -1.0, -1.0, -1.0]);
                 let t = Instant::now();
-                let r = run_signed(&cfg, circle, link.as_mut(), None, k).expect("run");
+                let mut mc = flight.host_computer(circle).expect("briefing");
+                let attached = Attached {
+                    companion: Some(&mut mc),
+                    link: Some(link.as_mut()),
+                    gcs: None,
+                };
+                let r = sim::fly(&flight, attached).expect("run");
                 walls[i].push(t.elapsed().as_secs_f64() * 1e3);
                 tick[i] = tick[i].max(r.report.max_tick_us);
                 steps[i] = r.report.steps;

@@ -1,9 +1,12 @@
-//! The mission computer as firmware-sim's shells use it: a thin std adapter around the one
-//! mission computer, [`mission_computer::MissionComputer`] (no_std, no alloc, the same code
-//! the MCU image runs). The adapter only changes the shape of the interface: frames decoded
-//! by the shell's own decoder (for the tlog) go in as their bytes, frames come out as one
-//! `Vec<u8>` each, and the vehicles' STATUSTEXT lines are kept as strings. No mission logic
-//! lives here; see the `mission-computer` crate for what the computer does.
+//! The mission computer as firmware-sim's shells use it. [`Companion`] is what a shell
+//! needs from a mission computer wherever it runs: bytes in, frames out, counters and the
+//! vehicles' STATUSTEXT. [`HostComputer`] is the one in this process: a thin std adapter
+//! around the one mission computer, [`mission_computer::MissionComputer`] (no_std, no alloc,
+//! the same code the MCU image runs), which only changes the shape of the interface: frames
+//! decoded by the shell's own decoder (for the tlog) go in as their bytes, frames come out
+//! as one `Vec<u8>` each, and the vehicles' STATUSTEXT lines are kept as strings. The other
+//! companion is the emulated MCU of [`crate::pil`]. No mission logic lives here; see the
+//! `mission-computer` crate for what the computer does.
 
 use crate::brain::Brain;
 use crate::wire::Frame;
@@ -13,16 +16,38 @@ pub use mission_computer::{
     setpoint_in_envelope, Briefing, ComputerStats, Config, SetpointFields, ENVELOPE_MARGIN_M,
 };
 
-/// The mission computer with a std face (see the module docs).
-pub struct MissionComputer<B: Brain> {
+/// A mission computer outside this process failed (the PIL image or its bridge).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("mission computer: {0}")]
+pub struct CompanionError(pub String);
+
+/// The mission computer as a shell sees it: in this process ([`HostComputer`]) or on an
+/// emulated MCU ([`crate::pil::Pil`]).
+pub trait Companion {
+    /// A datagram that arrived at `now_us`, and the frames the shell decoded from it.
+    fn receive(&mut self, datagram: &[u8], frames: &[Frame], now_us: u64);
+    /// Everything due at `now_us`: the frames to send, in order.
+    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, CompanionError>;
+    /// Counters so far.
+    fn stats(&self) -> ComputerStats;
+    /// STATUSTEXT lines received from the vehicles, as `"<sysid>: <text>"`.
+    fn events(&self) -> Vec<String>;
+    /// Called once after the last tick (the PIL image reports and exits).
+    fn finish(&mut self) -> Result<(), CompanionError> {
+        Ok(())
+    }
+}
+
+/// The mission computer in this process, with a std face (see the module docs).
+pub struct HostComputer<B: Brain> {
     core: mission_computer::MissionComputer<B>,
     events: Vec<String>,
 }
 
-impl<B: Brain> MissionComputer<B> {
+impl<B: Brain> HostComputer<B> {
     /// A mission computer briefed with the map, flying `brain`.
     pub fn new(cfg: Config, brief: Briefing, brain: B) -> Self {
-        MissionComputer {
+        HostComputer {
             core: mission_computer::MissionComputer::new(cfg, brief, brain),
             events: Vec::new(),
         }
@@ -71,6 +96,24 @@ impl<B: Brain> MissionComputer<B> {
     }
 }
 
+impl<B: Brain> Companion for HostComputer<B> {
+    fn receive(&mut self, datagram: &[u8], _frames: &[Frame], now_us: u64) {
+        // The raw bytes, garbage and all, through the computer's own streaming parser: what
+        // a companion computer reads from its link (and exactly what the PIL image reads
+        // from its UART), not the shell's per-datagram decoding.
+        HostComputer::receive(self, datagram, now_us);
+    }
+    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, CompanionError> {
+        Ok(HostComputer::poll(self, now_us))
+    }
+    fn stats(&self) -> ComputerStats {
+        HostComputer::stats(self)
+    }
+    fn events(&self) -> Vec<String> {
+        self.vehicle_events().to_vec()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,7 +152,7 @@ mod tests {
 
     #[test]
     fn heartbeat_then_setpoints_to_both_vehicles_at_twenty_hertz() {
-        let mut mc = MissionComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
+        let mut mc = HostComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
         let first = mc.poll(0);
         assert_eq!(first.len(), 1, "only a heartbeat before any telemetry");
         let d = decode_datagram(&first[0]);
@@ -141,7 +184,7 @@ mod tests {
     #[test]
     fn setpoint_is_where_the_vehicle_should_be_at_the_next_decision() {
         // Straight ahead at 125 m/s heading north-east from (23, 23).
-        let mut mc = MissionComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
+        let mut mc = HostComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
         mc.handle(&telemetry(1, 1, 1, 23.0, 23.0), 0);
         mc.handle(&telemetry(2, 1, 1, 20.0, 20.0), 0);
         let sps = setpoints(&mc.poll(0));
@@ -158,7 +201,7 @@ mod tests {
 
     #[test]
     fn strangers_and_stale_samples_are_ignored() {
-        let mut mc = MissionComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
+        let mut mc = HostComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
         mc.handle(&telemetry(7, 1, 10, 50.0, 50.0), 0);
         mc.handle(&telemetry(1, 190, 10, 50.0, 50.0), 0);
         assert_eq!(mc.stats().rejected, 2);
@@ -173,7 +216,7 @@ mod tests {
 
     #[test]
     fn telemetry_timeout_commands_a_safe_loiter_and_says_so() {
-        let mut mc = MissionComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
+        let mut mc = HostComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
         mc.handle(&telemetry(1, 1, 1, 23.0, 23.0), 0);
         mc.handle(&telemetry(2, 1, 1, 20.0, 20.0), 0);
         mc.poll(0);
@@ -206,7 +249,7 @@ mod tests {
             x in -5.0f32..105.0, y in -5.0f32..105.0,
         ) {
             let mut i = 0;
-            let mut mc = MissionComputer::new(Config::default(), brief(), move |_: &_| {
+            let mut mc = HostComputer::new(Config::default(), brief(), move |_: &_| {
                 i += 1;
                 Action(actions[i % actions.len()])
             });

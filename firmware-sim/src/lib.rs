@@ -5,31 +5,35 @@
 //!
 //! - [`wire`]: docs/spec.md section 9 as code: ids, message builders that set every field, framing
 //!   and a datagram decoder that never panics.
-//! - [`computer`]: a thin std adapter (`handle(frame, now)`, `poll(now) -> frames`) around the
-//!   one mission computer, the `no_std` `mission-computer` crate (the same code the MCU image
-//!   runs): tracks, decisions through the runtime's encoder and a [`brain::Brain`], setpoints.
+//! - [`computer`]: what a shell needs from a mission computer ([`computer::Companion`]) and
+//!   [`computer::HostComputer`], a thin std adapter (`handle(frame, now)`, `poll(now) ->
+//!   frames`) around the one mission computer, the `no_std` `mission-computer` crate (the
+//!   same code the MCU image runs): tracks, decisions through the runtime's encoder and a
+//!   [`brain::Brain`], setpoints.
 //! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
-//! - [`vehicle`], [`world`]: simulated fixed-wing vehicles with their own, imperfect dynamics,
-//!   their MAVLink face, and the judge that scores the mission on their true positions;
-//!   [`params`]: the vehicles' parameter table a ground station reads and sets.
+//! - [`vehicle`], [`fleet`]: simulated fixed-wing vehicles with their own, imperfect
+//!   dynamics and their MAVLink face, in their environment; [`judge`]: the judge that scores
+//!   the mission on their true positions; [`params`]: the vehicles' parameter table a ground
+//!   station reads and sets.
 //! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
 //! - [`tlog`]: the `.tlog` format.
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
 //!   the `mavlink` crate's own implementation (the mission computer uses its `no_std` one).
 //! - [`pil`]: processor in the loop: the mission computer on QEMU `mps2-an386` over its UARTs.
-//! - [`sim`]: the lock-step (or real-time) shell that runs everything in one process. The
-//!   binary adds the two-process split mode (vehicles and companion over UDP, real time).
+//! - [`sim`]: a run's configuration ([`sim::Flight`]) and the lock-step (or real-time) shell
+//!   that flies it in one process ([`sim::fly`]). The binary adds the two-process split mode
+//!   (vehicles and companion over UDP, real time), configured by the same [`sim::Flight`].
 //!
 //! Nothing below [`sim`] reads a clock or an OS random source: time and seeds
 //! are passed in.
 //!
 //! Scenarios, the judge's metrics and atomic writes come from the `world` crate, not from
-//! `trainer`: firmware-sim builds without the learning stack. The crate is named with a
-//! leading `::` (`::world::scenario`) so it is never mistaken for this crate's own
-//! [`world`] module (the vehicles' side).
+//! `trainer`: firmware-sim builds without the learning stack.
 
 pub mod brain;
 pub mod computer;
+pub mod fleet;
+pub mod judge;
 pub mod link;
 pub mod params;
 pub mod pil;
@@ -38,7 +42,6 @@ pub mod sim;
 pub mod tlog;
 pub mod vehicle;
 pub mod wire;
-pub mod world;
 
 /// The `mavlink` crate as this crate uses it (common dialect), for tests and tools.
 pub use mavlink;

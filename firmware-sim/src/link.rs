@@ -15,7 +15,8 @@
 //! [`MemoryLink`] delivers in memory (fast tests, every fault). [`UdpLink`] sends through two
 //! `mavlink` crate UDP connections over 127.0.0.1; since the receiver waits for exactly the
 //! number of datagrams sent, it supports loss only (a corrupted frame would never be counted
-//! as received) and errors out if the loopback itself loses a datagram.
+//! as received) and errors out if the loopback itself loses a datagram. [`Transport`] names
+//! the two (`--transport`) and opens one for a run.
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
@@ -134,6 +135,17 @@ impl FaultyPipe {
         }
     }
 
+    /// The pipe of a run's link in `dir`, seeded from the run's `seed`: each direction has
+    /// its own stream, the same whatever carries the datagrams (memory, UDP, split mode), so
+    /// a seed injects the same faults on every transport.
+    pub fn towards(dir: Direction, faults: Faults, seed: u64) -> FaultyPipe {
+        let stream = match dir {
+            Direction::Down => 0x11,
+            Direction::Up => 0x12,
+        };
+        FaultyPipe::new(faults, seed.wrapping_mul(2).wrapping_add(stream))
+    }
+
     /// Applies the faults to one tick's datagrams; returns what goes on the wire, in order.
     pub fn pass(&mut self, datagrams: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
         // Datagrams held back last tick go first: they were overtaken by the rest of it.
@@ -193,6 +205,25 @@ pub trait Link {
     fn name(&self) -> &'static str;
 }
 
+/// What carries a run's datagrams (`--transport`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Transport {
+    /// UDP over 127.0.0.1 through the `mavlink` crate (two sockets in this process).
+    Udp,
+    /// In memory (fastest; supports every fault).
+    Memory,
+}
+
+impl Transport {
+    /// Opens this transport with `faults`, seeded by the run's `seed`.
+    pub fn open(self, faults: Faults, seed: u64) -> Result<Box<dyn Link>, LinkError> {
+        Ok(match self {
+            Transport::Udp => Box::new(UdpLink::new(faults, seed)?),
+            Transport::Memory => Box::new(MemoryLink::new(faults, seed)?),
+        })
+    }
+}
+
 /// In-memory link with every fault.
 #[derive(Clone, Debug)]
 pub struct MemoryLink {
@@ -205,8 +236,8 @@ impl MemoryLink {
     pub fn new(faults: Faults, seed: u64) -> Result<MemoryLink, LinkError> {
         faults.validate()?;
         Ok(MemoryLink {
-            down: FaultyPipe::new(faults, seed.wrapping_mul(2).wrapping_add(0x11)),
-            up: FaultyPipe::new(faults, seed.wrapping_mul(2).wrapping_add(0x12)),
+            down: FaultyPipe::towards(Direction::Down, faults, seed),
+            up: FaultyPipe::towards(Direction::Up, faults, seed),
         })
     }
 }
@@ -354,8 +385,8 @@ impl UdpLink {
         Ok(UdpLink {
             vehicles: open(a)?,
             companion: open(b)?,
-            down: FaultyPipe::new(faults, seed.wrapping_mul(2).wrapping_add(0x11)),
-            up: FaultyPipe::new(faults, seed.wrapping_mul(2).wrapping_add(0x12)),
+            down: FaultyPipe::towards(Direction::Down, faults, seed),
+            up: FaultyPipe::towards(Direction::Up, faults, seed),
             addrs,
         })
     }
@@ -464,6 +495,21 @@ mod tests {
         all.extend(p.pass(Vec::new()));
         assert_eq!(all.len(), 200);
         assert!(p.stats.reordered > 0);
+    }
+
+    #[test]
+    fn each_direction_of_a_seed_has_its_own_fault_stream() {
+        let pass = |dir| {
+            let mut p = FaultyPipe::towards(dir, Faults::loss(0.5), 9);
+            (0..20)
+                .map(|_| p.pass(dgrams(10)).len())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(pass(Direction::Down), pass(Direction::Down));
+        assert_ne!(pass(Direction::Down), pass(Direction::Up));
+        let mut seeded = FaultyPipe::new(Faults::loss(0.5), 9 * 2 + 0x11);
+        let mut down = FaultyPipe::towards(Direction::Down, Faults::loss(0.5), 9);
+        assert_eq!(seeded.pass(dgrams(50)), down.pass(dgrams(50)));
     }
 
     #[test]

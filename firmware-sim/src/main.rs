@@ -1,16 +1,21 @@
 //! `firmware-sim`: fly a mission policy as MAVLink over a real transport. See `--help`.
+//!
+//! Every command that flies builds one [`Flight`] from the same flag groups
+//! ([`FlightArgs`], [`HostArgs`], [`Output`]), defined once here; `run`, `eval` and `pil`
+//! fly it with [`sim::fly`], `vehicles` and `companion` with the split mode's real-time
+//! loop ([`split`]).
 
-use ::world::out;
-use ::world::scenario::Scenario;
-use ::world::stdout::StdoutError;
 use anyhow::{bail, Context, Result};
-use clap::{Args, Parser, Subcommand, ValueEnum};
-use firmware_sim::brain::{default_model, Homing, PolicyBrain};
-use firmware_sim::link::{Faults, GcsLink, Link, LinkError, MemoryLink, UdpLink};
-use firmware_sim::sim::{self, Report, RunConfig};
-use firmware_sim::world::Environment;
+use clap::{Args, Parser, Subcommand};
+use firmware_sim::brain::default_model;
+use firmware_sim::link::{Faults, GcsLink, LinkError, Transport};
+use firmware_sim::pil::PilConfig;
+use firmware_sim::sim::{self, Attached, Computer, Flight, Model, Report};
 use mission_computer::{Autopilot, Home, Profile};
 use std::path::PathBuf;
+use world::out;
+use world::scenario::Scenario;
+use world::stdout::StdoutError;
 
 mod split;
 
@@ -36,23 +41,121 @@ enum Command {
     /// Split mode, companion side: the mission computer, connecting to `vehicles` over UDP.
     Companion(split::CompanionArgs),
     /// Processor in the loop: the mission computer on QEMU mps2-an386 (the firmware's
-    /// `mission` image, its policy embedded at build time) over its UARTs, lock-step.
+    /// `mission` image, its policy embedded at build time) over its UARTs, lock-step
     Pil(PilArgs),
 }
 
-#[derive(Args)]
-struct PilArgs {
+/// What is flown, where and in which conditions: the flags of every command that flies.
+#[derive(Args, Clone)]
+struct FlightArgs {
     /// Scenario name (`paper-1`..`paper-4`, `random-N`) or a `.toml` scenario file.
     #[arg(long, default_value = "paper-3")]
     scenario: String,
-    /// Episode seed (start jitter, wind direction, noise, faults).
+    /// Episode seed (start jitter, wind direction, noise, faults); `eval`: the first of its
+    /// seeds; split mode: both processes must use the same.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Link faults and weather, as for `run --transport memory` (the bridge is in memory).
     #[command(flatten)]
     conditions: Conditions,
     #[command(flatten)]
     autopilot: AutopilotArgs,
+    /// Sign every MAVLink frame and refuse unsigned, forged and replayed ones (MAVLink 2
+    /// signing): FILE holds the 32-byte shared secret as 64 hex characters.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
+}
+
+impl FlightArgs {
+    /// The flight these flags describe, over `transport`, its mission computer from
+    /// `computer` (called last); each flag checked, the error naming it.
+    fn flight(
+        &self,
+        transport: Transport,
+        computer: impl FnOnce() -> Result<Computer>,
+    ) -> Result<Flight> {
+        let scenario = Scenario::resolve(&self.scenario)?;
+        let faults = self.conditions.faults()?;
+        let c = &self.conditions;
+        if !(c.wind.is_finite() && (0.0..=60.0).contains(&c.wind)) {
+            bail!("--wind must be between 0 and 60 m/s, got {}", c.wind);
+        }
+        if !(c.noise.is_finite() && (0.0..=500.0).contains(&c.noise)) {
+            bail!("--noise must be between 0 and 500 m, got {}", c.noise);
+        }
+        let profile = profile(&self.autopilot)?;
+        let signing = self
+            .signing_key
+            .as_deref()
+            .map(firmware_sim::signing::load_key)
+            .transpose()?;
+        Ok(Flight {
+            seed: self.seed,
+            profile,
+            faults,
+            wind_mps: c.wind,
+            noise_m: c.noise,
+            signing,
+            transport,
+            ..Flight::new(scenario, computer()?)
+        })
+    }
+}
+
+/// The mission computer in this process: what it flies, and the link to the vehicles
+/// (`run`, `eval`, `vehicles`, `companion`).
+#[derive(Args, Clone)]
+struct HostArgs {
+    /// Model blob (`trainer export`); default: the shipped policy embedded in the binary.
+    /// `homing` flies the hand-written test brain (ignores threats).
+    #[arg(long)]
+    model: Option<String>,
+    /// Transport between the vehicles and the mission computer.
+    #[arg(long, value_enum, default_value_t = Transport::Udp)]
+    transport: Transport,
+}
+
+impl HostArgs {
+    /// The flight of `flight`'s flags with this mission computer and transport.
+    fn flight(&self, flight: &FlightArgs) -> Result<Flight> {
+        flight.flight(self.transport, || Ok(Computer::Host(self.model()?)))
+    }
+
+    /// The model of `--model`.
+    fn model(&self) -> Result<Model> {
+        Ok(match self.model.as_deref() {
+            Some("homing") => Model::Homing,
+            Some(path) => Model::Blob(
+                std::fs::read(path)
+                    .with_context(|| format!("reading model {path}"))?
+                    .into(),
+            ),
+            None => Model::Blob(default_model().map_err(anyhow::Error::msg)?.into()),
+        })
+    }
+}
+
+/// Where a command's results go (`run`, `pil`, `vehicles`, `companion`).
+#[derive(Args, Clone)]
+struct Output {
+    /// Write the MAVLink log here (.tlog): `run` and `pil` the mission computer's, written
+    /// atomically at the end; `vehicles` and `companion` their own side's, appended every tick.
+    #[arg(long)]
+    tlog: Option<PathBuf>,
+    /// Print exactly one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+#[command(
+    after_help = "The bridge is the in-memory link: the link faults and weather are those of \
+    `run --transport memory`. With --signing-key the image must embed the same key \
+    (`MC_SIGNING_KEY=FILE` when building firmware/). With --json the `run` report is the one \
+    JSON object on stdout, and the image's measurements go to stderr as one JSON line."
+)]
+struct PilArgs {
+    #[command(flatten)]
+    flight: FlightArgs,
     /// The mission image (ELF).
     #[arg(
         long,
@@ -65,25 +168,8 @@ struct PilArgs {
     /// `-icount shift=S` for instruction counts (0 = off).
     #[arg(long, default_value_t = 8)]
     icount: u32,
-    /// Write the mission computer's MAVLink log here (.tlog, written atomically).
-    #[arg(long)]
-    tlog: Option<PathBuf>,
-    /// Print exactly one JSON object on stdout (the `run` report); the image's measurements
-    /// go to stderr as one JSON line.
-    #[arg(long)]
-    json: bool,
-    /// The vehicles sign and verify with this key (64 hex characters); the image must embed
-    /// the same one (`MC_SIGNING_KEY=FILE` when building firmware/).
-    #[arg(long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum Transport {
-    /// UDP over 127.0.0.1 through the `mavlink` crate (two sockets in this process).
-    Udp,
-    /// In memory (fastest; supports every fault).
-    Memory,
+    #[command(flatten)]
+    output: Output,
 }
 
 /// What the mission meets on the way: link faults (seeded, `seed` of the run) and weather.
@@ -110,6 +196,26 @@ struct Conditions {
     /// Reported position noise, standard deviation in metres (seeded).
     #[arg(long, default_value_t = 0.0)]
     noise: f32,
+}
+
+impl Conditions {
+    /// Every fault flag, each checked (the error names the flag).
+    fn faults(&self) -> Result<Faults> {
+        let f = Faults {
+            loss: self.loss,
+            duplicate: self.duplicate,
+            reorder: self.reorder,
+            corrupt: self.corrupt,
+            garbage: self.garbage,
+        };
+        match f.validate() {
+            Err(LinkError::BadProbability(name, p)) => {
+                bail!("--{name} must be in [0, 1], got {p}")
+            }
+            r => r?,
+        }
+        Ok(f)
+    }
 }
 
 /// Who flies the vehicles, and where the map lies on the earth (docs/autopilots.md).
@@ -159,51 +265,14 @@ pub(crate) fn profile(a: &AutopilotArgs) -> Result<Profile> {
     Ok(Profile { autopilots, home })
 }
 
-#[derive(Args, Clone)]
-struct Common {
-    /// Model blob (`trainer export`); default: the shipped policy embedded in the binary.
-    /// `homing` flies the hand-written test brain (ignores threats).
-    #[arg(long)]
-    model: Option<String>,
-    /// Scenario name (`paper-1`..`paper-4`, `random-N`) or a `.toml` scenario file.
-    #[arg(long, default_value = "paper-3")]
-    scenario: String,
-    #[command(flatten)]
-    conditions: Conditions,
-    #[command(flatten)]
-    autopilot: AutopilotArgs,
-    /// Transport between the vehicles and the mission computer.
-    #[arg(long, value_enum, default_value_t = Transport::Udp)]
-    transport: Transport,
-    /// Sign every MAVLink frame and refuse unsigned, forged and replayed ones (MAVLink 2
-    /// signing): FILE holds the 32-byte shared secret as 64 hex characters.
-    #[arg(long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
-}
-
-/// The signing key of `--signing-key`, if given.
-pub(crate) fn signing_key(common: &Common) -> Result<Option<firmware_sim::signing::SecretKey>> {
-    common
-        .signing_key
-        .as_deref()
-        .map(firmware_sim::signing::load_key)
-        .transpose()
-        .map_err(anyhow::Error::from)
-}
-
 #[derive(Args)]
 struct RunArgs {
     #[command(flatten)]
-    common: Common,
-    /// Episode seed (start jitter, wind direction, noise, faults).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Write the mission computer's MAVLink log here (.tlog, written atomically).
-    #[arg(long)]
-    tlog: Option<PathBuf>,
-    /// Print exactly one JSON object on stdout.
-    #[arg(long)]
-    json: bool,
+    host: HostArgs,
+    #[command(flatten)]
+    flight: FlightArgs,
+    #[command(flatten)]
+    output: Output,
     /// Pace the simulation to the wall clock (default: lock-step, as fast as possible).
     #[arg(long)]
     realtime: bool,
@@ -217,82 +286,15 @@ struct RunArgs {
 #[derive(Args)]
 struct EvalArgs {
     #[command(flatten)]
-    common: Common,
+    host: HostArgs,
+    #[command(flatten)]
+    flight: FlightArgs,
     /// Number of episodes; episode i uses seed `seed + i`.
     #[arg(long, default_value_t = 20)]
     episodes: u64,
-    /// First seed.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     json: bool,
-}
-
-/// Every fault flag of `common`, each checked (the error names the flag).
-fn link_faults(c: &Conditions) -> Result<Faults> {
-    let f = Faults {
-        loss: c.loss,
-        duplicate: c.duplicate,
-        reorder: c.reorder,
-        corrupt: c.corrupt,
-        garbage: c.garbage,
-    };
-    match f.validate() {
-        Err(LinkError::BadProbability(name, p)) => bail!("--{name} must be in [0, 1], got {p}"),
-        r => r?,
-    }
-    Ok(f)
-}
-
-pub(crate) fn load_blob(model: Option<&str>) -> Result<Option<Vec<u8>>> {
-    match model {
-        Some("homing") => Ok(None),
-        Some(path) => {
-            let bytes = std::fs::read(path).with_context(|| format!("reading model {path}"))?;
-            Ok(Some(bytes))
-        }
-        None => Ok(Some(default_model().map_err(anyhow::Error::msg)?.to_vec())),
-    }
-}
-
-fn fly(
-    common: &Common,
-    blob: Option<&[u8]>,
-    cfg: &RunConfig,
-    gcs: Option<&GcsLink>,
-    key: Option<firmware_sim::signing::SecretKey>,
-) -> Result<sim::RunResult> {
-    let faults = link_faults(&common.conditions)?;
-    let mut link: Box<dyn Link> = match common.transport {
-        Transport::Udp => Box::new(UdpLink::new(faults, cfg.seed)?),
-        Transport::Memory => Box::new(MemoryLink::new(faults, cfg.seed)?),
-    };
-    let r = match blob {
-        Some(b) => {
-            let brain = PolicyBrain::from_bytes(b)
-                .map_err(|e| anyhow::anyhow!("model rejected by the runtime: {e}"))?;
-            sim::run_signed(cfg, brain, link.as_mut(), gcs, key)?
-        }
-        None => sim::run_signed(cfg, Homing, link.as_mut(), gcs, key)?,
-    };
-    Ok(r)
-}
-
-fn env(c: &Conditions, a: &AutopilotArgs, seed: u64) -> Result<Environment> {
-    if !(c.wind.is_finite() && (0.0..=60.0).contains(&c.wind)) {
-        bail!("--wind must be between 0 and 60 m/s, got {}", c.wind);
-    }
-    if !(c.noise.is_finite() && (0.0..=500.0).contains(&c.noise)) {
-        bail!("--noise must be between 0 and 500 m, got {}", c.noise);
-    }
-    Ok(Environment {
-        wind_mps: c.wind,
-        noise_m: c.noise,
-        seed,
-        profile: profile(a)?,
-        ..Environment::default()
-    })
 }
 
 fn print_summary(r: &Report, tlog: Option<&PathBuf>) -> Result<()> {
@@ -333,9 +335,11 @@ fn print_summary(r: &Report, tlog: Option<&PathBuf>) -> Result<()> {
 }
 
 fn run(a: RunArgs) -> Result<()> {
-    let scenario = Scenario::resolve(&a.common.scenario)?;
-    link_faults(&a.common.conditions)?;
-    let environment = env(&a.common.conditions, &a.common.autopilot, a.seed)?;
+    let flight = Flight {
+        realtime: a.realtime,
+        tlog: a.output.tlog.clone(),
+        ..a.host.flight(&a.flight)?
+    };
     let gcs = match &a.gcs {
         Some(addr) => {
             if !addr.starts_with("udpout:") {
@@ -345,54 +349,33 @@ fn run(a: RunArgs) -> Result<()> {
         }
         None => None,
     };
-    let key = signing_key(&a.common)?;
-    let blob = load_blob(a.common.model.as_deref())?;
-    let cfg = RunConfig {
-        scenario,
-        seed: a.seed,
-        env: environment,
-        realtime: a.realtime,
+    let attached = Attached {
+        gcs: gcs.as_ref(),
+        ..Attached::default()
     };
-    let r = fly(&a.common, blob.as_deref(), &cfg, gcs.as_ref(), key)?;
-    if let Some(p) = &a.tlog {
-        ::world::files::write_atomic(p, r.tlog.bytes())
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    if a.json {
+    let r = sim::fly(&flight, attached)?;
+    if a.output.json {
         out!("{}", serde_json::to_string(&r.report)?);
     } else {
-        print_summary(&r.report, a.tlog.as_ref())?;
+        print_summary(&r.report, a.output.tlog.as_ref())?;
     }
     Ok(())
 }
 
 fn pil(a: PilArgs) -> Result<()> {
-    use firmware_sim::pil::{Pil, PilConfig};
-    let cfg = RunConfig {
-        scenario: Scenario::resolve(&a.scenario)?,
-        seed: a.seed,
-        env: env(&a.conditions, &a.autopilot, a.seed)?,
-        realtime: false,
-    };
-    let pc = PilConfig {
+    let mcu = PilConfig {
         qemu: a.qemu.clone(),
         elf: a.elf.clone(),
         icount_shift: (a.icount > 0).then_some(a.icount),
     };
-    let key = a
-        .signing_key
-        .as_deref()
-        .map(firmware_sim::signing::load_key)
-        .transpose()?;
-    let mut mcu = Pil::start(&pc, &sim::briefing(&cfg)?)?;
-    let mut link = MemoryLink::new(link_faults(&a.conditions)?, cfg.seed)?;
-    let mut r = sim::run_with_signing(&cfg, &mut mcu, &mut link, None, key)?;
-    r.report.transport = "pil-qemu".into();
-    if let Some(p) = &a.tlog {
-        ::world::files::write_atomic(p, r.tlog.bytes())
-            .with_context(|| format!("writing {}", p.display()))?;
-    }
-    let m = mcu.report();
+    // The bridge between the vehicles and the emulator is the in-memory link.
+    let flight = Flight {
+        tlog: a.output.tlog.clone(),
+        ..a.flight
+            .flight(Transport::Memory, || Ok(Computer::Pil(mcu)))?
+    };
+    let r = sim::fly(&flight, Attached::default())?;
+    let m = r.pil.as_ref().context("the PIL run left no measurements")?;
     let secs = r.report.sim_time_s.max(1e-9);
     let baud = 115_200.0 / 10.0; // 8N1: 10 bit times per byte
     let pil = serde_json::json!({
@@ -404,11 +387,11 @@ fn pil(a: PilArgs) -> Result<()> {
         "uart_load_pct_of_115200_to_mcu": 100.0 * m.bytes_to_mcu as f64 / secs / baud,
         "uart_load_pct_of_115200_from_mcu": 100.0 * m.bytes_from_mcu as f64 / secs / baud,
     });
-    if a.json {
+    if a.output.json {
         out!("{}", serde_json::to_string(&r.report)?);
         eprintln!("pil: {pil}");
     } else {
-        print_summary(&r.report, a.tlog.as_ref())?;
+        print_summary(&r.report, a.output.tlog.as_ref())?;
         out!("  pil: {pil}");
     }
     Ok(())
@@ -418,11 +401,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let scenario = Scenario::resolve(&a.common.scenario)?;
-    link_faults(&a.common.conditions)?;
-    env(&a.common.conditions, &a.common.autopilot, a.seed)?;
-    let key = signing_key(&a.common)?;
-    let blob = load_blob(a.common.model.as_deref())?;
+    let base = a.host.flight(&a.flight)?;
     let mut outcomes = std::collections::BTreeMap::<String, u64>::new();
     let (mut steps, mut exposed, mut ring) = (0u64, 0u64, 0u64);
     let mut max_tick = 0u64;
@@ -430,14 +409,11 @@ fn eval(a: EvalArgs) -> Result<()> {
     let mut refused_mc = firmware_sim::signing::Refusals::default();
     let mut refused_veh = firmware_sim::signing::Refusals::default();
     for i in 0..a.episodes {
-        let seed = a.seed + i;
-        let cfg = RunConfig {
-            scenario: scenario.clone(),
-            seed,
-            env: env(&a.common.conditions, &a.common.autopilot, seed)?,
-            realtime: false,
+        let flight = Flight {
+            seed: a.flight.seed + i,
+            ..base.clone()
         };
-        let r = fly(&a.common, blob.as_deref(), &cfg, None, key)?.report;
+        let r = sim::fly(&flight, Attached::default())?.report;
         success += u64::from(r.outcome == "success");
         *outcomes.entry(r.outcome.clone()).or_default() += 1;
         steps += u64::from(r.steps);
@@ -464,18 +440,18 @@ fn eval(a: EvalArgs) -> Result<()> {
         }
     };
     let out = serde_json::json!({
-        "scenario": scenario.name,
+        "scenario": base.scenario.name,
         "episodes": a.episodes,
-        "autopilot": a.common.autopilot.autopilot,
-        "loss": a.common.conditions.loss,
-        "wind_mps": a.common.conditions.wind,
+        "autopilot": a.flight.autopilot.autopilot,
+        "loss": a.flight.conditions.loss,
+        "wind_mps": a.flight.conditions.wind,
         "mcr_pct": 100.0 * success as f64 / n,
         "rt_pct": pct(exposed, steps),
         "prc_pct": pct(ring, steps),
         "mean_steps": steps as f64 / n,
         "outcomes": outcomes,
         "max_tick_us": max_tick,
-        "signed": key.is_some(),
+        "signed": base.signing.is_some(),
         "refused_by_computer": refused_mc,
         "refused_by_vehicles": refused_veh,
     });
@@ -484,12 +460,12 @@ fn eval(a: EvalArgs) -> Result<()> {
     } else {
         out!(
             "firmware-sim eval {} ({} episodes, seeds {}..{}, loss {}, wind {} m/s): MCR {:.1} %, RT {:.2} %, PRC {:.2} %, mean steps {:.1}, worst tick {} us",
-            scenario.name,
+            base.scenario.name,
             a.episodes,
-            a.seed,
-            a.seed + a.episodes - 1,
-            a.common.conditions.loss,
-            a.common.conditions.wind,
+            a.flight.seed,
+            a.flight.seed + a.episodes - 1,
+            a.flight.conditions.loss,
+            a.flight.conditions.wind,
             100.0 * success as f64 / n,
             pct(exposed, steps),
             pct(ring, steps),

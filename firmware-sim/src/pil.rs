@@ -1,7 +1,8 @@
 //! Processor in the loop: the mission computer runs on an emulated Cortex-M4F (QEMU
 //! `mps2-an386`, the `mission` image of `firmware/`), the vehicles and the judge here.
 //!
-//! [`Pil`] is a [`Companion`] for [`crate::sim::run_with`]: it starts QEMU with the board's
+//! [`Pil`] is a [`Companion`] that [`crate::sim::fly`] starts for a
+//! [`crate::sim::Computer::Pil`] flight: it starts QEMU with the board's
 //! UART0 and UART1 connected to two local TCP sockets (`-serial tcp:127.0.0.1:PORT`, QEMU
 //! the client), sends the briefing, then per control tick writes the tick's datagrams as raw
 //! bytes to UART0 (MAVLink 2, nothing else) and the tick header (`now_ms`, byte count) to
@@ -12,8 +13,7 @@
 //! The image's counters (frames rejected) arrive at the end on QEMU's semihosting console;
 //! setpoints and loiter entries are counted here from the frames it sent.
 
-use crate::computer::{Briefing, ComputerStats};
-use crate::sim::{Companion, SimError};
+use crate::computer::{Briefing, Companion, CompanionError, ComputerStats};
 use crate::wire::{decode_datagram, statustext_str, Frame};
 use mavlink::dialects::common::MavMessage;
 use std::collections::BTreeMap;
@@ -59,11 +59,15 @@ pub struct Pil {
     report: PilReport,
 }
 
-fn err(e: impl std::fmt::Display) -> SimError {
-    SimError::Companion(e.to_string())
+fn err(e: impl std::fmt::Display) -> CompanionError {
+    CompanionError(e.to_string())
 }
 
-fn accept(l: &TcpListener, child: &mut Child, deadline: Instant) -> Result<TcpStream, SimError> {
+fn accept(
+    l: &TcpListener,
+    child: &mut Child,
+    deadline: Instant,
+) -> Result<TcpStream, CompanionError> {
     l.set_nonblocking(true).map_err(err)?;
     loop {
         match l.accept() {
@@ -91,7 +95,7 @@ fn accept(l: &TcpListener, child: &mut Child, deadline: Instant) -> Result<TcpSt
 
 impl Pil {
     /// Starts QEMU with the image and briefs it.
-    pub fn start(cfg: &PilConfig, brief: &Briefing) -> Result<Pil, SimError> {
+    pub fn start(cfg: &PilConfig, brief: &Briefing) -> Result<Pil, CompanionError> {
         if !Path::new(&cfg.elf).is_file() {
             return Err(err(format!(
                 "{}: no such image; build it: (cd firmware && cargo build --release --bin mission)",
@@ -171,7 +175,7 @@ impl Companion for Pil {
         }
     }
 
-    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, SimError> {
+    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, CompanionError> {
         let now_ms = (now_us / 1000) as u32;
         let mut hdr = [0u8; 8];
         hdr[..4].copy_from_slice(&now_ms.to_le_bytes());
@@ -217,7 +221,7 @@ impl Companion for Pil {
         self.events.clone()
     }
 
-    fn finish(&mut self) -> Result<(), SimError> {
+    fn finish(&mut self) -> Result<(), CompanionError> {
         let mut hdr = [0xFFu8; 8];
         hdr[4..].copy_from_slice(&0u32.to_le_bytes());
         self.clock.write_all(&hdr).map_err(err)?;

@@ -1,6 +1,10 @@
-//! The std shell in one process: the vehicles ([`World`]) and the mission computer
-//! ([`MissionComputer`]) exchange MAVLink over a [`Link`] in lock-step control ticks of
-//! [`TICK_US`] (50 ms), as fast as the CPU allows (deterministic) or paced to the wall clock.
+//! A run of the mission in one process: its configuration ([`Flight`]: what flies, where,
+//! in which conditions, over which transport, logged where) and the std shell that flies it
+//! ([`fly`]). The vehicles ([`Fleet`]) and the mission computer (a [`Companion`]: the
+//! [`HostComputer`] in this process, or the [`Pil`] image on QEMU) exchange MAVLink over a
+//! [`Link`] in lock-step control ticks of [`TICK_US`] (50 ms), as fast as the CPU allows
+//! (deterministic) or paced to the wall clock. The split mode of the binary (two processes,
+//! real time) takes its configuration from the same [`Flight`] but runs its own loop.
 //!
 //! One tick at simulated time `t`:
 //! 1. the vehicles integrate physics to `t`, the judge scores a decision if `t` is a whole
@@ -16,46 +20,175 @@
 //! A ground station on the mirror (`gcs`, `--gcs udpout:HOST:PORT`) gets every logged frame
 //! and may ask the vehicles what a ground station asks (parameters, AUTOPILOT_VERSION,
 //! commands, the mission): its datagrams are read at the end of each tick and answered to it
-//! at once by [`World::handle_gcs`], which obeys nothing (setpoints from it are counted in
+//! at once by [`Fleet::handle_gcs`], which obeys nothing (setpoints from it are counted in
 //! `gcs_ignored` and dropped). The answers are not in the tlog (the mission computer never
 //! sees them) and take their own sequence numbers, so a ground station that only reads
 //! leaves the mission and its tlog byte-identical; a `PARAM_SET` takes effect from that tick.
-//! With a signing key ([`run_signed`], [`run_with_signing`]) both ends sign what they send
-//! and verify what they receive: the mission computer with its `no_std` implementation
-//! (clock: the Unix time at the start of the run plus simulated time), the vehicles with the
-//! `mavlink` crate's ([`crate::signing`]). The tlog keeps the frames as they were on the
-//! wire, signatures included; the report counts refused frames by kind on each side.
+//! With a signing key ([`Flight::signing`]) both ends sign what they send and verify what
+//! they receive: the mission computer with its `no_std` implementation (clock: the Unix
+//! time at the start of the run plus simulated time), the vehicles with the `mavlink`
+//! crate's ([`crate::signing`]). The tlog keeps the frames as they were on the wire,
+//! signatures included; the report counts refused frames by kind on each side.
 //!
 //! The run ends with the judge's outcome (or after [`runtime::mission::MAX_STEPS`] decisions,
 //! which the judge scores as a timeout).
 
-use crate::brain::Brain;
-use crate::computer::{Briefing, ComputerStats, Config, MissionComputer};
-use crate::link::{Direction, FaultStats, GcsLink, Link, LinkError};
+use crate::brain::{Brain, Homing, PolicyBrain};
+use crate::computer::{Briefing, Companion, CompanionError, ComputerStats, Config, HostComputer};
+use crate::fleet::{Environment, Fleet};
+use crate::link::{Direction, FaultStats, Faults, GcsLink, Link, LinkError, Transport};
+use crate::pil::{Pil, PilConfig, PilReport};
 use crate::signing::{Refusals, SecretKey};
 use crate::tlog::Tlog;
-use crate::wire::{decode_datagram, Frame};
-use crate::world::{Environment, World};
-use ::world::scenario::{Scenario, ScenarioError};
+use crate::wire::decode_datagram;
 use mission_computer::Profile;
 use runtime::mission::MAX_STEPS;
+use runtime::Observation;
 use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
+use world::scenario::{Scenario, ScenarioError};
 
 /// Control tick (setpoint and telemetry period), µs.
 pub const TICK_US: u64 = 50_000;
 
-/// How a run is set up.
+/// What flies the decisions of the mission computer in this process.
 #[derive(Clone, Debug)]
-pub struct RunConfig {
+pub enum Model {
+    /// A model blob (`trainer export`, f32 or int8; the embedded default is one), checked by
+    /// the runtime's loader when the flight starts.
+    Blob(Arc<[u8]>),
+    /// The hand-written homing test brain ([`Homing`]: it ignores threats).
+    Homing,
+}
+
+impl Model {
+    /// The brain this model flies (a blob is checked by the runtime's loader here).
+    pub fn brain(&self) -> Result<impl Brain + '_, SimError> {
+        let mut brain: Box<dyn Brain + '_> = match self {
+            Model::Blob(blob) => Box::new(PolicyBrain::from_bytes(blob).map_err(SimError::Model)?),
+            Model::Homing => Box::new(Homing),
+        };
+        Ok(move |obs: &Observation| brain.act(obs))
+    }
+}
+
+/// Where the mission computer runs.
+#[derive(Clone, Debug)]
+pub enum Computer {
+    /// In this process ([`HostComputer`]), flying this model.
+    Host(Model),
+    /// On QEMU `mps2-an386` ([`Pil`]), flying the policy its image embeds.
+    Pil(PilConfig),
+    /// In another process at the far end of the transport (split mode's `companion`, for
+    /// the `vehicles`): nothing to start here, and nothing [`fly`] can fly alone.
+    Peer,
+}
+
+/// A run's configuration: everything that decides how the mission is flown. The
+/// command line builds it from one set of flags for `run`, `eval`, `vehicles`, `companion`
+/// and `pil`; [`fly`] flies it in one process, the binary's split mode in two.
+#[derive(Clone, Debug)]
+pub struct Flight {
+    /// The mission computer and what it flies.
+    pub computer: Computer,
     /// The scenario.
     pub scenario: Scenario,
     /// Episode seed (start jitter; also seeds wind, noise and faults).
     pub seed: u64,
-    /// Wind and noise of the vehicles' world.
-    pub env: Environment,
+    /// Which autopilot flies each vehicle (the mission computer commands them so), and where
+    /// the map lies on the earth.
+    pub profile: Profile,
+    /// Link faults, both directions (seeded by `seed`).
+    pub faults: Faults,
+    /// Constant wind speed, m/s (direction drawn from `seed`).
+    pub wind_mps: f32,
+    /// Standard deviation of the reported position noise, m (seeded by `seed`).
+    pub noise_m: f32,
+    /// Sign every link with this key, and refuse what is not signed with it.
+    pub signing: Option<SecretKey>,
+    /// What carries the datagrams between the vehicles and the mission computer.
+    pub transport: Transport,
     /// Pace ticks to the wall clock instead of running as fast as possible.
     pub realtime: bool,
+    /// Write the tlog here (atomically, at the end of a [`fly`]; split mode streams it).
+    pub tlog: Option<PathBuf>,
+}
+
+impl Flight {
+    /// Episode 0 of `scenario` flown by `computer`, with the defaults: PX4 on both vehicles,
+    /// no faults, calm air, unsigned, in memory, lock-step, no tlog file.
+    pub fn new(scenario: Scenario, computer: Computer) -> Flight {
+        Flight {
+            computer,
+            scenario,
+            seed: 0,
+            profile: Profile::default(),
+            faults: Faults::default(),
+            wind_mps: 0.0,
+            noise_m: 0.0,
+            signing: None,
+            transport: Transport::Memory,
+            realtime: false,
+            tlog: None,
+        }
+    }
+
+    /// The vehicles' environment for this flight.
+    pub fn environment(&self) -> Environment {
+        Environment {
+            wind_mps: self.wind_mps,
+            noise_m: self.noise_m,
+            seed: self.seed,
+            profile: self.profile,
+            ..Environment::default()
+        }
+    }
+
+    /// What the mission computer is told before take-off.
+    pub fn briefing(&self) -> Result<Briefing, SimError> {
+        let ep = self.scenario.episode(self.seed)?;
+        Ok(Briefing {
+            target: ep.state.target,
+            threats: ep.state.threats.clone(),
+        })
+    }
+
+    /// The mission computer's configuration: this flight's signing key (its signing clock
+    /// starting at the Unix time `unix_start_us`) and profile.
+    pub fn computer_config(&self, unix_start_us: u64) -> Config {
+        Config {
+            profile: self.profile,
+            signing: self.signing.map(|key| mission_computer::SigningConfig {
+                key,
+                link_id: mission_computer::protocol::COMPANION_LINK_ID,
+                unix_start_us: Some(unix_start_us),
+            }),
+            ..Config::default()
+        }
+    }
+
+    /// The mission computer of this flight in this process, briefed, flying `brain`, its
+    /// signing clock starting now.
+    pub fn host_computer<B: Brain>(&self, brain: B) -> Result<HostComputer<B>, SimError> {
+        let cfg = self.computer_config(unix_now_us());
+        Ok(HostComputer::new(cfg, self.briefing()?, brain))
+    }
+}
+
+/// The parts of a run a caller brings itself instead of those [`fly`] builds from the
+/// [`Flight`]. `Attached::default()` brings none.
+#[derive(Default)]
+pub struct Attached<'a> {
+    /// A mission computer (a brain or configuration of a test's own) instead of
+    /// [`Flight::computer`].
+    pub companion: Option<&'a mut dyn Companion>,
+    /// A link (a test's hostile one) instead of the one [`Flight::transport`] opens; it
+    /// brings its own faults.
+    pub link: Option<&'a mut dyn Link>,
+    /// The ground-station mirror (`run --gcs`).
+    pub gcs: Option<&'a GcsLink>,
 }
 
 /// What a run did.
@@ -141,56 +274,23 @@ pub enum SimError {
     #[error(transparent)]
     Link(#[from] LinkError),
     /// The mission computer outside this process (`pil`) failed.
-    #[error("mission computer: {0}")]
-    Companion(String),
-}
-
-/// The mission computer as the shell sees it: in this process ([`MissionComputer`]) or on an
-/// emulated MCU ([`crate::pil::Pil`]).
-pub trait Companion {
-    /// A datagram that arrived at `now_us`, and the frames the shell decoded from it.
-    fn receive(&mut self, datagram: &[u8], frames: &[Frame], now_us: u64);
-    /// Everything due at `now_us`: the frames to send, in order.
-    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, SimError>;
-    /// Counters so far.
-    fn stats(&self) -> ComputerStats;
-    /// STATUSTEXT lines received from the vehicles, as `"<sysid>: <text>"`.
-    fn events(&self) -> Vec<String>;
-    /// Called once after the last tick (the PIL image reports and exits).
-    fn finish(&mut self) -> Result<(), SimError> {
-        Ok(())
-    }
-}
-
-impl<B: Brain> Companion for MissionComputer<B> {
-    fn receive(&mut self, datagram: &[u8], _frames: &[Frame], now_us: u64) {
-        // The raw bytes, garbage and all, through the computer's own streaming parser: what
-        // a companion computer reads from its link (and exactly what the PIL image reads
-        // from its UART), not the shell's per-datagram decoding.
-        MissionComputer::receive(self, datagram, now_us);
-    }
-    fn poll(&mut self, now_us: u64) -> Result<Vec<Vec<u8>>, SimError> {
-        Ok(MissionComputer::poll(self, now_us))
-    }
-    fn stats(&self) -> ComputerStats {
-        MissionComputer::stats(self)
-    }
-    fn events(&self) -> Vec<String> {
-        self.vehicle_events().to_vec()
-    }
-}
-
-/// What the mission computer is told before take-off for this run.
-pub fn briefing(cfg: &RunConfig) -> Result<Briefing, SimError> {
-    let ep = cfg.scenario.episode(cfg.seed)?;
-    Ok(Briefing {
-        target: ep.state.target,
-        threats: ep.state.threats.clone(),
-    })
+    #[error(transparent)]
+    Companion(#[from] CompanionError),
+    /// The runtime's loader refused the model blob.
+    #[error("model rejected by the runtime: {0}")]
+    Model(runtime::LoadError),
+    /// The tlog could not be written.
+    #[error("writing {}", path.display())]
+    Tlog {
+        /// Where.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 /// Everything a run leaves behind.
-pub struct RunResult {
+pub struct Debrief {
     /// The report.
     pub report: Report,
     /// The mission computer's tlog.
@@ -201,17 +301,8 @@ pub struct RunResult {
     pub faults: (FaultStats, FaultStats),
     /// STATUSTEXT lines the computer received.
     pub events: Vec<String>,
-}
-
-/// Flies one mission: scenario episode `seed`, `brain` on the mission computer, over `link`,
-/// mirroring every logged frame to `gcs` if given.
-pub fn run<B: Brain>(
-    cfg: &RunConfig,
-    brain: B,
-    link: &mut dyn Link,
-    gcs: Option<&GcsLink>,
-) -> Result<RunResult, SimError> {
-    run_signed(cfg, brain, link, gcs, None)
+    /// What the PIL image and its bridge measured ([`Computer::Pil`] flights).
+    pub pil: Option<PilReport>,
 }
 
 /// The Unix time now, µs (0 if the system clock is before 1970).
@@ -221,56 +312,64 @@ pub fn unix_now_us() -> u64 {
         .map_or(0, |d| d.as_micros() as u64)
 }
 
-/// The mission computer's configuration for a link signed with `key` (or unsigned), its
-/// signing clock starting at the Unix time `unix_start_us`, commanding the vehicles as
-/// `profile` says.
-pub fn computer_config(key: Option<SecretKey>, unix_start_us: u64, profile: Profile) -> Config {
-    Config {
-        profile,
-        signing: key.map(|key| mission_computer::SigningConfig {
-            key,
-            link_id: mission_computer::protocol::COMPANION_LINK_ID,
-            unix_start_us: Some(unix_start_us),
-        }),
-        ..Config::default()
+/// Flies one mission as `flight` says, with the parts `attached` brings, and writes its
+/// tlog to [`Flight::tlog`] if set.
+pub fn fly(flight: &Flight, attached: Attached<'_>) -> Result<Debrief, SimError> {
+    let Attached {
+        companion,
+        link,
+        gcs,
+    } = attached;
+    let mut opened = None;
+    let link = match link {
+        Some(l) => l,
+        None => opened
+            .insert(flight.transport.open(flight.faults, flight.seed)?)
+            .as_mut(),
+    };
+    let debrief = match (companion, &flight.computer) {
+        (Some(mc), _) => shell(flight, mc, link, gcs)?,
+        (None, Computer::Host(model)) => shell(
+            flight,
+            &mut flight.host_computer(model.brain()?)?,
+            link,
+            gcs,
+        )?,
+        (None, Computer::Pil(pc)) => {
+            let mut mcu = Pil::start(pc, &flight.briefing()?)?;
+            let mut d = shell(flight, &mut mcu, link, gcs)?;
+            d.report.transport = "pil-qemu".into();
+            d.pil = Some(mcu.report().clone());
+            d
+        }
+        (None, Computer::Peer) => {
+            return Err(SimError::Companion(CompanionError(
+                "it runs in another process (split mode): attach one to fly in this one".into(),
+            )))
+        }
+    };
+    if let Some(path) = &flight.tlog {
+        world::files::write_atomic(path, debrief.tlog.bytes()).map_err(|source| {
+            SimError::Tlog {
+                path: path.clone(),
+                source,
+            }
+        })?;
     }
+    Ok(debrief)
 }
 
-/// [`run`] with every link signed with `key` (`None`: exactly [`run`]).
-pub fn run_signed<B: Brain>(
-    cfg: &RunConfig,
-    brain: B,
-    link: &mut dyn Link,
-    gcs: Option<&GcsLink>,
-    key: Option<SecretKey>,
-) -> Result<RunResult, SimError> {
-    let mc_cfg = computer_config(key, unix_now_us(), cfg.env.profile);
-    let mut mc = MissionComputer::new(mc_cfg, briefing(cfg)?, brain);
-    run_with_signing(cfg, &mut mc, link, gcs, key)
-}
-
-/// Flies one mission with any [`Companion`] (see [`run`]).
-pub fn run_with(
-    cfg: &RunConfig,
+/// The lock-step loop: `mc` and the vehicles of `flight` over `link` (see the module docs).
+fn shell(
+    flight: &Flight,
     mc: &mut dyn Companion,
     link: &mut dyn Link,
     gcs: Option<&GcsLink>,
-) -> Result<RunResult, SimError> {
-    run_with_signing(cfg, mc, link, gcs, None)
-}
-
-/// [`run_with`], the vehicles signing with `key` (the companion must be configured with
-/// the same key).
-pub fn run_with_signing(
-    cfg: &RunConfig,
-    mc: &mut dyn Companion,
-    link: &mut dyn Link,
-    gcs: Option<&GcsLink>,
-    key: Option<SecretKey>,
-) -> Result<RunResult, SimError> {
+) -> Result<Debrief, SimError> {
     let wall = Instant::now();
-    let ep = cfg.scenario.episode(cfg.seed)?;
-    let mut world = World::new(&ep.state, cfg.seed, cfg.env).with_signing(key);
+    let ep = flight.scenario.episode(flight.seed)?;
+    let mut fleet =
+        Fleet::new(&ep.state, flight.seed, flight.environment()).with_signing(flight.signing);
     let mut tlog = Tlog::new();
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
@@ -279,13 +378,13 @@ pub fn run_with_signing(
     let mut now = 0;
     for k in 0..=limit_ticks {
         now = k * TICK_US;
-        if cfg.realtime {
+        if flight.realtime {
             let due = Duration::from_micros(now);
             if let Some(wait) = due.checked_sub(wall.elapsed()) {
                 std::thread::sleep(wait);
             }
         }
-        let down = world.poll(now);
+        let down = fleet.poll(now);
         let arrived = link.carry(Direction::Down, down)?;
         let tick = Instant::now();
         let mut logged: Vec<Vec<u8>> = Vec::new();
@@ -315,17 +414,17 @@ pub fn run_with_signing(
             garbage += dec.skipped_bytes as u64;
             rejected_frames += dec.rejected_frames as u64;
             for f in &dec.frames {
-                world.handle(f, now);
+                fleet.handle(f, now);
             }
         }
         if let Some(g) = gcs {
             for d in g.receive() {
                 for f in &decode_datagram(&d).frames {
-                    g.send(&world.handle_gcs(f));
+                    g.send(&fleet.handle_gcs(f));
                 }
             }
         }
-        if world.outcome().is_some() {
+        if fleet.outcome().is_some() {
             break;
         }
     }
@@ -335,12 +434,12 @@ pub fn run_with_signing(
         .get(ticks_us.len().saturating_sub(1) * 99 / 100)
         .copied()
         .unwrap_or(0);
-    let stats = world.stats().clone();
+    let stats = fleet.stats().clone();
     let cs = mc.stats();
     let faults = link.fault_stats();
     let report = Report {
-        scenario: cfg.scenario.name.clone(),
-        seed: cfg.seed,
+        scenario: flight.scenario.name.clone(),
+        seed: flight.seed,
         transport: link.name().to_string(),
         outcome: stats
             .outcome
@@ -351,34 +450,112 @@ pub fn run_with_signing(
         ring_steps: stats.ring_steps,
         fl_km: stats.fl_km,
         setpoints_sent: cs.setpoints_sent,
-        packets_rejected: world.rejected() + cs.rejected + rejected_frames,
+        packets_rejected: fleet.rejected() + cs.rejected + rejected_frames,
         garbage_bytes: garbage,
         packets_dropped: faults.0.dropped + faults.1.dropped,
         max_tick_us: max_tick.as_micros() as u64,
         p99_tick_us: u64::from(p99),
         deadline_misses: misses,
         loiter_entries: cs.loiter_entries,
-        failsafe_events: world.failsafe_events(),
+        failsafe_events: fleet.failsafe_events(),
         sim_time_s: now as f64 * 1e-6,
         wall_ms: wall.elapsed().as_secs_f64() * 1e3,
         tlog_records: tlog.records(),
-        signed: key.is_some(),
+        signed: flight.signing.is_some(),
         refused_by_computer: cs.signing.into(),
-        refused_by_vehicles: world.signing_stats().into(),
-        gcs_answered: world.answered(),
-        gcs_ignored: world.gcs_ignored(),
-        autopilot: cfg.env.profile.autopilots.map(|a| a.name()),
+        refused_by_vehicles: fleet.signing_stats().into(),
+        gcs_answered: fleet.answered(),
+        gcs_ignored: fleet.gcs_ignored(),
+        autopilot: flight.profile.autopilots.map(|a| a.name()),
         commands_sent: cs.commands_sent,
         commands_refused: cs.commands_refused,
         command_timeouts: cs.command_timeouts,
         autopilot_mismatches: cs.autopilot_mismatches,
-        setpoints_ignored: world.ignored(),
+        setpoints_ignored: fleet.ignored(),
     };
-    Ok(RunResult {
+    Ok(Debrief {
         report,
         tlog,
         computer: cs,
         faults,
         events: mc.events(),
+        pil: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn open_sky() -> Scenario {
+        Scenario::resolve(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/open-sky.toml"
+        ))
+        .unwrap()
+    }
+
+    fn homing() -> Flight {
+        Flight::new(open_sky(), Computer::Host(Model::Homing))
+    }
+
+    #[test]
+    fn the_environment_takes_the_flights_seed_weather_and_profile() {
+        let profile = Profile::both(mission_computer::Autopilot::ArduPlane);
+        let f = Flight {
+            seed: 7,
+            wind_mps: 5.0,
+            noise_m: 3.0,
+            profile,
+            ..homing()
+        };
+        let e = f.environment();
+        assert_eq!((e.seed, e.wind_mps, e.noise_m), (7, 5.0, 3.0));
+        assert_eq!(e.profile, profile);
+        assert_eq!(e.telemetry_us, Environment::default().telemetry_us);
+    }
+
+    #[test]
+    fn fly_writes_the_tlog_it_returns() {
+        let dir = std::env::temp_dir().join(format!("firmware-sim-sim-{}", std::process::id()));
+        let path = dir.join("flight.tlog");
+        let flight = Flight {
+            tlog: Some(path.clone()),
+            ..homing()
+        };
+        let d = fly(&flight, Attached::default()).unwrap();
+        assert_eq!(d.report.outcome, "success");
+        assert_eq!(std::fs::read(&path).unwrap(), d.tlog.bytes());
+        assert!(d.pil.is_none());
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_blob_the_runtime_refuses_is_a_model_error() {
+        let flight = Flight {
+            computer: Computer::Host(Model::Blob(Arc::from(&b"not a model"[..]))),
+            ..homing()
+        };
+        let e = fly(&flight, Attached::default()).err().unwrap();
+        assert!(matches!(e, SimError::Model(_)), "{e}");
+        assert!(e.to_string().starts_with("model rejected by the runtime: "));
+    }
+
+    #[test]
+    fn a_peer_computer_flies_only_with_one_attached() {
+        let flight = Flight {
+            computer: Computer::Peer,
+            ..homing()
+        };
+        let e = fly(&flight, Attached::default()).err().unwrap();
+        assert!(matches!(e, SimError::Companion(_)), "{e}");
+        let mut mc = homing().host_computer(Homing).unwrap();
+        let attached = Attached {
+            companion: Some(&mut mc),
+            ..Attached::default()
+        };
+        let d = fly(&flight, attached).unwrap();
+        let alone = fly(&homing(), Attached::default()).unwrap();
+        assert_eq!(d.tlog.bytes(), alone.tlog.bytes());
+    }
 }

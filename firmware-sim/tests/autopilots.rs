@@ -6,14 +6,13 @@
 mod common;
 
 use firmware_sim::brain::{default_model, PolicyBrain};
-use firmware_sim::link::{Faults, MemoryLink};
+use firmware_sim::computer::HostComputer;
 use firmware_sim::mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavResult, COMMAND_INT_DATA, COMMAND_LONG_DATA,
 };
-use firmware_sim::sim::{run, RunConfig};
+use firmware_sim::sim::{self, Attached, Computer, Flight, Model};
 use firmware_sim::vehicle::{Airframe, Channel, Vehicle};
 use firmware_sim::wire::{self, decode_datagram, encode, header, Frame, SetpointFields};
-use firmware_sim::world::Environment;
 use mission_computer::autopilot::{arduplane, px4};
 use mission_computer::{Autopilot, Home, Profile};
 use runtime::Vec2;
@@ -336,19 +335,17 @@ for h in sys.argv[1:]:
     );
 }
 
-fn fly(profile: Profile) -> firmware_sim::sim::RunResult {
-    let cfg = RunConfig {
-        scenario: Scenario::resolve("paper-3").unwrap(),
-        seed: 0,
-        env: Environment {
-            profile,
-            ..Environment::default()
-        },
-        realtime: false,
-    };
-    let brain = PolicyBrain::from_bytes(default_model().expect("embedded policy")).unwrap();
-    let mut link = MemoryLink::new(Faults::default(), 0).unwrap();
-    run(&cfg, brain, &mut link, None).expect("run")
+/// Paper-3 flown by the embedded policy, the vehicles flown by `profile`'s autopilots.
+fn paper_3(profile: Profile) -> Flight {
+    let model = Model::Blob(default_model().expect("embedded policy").into());
+    Flight {
+        profile,
+        ..Flight::new(Scenario::resolve("paper-3").unwrap(), Computer::Host(model))
+    }
+}
+
+fn fly(profile: Profile) -> firmware_sim::sim::Debrief {
+    sim::fly(&paper_3(profile), Attached::default()).expect("run")
 }
 
 #[test]
@@ -392,21 +389,19 @@ fn mixed_profiles_fly_together() {
 fn a_computer_whose_profile_is_not_the_vehicles_autopilot_says_so() {
     // The computer speaks PX4, the vehicles are ArduPlanes: they drop its stream, and it
     // sees MAV_AUTOPILOT_ARDUPILOTMEGA in their heartbeats.
-    let cfg = RunConfig {
-        scenario: Scenario::resolve("paper-3").unwrap(),
-        seed: 0,
-        env: Environment {
-            profile: Profile::both(Autopilot::ArduPlane),
-            ..Environment::default()
-        },
-        realtime: false,
+    let vehicles = paper_3(Profile::both(Autopilot::ArduPlane));
+    let computer = Flight {
+        profile: Profile::both(Autopilot::Px4),
+        ..vehicles.clone()
     };
     let brain = PolicyBrain::from_bytes(default_model().expect("embedded policy")).unwrap();
-    let mc_cfg = firmware_sim::sim::computer_config(None, 0, Profile::both(Autopilot::Px4));
-    let brief = firmware_sim::sim::briefing(&cfg).unwrap();
-    let mut mc = firmware_sim::computer::MissionComputer::new(mc_cfg, brief, brain);
-    let mut link = MemoryLink::new(Faults::default(), 0).unwrap();
-    let r = firmware_sim::sim::run_with(&cfg, &mut mc, &mut link, None).expect("run");
+    let brief = vehicles.briefing().unwrap();
+    let mut mc = HostComputer::new(computer.computer_config(0), brief, brain);
+    let attached = Attached {
+        companion: Some(&mut mc),
+        ..Attached::default()
+    };
+    let r = sim::fly(&vehicles, attached).expect("run");
     assert!(r.report.autopilot_mismatches > 0);
     assert!(
         r.report.setpoints_ignored > 0,

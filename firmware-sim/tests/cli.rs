@@ -3,6 +3,7 @@
 mod common;
 use common::*;
 use std::process::Output;
+use std::time::Duration;
 
 fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("spawn firmware-sim")
@@ -16,17 +17,11 @@ fn stderr(o: &Output) -> String {
 fn run_json_prints_one_object_with_the_report_fields_and_writes_the_tlog() {
     let tlog = tmp("run.tlog");
     let o = run(&[
-        "run",
-        "--model",
-        "homing",
-        "--scenario",
-        open_sky(),
-        "--seed",
-        "2",
-        "--json",
-        "--tlog",
-        tlog.to_str().unwrap(),
-    ]);
+        &["run"][..],
+        &homing(),
+        &["--seed", "2", "--json", "--tlog", tlog.to_str().unwrap()],
+    ]
+    .concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8(o.stdout).unwrap();
     assert_eq!(out.lines().count(), 1);
@@ -62,16 +57,11 @@ fn run_json_prints_one_object_with_the_report_fields_and_writes_the_tlog() {
 #[test]
 fn the_readable_summary_names_the_outcome() {
     let o = run(&[
-        "run",
-        "--model",
-        "homing",
-        "--scenario",
-        open_sky(),
-        "--transport",
-        "memory",
-        "--loss",
-        "0.1",
-    ]);
+        &["run"][..],
+        &homing(),
+        &["--transport", "memory", "--loss", "0.1"],
+    ]
+    .concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8(o.stdout).unwrap();
     assert!(out.contains("-> success after"), "{out}");
@@ -151,50 +141,27 @@ fn bad_input_is_a_clear_error_not_a_panic() {
 fn split_mode_vehicles_and_companion_talk_over_udp() {
     // Real time sped up 20x for a few simulated seconds: a smoke test of the two processes
     // (how much of that time overlaps depends on process start-up, so the bounds are loose).
-    let port = {
-        let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        s.local_addr().unwrap().port()
-    };
-    let addr = format!("127.0.0.1:{port}");
-    let vehicles = bin()
-        .args([
-            "vehicles",
-            "--listen",
+    let addr = format!("127.0.0.1:{}", free_port());
+    let vehicles = homing_side(
+        "20",
+        &["vehicles", "--listen", &addr, "--duration", "6", "--json"],
+    );
+    let tlog = tmp("split.tlog");
+    let companion = homing_side(
+        "20",
+        &[
+            "companion",
+            "--connect",
             &addr,
-            "--model",
-            "homing",
-            "--scenario",
-            open_sky(),
-            "--speedup",
-            "20",
             "--duration",
             "6",
-            "--json",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let tlog = tmp("split.tlog");
-    let companion = run(&[
-        "companion",
-        "--connect",
-        &addr,
-        "--model",
-        "homing",
-        "--scenario",
-        open_sky(),
-        "--speedup",
-        "20",
-        "--duration",
-        "6",
-        "--tlog",
-        tlog.to_str().unwrap(),
-    ]);
+            "--tlog",
+            tlog.to_str().unwrap(),
+        ],
+    );
+    let companion = finish(companion, Duration::from_secs(60), "companion");
     assert!(companion.status.success(), "{}", stderr(&companion));
-    let v = vehicles.wait_with_output().unwrap();
-    assert!(v.status.success(), "{}", stderr(&v));
-    let report: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
+    let report = report(vehicles, Duration::from_secs(30), "vehicles");
     assert!(
         report["setpoints_accepted"].as_u64().unwrap() > 50,
         "{report}"
@@ -223,17 +190,11 @@ fn gcs_mirror_sends_every_logged_frame_to_a_ground_station() {
     let gcs = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = format!("udpout:{}", gcs.local_addr().unwrap());
     let o = run(&[
-        "run",
-        "--model",
-        "homing",
-        "--scenario",
-        open_sky(),
-        "--transport",
-        "memory",
-        "--gcs",
-        &addr,
-        "--json",
-    ]);
+        &["run"][..],
+        &homing(),
+        &["--transport", "memory", "--gcs", &addr, "--json"],
+    ]
+    .concat());
     assert!(o.status.success(), "{}", stderr(&o));
     // The run has finished: whatever the socket buffer kept is queued. Read it all.
     gcs.set_nonblocking(true).unwrap();
@@ -259,7 +220,7 @@ fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
     ] {
         let mut child = bin()
             .args(args)
-            .args(["--model", "homing", "--scenario", open_sky()])
+            .args(homing())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()

@@ -16,25 +16,15 @@ use std::time::Duration;
 
 #[test]
 fn pymavlink_as_mavproxy_gets_every_answer_from_the_mirror() {
-    if !has_pymavlink() {
-        eprintln!("python3 with pymavlink not available: tools/gcs_check.py not exercised");
+    if !has_pymavlink_or_say("tools/gcs_check.py") {
         return;
     }
     let port = free_port();
     let mut sim = bin()
-        .args([
-            "run",
-            "--realtime",
-            "--model",
-            "homing",
-            "--scenario",
-            open_sky(),
-            "--transport",
-            "memory",
-            "--gcs",
-            &format!("udpout:127.0.0.1:{port}"),
-            "--json",
-        ])
+        .args(["run", "--realtime"])
+        .args(homing())
+        .args(["--transport", "memory", "--json"])
+        .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -80,24 +70,14 @@ fn check_report(o: &Output) {
 
 #[test]
 fn split_mode_vehicles_answer_the_paired_address() {
-    if !has_pymavlink() {
-        eprintln!("python3 with pymavlink not available: tools/gcs_check.py not exercised");
+    if !has_pymavlink_or_say("tools/gcs_check.py") {
         return;
     }
     let port = free_port();
     let mut vehicles = bin()
-        .args([
-            "vehicles",
-            "--listen",
-            &format!("127.0.0.1:{port}"),
-            "--model",
-            "homing",
-            "--scenario",
-            open_sky(),
-            "--duration",
-            "120",
-            "--json",
-        ])
+        .args(["vehicles", "--listen", &format!("127.0.0.1:{port}")])
+        .args(homing())
+        .args(["--duration", "120", "--json"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -130,20 +110,17 @@ fn split_mode_vehicles_answer_the_paired_address() {
 fn a_listening_ground_station_leaves_the_lock_step_tlog_unchanged() {
     let fly = |gcs: Option<&str>, name: &str| {
         let t = tmp(name);
-        let mut args = vec![
-            "run".to_string(),
-            "--model".into(),
-            "homing".into(),
-            "--scenario".into(),
-            open_sky().into(),
-            "--transport".into(),
-            "memory".into(),
-            "--tlog".into(),
-            t.to_str().unwrap().into(),
-            "--json".into(),
-        ];
+        let mut args = vec!["run"];
+        args.extend(homing());
+        args.extend([
+            "--transport",
+            "memory",
+            "--tlog",
+            t.to_str().unwrap(),
+            "--json",
+        ]);
         if let Some(g) = gcs {
-            args.extend(["--gcs".to_string(), g.to_string()]);
+            args.extend(["--gcs", g]);
         }
         let o = bin().args(&args).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

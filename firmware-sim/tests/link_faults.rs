@@ -1,35 +1,34 @@
 //! The mission loop over links with faults: determinism, loss, duplication, reordering,
 //! corruption, garbage, spoofing, blackouts both ways, and fuzzed bytes on both parsers.
 
+mod common;
+use common::*;
 use firmware_sim::brain::Homing;
-use firmware_sim::computer::{setpoint_in_envelope, Briefing, Config, MissionComputer};
-use firmware_sim::link::{Direction, FaultStats, Faults, Link, LinkError, MemoryLink, UdpLink};
+use firmware_sim::computer::{setpoint_in_envelope, Config, HostComputer};
+use firmware_sim::fleet::{Environment, Fleet};
+use firmware_sim::link::{Direction, Faults, Transport};
 use firmware_sim::mavlink::dialects::common::MavMessage;
-use firmware_sim::sim::{run, RunConfig, RunResult, TICK_US};
+use firmware_sim::sim::{self, Attached, Debrief, Flight, Model, TICK_US};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
-use firmware_sim::world::{Environment, World};
 use proptest::prelude::*;
 use world::scenario::Scenario;
 
-fn open_sky() -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
-    Scenario::resolve(path).expect("open-sky scenario")
+/// The homing brain over open sky, episode `seed`, in memory with `faults`.
+fn fly(faults: Faults, seed: u64) -> Debrief {
+    let flight = Flight {
+        faults,
+        ..homing_flight(seed)
+    };
+    sim::fly(&flight, Attached::default()).expect("run")
 }
 
-fn cfg(seed: u64) -> RunConfig {
-    RunConfig {
-        scenario: open_sky(),
-        seed,
-        env: Environment {
-            seed,
-            ..Environment::default()
-        },
-        realtime: false,
-    }
-}
-
-fn fly(link: &mut dyn Link, seed: u64) -> RunResult {
-    run(&cfg(seed), Homing, link, None).expect("run")
+/// The same flight over a test's own link.
+fn fly_over<T: Tamper>(link: &mut Tampered<T>, seed: u64) -> Debrief {
+    let attached = Attached {
+        link: Some(link),
+        ..Attached::default()
+    };
+    sim::fly(&homing_flight(seed), attached).expect("run")
 }
 
 fn frames(tlog: &[u8]) -> Vec<wire::Frame> {
@@ -67,13 +66,18 @@ fn texts(tlog: &[u8]) -> Vec<String> {
 
 #[test]
 fn the_same_seed_gives_a_byte_identical_tlog_over_memory_and_udp() {
-    let a = fly(&mut MemoryLink::new(Faults::loss(0.1), 3).unwrap(), 3);
-    let b = fly(&mut MemoryLink::new(Faults::loss(0.1), 3).unwrap(), 3);
-    let c = fly(&mut UdpLink::new(Faults::loss(0.1), 3).unwrap(), 3);
+    let a = fly(Faults::loss(0.1), 3);
+    let b = fly(Faults::loss(0.1), 3);
+    let udp = Flight {
+        faults: Faults::loss(0.1),
+        transport: Transport::Udp,
+        ..homing_flight(3)
+    };
+    let c = sim::fly(&udp, Attached::default()).expect("run");
     assert_eq!(a.tlog.bytes(), b.tlog.bytes());
     assert_eq!(a.tlog.bytes(), c.tlog.bytes(), "UDP and memory differ");
     assert_eq!(c.report.transport, "udp");
-    let d = fly(&mut MemoryLink::new(Faults::loss(0.1), 4).unwrap(), 4);
+    let d = fly(Faults::loss(0.1), 4);
     assert_ne!(
         a.tlog.bytes(),
         d.tlog.bytes(),
@@ -83,7 +87,7 @@ fn the_same_seed_gives_a_byte_identical_tlog_over_memory_and_udp() {
 
 #[test]
 fn a_clean_link_completes_the_mission_and_the_tlog_matches_the_report() {
-    let r = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
+    let r = fly(Faults::default(), 0);
     assert_eq!(r.report.outcome, "success");
     assert_eq!(r.report.ring_steps, 90);
     assert_eq!(r.report.packets_rejected, 0);
@@ -99,7 +103,7 @@ fn a_clean_link_completes_the_mission_and_the_tlog_matches_the_report() {
 
 #[test]
 fn loss_both_ways_still_flies_and_never_sends_a_bad_setpoint() {
-    let r = fly(&mut MemoryLink::new(Faults::loss(0.2), 11).unwrap(), 11);
+    let r = fly(Faults::loss(0.2), 11);
     assert!(r.report.packets_dropped > 0);
     assert_eq!(r.report.outcome, "success", "{:?}", r.report);
     let sps = sent_setpoints(r.tlog.bytes());
@@ -124,7 +128,7 @@ fn duplicates_reordering_corruption_and_garbage_are_survived() {
         corrupt: 0.05,
         garbage: 0.1,
     };
-    let r = fly(&mut MemoryLink::new(faults, 5).unwrap(), 5);
+    let r = fly(faults, 5);
     let (down, up) = (r.faults.0, r.faults.1);
     for f in [down, up] {
         assert!(f.duplicated > 0 && f.reordered > 0 && f.corrupted > 0 && f.garbaged > 0);
@@ -137,10 +141,9 @@ fn duplicates_reordering_corruption_and_garbage_are_survived() {
         .all(setpoint_in_envelope));
 }
 
-/// Wraps a link: adds spoofed setpoints on the way up, and blacks out one direction in a
-/// window of ticks.
+/// Adds spoofed setpoints on the way up, and blacks out one direction in a window of ticks.
+#[derive(Default)]
 struct Hostile {
-    inner: MemoryLink,
     tick: u64,
     spoof: bool,
     blackout: Option<(Direction, u64, u64)>,
@@ -148,23 +151,22 @@ struct Hostile {
 }
 
 impl Hostile {
-    fn new(spoof: bool, blackout: Option<(Direction, u64, u64)>) -> Hostile {
-        Hostile {
-            inner: MemoryLink::new(Faults::default(), 0).unwrap(),
-            tick: 0,
-            spoof,
-            blackout,
-            spoofed: 0,
-        }
+    fn link(spoof: bool, blackout: Option<(Direction, u64, u64)>) -> Tampered<Hostile> {
+        Tampered::new(
+            Hostile {
+                spoof,
+                blackout,
+                ..Hostile::default()
+            },
+            0,
+        )
     }
 }
 
-impl Link for Hostile {
-    fn carry(
-        &mut self,
-        dir: Direction,
-        mut datagrams: Vec<Vec<u8>>,
-    ) -> Result<Vec<Vec<u8>>, LinkError> {
+impl Tamper for Hostile {
+    const NAME: &'static str = "hostile";
+
+    fn before(&mut self, dir: Direction, datagrams: &mut Vec<Vec<u8>>) {
         if dir == Direction::Down {
             self.tick += 1;
         }
@@ -187,25 +189,16 @@ impl Link for Hostile {
                 self.spoofed += 1;
             }
         }
-        self.inner.carry(dir, datagrams)
-    }
-
-    fn fault_stats(&self) -> (FaultStats, FaultStats) {
-        self.inner.fault_stats()
-    }
-
-    fn name(&self) -> &'static str {
-        "hostile"
     }
 }
 
 #[test]
 fn spoofed_setpoints_are_counted_and_change_nothing() {
-    let clean = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
-    let mut link = Hostile::new(true, None);
-    let r = fly(&mut link, 0);
-    assert_eq!(r.report.packets_rejected, link.spoofed);
-    assert!(link.spoofed > 1000);
+    let clean = fly(Faults::default(), 0);
+    let mut link = Hostile::link(true, None);
+    let r = fly_over(&mut link, 0);
+    assert_eq!(r.report.packets_rejected, link.tamper.spoofed);
+    assert!(link.tamper.spoofed > 1000);
     assert_eq!(
         r.tlog.bytes(),
         clean.tlog.bytes(),
@@ -216,8 +209,8 @@ fn spoofed_setpoints_are_counted_and_change_nothing() {
 #[test]
 fn a_telemetry_blackout_commands_the_safe_loiter_and_says_so() {
     // Ticks 1200..1300: t = 60 s .. 65 s without telemetry (timeout 2 s).
-    let mut link = Hostile::new(false, Some((Direction::Down, 1200, 1300)));
-    let r = fly(&mut link, 0);
+    let mut link = Hostile::link(false, Some((Direction::Down, 1200, 1300)));
+    let r = fly_over(&mut link, 0);
     assert_eq!(r.report.loiter_entries, 1);
     let t = texts(r.tlog.bytes());
     assert!(
@@ -248,8 +241,8 @@ fn a_telemetry_blackout_commands_the_safe_loiter_and_says_so() {
 #[test]
 fn an_uplink_blackout_puts_the_vehicles_in_failsafe_and_they_say_so() {
     // t = 60 s .. 65 s without setpoints: failsafe at 63 s (3 s), released at 65 s.
-    let mut link = Hostile::new(false, Some((Direction::Up, 1200, 1300)));
-    let r = fly(&mut link, 0);
+    let mut link = Hostile::link(false, Some((Direction::Up, 1200, 1300)));
+    let r = fly_over(&mut link, 0);
     assert_eq!(r.report.failsafe_events, 2, "both vehicles");
     let t = texts(r.tlog.bytes());
     assert_eq!(t.iter().filter(|s| s.starts_with("FAILSAFE")).count(), 2);
@@ -286,7 +279,7 @@ fn an_uplink_blackout_puts_the_vehicles_in_failsafe_and_they_say_so() {
 fn recorded() -> &'static [u8] {
     static STREAM: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
     STREAM.get_or_init(|| {
-        let r = fly(&mut MemoryLink::new(Faults::default(), 0).unwrap(), 0);
+        let r = fly(Faults::default(), 0);
         firmware_sim::tlog::parse(r.tlog.bytes())
             .unwrap()
             .into_iter()
@@ -312,41 +305,39 @@ proptest! {
         }
         let at = cut % stream.len();
         stream.splice(at..at, junk);
-        let s = open_sky();
-        let ep = s.episode(0).unwrap();
-        let mut world = World::new(&ep.state, 0, Environment::default());
-        let brief = Briefing { target: ep.state.target, threats: ep.state.threats.clone() };
-        let mut mc = MissionComputer::new(Config::default(), brief, Homing);
+        let flight = homing_flight(0);
+        let ep = flight.scenario.episode(0).unwrap();
+        let mut fleet = Fleet::new(&ep.state, 0, Environment::default());
+        let brief = flight.briefing().unwrap();
+        let mut mc = HostComputer::new(Config::default(), brief, Homing);
         for (k, chunk) in stream.chunks(97).enumerate() {
             let now = k as u64 * TICK_US;
             let d = decode_datagram(chunk);
             for f in &d.frames {
                 mc.handle(f, now);
-                world.handle(f, now);
+                fleet.handle(f, now);
             }
             for f in mc.poll(now) {
                 prop_assert!(!f.is_empty());
             }
-            world.poll(now);
+            fleet.poll(now);
         }
     }
 }
 
-/// Issue 15, attacks 1 and 2 in lock-step (signing off): at t = 20 s, ten spoofed
+/// Attacks on the way down in lock-step (signing off): at t = 20 s, ten spoofed
 /// LOCAL_POSITION_NED as 1/1 and 2/1 with time_boot_ms = 0xFFFFFFFF at a far point, and a
-/// STATUSTEXT "MISSION END success step 1" from system 255, on the way down.
+/// STATUSTEXT "MISSION END success step 1" from system 255.
+#[derive(Default)]
 struct Spoofer {
-    inner: MemoryLink,
     tick: u64,
     sent: u64,
 }
 
-impl Link for Spoofer {
-    fn carry(
-        &mut self,
-        dir: Direction,
-        mut datagrams: Vec<Vec<u8>>,
-    ) -> Result<Vec<Vec<u8>>, LinkError> {
+impl Tamper for Spoofer {
+    const NAME: &'static str = "spoofer";
+
+    fn before(&mut self, dir: Direction, datagrams: &mut Vec<Vec<u8>>) {
         if dir == Direction::Down {
             self.tick += 1;
             if self.tick == 400 {
@@ -366,40 +357,25 @@ impl Link for Spoofer {
                 self.sent += 1;
             }
         }
-        self.inner.carry(dir, datagrams)
-    }
-
-    fn fault_stats(&self) -> (FaultStats, FaultStats) {
-        self.inner.fault_stats()
-    }
-
-    fn name(&self) -> &'static str {
-        "spoofer"
     }
 }
 
 #[test]
 fn spoofed_far_future_telemetry_and_a_strangers_mission_end_change_no_outcome() {
     let blob = firmware_sim::brain::default_model().expect("the shipped policy");
-    let paper3 = RunConfig {
+    let paper3 = Flight {
+        computer: firmware_sim::sim::Computer::Host(Model::Blob(blob.into())),
         scenario: Scenario::resolve("paper-3").unwrap(),
-        ..cfg(0)
+        ..homing_flight(0)
     };
-    let brain = || firmware_sim::brain::PolicyBrain::from_bytes(blob).unwrap();
-    let clean = run(
-        &paper3,
-        brain(),
-        &mut MemoryLink::new(Faults::default(), 0).unwrap(),
-        None,
-    )
-    .unwrap();
-    let mut link = Spoofer {
-        inner: MemoryLink::new(Faults::default(), 0).unwrap(),
-        tick: 0,
-        sent: 0,
+    let clean = sim::fly(&paper3, Attached::default()).unwrap();
+    let mut link = Tampered::new(Spoofer::default(), 0);
+    let attached = Attached {
+        link: Some(&mut link),
+        ..Attached::default()
     };
-    let r = run(&paper3, brain(), &mut link, None).unwrap();
-    assert_eq!(link.sent, 21);
+    let r = sim::fly(&paper3, attached).unwrap();
+    assert_eq!(link.tamper.sent, 21);
     assert_eq!(r.computer.clock_jumps, 20, "{:?}", r.computer);
     assert_eq!(r.report.loiter_entries, 0);
     assert_eq!(

@@ -6,46 +6,37 @@
 
 mod common;
 use common::*;
-use firmware_sim::brain::Homing;
-use firmware_sim::link::{Direction, FaultStats, Faults, Link, LinkError, MemoryLink};
+use firmware_sim::link::Direction;
 use firmware_sim::mavlink::dialects::common::{
     MavSeverity, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA,
 };
+use firmware_sim::mavlink::MessageData;
 use firmware_sim::signing::{Refusals, SecretKey};
-use firmware_sim::sim::{run_signed, RunConfig, RunResult};
+use firmware_sim::sim::{self, Attached, Debrief, Flight};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
-use firmware_sim::world::Environment;
-use mission_computer::frame::encode_signed;
+use mission_computer::frame::{encode, encode_signed};
 use mission_computer::signing::{Signing, SigningConfig};
-use world::scenario::Scenario;
+use std::time::Duration;
 
 const KEY: SecretKey = SecretKey::new([0x3C; 32]);
 const WRONG: SecretKey = SecretKey::new([0x3D; 32]);
 
-fn cfg() -> RunConfig {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
-    RunConfig {
-        scenario: Scenario::resolve(path).expect("open-sky scenario"),
-        seed: 3,
-        env: Environment {
-            seed: 3,
-            ..Environment::default()
-        },
-        realtime: false,
+/// The homing flight of seed 3 over a clean memory link, signed with `signing`.
+fn flight(signing: Option<SecretKey>) -> Flight {
+    Flight {
+        signing,
+        ..homing_flight(3)
     }
 }
 
-fn fly(link: &mut dyn Link, key: Option<SecretKey>) -> RunResult {
-    run_signed(&cfg(), Homing, link, None, key).expect("run")
+fn fly(signing: Option<SecretKey>) -> Debrief {
+    sim::fly(&flight(signing), Attached::default()).expect("run")
 }
 
 #[test]
 fn a_signed_mission_has_the_unsigned_outcome_and_decisions() {
-    let plain = fly(&mut MemoryLink::new(Faults::default(), 3).unwrap(), None);
-    let signed = fly(
-        &mut MemoryLink::new(Faults::default(), 3).unwrap(),
-        Some(KEY),
-    );
+    let plain = fly(None);
+    let signed = fly(Some(KEY));
     let (p, s) = (&plain.report, &signed.report);
     assert_eq!(p.outcome, "success");
     assert_eq!(
@@ -76,9 +67,8 @@ fn a_signed_mission_has_the_unsigned_outcome_and_decisions() {
     }
 }
 
-/// A link that adds hostile frames to what a memory link carries, both ways.
+/// Adds hostile frames to what the link carries, both ways.
 struct Hostile {
-    inner: MemoryLink,
     forger: Signing,
     tick: u64,
     genuine_down: Vec<Vec<u8>>,
@@ -88,9 +78,8 @@ struct Hostile {
 }
 
 impl Hostile {
-    fn new() -> Hostile {
-        Hostile {
-            inner: MemoryLink::new(Faults::default(), 3).unwrap(),
+    fn link() -> Tampered<Hostile> {
+        let hostile = Hostile {
             forger: Signing::new(SigningConfig {
                 key: WRONG,
                 link_id: 2,
@@ -101,7 +90,25 @@ impl Hostile {
             genuine_up: Vec::new(),
             injected_down: Refusals::default(),
             injected_up: Refusals::default(),
-        }
+        };
+        Tampered::new(hostile, 3)
+    }
+
+    /// `msg` from `sys`/`comp` twice: signed with the wrong key, and unsigned.
+    fn forged_and_unsigned<D: MessageData>(
+        &mut self,
+        sys: u8,
+        comp: u8,
+        msg: &D,
+        now_us: u64,
+    ) -> [Vec<u8>; 2] {
+        let seq = self.tick as u8;
+        [
+            encode_signed(sys, comp, seq, msg, &mut self.forger, now_us)
+                .raw_bytes()
+                .to_vec(),
+            encode(sys, comp, seq, msg).raw_bytes().to_vec(),
+        ]
     }
 
     fn towards_computer(&mut self, now_us: u64) -> Vec<Vec<u8>> {
@@ -122,40 +129,12 @@ impl Hostile {
             firmware_sim::mavlink::dialects::common::MavMessage::HEARTBEAT(h) => h,
             _ => HEARTBEAT_DATA::default(),
         };
-        let seq = self.tick as u8;
         let mut out = Vec::new();
         for sys in [1u8, 2] {
-            out.push(
-                encode_signed(sys, 1, seq, &far, &mut self.forger, now_us)
-                    .raw_bytes()
-                    .to_vec(),
-            );
-            out.push(
-                mission_computer::frame::encode(sys, 1, seq, &far)
-                    .raw_bytes()
-                    .to_vec(),
-            );
+            out.extend(self.forged_and_unsigned(sys, 1, &far, now_us));
         }
-        out.push(
-            encode_signed(1, 1, seq, &end, &mut self.forger, now_us)
-                .raw_bytes()
-                .to_vec(),
-        );
-        out.push(
-            mission_computer::frame::encode(1, 1, seq, &end)
-                .raw_bytes()
-                .to_vec(),
-        );
-        out.push(
-            encode_signed(2, 1, seq, &hb, &mut self.forger, now_us)
-                .raw_bytes()
-                .to_vec(),
-        );
-        out.push(
-            mission_computer::frame::encode(2, 1, seq, &hb)
-                .raw_bytes()
-                .to_vec(),
-        );
+        out.extend(self.forged_and_unsigned(1, 1, &end, now_us));
+        out.extend(self.forged_and_unsigned(2, 1, &hb, now_us));
         self.injected_down.bad_signature += 4;
         self.injected_down.unsigned += 4;
         out
@@ -171,17 +150,7 @@ impl Hostile {
                 pos_ned_m: [1_000.0, 1_000.0, -5000.0],
                 vel_ned_mps: [-200.0, 0.0, 0.0],
             });
-            let seq = self.tick as u8;
-            out.push(
-                encode_signed(1, 191, seq, &sp, &mut self.forger, now_us)
-                    .raw_bytes()
-                    .to_vec(),
-            );
-            out.push(
-                mission_computer::frame::encode(1, 191, seq, &sp)
-                    .raw_bytes()
-                    .to_vec(),
-            );
+            out.extend(self.forged_and_unsigned(1, 191, &sp, now_us));
         }
         self.injected_up.bad_signature += 2;
         self.injected_up.unsigned += 2;
@@ -189,60 +158,46 @@ impl Hostile {
     }
 }
 
-impl Link for Hostile {
-    fn carry(
-        &mut self,
-        dir: Direction,
-        datagrams: Vec<Vec<u8>>,
-    ) -> Result<Vec<Vec<u8>>, LinkError> {
-        let mut out = self.inner.carry(dir, datagrams)?;
+impl Tamper for Hostile {
+    const NAME: &'static str = "hostile";
+
+    fn after(&mut self, dir: Direction, out: &mut Vec<Vec<u8>>) {
         let now_us = self.tick * firmware_sim::sim::TICK_US;
         // Hostile from tick 10 to 210 (0.5 s .. 10.5 s simulated): 200 ticks of each kind.
         let active = (10..210).contains(&self.tick);
-        match dir {
-            Direction::Down => {
-                if active {
-                    // Replay two genuine telemetry frames heard at least a tick ago.
-                    for f in self.genuine_down.iter().rev().skip(8).take(2) {
-                        out.push(f.clone());
-                        self.injected_down.replay += 1;
-                    }
-                    out.extend(self.towards_computer(now_us));
-                } else {
-                    self.genuine_down.extend(out.iter().cloned());
-                }
+        // Genuine frames heard at least a tick ago: telemetry 8 frames back, setpoints 4.
+        let (genuine, injected, back) = match dir {
+            Direction::Down => (&mut self.genuine_down, &mut self.injected_down, 8),
+            Direction::Up => (&mut self.genuine_up, &mut self.injected_up, 4),
+        };
+        if active {
+            // Replay two of them, then the forged and unsigned frames.
+            for f in genuine.iter().rev().skip(back).take(2) {
+                out.push(f.clone());
+                injected.replay += 1;
             }
-            Direction::Up => {
-                if active {
-                    for f in self.genuine_up.iter().rev().skip(4).take(2) {
-                        out.push(f.clone());
-                        self.injected_up.replay += 1;
-                    }
-                    out.extend(self.towards_vehicles(now_us));
-                } else {
-                    self.genuine_up.extend(out.iter().cloned());
-                }
-                self.tick += 1;
-            }
+            out.extend(match dir {
+                Direction::Down => self.towards_computer(now_us),
+                Direction::Up => self.towards_vehicles(now_us),
+            });
+        } else {
+            genuine.extend(out.iter().cloned());
         }
-        Ok(out)
-    }
-    fn fault_stats(&self) -> (FaultStats, FaultStats) {
-        self.inner.fault_stats()
-    }
-    fn name(&self) -> &'static str {
-        "hostile"
+        if dir == Direction::Up {
+            self.tick += 1;
+        }
     }
 }
 
 #[test]
 fn forged_replayed_and_unsigned_frames_are_counted_by_kind_and_never_acted_on() {
-    let clean = fly(
-        &mut MemoryLink::new(Faults::default(), 3).unwrap(),
-        Some(KEY),
-    );
-    let mut link = Hostile::new();
-    let hostile = fly(&mut link, Some(KEY));
+    let clean = fly(Some(KEY));
+    let mut link = Hostile::link();
+    let attached = Attached {
+        link: Some(&mut link),
+        ..Attached::default()
+    };
+    let hostile = sim::fly(&flight(Some(KEY)), attached).expect("run");
     let (c, h) = (&clean.report, &hostile.report);
     assert_eq!(c.outcome, "success");
     assert_eq!(
@@ -254,9 +209,10 @@ fn forged_replayed_and_unsigned_frames_are_counted_by_kind_and_never_acted_on() 
         (c.exposed_steps, c.loiter_entries, c.failsafe_events)
     );
     // Every hostile frame refused, each under its kind, on both sides.
-    assert!(link.injected_down.replay >= 200 && link.injected_up.replay >= 200);
-    assert_eq!(h.refused_by_computer, link.injected_down);
-    assert_eq!(h.refused_by_vehicles, link.injected_up);
+    let injected = &link.tamper;
+    assert!(injected.injected_down.replay >= 200 && injected.injected_up.replay >= 200);
+    assert_eq!(h.refused_by_computer, injected.injected_down);
+    assert_eq!(h.refused_by_vehicles, injected.injected_up);
     // The vehicles obeyed only genuine setpoints: they flew exactly the clean run's track
     // (the simulation is deterministic), as their own telemetry in the tlog shows.
     let track = genuine_track(&hostile);
@@ -279,7 +235,7 @@ fn forged_replayed_and_unsigned_frames_are_counted_by_kind_and_never_acted_on() 
 
 /// The vehicles' reported positions in a run's tlog, leaving out the forged ones and the
 /// replays (byte-identical to a frame logged before).
-fn genuine_track(r: &RunResult) -> Vec<(u32, u32, u32, u32)> {
+fn genuine_track(r: &Debrief) -> Vec<(u32, u32, u32, u32)> {
     let mut seen = std::collections::HashSet::new();
     firmware_sim::tlog::parse(r.tlog.bytes())
         .unwrap()
@@ -306,10 +262,11 @@ fn genuine_track(r: &RunResult) -> Vec<(u32, u32, u32, u32)> {
 fn the_binary_signs_with_a_key_file_and_names_a_bad_one_without_its_content() {
     let key = tmp("k.hex");
     std::fs::write(&key, format!("{}\n", "c3".repeat(32))).unwrap();
-    let scen = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml");
     let json = |extra: &[&str]| -> serde_json::Value {
         let o = bin()
-            .args(["run", "--model", "homing", "--scenario", scen, "--json"])
+            .arg("run")
+            .args(homing())
+            .arg("--json")
             .args(extra)
             .output()
             .unwrap();
@@ -358,15 +315,9 @@ fn the_binary_signs_with_a_key_file_and_names_a_bad_one_without_its_content() {
     ] {
         for cmd in ["run", "eval", "vehicles", "companion"] {
             let o = bin()
-                .args([
-                    cmd,
-                    "--model",
-                    "homing",
-                    "--scenario",
-                    scen,
-                    "--signing-key",
-                    file.to_str().unwrap(),
-                ])
+                .arg(cmd)
+                .args(homing())
+                .args(["--signing-key", file.to_str().unwrap()])
                 .args(if cmd == "vehicles" || cmd == "companion" {
                     &["--wait", "0.1"][..]
                 } else {
@@ -395,55 +346,26 @@ fn split_mode_signs_both_ways_and_the_companion_refuses_nothing_genuine() {
     let key = tmp("split.hex");
     std::fs::write(&key, "5e".repeat(32)).unwrap();
     let key = key.to_str().unwrap().to_string();
-    let scen = open_sky();
     let addr = format!("127.0.0.1:{}", free_port());
-    let common = [
-        "--model",
-        "homing",
-        "--scenario",
-        scen,
-        "--speedup",
+    let signed = ["--signing-key", key.as_str(), "--duration", "6"];
+    let vehicles = homing_side(
         "20",
-        "--duration",
-        "6",
-    ];
-    let vehicles = bin()
-        .args([
-            "vehicles",
-            "--listen",
-            &addr,
-            "--json",
-            "--signing-key",
-            &key,
-        ])
-        .args(common)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+        &[&["vehicles", "--listen", &addr, "--json"][..], &signed].concat(),
+    );
     let tlog = tmp("split-signed.tlog");
-    let companion = bin()
-        .args([
-            "companion",
-            "--connect",
-            &addr,
-            "--signing-key",
-            &key,
-            "--tlog",
-            tlog.to_str().unwrap(),
-        ])
-        .args(common)
-        .output()
-        .unwrap();
+    let tlog_flag = ["--tlog", tlog.to_str().unwrap()];
+    let companion = homing_side(
+        "20",
+        &[&["companion", "--connect", &addr][..], &signed, &tlog_flag].concat(),
+    );
+    let companion = finish(companion, Duration::from_secs(60), "companion");
     let out = String::from_utf8_lossy(&companion.stdout).into_owned();
     assert!(
         companion.status.success(),
         "{}",
         String::from_utf8_lossy(&companion.stderr)
     );
-    let v = vehicles.wait_with_output().unwrap();
-    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
-    let report: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
+    let report = report(vehicles, Duration::from_secs(30), "vehicles");
     assert_eq!(report["signed"], true);
     assert!(
         report["setpoints_accepted"].as_u64().unwrap() > 50,

@@ -1,6 +1,6 @@
-//! Split mode end to end (two processes over UDP loopback) under issue 15's attacks, with
-//! signing off: a stranger's MISSION END, spoofed far-future telemetry, forged setpoints and
-//! a heartbeat sender trying to steal the vehicles' replies, garbage; a SIGKILLed
+//! Split mode end to end (two processes over UDP loopback) under attack, with signing off:
+//! a stranger's MISSION END, spoofed far-future telemetry, forged setpoints and a heartbeat
+//! sender trying to steal the vehicles' replies, garbage; a SIGKILLed
 //! companion's streamed tlog; `--speedup` honoured; bad flags refused. Every process is
 //! waited for with a deadline and killed on expiry: no test can hang.
 
@@ -9,35 +9,7 @@ use common::*;
 use firmware_sim::mavlink::dialects::common::{MavMessage, MavSeverity};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
 use std::net::UdpSocket;
-use std::process::Child;
 use std::time::Duration;
-
-/// A split-mode process (`vehicles` or `companion` with its address flags in `args`) flying
-/// the homing brain over the open-sky scenario at `speedup`.
-fn homing_side(speedup: &str, args: &[&str]) -> Child {
-    let mut all = args.to_vec();
-    all.extend([
-        "--model",
-        "homing",
-        "--scenario",
-        open_sky(),
-        "--speedup",
-        speedup,
-    ]);
-    spawn(&all)
-}
-
-/// The JSON report of a split-mode process that must end successfully within `limit`.
-fn report(c: Child, limit: Duration, what: &str) -> serde_json::Value {
-    let o = finish(c, limit, what);
-    assert!(
-        o.status.success(),
-        "{what}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout)
-        .unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&o.stdout)))
-}
 
 fn tlog_frames(path: &std::path::Path) -> Vec<wire::Frame> {
     let bytes = std::fs::read(path).unwrap();
@@ -53,7 +25,7 @@ fn frame(sys: u8, comp: u8, msg: &MavMessage) -> Vec<u8> {
 }
 
 #[test]
-fn split_mode_survives_issue_15s_attacks_without_signing() {
+fn split_mode_survives_spoofing_forgery_and_garbage_without_signing() {
     let (vp, cp) = (free_port(), free_port());
     let (vaddr, caddr) = (format!("127.0.0.1:{vp}"), format!("127.0.0.1:{cp}"));
     let speed = "25";
@@ -93,16 +65,17 @@ fn split_mode_survives_issue_15s_attacks_without_signing() {
     let mut buf = [0u8; 2048];
     for k in 0..300u32 {
         let to_companion = [
-            frame(255, 190, &mission_end), // attack 2
+            frame(255, 190, &mission_end), // a stranger's mission end
             frame(1, 1, &mission_end),     // the recon's ids, from the wrong address
-            frame(1, 1, &spoof),           // attack 1
+            frame(1, 1, &spoof),           // far-future telemetry
             frame(2, 1, &spoof),
             b"\xfd\x09garbage".to_vec(),
         ];
         for d in &to_companion {
             evil.send_to(d, &caddr).unwrap();
         }
-        let mut to_vehicles = vec![frame(1, 191, &forged), frame(1, 191, &heartbeat)]; // attack 3
+        // Forged setpoints, and a hello to steal the vehicles' replies.
+        let mut to_vehicles = vec![frame(1, 191, &forged), frame(1, 191, &heartbeat)];
         if k % 3 == 0 {
             to_vehicles.push(vec![0x55; 40]);
         }

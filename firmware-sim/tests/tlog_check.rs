@@ -46,23 +46,14 @@ fn is_telemetry_of(p: &[u8], sys: u8) -> bool {
 
 #[test]
 fn the_checker_passes_a_genuine_log_and_fails_each_doctored_story() {
-    if !has_pymavlink() {
-        eprintln!("python3 with pymavlink not available: tools/tlog_check.py not exercised");
+    if !has_pymavlink_or_say("tools/tlog_check.py") {
         return;
     }
     let path = tmp("genuine.tlog");
-    let o = Command::new(env!("CARGO_BIN_EXE_firmware-sim"))
-        .args([
-            "run",
-            "--model",
-            "homing",
-            "--scenario",
-            concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml"),
-            "--transport",
-            "memory",
-            "--tlog",
-            path.to_str().unwrap(),
-        ])
+    let o = bin()
+        .arg("run")
+        .args(homing())
+        .args(["--transport", "memory", "--tlog", path.to_str().unwrap()])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

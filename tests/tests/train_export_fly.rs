@@ -2,14 +2,11 @@
 //! firmware-sim over the in-memory link, and check that the tlog (decoded by our parser and,
 //! when available, by pymavlink through tools/tlog_check.py) and the report agree.
 
-use firmware_sim::brain::PolicyBrain;
 use firmware_sim::computer::setpoint_in_envelope;
-use firmware_sim::link::{Faults, MemoryLink};
 use firmware_sim::mavlink::dialects::common::MavMessage;
-use firmware_sim::sim::{run, RunConfig};
+use firmware_sim::sim::{fly, Attached, Computer, Flight, Model};
 use firmware_sim::tlog::{parse, EPOCH_US};
 use firmware_sim::wire::{decode_datagram, source, statustext_str, SetpointFields};
-use firmware_sim::world::Environment;
 use runtime::model::{Policy, Quantization};
 use std::process::Command;
 use world::scenario::Scenario;
@@ -20,14 +17,9 @@ fn train_tiny_export_int8_fly_in_firmware_sim_and_decode_the_tlog() {
     let policy = Policy::from_bytes(&blob).expect("the runtime accepts the exported blob");
     assert_eq!(policy.quantization(), Quantization::Int8);
 
-    let cfg = RunConfig {
-        scenario: Scenario::resolve("paper-1").unwrap(),
-        seed: 0,
-        env: Environment::default(),
-        realtime: false,
-    };
-    let mut link = MemoryLink::new(Faults::default(), 0).unwrap();
-    let r = run(&cfg, PolicyBrain(policy), &mut link, None).expect("flight");
+    let model = Model::Blob(blob.as_slice().into());
+    let flight = Flight::new(Scenario::resolve("paper-1").unwrap(), Computer::Host(model));
+    let r = fly(&flight, Attached::default()).expect("flight");
     let rep = &r.report;
     assert!(rep.steps >= 1 && rep.steps <= 500, "{rep:?}");
     assert_ne!(rep.outcome, "unfinished");

@@ -1,12 +1,16 @@
 //! What the end-to-end test binaries of firmware-sim share: the binary under test, the
-//! open-sky scenario, scratch files, loopback ports, and waiting for a child with a deadline.
+//! open-sky scenario and the homing flight over it, a link a test can tamper with, scratch
+//! files, loopback ports, split-mode processes, and waiting for a child with a deadline.
 //! Each test binary uses a part of it.
 #![allow(dead_code)]
 
+use firmware_sim::link::{Direction, FaultStats, Faults, Link, LinkError, MemoryLink};
+use firmware_sim::sim::{Computer, Flight, Model};
 use std::net::UdpSocket;
 use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
+use world::scenario::Scenario;
 
 /// The `firmware-sim` binary, with backtraces off (errors must be one line regardless).
 pub fn bin() -> Command {
@@ -19,6 +23,69 @@ pub fn bin() -> Command {
 /// A scenario without radars: the homing brain flies it to the end.
 pub fn open_sky() -> &'static str {
     concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/open-sky.toml")
+}
+
+/// The flags of a command flying the homing brain over the open sky.
+pub fn homing() -> [&'static str; 4] {
+    ["--model", "homing", "--scenario", open_sky()]
+}
+
+/// The homing brain over the open sky, episode `seed` (also the seed of wind, noise and
+/// faults), lock-step in memory, no faults, unsigned.
+pub fn homing_flight(seed: u64) -> Flight {
+    let scenario = Scenario::resolve(open_sky()).expect("open-sky scenario");
+    Flight {
+        seed,
+        ..Flight::new(scenario, Computer::Host(Model::Homing))
+    }
+}
+
+/// What a test does to the datagrams a [`Tampered`] link carries.
+pub trait Tamper {
+    /// The link's name in the report.
+    const NAME: &'static str;
+    /// Edits a tick's datagrams in `dir` before the link carries them.
+    fn before(&mut self, _dir: Direction, _datagrams: &mut Vec<Vec<u8>>) {}
+    /// Edits what arrived at the other end.
+    fn after(&mut self, _dir: Direction, _arrived: &mut Vec<Vec<u8>>) {}
+}
+
+/// An in-memory link without faults, with a test's [`Tamper`] on it.
+pub struct Tampered<T> {
+    inner: MemoryLink,
+    /// What the test does, and what it counted.
+    pub tamper: T,
+}
+
+impl<T: Tamper> Tampered<T> {
+    /// `tamper` on a clean memory link seeded with `seed`.
+    pub fn new(tamper: T, seed: u64) -> Tampered<T> {
+        Tampered {
+            inner: MemoryLink::new(Faults::default(), seed).unwrap(),
+            tamper,
+        }
+    }
+}
+
+impl<T: Tamper> Link for Tampered<T> {
+    fn carry(
+        &mut self,
+        dir: Direction,
+        mut datagrams: Vec<Vec<u8>>,
+    ) -> Result<Vec<Vec<u8>>, LinkError> {
+        self.tamper.before(dir, &mut datagrams);
+        let mut arrived = self.inner.carry(dir, datagrams)?;
+        self.tamper.after(dir, &mut arrived);
+        Ok(arrived)
+    }
+
+    fn fault_stats(&self) -> (FaultStats, FaultStats) {
+        self.inner.fault_stats()
+    }
+
+    fn name(&self) -> &'static str {
+        T::NAME
+    }
 }
 
 /// `name` in this test process's own scratch directory.
@@ -49,6 +116,16 @@ pub fn has_pymavlink() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// Whether pymavlink is there; if not, says that `tool` is not exercised (the test then
+/// passes without it).
+pub fn has_pymavlink_or_say(tool: &str) -> bool {
+    let there = has_pymavlink();
+    if !there {
+        eprintln!("python3 with pymavlink not available: {tool} not exercised");
+    }
+    there
+}
+
 /// The binary started with `args`, stdout and stderr captured.
 pub fn spawn(args: &[&str]) -> Child {
     bin()
@@ -76,4 +153,25 @@ pub fn finish(mut c: Child, limit: Duration, what: &str) -> Output {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// A split-mode process (`vehicles` or `companion` with its own flags in `args`) flying the
+/// homing brain over the open-sky scenario at `speedup`.
+pub fn homing_side(speedup: &str, args: &[&str]) -> Child {
+    let mut all = args.to_vec();
+    all.extend(homing());
+    all.extend(["--speedup", speedup]);
+    spawn(&all)
+}
+
+/// The JSON report of a process that must end successfully within `limit`.
+pub fn report(c: Child, limit: Duration, what: &str) -> serde_json::Value {
+    let o = finish(c, limit, what);
+    assert!(
+        o.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&o.stdout)))
 }

@@ -1,45 +1,34 @@
-//! The vehicles' side: two simulated fixed-wing vehicles, the environment (wind, sensor noise)
-//! and the judge. Sans-IO: [`World::handle`] takes received frames, [`World::poll`] advances
-//! physics to `now` and returns the frames the vehicles send.
+//! The vehicles' side: two simulated fixed-wing vehicles, the environment (wind, sensor
+//! noise), their clocks and their end of the link, with the [`Judge`] scoring them. Sans-IO:
+//! [`Fleet::handle`] takes received frames, [`Fleet::poll`] advances physics to `now` and
+//! returns the frames the vehicles send (the judge's events among them). The mission
+//! computer is not here; it sees only what the vehicles send.
 //!
-//! # The judge (ground truth)
-//!
-//! Once per decision period (at `k * 1 s`) the judge copies the vehicles' *true* positions,
-//! course and airspeed into its own [`MissionState`] and applies the runtime's mission rules
-//! with [`MissionState::after_move`]: exactly one decision counted, the same exposure, track,
-//! dwell and outcome order as in training. Metrics are recorded with the same
-//! [`EpisodeStats::record`] the trainer uses (from the `world` crate), so `steps`,
-//! `exposed_steps`, `ring_steps` and `fl_km` have the trainer's definitions. The mission computer never sees the judge; it has only telemetry.
-//!
-//! The vehicles announce the judge's events in STATUSTEXT: recon exposure starting and ending
-//! (system 1), suppression of each threat starting and ending (system 2, the jammer), dwell
-//! complete and the outcome (system 1).
-//!
-//! With [`World::with_signing`] the vehicles sign everything they send and refuse, before
+//! With [`Fleet::with_signing`] the vehicles sign everything they send and refuse, before
 //! any vehicle sees it, every received frame that is unsigned, badly signed, replayed or
 //! stale ([`crate::signing::CrateSigning`], the `mavlink` crate's implementation), counted
-//! in [`World::signing_stats`].
+//! in [`Fleet::signing_stats`].
 //!
 //! # Ground stations
 //!
 //! Ground-station requests ([`Vehicle::request`]: parameters, AUTOPILOT_VERSION, commands,
 //! the empty mission) are answered on the channel they came in on. On the mission link
-//! ([`World::handle`]: in split mode, from the paired address only) the answers go out with
-//! the next [`World::poll`]. On the ground-station mirror ([`World::handle_gcs`]) they are
+//! ([`Fleet::handle`]: in split mode, from the paired address only) the answers go out with
+//! the next [`Fleet::poll`]. On the ground-station mirror ([`Fleet::handle_gcs`]) they are
 //! returned at once, and nothing else from it is obeyed: setpoints and every other message
-//! addressed to a vehicle are counted ([`World::gcs_ignored`]) and dropped.
+//! addressed to a vehicle are counted ([`Fleet::gcs_ignored`]) and dropped.
 
+use crate::judge::Judge;
 use crate::signing::{CrateSigning, SecretKey, SigningStats};
 use crate::vehicle::{Airframe, Channel, Outgoing, Vehicle};
 use crate::wire::Frame;
-use ::world::metrics::EpisodeStats;
-use mavlink::dialects::common::MavSeverity;
 use mavlink::Message;
 use mission_computer::Profile;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
-use runtime::{Suppression, Vec2};
+use runtime::mission::{MissionState, Outcome};
+use runtime::Vec2;
+use world::metrics::EpisodeStats;
 
 /// Environment options of the simulated vehicles.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,12 +60,11 @@ impl Default for Environment {
     }
 }
 
-/// The two vehicles, the environment and the judge.
-pub struct World {
+/// The two vehicles, their environment and the judge.
+pub struct Fleet {
     /// Recon (system 1) and jammer (system 2).
     pub vehicles: [Vehicle; 2],
-    judge: MissionState,
-    stats: EpisodeStats,
+    judge: Judge,
     env: Environment,
     wind: Vec2,
     rng: ChaCha8Rng,
@@ -84,17 +72,16 @@ pub struct World {
     next_decision_us: u64,
     next_telemetry_us: u64,
     next_heartbeat_us: u64,
-    prev_exposed: bool,
-    prev_suppression: Suppression,
     failsafe_events: u64,
     signing: Option<CrateSigning>,
     outbox: Vec<Outgoing>,
     gcs_ignored: u64,
 }
 
-impl World {
-    /// Vehicles at the start of `start` (positions, headings, speeds) at time 0.
-    pub fn new(start: &MissionState, seed: u64, env: Environment) -> World {
+impl Fleet {
+    /// Vehicles at the start of `start` (positions, headings, speeds) at time 0, judged as
+    /// episode `seed`.
+    pub fn new(start: &MissionState, seed: u64, env: Environment) -> Fleet {
         let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x05ee_d0ff_1e1d);
         let dir: f32 = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
         let wind = Vec2::from_heading(dir) * env.wind_mps;
@@ -104,7 +91,7 @@ impl World {
             airspeed_mps: u.speed_mps,
             turn_rate: 0.0,
         };
-        World {
+        Fleet {
             vehicles: [
                 Vehicle::flown_by(
                     crate::wire::RECON_SYSID,
@@ -121,9 +108,7 @@ impl World {
                     env.profile.home,
                 ),
             ],
-            stats: EpisodeStats::start(seed, start),
-            prev_suppression: start.suppression,
-            judge: start.clone(),
+            judge: Judge::new(start, seed),
             env,
             wind,
             rng,
@@ -131,7 +116,6 @@ impl World {
             next_decision_us: env.decision_us,
             next_telemetry_us: 0,
             next_heartbeat_us: 0,
-            prev_exposed: false,
             failsafe_events: 0,
             signing: None,
             outbox: Vec::new(),
@@ -141,7 +125,7 @@ impl World {
 
     /// The same vehicles on a signed link: they sign what they send as link
     /// [`mission_computer::protocol::VEHICLES_LINK_ID`] and verify what they receive.
-    pub fn with_signing(mut self, key: Option<SecretKey>) -> World {
+    pub fn with_signing(mut self, key: Option<SecretKey>) -> Fleet {
         self.signing =
             key.map(|k| CrateSigning::new(k, mission_computer::protocol::VEHICLES_LINK_ID));
         self
@@ -157,17 +141,17 @@ impl World {
 
     /// The judge's statistics so far (trainer definitions).
     pub fn stats(&self) -> &EpisodeStats {
-        &self.stats
+        self.judge.stats()
     }
 
     /// The judge's mission state (true positions at the last decision).
     pub fn judge(&self) -> &MissionState {
-        &self.judge
+        self.judge.state()
     }
 
     /// How the mission ended, once it has.
     pub fn outcome(&self) -> Option<Outcome> {
-        self.stats.outcome
+        self.judge.outcome()
     }
 
     /// The wind, m/s (east, north).
@@ -212,7 +196,7 @@ impl World {
     /// A frame from the ground-station mirror: the vehicles' answers to it (signed when the
     /// link is), to be sent back to the ground station. Only requests are answered; nothing
     /// from the mirror reaches the setpoint path. A frame addressed to a vehicle that is not
-    /// a request is counted in [`World::gcs_ignored`]; with signing on, a frame the
+    /// a request is counted in [`Fleet::gcs_ignored`]; with signing on, a frame the
     /// vehicles' link refuses is counted there (by kind) and not answered.
     pub fn handle_gcs(&mut self, f: &Frame) -> Vec<Outgoing> {
         if let Some(s) = &mut self.signing {
@@ -257,71 +241,6 @@ impl World {
         (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
     }
 
-    fn judge_decision(&mut self, out: &mut Vec<Outgoing>) {
-        let before = self.judge.recon.pos;
-        for (slot, v) in self.vehicles.iter().enumerate() {
-            let vel = v.air.ground_velocity(self.wind);
-            let u = runtime::Uav {
-                pos: v.air.pos,
-                psi: vel.heading(),
-                speed_mps: v.air.airspeed_mps,
-            };
-            if slot == 0 {
-                self.judge.recon = u;
-            } else {
-                self.judge.jammer = u;
-            }
-        }
-        let ev = self.judge.after_move();
-        self.stats.record(before, &self.judge, &ev, 0.0, RING_KM);
-        let step = self.judge.step;
-        let [recon, jammer] = &mut self.vehicles;
-        if ev.recon_exposed != self.prev_exposed {
-            out.push(if ev.recon_exposed {
-                recon.text(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("EXPOSED step {step} track {}/5", self.judge.recon_track),
-                )
-            } else {
-                recon.text(
-                    MavSeverity::MAV_SEVERITY_INFO,
-                    &format!("clear step {step}"),
-                )
-            });
-            self.prev_exposed = ev.recon_exposed;
-        }
-        for i in 0..self.judge.threats.all().len() {
-            let (was, is) = (self.prev_suppression.is(i), ev.suppression.is(i));
-            if was != is {
-                let name = if i == 0 {
-                    "SAM".to_string()
-                } else {
-                    format!("radar {i}")
-                };
-                let what = if is { "SUPPRESSED" } else { "released" };
-                out.push(jammer.text(
-                    MavSeverity::MAV_SEVERITY_INFO,
-                    &format!("{name} {what} step {step}"),
-                ));
-            }
-        }
-        self.prev_suppression = ev.suppression;
-        if ev.dwelled && self.judge.dwell == DWELL_STEPS {
-            out.push(recon.text(
-                MavSeverity::MAV_SEVERITY_NOTICE,
-                &format!("DWELL COMPLETE step {step}"),
-            ));
-        }
-        if let Some(o) = ev.outcome {
-            let sev = if o == Outcome::Success {
-                MavSeverity::MAV_SEVERITY_NOTICE
-            } else {
-                MavSeverity::MAV_SEVERITY_CRITICAL
-            };
-            out.push(recon.text(sev, &format!("MISSION END {} step {step}", o.name())));
-        }
-    }
-
     /// Advances to `now_us` (a multiple of the telemetry period in lock-step) and returns the
     /// frames the vehicles send: failsafe notices, the judge's events at a decision,
     /// telemetry, heartbeats. Does nothing once the mission has ended.
@@ -340,7 +259,7 @@ impl World {
         }
         self.last_us = now_us;
         if now_us >= self.next_decision_us {
-            self.judge_decision(&mut out);
+            self.judge.decide(&mut self.vehicles, self.wind, &mut out);
             self.next_decision_us += self.env.decision_us;
         }
         if now_us >= self.next_telemetry_us {
@@ -374,9 +293,9 @@ mod tests {
     use crate::wire::{self, decode_datagram, encode, header, SetpointFields};
     use mavlink::dialects::common::{MavMessage, PARAM_REQUEST_LIST_DATA};
 
-    fn world() -> World {
-        let s = ::world::scenario::Scenario::resolve("paper-3").unwrap();
-        World::new(&s.episode(0).unwrap().state, 0, Environment::default())
+    fn fleet() -> Fleet {
+        let s = world::scenario::Scenario::resolve("paper-3").unwrap();
+        Fleet::new(&s.episode(0).unwrap().state, 0, Environment::default())
     }
 
     fn from(sys: u8, comp: u8, msg: &MavMessage) -> Frame {
@@ -394,7 +313,7 @@ mod tests {
 
     #[test]
     fn the_mirror_is_answered_and_never_obeyed() {
-        let mut w = world();
+        let mut w = fleet();
         // A broadcast list: both vehicles answer, four parameters each.
         let got = w.handle_gcs(&from(255, 190, &list(0)));
         assert_eq!(got.len(), 8);
@@ -422,8 +341,8 @@ mod tests {
 
     #[test]
     fn requests_on_the_mission_link_are_answered_with_the_next_poll() {
-        let mut w = world();
-        let quiet = world().poll(0).len();
+        let mut w = fleet();
+        let quiet = fleet().poll(0).len();
         assert!(w.handle(&from(1, 191, &list(2)), 0));
         let out = w.poll(0);
         assert_eq!(
