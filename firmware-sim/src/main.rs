@@ -249,7 +249,8 @@ pub(crate) fn load_blob(model: Option<&str>) -> Result<Option<Vec<u8>>> {
     match model {
         Some("homing") => Ok(None),
         Some(path) => {
-            let bytes = std::fs::read(path).with_context(|| format!("reading model {path}"))?;
+            let bytes = ::world::files::read_capped(path.as_ref(), ::world::files::MAX_BLOB_BYTES)
+                .with_context(|| format!("reading model {path}"))?;
             Ok(Some(bytes))
         }
         None => Ok(Some(default_model().map_err(anyhow::Error::msg)?.to_vec())),
@@ -515,8 +516,8 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) if e.chain().any(StdoutError::is_closed) => std::process::ExitCode::from(141),
         Err(e) => {
-            // As `main() -> anyhow::Result` reports it.
-            eprintln!("Error: {e:?}");
+            // One line, never a backtrace (whatever RUST_BACKTRACE says), long inputs cut.
+            eprintln!("Error: {}", ::world::terminal::error_line(e.as_ref()));
             std::process::ExitCode::FAILURE
         }
     }

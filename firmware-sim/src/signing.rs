@@ -22,7 +22,6 @@ use mavlink::{MAVLinkV2MessageRaw, Message, SigningConfig, SigningData};
 pub use mission_computer::signing::{KeyError, Refusal, SecretKey, SigningStats, IFLAG_SIGNED};
 use serde::Serialize;
 use std::collections::HashSet;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// Largest key file read (64 hex digits and whitespace).
@@ -44,15 +43,12 @@ pub enum KeyFileError {
 
 /// Reads a key file: 64 hex characters (32 bytes), whitespace and newlines ignored.
 pub fn load_key(path: &Path) -> Result<SecretKey, KeyFileError> {
-    let io = |e| KeyFileError::Io(path.to_path_buf(), e);
-    let f = std::fs::File::open(path).map_err(io)?;
-    let mut text = Vec::new();
-    f.take(MAX_KEY_FILE + 1)
-        .read_to_end(&mut text)
-        .map_err(io)?;
-    if text.len() as u64 > MAX_KEY_FILE {
-        return Err(KeyFileError::TooLarge(path.to_path_buf()));
-    }
+    let mut text = ::world::files::read_capped(path, MAX_KEY_FILE).map_err(|e| match e {
+        ::world::files::FileError::Read { source, .. } => {
+            KeyFileError::Io(path.to_path_buf(), source)
+        }
+        ::world::files::FileError::TooLarge { .. } => KeyFileError::TooLarge(path.to_path_buf()),
+    })?;
     let key = SecretKey::from_hex(&text).map_err(|e| KeyFileError::Format(path.to_path_buf(), e));
     // Do not leave the key's text lying around longer than needed.
     text.iter_mut().for_each(|b| *b = 0);

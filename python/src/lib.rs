@@ -21,13 +21,12 @@ use rayon::prelude::*;
 use runtime::action::ACTION_DIM;
 use runtime::model::Quantization;
 use runtime::{Action, Observation, Outcome, Vec2, OBS_DIM};
-use serde::Deserialize;
 use std::path::PathBuf;
 use trainer::checkpoint::PolicySnapshot;
 use trainer::env::Env;
 use trainer::eval::final_stats;
 use trainer::nn::{Dense, Mlp};
-use trainer::reward::RewardConfig;
+use trainer::reward::{RewardConfig, RewardFileError};
 use world::metrics::EpisodeStats;
 use world::scenario::Scenario;
 
@@ -42,18 +41,11 @@ fn reward_config(json: Option<&str>, path: Option<&str>) -> PyResult<RewardConfi
     let cfg = match (json, path) {
         (Some(j), _) => serde_json::from_str::<RewardConfig>(j)
             .map_err(|e| value_err(format!("reward: {e}")))?,
-        (None, Some(p)) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| PyIOError::new_err(format!("reading config {p}: {e}")))?;
-            let value: toml::Table =
-                toml::from_str(&text).map_err(|e| value_err(format!("config {p}: {e}")))?;
-            let table = match value.get("reward") {
-                Some(toml::Value::Table(t)) => t.clone(),
-                _ => value,
-            };
-            RewardConfig::deserialize(table)
-                .map_err(|e| value_err(format!("config {p}: [reward]: {e}")))?
-        }
+        // Read (capped, regular files only) and validated as `trainer eval --config` does.
+        (None, Some(p)) => RewardConfig::from_file(p.as_ref()).map_err(|e| match e {
+            RewardFileError::File(_) => PyIOError::new_err(e.to_string()),
+            e => value_err(e),
+        })?,
         (None, None) => RewardConfig::default(),
     };
     cfg.validate().map_err(value_err)?;
@@ -558,6 +550,12 @@ fn export_mlp(
     format_version: u16,
 ) -> PyResult<usize> {
     let q = quantization(quantize)?;
+    let max_obs = trainer::export::MAX_RECORDED_OBS;
+    if calibration_count > max_obs {
+        return Err(value_err(format!(
+            "calibration_obs {calibration_count}: at most {max_obs} observations"
+        )));
+    }
     if weights.len() != biases.len() {
         return Err(value_err(format!(
             "{} weight matrices and {} bias vectors",
@@ -630,8 +628,8 @@ impl PyBlobPolicy {
     /// Loads and validates the blob at `path`.
     #[new]
     fn new(path: PathBuf) -> PyResult<Self> {
-        let bytes = std::fs::read(&path)
-            .map_err(|e| PyIOError::new_err(format!("{}: {e}", path.display())))?;
+        let bytes = world::files::read_capped(&path, world::files::MAX_BLOB_BYTES)
+            .map_err(|e| PyIOError::new_err(e.to_string()))?;
         runtime::Policy::from_bytes(&bytes).map_err(value_err)?;
         Ok(PyBlobPolicy { bytes })
     }

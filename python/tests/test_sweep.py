@@ -134,3 +134,101 @@ def test_ray_sweep_of_8_survives_a_killed_worker(tmp_path, trainer_bin):
         assert int(r["steps"]) >= 16384
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and "8 already done, 0 to run" in again.stderr, again.stderr
+
+
+def one_run(out, trainer_bin, cfg_name="tiny.toml", steps="1024"):
+    """A sweep of one tiny run (paper-3, seed 0) on the process pool."""
+    cfg = out.parent / cfg_name
+    cfg.write_text(TINY)
+    cmd = [sys.executable, str(SWEEP), "--backend", "local", "--out", str(out), "--trainer", trainer_bin,
+           "--algos", "ppo", "--configs", str(cfg), "--scenarios", "paper-3", "--seeds", "0",
+           "--steps", steps, "--eval-episodes", "4", "--num-cpus", "1"]
+    return cmd
+
+
+def test_a_damaged_or_edited_done_json_is_rewritten_not_trusted(tmp_path, trainer_bin):
+    import json
+
+    out = tmp_path / "sweep"
+    cmd = one_run(out, trainer_bin)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    run = out / "runs" / "ppo-tiny-paper-3-s0"
+    good = json.loads((run / "done.json").read_text())
+    true_mcr = good["eval"]["mcr_pct"]
+    last = (run / "last.ckpt").stat().st_mtime_ns
+    # Truncated (a crash of an editor, a full disk): before, a traceback on every rerun.
+    text = (run / "done.json").read_text()
+    (run / "done.json").write_text(text[: len(text) // 2])
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr and "done.json unreadable" in r.stderr, r.stderr
+    assert "already complete" in (run / "train.log").read_text()
+    assert (run / "last.ckpt").stat().st_mtime_ns == last, "a complete run is not trained again"
+    again = json.loads((run / "done.json").read_text())
+    assert again["eval"] == good["eval"] and again["policy_sha256"] == good["policy_sha256"]
+    # Hand-edited to a better MCR: before, 99.9 went into the summary.
+    again["eval"]["mcr_pct"] = 99.9
+    (run / "done.json").write_text(json.dumps(again))
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "done.json edited" in r.stderr, r.stderr
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [float(x["eval_mcr_pct"]) for x in rows] == [true_mcr]
+    # Beside another policy than the one it evaluated: not trusted either.
+    policy = (run / "policy.ckpt").read_bytes()
+    (run / "policy.ckpt").write_bytes(policy + b"\0")
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert "policy.ckpt is not the one it evaluated" in r.stderr, r.stderr
+    (run / "policy.ckpt").write_bytes(policy)
+    # With nothing damaged, nothing is redone.
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "1 already done, 0 to run" in r.stderr, r.stderr
+
+
+def test_a_run_name_with_a_pipe_keeps_the_markdown_table_whole(tmp_path, trainer_bin):
+    out = tmp_path / "sweep"
+    r = subprocess.run(one_run(out, trainer_bin, cfg_name="ti|ny.toml"), capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    lines = (out / "summary.md").read_text().splitlines()
+    assert len(lines) == 3
+    # Every row has as many unescaped cell separators as the header.
+    bars = [len(l.replace("\\|", "")) - len(l.replace("\\|", "").replace("|", "")) for l in lines]
+    assert bars[0] == bars[2], lines
+    assert "ppo-ti\\|ny-paper-3-s0" in lines[2]
+    assert not list(out.glob(".*.tmp*")), "atomic writes leave no temporary files"
+
+
+def test_a_second_sweep_into_the_same_out_is_refused_while_the_first_runs(tmp_path, trainer_bin):
+    import os
+    import time
+
+    out = tmp_path / "sweep"
+    first = subprocess.Popen(one_run(out, trainer_bin, steps="8192"), stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        lock = out / ".lock"
+        while time.time() < deadline and first.poll() is None:
+            if lock.exists() and lock.read_text().strip() == str(first.pid):
+                break
+            time.sleep(0.02)
+        assert first.poll() is None, "the first sweep ended before the second started"
+        # Before, both trained the same run and the later summary replaced the earlier one.
+        second = subprocess.run(one_run(out, trainer_bin), capture_output=True, text=True, timeout=120)
+        assert second.returncode == 75, second.stderr
+        assert "in use by another process" in second.stderr and f"pid {first.pid}" in second.stderr
+        _, err = first.communicate(timeout=600)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 0, err
+    assert not (out / ".lock").exists(), "released: the lock file is removed"
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [int(r["steps"]) for r in rows] == [8192]
+    # A lock left by a sweep that died (its pid in the file, no flock held) is taken over.
+    (out / ".lock").write_text("999999999\n")
+    r = subprocess.run(one_run(out, trainer_bin, steps="8192"), capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and "1 already done" in r.stderr, r.stderr
+    assert not os.path.exists(out / ".lock")

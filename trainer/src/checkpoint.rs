@@ -132,8 +132,14 @@ pub const LEGACY_VERSION: u32 = 1;
 pub const KIND_POLICY: u32 = 1;
 /// Kind tag: full training state.
 pub const KIND_STATE: u32 = 2;
-/// The largest checkpoint read (a TD3 state with a full 2M-transition buffer is 0.85 GB).
-pub const MAX_BYTES: u64 = 2 << 30;
+/// The largest checkpoint read. A training state is dominated by its replay data: at
+/// the 158-feature observations a TD3 transition is 322 f32 (1,288 bytes), so the
+/// default 200k-transition buffer is 0.26 GB and the largest a config may ask for (10M)
+/// 12.9 GB, plus up to about 6 GB of networks and optimiser moments at the widest
+/// allowed layers; DAgger's largest ring (2^24 labelled observations) is 10.9 GB. 32 GiB
+/// leaves headroom above every state a valid config can write; policy-only checkpoints
+/// are at most a few hundred MB.
+pub const MAX_BYTES: u64 = 32 << 30;
 const HEADER: usize = 28;
 
 /// Why a checkpoint could not be read.
@@ -147,7 +153,7 @@ pub enum CheckpointError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// Larger than [`MAX_BYTES`] (or endless, like `/dev/zero`).
+    /// Larger than [`MAX_BYTES`] (refused from its size, before reading).
     #[error("checkpoint {path}: larger than {MAX_BYTES} bytes, not a checkpoint")]
     TooLarge {
         /// The file.
@@ -604,9 +610,16 @@ mod tests {
     #[test]
     fn endless_files_are_refused_without_reading_them_whole() {
         if Path::new("/dev/zero").exists() {
-            // Reads the cap + 1 bytes and stops: bounded, not until memory runs out.
+            // A device is refused before any read (world::files): not a checkpoint.
             let e = read_at_most(Path::new("/dev/zero"), 1 << 20).unwrap_err();
-            assert!(matches!(e, CheckpointError::TooLarge { .. }), "{e}");
+            assert!(matches!(e, CheckpointError::Read { .. }), "{e}");
+            assert!(e.to_string().contains("not a regular file"), "{e}");
         }
+        // A regular file over the cap: refused from its size.
+        let p = std::env::temp_dir().join(format!("ckpt-huge-{}", std::process::id()));
+        std::fs::File::create(&p).unwrap().set_len(2 << 20).unwrap();
+        let e = read_at_most(&p, 1 << 20).unwrap_err();
+        assert!(matches!(e, CheckpointError::TooLarge { .. }), "{e}");
+        std::fs::remove_file(&p).unwrap();
     }
 }

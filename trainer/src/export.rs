@@ -424,6 +424,12 @@ pub const CHECK_SCENARIOS: [&str; 8] = [
     "paper-1", "paper-2", "paper-3", "paper-4", "random-1", "random-2", "random-3", "random-4",
 ];
 
+/// The most observations recorded for one int8 calibration, parity check or set of test
+/// vectors (`trainer export --calibration-obs`, `--parity-obs`, `--fixture-obs`; Python's
+/// `calibration_obs`): 100 000 observations take 63 MB, ten times the largest parity
+/// check the docs run. Callers check a count against it before anything is allocated.
+pub const MAX_RECORDED_OBS: usize = 100_000;
+
 /// Records `n` observations from evaluation episodes flown by `policy` (the f32 reference
 /// of the exported actor, deterministic mean actions), round-robin over `scenarios`,
 /// episode seeds `seed, seed + 1, ..`.
@@ -433,7 +439,8 @@ pub fn record_observations(
     n: usize,
     seed: u64,
 ) -> Result<Vec<Observation>, world::scenario::ScenarioError> {
-    let mut out = Vec::with_capacity(n);
+    // Reserved up to the cap only: a caller that skipped the check cannot abort on it.
+    let mut out = Vec::with_capacity(n.min(MAX_RECORDED_OBS));
     let mut ep = 0u64;
     while out.len() < n && !scenarios.is_empty() {
         let sc = &scenarios[ep as usize % scenarios.len()];

@@ -1,14 +1,16 @@
 //! `trainer`: evaluate, plot, train and export mission policies. See `trainer --help`.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use trainer::report::terminal_safe;
 use trainer::reward::RewardConfig;
+use world::lock::LockError;
 use world::out;
 use world::scenario::Scenario;
 use world::stdout::StdoutError;
+use world::terminal::error_line;
 
 mod cmd;
 
@@ -82,26 +84,24 @@ struct PlotArgs {
     out: PathBuf,
 }
 
+/// The reward constants of `--config` (validated as `train` validates them), or the defaults.
 pub(crate) fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
-    let Some(path) = path else {
-        return Ok(RewardConfig::default());
-    };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading config {}", path.display()))?;
-    let value: toml::Table = toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("config {}: {}", path.display(), e.message()))?;
-    let table = match value.get("reward") {
-        Some(toml::Value::Table(t)) => t.clone(),
-        _ => value,
-    };
-    RewardConfig::deserialize(table)
-        .map_err(|e| anyhow::anyhow!("config {}: [reward]: {}", path.display(), e.message()))
+    match path {
+        Some(p) => Ok(RewardConfig::from_file(p)?),
+        None => Ok(RewardConfig::default()),
+    }
 }
 
-use serde::Deserialize;
+/// The most episodes `eval`, `bench` and `experiment generalization` fly per policy and
+/// scenario (their statistics are kept in memory: 100 000 take a few MB).
+pub(crate) const MAX_EPISODES: usize = 100_000;
 
 fn eval(a: EvalArgs) -> Result<()> {
-    anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
+    anyhow::ensure!(
+        (1..=MAX_EPISODES).contains(&a.episodes),
+        "--episodes {}: must be 1..={MAX_EPISODES}",
+        a.episodes
+    );
     let mut scenario = Scenario::resolve(&a.scenario)?;
     // The name as a terminal shows it (progress bar, table, errors); JSON gets it as read.
     let shown = terminal_safe(&scenario.name).into_owned();
@@ -154,34 +154,11 @@ fn plot(a: PlotArgs) -> Result<()> {
     Ok(())
 }
 
-/// An error as one line a terminal shows as it is: the anyhow chain (`{e:#}`, outermost
-/// first), line breaks inside a message folded into spaces, other control characters (a
-/// scenario name from a file may hold terminal escapes) escaped.
-fn one_line(e: &anyhow::Error) -> String {
-    // The chain, each cause once: an error whose message already shows its source (as
-    // thiserror's `{source}` does) would otherwise print it twice.
-    let mut text = String::new();
-    for cause in e.chain() {
-        let c = cause.to_string();
-        if !text.contains(&c) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&c);
-        }
-    }
-    let folded = text
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty())
-        .collect::<Vec<_>>()
-        .join(" ");
-    terminal_safe(&folded).into_owned()
-}
-
-/// Runs the command; an error is printed as one line (never a backtrace, whatever
-/// `RUST_BACKTRACE` says) and exits with status 1; a reader that closed standard output
-/// early ends it with status 141 and no message.
+/// Runs the command; an error is printed as one line (`world::terminal::error_line`: never
+/// a backtrace, whatever `RUST_BACKTRACE` says; long inputs cut) and exits with status 1, or
+/// 75 (`EX_TEMPFAIL`) when the run directory is in use by another process (try again
+/// later; `tools/sweep.py` does); a reader that closed standard output early ends it with
+/// status 141 and no message.
 fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::Eval(a) => eval(a),
@@ -197,8 +174,12 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) if e.chain().any(StdoutError::is_closed) => std::process::ExitCode::from(141),
         Err(e) => {
-            eprintln!("error: {}", one_line(&e));
-            std::process::ExitCode::FAILURE
+            eprintln!("error: {}", error_line(e.as_ref()));
+            if e.chain().any(LockError::is_busy) {
+                std::process::ExitCode::from(75)
+            } else {
+                std::process::ExitCode::FAILURE
+            }
         }
     }
 }

@@ -76,7 +76,8 @@ fn blob_factory(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
         path: arg.to_string(),
         why,
     };
-    let bytes = std::fs::read(arg).map_err(|e| load(e.to_string()))?;
+    let bytes = world::files::read_capped(std::path::Path::new(arg), world::files::MAX_BLOB_BYTES)
+        .map_err(|e| load(e.why()))?;
     let blob = LoadedBlob::try_new(bytes.into_boxed_slice(), |b| runtime::Policy::from_bytes(b))
         .map_err(|e| load(e.to_string()))?;
     let blob = Arc::new(blob);

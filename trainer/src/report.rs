@@ -4,7 +4,6 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::borrow::Cow;
 use std::fmt::Write as _;
 use std::path::Path;
 use world::metrics::Summary;
@@ -15,29 +14,9 @@ use world::metrics::Summary;
 #[error("{0}")]
 pub struct DrawError(pub String);
 
-/// `s` made safe to print on a terminal: control characters (C0, DEL and C1, so also the
-/// introducer of every terminal escape sequence) and the bidirectional-text controls are
-/// written as Rust escapes (`\u{1b}`, [`char::escape_default`] for the C0 ones), everything
-/// else as it is. For names read from files (a scenario's `name`) before the CLI prints
-/// them; JSON output needs none of this (serde escapes control characters).
-pub fn terminal_safe(s: &str) -> Cow<'_, str> {
-    let unsafe_char = |c: char| {
-        c.is_control()
-            || matches!(c, '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
-    };
-    if !s.chars().any(unsafe_char) {
-        return Cow::Borrowed(s);
-    }
-    let mut out = String::with_capacity(s.len() + 8);
-    for c in s.chars() {
-        if unsafe_char(c) {
-            let _ = write!(out, "{}", c.escape_default());
-        } else {
-            out.push(c);
-        }
-    }
-    Cow::Owned(out)
-}
+/// Text from files made safe to print on a terminal (its home is world's, beside the
+/// one-line errors that use it).
+pub use world::terminal::terminal_safe;
 
 /// How a legend entry is drawn.
 #[derive(Clone, Copy, Debug)]
@@ -703,18 +682,6 @@ mod tests {
             seed,
             points: pts.to_vec(),
         }
-    }
-
-    #[test]
-    fn terminal_safe_escapes_control_characters_and_keeps_the_rest() {
-        assert!(matches!(
-            terminal_safe("paper-3 ü 雷达"),
-            Cow::Borrowed("paper-3 ü 雷达")
-        ));
-        assert_eq!(
-            terminal_safe("a\u{1b}[2Jb\u{7}\tc\nd\u{9b}e\u{7f}\u{202e}f"),
-            "a\\u{1b}[2Jb\\u{7}\\tc\\nd\\u{9b}e\\u{7f}\\u{202e}f"
-        );
     }
 
     #[test]

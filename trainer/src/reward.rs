@@ -218,6 +218,72 @@ impl RewardConfig {
     }
 }
 
+/// The largest reward file read. A reward file may be a whole training config, so this is
+/// a config's cap (`learn::config::MAX_CONFIG_BYTES`, also 1 MiB; the shipped configs are
+/// under 3 KiB).
+pub const MAX_REWARD_FILE_BYTES: u64 = 1 << 20;
+
+/// Why a reward file could not be used (every message names the file).
+#[derive(Debug, thiserror::Error)]
+pub enum RewardFileError {
+    /// Not readable, not a regular file, or larger than [`MAX_REWARD_FILE_BYTES`].
+    #[error("config {0}")]
+    File(#[from] world::files::FileError),
+    /// Not UTF-8 TOML.
+    #[error("config {path}: {why}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        why: String,
+    },
+    /// An unknown key or a wrong type in the `[reward]` table.
+    #[error("config {path}: [reward]: {why}")]
+    Table {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        why: String,
+    },
+    /// A constant out of range (the checks of a training config's `[reward]`).
+    #[error("config {path}: {}", bad.to_string().trim_start_matches("config: "))]
+    Invalid {
+        /// The file.
+        path: String,
+        /// The constant and its range.
+        bad: RewardError,
+    },
+}
+
+impl RewardConfig {
+    /// Reads the reward constants of a TOML file, the `[reward]` table of a training config
+    /// (its other tables ignored) or a bare table, and validates them as `trainer train`
+    /// does (`trainer eval --config`, `trainer bench --config`, the Python env's `reward=`).
+    pub fn from_file(path: &std::path::Path) -> Result<RewardConfig, RewardFileError> {
+        let shown = path.display().to_string();
+        let parse = |why: String| RewardFileError::Parse {
+            path: shown.clone(),
+            why,
+        };
+        let bytes = world::files::read_capped(path, MAX_REWARD_FILE_BYTES)?;
+        let text = String::from_utf8(bytes).map_err(|_| parse("not UTF-8 text".into()))?;
+        let value: toml::Table = toml::from_str(&text).map_err(|e| parse(e.message().into()))?;
+        let table = match value.get("reward") {
+            Some(toml::Value::Table(t)) => t.clone(),
+            _ => value,
+        };
+        let cfg = RewardConfig::deserialize(table).map_err(|e| RewardFileError::Table {
+            path: shown.clone(),
+            why: e.message().to_string(),
+        })?;
+        cfg.validate().map_err(|bad| RewardFileError::Invalid {
+            path: shown.clone(),
+            bad,
+        })?;
+        Ok(cfg)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -331,5 +397,40 @@ mod tests {
         assert_eq!(c.approach, ApproachForm::Paper);
         let c: RewardConfig = toml::from_str("w1 = 1.0").unwrap();
         assert_eq!(c.approach, ApproachForm::Shaped);
+    }
+
+    #[test]
+    fn a_reward_file_is_read_from_a_config_or_a_bare_table_and_validated() {
+        let dir = std::env::temp_dir().join(format!("trainer-reward-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = |name: &str, text: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let cfg = file("cfg.toml", "[run]\neval_every = 4096\n[reward]\nw1 = 2.5\n");
+        assert_eq!(RewardConfig::from_file(&cfg).unwrap().w1, 2.5);
+        let bare = file("bare.toml", "w2 = 0.5\n");
+        assert_eq!(RewardConfig::from_file(&bare).unwrap().w2, 0.5);
+        // `w1 = nan` parses as TOML: refused by the range checks, as `train` refuses it.
+        let nan = file("nan.toml", "[reward]\nw1 = nan\n");
+        let e = RewardConfig::from_file(&nan).unwrap_err();
+        assert!(matches!(e, RewardFileError::Invalid { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("nan.toml") && msg.contains("`reward.w1` = NaN"),
+            "{msg}"
+        );
+        let unknown = file("unknown.toml", "[reward]\nw9 = 1\n");
+        assert!(matches!(
+            RewardConfig::from_file(&unknown),
+            Err(RewardFileError::Table { .. })
+        ));
+        #[cfg(unix)]
+        assert!(matches!(
+            RewardConfig::from_file(std::path::Path::new("/dev/zero")),
+            Err(RewardFileError::File(_))
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

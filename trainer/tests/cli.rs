@@ -581,3 +581,438 @@ fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
         assert!(err.trim().is_empty(), "{args:?}: {err}");
     }
 }
+
+/// The trainer with `RUST_BACKTRACE=1`, killed if it has not ended after a minute (an input
+/// that blocks, a FIFO before, must fail the test rather than hang it).
+fn trainer_within_a_minute(args: &[&str]) -> std::process::Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_trainer"))
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("trainer runs");
+    let pid = child.id().to_string();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(child.wait_with_output()));
+    match rx.recv_timeout(std::time::Duration::from_secs(60)) {
+        Ok(o) => o.expect("trainer ends"),
+        Err(_) => {
+            let _ = Command::new("kill").args(["-9", &pid]).status();
+            panic!("trainer {args:?} still running after a minute");
+        }
+    }
+}
+
+#[test]
+fn counts_are_bounded_before_allocation_with_the_flag_and_its_limit() {
+    // Before: "memory allocation of 63200000000 bytes failed" (an abort) or a
+    // "capacity overflow" panic.
+    let d = temp_dir("counts");
+    let out = d.join("m.bin");
+    let out = out.to_str().unwrap();
+    let limit = trainer::export::MAX_RECORDED_OBS.to_string();
+    for flag in ["--calibration-obs", "--parity-obs", "--fixture-obs"] {
+        for n in ["100000000", "18446744073709551615"] {
+            let o = trainer_within_a_minute(&[
+                "export",
+                "--synthetic",
+                "8",
+                "--fixtures",
+                d.to_str().unwrap(),
+                flag,
+                n,
+                "--out",
+                out,
+            ]);
+            one_line_error(&o, &[flag, n, &limit]);
+        }
+    }
+    let o = trainer_within_a_minute(&["export", "--synthetic", "100000000", "--out", out]);
+    one_line_error(&o, &["--synthetic", "1..=64"]);
+    let o =
+        trainer_within_a_minute(&["eval", "--policy", "straight", "--episodes", "100000000000"]);
+    one_line_error(&o, &["--episodes", "100000"]);
+    assert!(!std::path::Path::new(out).exists());
+    // At the limit a count is accepted (checked with the cheapest one, an f32 parity).
+    let o = trainer_within_a_minute(&[
+        "export",
+        "--synthetic",
+        "8",
+        "--quantize",
+        "none",
+        "--parity-obs",
+        &limit,
+        "--out",
+        out,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Makes a FIFO (no writer ever opens it).
+fn fifo(path: &std::path::Path) {
+    let _ = std::fs::remove_file(path);
+    let made = Command::new("mkfifo").arg(path).status().expect("mkfifo");
+    assert!(made.success());
+}
+
+#[test]
+fn every_input_file_refuses_fifos_and_devices_at_once_and_blobs_over_their_cap() {
+    let d = temp_dir("inputs");
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let (toml, bin, ckpt) = (d.join("f.toml"), d.join("f.bin"), d.join("f.ckpt"));
+    for p in [&toml, &bin, &ckpt] {
+        fifo(p);
+    }
+    let suite = d.join("suite");
+    std::fs::create_dir_all(&suite).unwrap();
+    fifo(&suite.join("radars-1-000.toml"));
+    let out = d.join("run");
+    let cases: Vec<Vec<String>> = vec![
+        vec![
+            "eval".into(),
+            "--policy".into(),
+            "straight".into(),
+            "--scenario".into(),
+            s(&toml),
+        ],
+        vec![
+            "eval".into(),
+            "--policy".into(),
+            "straight".into(),
+            "--config".into(),
+            s(&toml),
+        ],
+        vec!["eval".into(), "--policy".into(), s(&bin)],
+        vec!["eval".into(), "--policy".into(), s(&ckpt)],
+        vec!["inspect".into(), s(&bin)],
+        vec![
+            "train".into(),
+            "--config".into(),
+            s(&toml),
+            "--out".into(),
+            s(&out),
+        ],
+        vec![
+            "bench".into(),
+            "--policy".into(),
+            "straight".into(),
+            "--suite".into(),
+            s(&suite),
+            "--quick".into(),
+        ],
+        vec![
+            "export".into(),
+            "--checkpoint".into(),
+            s(&ckpt),
+            "--out".into(),
+            s(&d.join("m.bin")),
+        ],
+    ];
+    for args in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        // Before: blocked forever on the FIFO.
+        one_line_error(
+            &trainer_within_a_minute(&args),
+            &["FIFO", "not a regular file"],
+        );
+    }
+    // Before: read until memory ran out.
+    one_line_error(
+        &trainer_within_a_minute(&["inspect", "/dev/zero"]),
+        &["/dev/zero", "character device"],
+    );
+    one_line_error(
+        &trainer_within_a_minute(&["eval", "--policy", "straight", "--config", "/dev/zero"]),
+        &["/dev/zero", "character device"],
+    );
+    // A 1 GiB "blob" (sparse): refused from its size, not read whole first.
+    let big = d.join("big.bin");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(1 << 30)
+        .unwrap();
+    let cap = world::files::MAX_BLOB_BYTES.to_string();
+    one_line_error(
+        &trainer_within_a_minute(&["inspect", &s(&big)]),
+        &["big.bin", &cap],
+    );
+    one_line_error(
+        &trainer_within_a_minute(&["eval", "--policy", &s(&big)]),
+        &["big.bin", &cap],
+    );
+    // The cap leaves room: the largest network the runtime loads, in f32, is far below it.
+    let largest = d.join("largest.bin");
+    let o = trainer(&[
+        "export",
+        "--synthetic",
+        "64,64,64",
+        "--quantize",
+        "none",
+        "--calibration-obs",
+        "0",
+        "--out",
+        &s(&largest),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let len = std::fs::metadata(&largest).unwrap().len();
+    assert!(len * 8 < world::files::MAX_BLOB_BYTES, "{len}");
+    assert!(trainer(&["inspect", &s(&largest)]).status.success());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn eval_config_is_validated_like_train_and_long_inputs_are_cut() {
+    let d = temp_dir("eval-config");
+    let nan = d.join("nan.toml");
+    std::fs::write(&nan, "[reward]\nw1 = nan\n").unwrap();
+    let nan = nan.to_str().unwrap();
+    // Before: eval accepted `w1 = nan` and flew with it; train refused it.
+    for args in [
+        vec![
+            "eval",
+            "--policy",
+            "straight",
+            "--episodes",
+            "1",
+            "--config",
+            nan,
+        ],
+        vec!["bench", "--policy", "straight", "--quick", "--config", nan],
+        vec![
+            "train",
+            "--steps",
+            "512",
+            "--config",
+            nan,
+            "--out",
+            d.join("r").to_str().unwrap(),
+        ],
+    ] {
+        one_line_error(&trainer_bt(&args), &["nan.toml", "reward.w1", "NaN"]);
+    }
+    // A 100 KB line quoted back in the parser's message: cut with an ellipsis.
+    let long = d.join("long.toml");
+    std::fs::write(
+        &long,
+        format!("[reward]\nw1 = \"{}\"\n", "x".repeat(100_000)),
+    )
+    .unwrap();
+    let long_s = long.to_str().unwrap();
+    for args in [
+        vec![
+            "eval",
+            "--policy",
+            "straight",
+            "--episodes",
+            "1",
+            "--config",
+            long_s,
+        ],
+        vec![
+            "train",
+            "--steps",
+            "512",
+            "--config",
+            long_s,
+            "--out",
+            d.join("r").to_str().unwrap(),
+        ],
+    ] {
+        let err = one_line_error(&trainer_bt(&args), &["long.toml", "…", "chars]"]);
+        assert!(err.len() < 2_000, "{} bytes: {err}", err.len());
+    }
+    // A refused train leaves no output directory it created.
+    assert!(!d.join("r").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_run_directory_in_use_is_refused_with_status_75_and_a_dead_holder_is_taken_over() {
+    let d = temp_dir("run-lock");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, TINY_CONFIG).unwrap();
+    let out = d.join("run");
+    let out_s = out.to_str().unwrap().to_string();
+    let train = |seed: &str, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--scenario",
+            "paper-1",
+            "--steps",
+            "512",
+            "--seed",
+            seed,
+            "--quiet",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            &out_s,
+        ];
+        args.extend_from_slice(extra);
+        trainer_within_a_minute(&args)
+    };
+    let busy = |o: &std::process::Output| {
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(75), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains(&out_s) && err.contains("in use by another process"),
+            "{err}"
+        );
+        err
+    };
+    {
+        // Held by this process, as a running trainer holds it: a second trainer (fresh,
+        // --force or --resume) and a convergence writing there are all refused at once.
+        let held = world::lock::DirLock::acquire(&out).unwrap();
+        let err = busy(&train("1", &[]));
+        assert!(
+            err.contains(&format!("pid {}", std::process::id())),
+            "{err}"
+        );
+        busy(&train("2", &["--force"]));
+        let o = trainer_within_a_minute(&[
+            "experiment",
+            "convergence",
+            "--quick",
+            "--algos",
+            "ppo",
+            "--quiet",
+            "--out",
+            &out_s,
+        ]);
+        busy(&o);
+        assert!(
+            !out.join("config.toml").exists(),
+            "nothing written while it was held"
+        );
+        drop(held);
+    }
+    // A trainer killed while training leaves its lock file; the kernel released the lock.
+    let mut slow = Command::new(env!("CARGO_BIN_EXE_trainer"))
+        .args([
+            "train",
+            "--scenario",
+            "paper-1",
+            "--steps",
+            "100000000",
+            "--seed",
+            "1",
+            "--quiet",
+        ])
+        .args(["--config", cfg.to_str().unwrap(), "--out", &out_s])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !out.join("last.ckpt").exists() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        out.join("last.ckpt").exists(),
+        "the slow run wrote no checkpoint"
+    );
+    // While it runs: refused, naming its pid.
+    let err = busy(&train("2", &["--force"]));
+    assert!(err.contains(&format!("pid {}", slow.id())), "{err}");
+    slow.kill().unwrap();
+    slow.wait().unwrap();
+    assert!(
+        out.join(world::lock::LOCK_FILE).exists(),
+        "a killed holder leaves its file"
+    );
+    let o = train("2", &["--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !out.join(world::lock::LOCK_FILE).exists(),
+        "released on exit"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn force_removes_every_artefact_of_the_old_run_before_writing() {
+    let d = temp_dir("force-all");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(&cfg, TINY_CONFIG).unwrap();
+    let out = d.join("run");
+    let o = trainer_bt(&[
+        "train",
+        "--scenario",
+        "paper-1",
+        "--steps",
+        "512",
+        "--seed",
+        "1",
+        "--quiet",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("final.ckpt").exists());
+    // Notes other tools leave about the run, and a write a crash interrupted.
+    for f in ["done.txt", "done.json", "eval.json", ".last.ckpt.tmp4242"] {
+        std::fs::write(out.join(f), b"old").unwrap();
+    }
+    std::fs::write(out.join("notes.md"), b"mine").unwrap();
+    // A forced run of another seed, killed before it ends: before, the old seed's
+    // final.ckpt (and done.txt) stayed beside the new config.toml.
+    let mut forced = Command::new(env!("CARGO_BIN_EXE_trainer"))
+        .args([
+            "train",
+            "--scenario",
+            "paper-1",
+            "--steps",
+            "100000000",
+            "--seed",
+            "2",
+            "--quiet",
+        ])
+        .args([
+            "--force",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let started =
+        || std::fs::read_to_string(out.join("config.toml")).is_ok_and(|c| c.contains("--seed 2"));
+    while !started() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    forced.kill().unwrap();
+    forced.wait().unwrap();
+    assert!(started(), "the forced run never started");
+    for f in [
+        "final.ckpt",
+        "done.txt",
+        "done.json",
+        "eval.json",
+        ".last.ckpt.tmp4242",
+    ] {
+        assert!(!out.join(f).exists(), "{f} of the old run survived --force");
+    }
+    assert_eq!(
+        std::fs::read(out.join("notes.md")).unwrap(),
+        b"mine",
+        "not a run file: kept"
+    );
+    // Any of them alone marks a run: refused without --resume or --force.
+    for f in ["final.ckpt", "done.json"] {
+        let lone = d.join(format!("lone-{f}"));
+        std::fs::create_dir_all(&lone).unwrap();
+        std::fs::write(lone.join(f), b"x").unwrap();
+        let o = trainer_bt(&["train", "--steps", "512", "--out", lone.to_str().unwrap()]);
+        one_line_error(&o, &[&lone.display().to_string(), f]);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -5,10 +5,14 @@
 //! - [`bench`]: the fixed benchmark suite of dense belts (`scenarios/bench/`), never trained on.
 //! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).
 //! - [`metrics`]: the paper's per-episode statistics and their aggregate summary.
-//! - [`files`]: atomic writes and size-capped reads (scenario files are read through
-//!   [`files::read_capped`] with [`scenario::MAX_SCENARIO_FILE_BYTES`]).
+//! - [`files`]: atomic writes and the one read of every input file, size-capped and of
+//!   regular files only ([`files::read_capped`]; scenario files with
+//!   [`scenario::MAX_SCENARIO_FILE_BYTES`], model blobs with [`files::MAX_BLOB_BYTES`]).
+//! - [`lock`]: one writer per directory ([`lock::DirLock`], an `flock` released when its
+//!   process ends), for the commands that write a run.
 //! - [`stdout`]: the command-line tools' standard output ([`out!`]), which a reader may
 //!   close early without a panic.
+//! - [`terminal`]: names from files escaped for a terminal, and an error as one short line.
 //!
 //! It does not learn (no environment, rewards, policies or training: that is `trainer`),
 //! does not speak MAVLink (that is `firmware-sim`) and does not run on the MCU (the mission
@@ -18,7 +22,9 @@
 
 pub mod bench;
 pub mod files;
+pub mod lock;
 pub mod metrics;
 pub mod path;
 pub mod scenario;
 pub mod stdout;
+pub mod terminal;

@@ -52,8 +52,9 @@ pub const DENSE_ESCORT_MARGIN_KM: f32 = 1.0;
 pub const DENSE_MAX_ROUTE_KM: f32 = 70.0;
 /// Dense belts: candidates drawn for one radar before the whole layout is drawn again.
 pub const DENSE_CANDIDATES: usize = 1_000;
-/// Scenario files larger than this are refused, bytes (1 MiB); at most one byte past the
-/// cap is read (see [`read_capped`]). The spec's example
+/// Scenario files larger than this are refused, bytes (1 MiB), from their size; at most
+/// one byte past the cap is read (see [`read_capped`], which also refuses what is not a
+/// regular file). The spec's example
 /// is under 400 B and even [`MAX_RADARS`] radars with comments fit in a few KiB, so the cap
 /// only ever stops mistakes and hostile inputs (`/dev/zero`, a pipe, a wrong multi-GB file)
 /// from exhausting memory before the TOML parser sees them.
@@ -998,7 +999,12 @@ radius_km = 15.0
     #[cfg(unix)]
     #[test]
     fn dev_zero_as_a_scenario_file_is_refused_not_read_forever() {
+        // Refused before any read: a device is not a scenario file (world::files).
         let e = Scenario::from_file(Path::new("/dev/zero")).unwrap_err();
-        assert!(matches!(e, ScenarioError::TooLarge { .. }), "{e:?}");
+        assert!(
+            matches!(&e, ScenarioError::Read { source, .. } if source.kind() == std::io::ErrorKind::InvalidInput),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("not a regular file"), "{e}");
     }
 }

@@ -22,7 +22,8 @@ class ReconJammerEnv(gym.Env):
     ``trainer eval --seed S``). The first unseeded reset draws its seed from ``np_random``.
 
     ``terminated``: the mission ended (success, detection, shot down, collision, out of
-    bounds); ``truncated``: the 500-decision time limit (the Rust env's own split).
+    bounds); ``truncated``: the 500-decision time limit (the Rust env's own split). A
+    ``step`` after either raises ``RuntimeError`` until the next ``reset``.
     ``info`` holds the step's events (``recon_exposed``, ``jammer_exposed``, ``dwelled``)
     and, on the last step, ``outcome``, ``is_success`` and ``metrics`` (the episode's
     statistics as ``trainer eval`` computes them).
@@ -60,8 +61,15 @@ class ReconJammerEnv(gym.Env):
         return obs, {"episode_seed": episode, "scenario": self.scenario}
 
     def step(self, action: Any):
-        if type(action) is not np.ndarray or action.dtype != np.float32 or action.ndim != 1:
-            action = np.asarray(action, dtype=np.float32).reshape(-1)
+        """One decision. ``action``: 4 numbers, shape ``(4,)`` exactly (any other shape is
+        a ``ValueError``, not reshaped: a ``(2, 2)`` array is no action). After the step that
+        ended the episode, ``step`` raises ``RuntimeError`` until ``reset()``."""
+        if self._core.done():
+            raise RuntimeError("step() after the end of the episode: call reset() first")
+        if type(action) is not np.ndarray or action.dtype != np.float32:
+            action = np.asarray(action, dtype=np.float32)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action has shape {action.shape}, expected {self.action_space.shape}")
         return self._core.step(action)
 
     def render(self):

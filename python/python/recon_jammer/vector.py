@@ -39,6 +39,9 @@ class ReconJammerVectorEnv(VectorEnv):
             raise ValueError("the vector env does not render; use ReconJammer-v0")
         if kwargs:
             raise TypeError(f"unexpected arguments {sorted(kwargs)}")
+        # An integer, not something int() truncates (1.5 would silently give one env).
+        if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs must be an integer, not {num_envs!r}")
         rj, rp = reward_args(reward)
         self._core = _core.VecEnv(scenario, int(num_envs), rj, rp)
         self.num_envs = int(num_envs)
@@ -67,11 +70,13 @@ class ReconJammerVectorEnv(VectorEnv):
         return obs, {"episode_seed": ep_seeds}
 
     def step(self, actions: Any):
+        """Steps every sub-env; ``actions`` has shape ``(num_envs, 4)`` exactly (any other
+        shape, ``(4 * num_envs,)`` included, is a ``ValueError``, not reshaped)."""
         if type(actions) is not np.ndarray or actions.dtype != np.float32 or not actions.flags.c_contiguous:
             actions = np.ascontiguousarray(actions, dtype=np.float32)
-        obs, rew, term, trunc, outcome, steps, ret, seeds = self._core.step(
-            actions.reshape(self.num_envs, -1)
-        )
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"actions have shape {actions.shape}, expected {self.action_space.shape}")
+        obs, rew, term, trunc, outcome, steps, ret, seeds = self._core.step(actions)
         info: dict = {"episode_seed": seeds}
         ended = outcome >= 0
         if ended.any():

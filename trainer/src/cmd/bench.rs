@@ -75,8 +75,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
         (None, a.episodes)
     };
     ensure!(
-        (1..=100_000).contains(&episodes),
-        "--episodes must be 1..=100000"
+        (1..=crate::MAX_EPISODES).contains(&episodes),
+        "--episodes must be 1..={}",
+        crate::MAX_EPISODES
     );
     if let Some(p) = &a.plot {
         let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
@@ -168,7 +169,8 @@ pub fn generate(a: BenchGenerateArgs) -> Result<()> {
         let mut differ = Vec::new();
         for (name, text) in &files {
             let p = a.out.join(name);
-            if std::fs::read_to_string(&p).ok().as_deref() != Some(text.as_str()) {
+            let got = world::files::read_capped(&p, world::scenario::MAX_SCENARIO_FILE_BYTES);
+            if got.ok().as_deref() != Some(text.as_bytes()) {
                 differ.push(name.clone());
             }
         }

@@ -208,10 +208,18 @@ fn quick(mut c: Config) -> Config {
     c
 }
 
+/// The largest curve.csv read: a billion-step run at the default 2048-step rows writes
+/// about 100 MB.
+const MAX_CURVE_BYTES: u64 = 1 << 30;
+
+/// The largest done.txt read (the trainer writes about 200 bytes).
+const MAX_MARKER_BYTES: u64 = 64 << 10;
+
 /// Reads a curve.csv: the `steps` and `mean_return` columns.
 fn read_curve(path: &Path) -> Result<Vec<(u64, f64)>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let bytes = world::files::read_capped(path, MAX_CURVE_BYTES)?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("{}: not UTF-8 text", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |name: &str| {
@@ -276,8 +284,11 @@ fn train_one(
     };
     let config_text = cfg.to_toml();
     let marker = marker_text(&a.scenario, budget, seed, &config_text);
+    // One process writes a run directory at a time (as `trainer train`).
+    let _lock = super::train::lock_run(dir)?;
     if a.reuse {
-        if let Ok(text) = std::fs::read_to_string(done_marker(dir)) {
+        let marker_bytes = world::files::read_capped(&done_marker(dir), MAX_MARKER_BYTES);
+        if let Ok(text) = marker_bytes.map(|b| String::from_utf8_lossy(&b).into_owned()) {
             if text.starts_with(&marker) {
                 let wall_s = text
                     .lines()
@@ -312,6 +323,9 @@ fn train_one(
         steps: budget,
         config: cfg.clone(),
     })?;
+    // Trained afresh: nothing of an earlier run here (its done.txt above all) may survive
+    // beside this one's files should it be killed.
+    super::train::remove_run(dir, "replacing the earlier run")?;
     bar.set_length(budget);
     let clock = move || t0.elapsed().as_secs_f64();
     let mut on_round = |s: Status| {
@@ -391,7 +405,8 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
         Ok(if a.quick { quick(c) } else { c })
     };
     let (ppo_cfg, base_cfg) = (read(&a.ppo_config)?, read(&a.baseline_config)?);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // One convergence writes an output directory at a time (its tables and runs/).
+    let _lock = super::train::lock_run(&a.out)?;
     let show = !a.quiet && std::io::stderr().is_terminal();
     let multi = MultiProgress::new();
     if !show {
@@ -575,8 +590,9 @@ fn generalization(mut a: GeneralizationArgs) -> Result<()> {
         a.episodes = a.episodes.min(5);
     }
     ensure!(
-        a.episodes >= 1 && a.episodes <= 100_000,
-        "--episodes must be 1..=100000"
+        (1..=crate::MAX_EPISODES).contains(&a.episodes),
+        "--episodes must be 1..={}",
+        crate::MAX_EPISODES
     );
     let entries = load_entries(&a.runs, &algos, &a.extra)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;

@@ -1,13 +1,13 @@
 //! `trainer export` (checkpoint -> model blob, with optional parity check and firmware test
 //! vectors) and `trainer inspect` (describe a blob and verify it as the runtime would).
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, ensure, Context, Result};
 use clap::{Args, ValueEnum};
 use runtime::model::format::{self, CRC_LEN};
-use runtime::model::{peek_header, Policy, Quantization};
+use runtime::model::{peek_header, Policy, Quantization, MAX_LAYERS, MAX_WIDTH};
 use std::path::{Path, PathBuf};
 use trainer::checkpoint::{load_policy, PolicySnapshot};
-use trainer::export::{self as ex, CHECK_SCENARIOS};
-use world::files::write_atomic;
+use trainer::export::{self as ex, CHECK_SCENARIOS, MAX_RECORDED_OBS};
+use world::files::{read_capped, write_atomic, FileError, MAX_BLOB_BYTES};
 use world::out;
 use world::scenario::Scenario;
 
@@ -106,6 +106,24 @@ fn check_scenarios() -> Result<Vec<Scenario>> {
 pub fn run_export(a: ExportArgs) -> Result<()> {
     if !(a.max_diff.is_finite() && a.max_diff >= 0.0) {
         bail!("--max-diff {}: must be a finite number >= 0", a.max_diff);
+    }
+    // Counts are checked before anything is allocated for them.
+    for (flag, n) in [
+        ("--calibration-obs", a.calibration_obs),
+        ("--parity-obs", a.parity_obs),
+        ("--fixture-obs", a.fixture_obs),
+    ] {
+        ensure!(
+            n <= MAX_RECORDED_OBS,
+            "{flag} {n}: at most {MAX_RECORDED_OBS} observations"
+        );
+    }
+    if let Some(h) = &a.synthetic {
+        ensure!(
+            h.len() < MAX_LAYERS && h.iter().all(|w| (1..=MAX_WIDTH).contains(w)),
+            "--synthetic {h:?}: at most {} hidden widths of 1..={MAX_WIDTH} each (the runtime's limits)",
+            MAX_LAYERS - 1
+        );
     }
     if let Some(dir) = &a.fixtures {
         if dir.symlink_metadata().is_ok() && !dir.is_dir() {
@@ -232,8 +250,13 @@ fn describe(path: &Path, bytes: &[u8]) -> Result<()> {
 
 /// Runs `trainer inspect`.
 pub fn run_inspect(a: InspectArgs) -> Result<()> {
-    let bytes =
-        std::fs::read(&a.model).with_context(|| format!("reading {}", a.model.display()))?;
+    let bytes = read_capped(&a.model, MAX_BLOB_BYTES).map_err(|e| match e {
+        FileError::TooLarge { .. } => anyhow::anyhow!(
+            "{e}: not a model blob (a training checkpoint becomes one with `trainer export --checkpoint {} --out BLOB.bin`)",
+            a.model.display()
+        ),
+        e => e.into(),
+    })?;
     if bytes.starts_with(trainer::checkpoint::MAGIC) {
         bail!(
             "{}: a training checkpoint (it starts with UAVPPOCK), not a model blob: make a blob with `trainer export --checkpoint {} --out BLOB.bin`",

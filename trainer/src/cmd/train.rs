@@ -3,9 +3,10 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 use trainer::learn::{Algo, Config, Run, RunOptions, RunSpec, Status};
+use world::lock::DirLock;
 
 /// Arguments of `trainer train`.
 #[derive(Args)]
@@ -24,7 +25,8 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Output directory (created if missing). One that already holds a run is refused
-    /// unless `--resume` continues it or `--force` replaces it.
+    /// unless `--resume` continues it or `--force` replaces it; one that another process
+    /// is writing is refused (status 75).
     #[arg(long)]
     pub out: PathBuf,
     /// Training config (TOML: `[run]`, `[ppo]`, `[a2c]`, `[trpo]`, `[td3]`, `[dagger]`,
@@ -35,8 +37,9 @@ pub struct TrainArgs {
     /// Continue the interrupted run in `--out` from its last.ckpt, exactly.
     #[arg(long)]
     pub resume: bool,
-    /// Replace the run in `--out`: delete its config.toml, curve.csv, policy.ckpt and
-    /// last.ckpt (after the arguments are checked) and start afresh.
+    /// Replace the run in `--out`: delete every file of it (config.toml, curve.csv,
+    /// policy.ckpt, last.ckpt, final.ckpt and the done/eval notes other tools left beside
+    /// it) after the arguments are checked, and start afresh.
     #[arg(long, conflicts_with = "resume")]
     pub force: bool,
     /// Never draw the progress bar (it is drawn only when stderr is a terminal anyway).
@@ -44,19 +47,83 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
-/// The files of a run in its output directory.
-pub const RUN_FILES: [&str; 4] = ["config.toml", "curve.csv", "policy.ckpt", "last.ckpt"];
+/// The files the trainer writes into a run directory.
+pub const RUN_FILES: [&str; 5] = [
+    "config.toml",
+    "curve.csv",
+    "policy.ckpt",
+    "last.ckpt",
+    "final.ckpt",
+];
 
-/// The run files present in `out`.
-fn existing_run_files(out: &std::path::Path) -> Vec<&'static str> {
+/// What other commands write beside a run about it (`experiment convergence`'s `done.txt`,
+/// `tools/sweep.py`'s `done.json` and `eval.json`): they describe the run, so a directory
+/// holding one holds a run, and replacing the run removes them with it.
+pub const RUN_NOTES: [&str; 3] = ["done.txt", "done.json", "eval.json"];
+
+/// The run files and notes present in `out`.
+fn existing_run_files(out: &Path) -> Vec<&'static str> {
     RUN_FILES
         .into_iter()
+        .chain(RUN_NOTES)
         .filter(|f| out.join(f).symlink_metadata().is_ok())
         .collect()
 }
 
-/// Runs `trainer train`.
+/// Takes `out`'s lock (created if missing) for as long as the guard lives: one process
+/// writes a run directory at a time, and a second one is refused at once (exit status 75)
+/// instead of mixing its files with the first one's. The lock dies with its process, so a
+/// killed run leaves nothing to clean up by hand.
+pub fn lock_run(out: &Path) -> Result<DirLock> {
+    Ok(DirLock::acquire(out)?)
+}
+
+/// Removes every artefact of the run in `out` (the run files, the notes about it, and the
+/// temporary files of writes a crash interrupted), so nothing of the old run can pass for
+/// the new one's: a forced run killed before its first checkpoint leaves no old
+/// `final.ckpt` or `done.txt` behind. The caller holds the lock.
+pub fn remove_run(out: &Path, why: &str) -> Result<()> {
+    let entries = match std::fs::read_dir(out) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("{why}: reading {}", out.display())),
+    };
+    for entry in entries {
+        let entry = entry.with_context(|| format!("{why}: reading {}", out.display()))?;
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        // write_atomic's temporary files are `.NAME.tmpPID`.
+        let artefact = |f: &str| {
+            name == f
+                || name
+                    .strip_prefix('.')
+                    .and_then(|n| n.strip_prefix(f))
+                    .is_some_and(|rest| rest.starts_with(".tmp"))
+        };
+        if RUN_FILES.into_iter().chain(RUN_NOTES).any(artefact) {
+            let p = entry.path();
+            std::fs::remove_file(&p).with_context(|| format!("{why}: removing {}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs `trainer train`. A refusal leaves no directory behind that it created.
 pub fn run(a: TrainArgs) -> Result<()> {
+    let created = a.out.symlink_metadata().is_err();
+    let out = a.out.clone();
+    let r = train(a);
+    if r.is_err() && created {
+        // Only when empty: the lock file went with the lock, and nothing was written.
+        let _ = std::fs::remove_dir(&out);
+    }
+    r
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    // Before looking at what `--out` holds: a second trainer started on the same directory
+    // would otherwise see it empty too and write over the first one's files.
+    let _lock = lock_run(&a.out)?;
     let existing = existing_run_files(&a.out);
     if !a.resume && !a.force && !existing.is_empty() {
         bail!(
@@ -87,11 +154,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         r
     } else {
         let r = Run::new(spec)?;
-        for f in &existing {
-            let p = a.out.join(f);
-            std::fs::remove_file(&p)
-                .with_context(|| format!("--force: removing {}", p.display()))?;
-        }
+        remove_run(&a.out, "--force")?;
         r
     };
     if run.finished() {
