@@ -271,3 +271,43 @@ fn a_reader_that_closes_stdout_early_ends_the_command_quietly() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn input_files_that_are_not_regular_files_are_refused_in_one_line_even_with_rust_backtrace() {
+    // Before: `--model /dev/zero` read until memory ran out, a FIFO as key or scenario
+    // blocked forever, and with RUST_BACKTRACE=1 every error printed a stack trace.
+    let fifo = tmp("input.toml");
+    let _ = std::fs::remove_file(&fifo);
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let f = fifo.to_str().unwrap();
+    for (args, want) in [
+        (&["run", "--model", "/dev/zero"][..], "character device"),
+        (
+            &["run", "--model", "homing", "--signing-key", f][..],
+            "FIFO",
+        ),
+        (&["run", "--model", "homing", "--scenario", f][..], "FIFO"),
+    ] {
+        let child = bin()
+            .args(args)
+            .env("RUST_BACKTRACE", "1")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let o = finish(child, std::time::Duration::from_secs(60), "a refused input");
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+        assert_eq!(e.lines().count(), 1, "{args:?}: {e}");
+        assert!(
+            e.contains(want) && e.contains("not a regular file"),
+            "{args:?}: {e}"
+        );
+        assert!(!e.contains("acktrace"), "{args:?}: {e}");
+    }
+    std::fs::remove_file(&fifo).unwrap();
+}

@@ -174,3 +174,44 @@ def test_render_draws_the_tracks():
     assert (img < 250).any() and (img == 255).any()
     # The recon's track colour (30, 90, 200) of the trainer's figures is drawn.
     assert np.all(img == np.array([30, 90, 200], np.uint8), axis=-1).any()
+
+
+def test_actions_of_another_shape_are_refused_not_reshaped():
+    env = ReconJammerEnv("paper-3")
+    env.reset(seed=0)
+    # Before: (2, 2) and (4, 1) were flattened into an action.
+    for bad in (np.zeros((2, 2), np.float32), np.zeros((4, 1), np.float32), np.zeros(5, np.float32),
+                np.zeros(3), 0.5, [[0, 1, 0, 1]]):
+        with pytest.raises(ValueError, match="shape"):
+            env.step(bad)
+    # The same action as a list, float64 or float32 array: accepted alike.
+    a = env.step([0.0, 1.0, 0.0, 1.0])
+    b = ReconJammerEnv("paper-3")
+    b.reset(seed=0)
+    np.testing.assert_array_equal(a[0], b.step(np.array([0, 1, 0, 1], np.float64))[0])
+
+
+def test_step_after_the_end_raises_until_reset():
+    env = ReconJammerEnv("paper-3")
+    m = fly(env, [0], lambda o: np.array([0, 1, 0, 1], np.float32))[0]
+    assert m["outcome"] is not None
+    # Before: the step was accepted and returned the final observation again.
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.array([0, 1, 0, 1], np.float32))
+    env.reset(seed=1)
+    env.step(np.array([0, 1, 0, 1], np.float32))
+
+
+def test_reward_files_are_capped_regular_files(tmp_path):
+    import os
+
+    fifo = tmp_path / "reward.toml"
+    os.mkfifo(fifo)
+    # Before: /dev/zero was read until memory ran out, a FIFO blocked forever.
+    for path in ("/dev/zero", str(fifo)):
+        with pytest.raises(OSError, match="not a regular file"):
+            gym.make("ReconJammer-v0", reward=path)
+    nan = tmp_path / "nan.toml"
+    nan.write_text("[reward]\nw1 = nan\n")
+    with pytest.raises(ValueError, match="reward.w1"):
+        ReconJammerEnv("paper-3", reward=nan)

@@ -74,3 +74,17 @@ def test_calibration_array_and_bad_shapes(tmp_path):
     bad[0][0, 0] = np.nan
     with pytest.raises(ValueError):
         export_mlp(bad, bs, out=tmp_path / "bad.bin")
+
+
+def test_a_calibration_count_is_bounded_before_allocation(tmp_path):
+    import recon_jammer._core as core
+
+    ws, bs = random_mlp()
+    # Before: 10**12 observations were reserved and the interpreter was killed.
+    with pytest.raises(ValueError, match="calibration_obs 1000000000000: at most 100000"):
+        export_mlp(ws, bs, out=tmp_path / "m.bin", calibration_obs=10**12)
+    assert not (tmp_path / "m.bin").exists()
+    # A blob path that is not a regular file: refused at once.
+    with pytest.raises(OSError, match="not a regular file"):
+        BlobPolicy("/dev/zero")
+    assert core.OBS_DIM == ws[0].shape[1]

@@ -85,3 +85,21 @@ def test_reset_mask_resets_only_masked_envs():
     o2, info = vec.reset(seed=0, options={"reset_mask": np.array([True, False, False])})
     np.testing.assert_array_equal(o2[0], o0[0])
     np.testing.assert_array_equal(o2[1:], o1[1:])
+
+
+def test_wrong_action_shapes_and_non_integer_num_envs_are_refused():
+    import pytest
+
+    vec = ReconJammerVectorEnv(4, scenario="paper-3")
+    vec.reset(seed=0)
+    # Before: (16,) was reshaped into (4, 4).
+    for bad in (np.zeros(16, np.float32), np.zeros((4, 4, 1), np.float32), np.zeros((2, 8), np.float32),
+                np.zeros((4, 3), np.float32)):
+        with pytest.raises(ValueError, match="shape"):
+            vec.step(bad)
+    vec.step(np.zeros((4, 4)))
+    # Before: 1.5 gave one env.
+    for bad in (1.5, "2", True, None):
+        with pytest.raises(TypeError, match="num_envs"):
+            ReconJammerVectorEnv(bad)
+    assert ReconJammerVectorEnv(np.int64(2)).num_envs == 2

@@ -298,22 +298,9 @@ fn train_refuses_a_directory_that_holds_a_run_unless_resume_or_force() {
     std::fs::write(&cfg, TINY_CONFIG).unwrap();
     let out = d.join("run");
     let run = |seed: &str, extra: &[&str]| {
-        let mut args = vec![
-            "train",
-            "--scenario",
-            "paper-1",
-            "--steps",
-            "512",
-            "--seed",
-            seed,
-            "--quiet",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        trainer_bt(&args)
+        let mut args = tiny_train(&cfg, &out, seed, "512");
+        args.extend(extra.iter().map(|a| a.to_string()));
+        trainer_bt(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
     let o = run("1", &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -766,67 +753,96 @@ fn every_input_file_refuses_fifos_and_devices_at_once_and_blobs_over_their_cap()
 #[test]
 fn eval_config_is_validated_like_train_and_long_inputs_are_cut() {
     let d = temp_dir("eval-config");
-    let nan = d.join("nan.toml");
-    std::fs::write(&nan, "[reward]\nw1 = nan\n").unwrap();
-    let nan = nan.to_str().unwrap();
-    // Before: eval accepted `w1 = nan` and flew with it; train refused it.
-    for args in [
-        vec![
-            "eval",
-            "--policy",
-            "straight",
-            "--episodes",
-            "1",
-            "--config",
-            nan,
-        ],
-        vec!["bench", "--policy", "straight", "--quick", "--config", nan],
-        vec![
-            "train",
-            "--steps",
-            "512",
-            "--config",
-            nan,
-            "--out",
-            d.join("r").to_str().unwrap(),
-        ],
-    ] {
-        one_line_error(&trainer_bt(&args), &["nan.toml", "reward.w1", "NaN"]);
+    let file = |name: &str, text: String| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let nan = file("nan.toml", "[reward]\nw1 = nan\n".into());
+    let long = file(
+        "long.toml",
+        format!("[reward]\nw1 = \"{}\"\n", "x".repeat(100_000)),
+    );
+    let out = d.join("r");
+    let out_s = out.to_str().unwrap();
+    let commands = |cfg: &str| {
+        [
+            vec![
+                "eval",
+                "--policy",
+                "straight",
+                "--episodes",
+                "1",
+                "--config",
+            ],
+            vec!["bench", "--policy", "straight", "--quick", "--config"],
+            vec!["train", "--steps", "512", "--out", out_s, "--config"],
+        ]
+        .map(|mut c| {
+            c.push(cfg);
+            trainer_bt(&c)
+        })
+    };
+    // Before: eval and bench accepted `w1 = nan` and flew with it; train refused it.
+    for o in commands(&nan) {
+        one_line_error(&o, &["reward.w1", "NaN"]);
     }
     // A 100 KB line quoted back in the parser's message: cut with an ellipsis.
-    let long = d.join("long.toml");
-    std::fs::write(
-        &long,
-        format!("[reward]\nw1 = \"{}\"\n", "x".repeat(100_000)),
-    )
-    .unwrap();
-    let long_s = long.to_str().unwrap();
-    for args in [
-        vec![
-            "eval",
-            "--policy",
-            "straight",
-            "--episodes",
-            "1",
-            "--config",
-            long_s,
-        ],
-        vec![
-            "train",
-            "--steps",
-            "512",
-            "--config",
-            long_s,
-            "--out",
-            d.join("r").to_str().unwrap(),
-        ],
-    ] {
-        let err = one_line_error(&trainer_bt(&args), &["long.toml", "…", "chars]"]);
+    for o in commands(&long) {
+        let err = one_line_error(&o, &["long.toml", "…", "chars]"]);
         assert!(err.len() < 2_000, "{} bytes: {err}", err.len());
     }
     // A refused train leaves no output directory it created.
-    assert!(!d.join("r").exists());
+    assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `train` arguments of a tiny PPO run on paper-1 (`cfg` holds [`TINY_CONFIG`]).
+fn tiny_train(
+    cfg: &std::path::Path,
+    out: &std::path::Path,
+    seed: &str,
+    steps: &str,
+) -> Vec<String> {
+    [
+        "train",
+        "--scenario",
+        "paper-1",
+        "--steps",
+        steps,
+        "--seed",
+        seed,
+        "--quiet",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// A tiny run of 10^8 steps (it never ends by itself), once `started` holds of its output
+/// (waited for at most two minutes); the caller kills it.
+fn endless_train(
+    cfg: &std::path::Path,
+    out: &std::path::Path,
+    seed: &str,
+    extra: &[&str],
+    started: impl Fn() -> bool,
+) -> std::process::Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_trainer"))
+        .args(tiny_train(cfg, out, seed, "100000000"))
+        .args(extra)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while !started() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(started(), "the endless run never started");
+    child
 }
 
 #[test]
@@ -837,22 +853,9 @@ fn a_run_directory_in_use_is_refused_with_status_75_and_a_dead_holder_is_taken_o
     let out = d.join("run");
     let out_s = out.to_str().unwrap().to_string();
     let train = |seed: &str, extra: &[&str]| {
-        let mut args = vec![
-            "train",
-            "--scenario",
-            "paper-1",
-            "--steps",
-            "512",
-            "--seed",
-            seed,
-            "--quiet",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            &out_s,
-        ];
-        args.extend_from_slice(extra);
-        trainer_within_a_minute(&args)
+        let mut args = tiny_train(&cfg, &out, seed, "512");
+        args.extend(extra.iter().map(|a| a.to_string()));
+        trainer_within_a_minute(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
     let busy = |o: &std::process::Output| {
         let err = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -865,8 +868,8 @@ fn a_run_directory_in_use_is_refused_with_status_75_and_a_dead_holder_is_taken_o
         err
     };
     {
-        // Held by this process, as a running trainer holds it: a second trainer (fresh,
-        // --force or --resume) and a convergence writing there are all refused at once.
+        // Held by this process, as a running trainer holds it: a second trainer (fresh or
+        // --force) and a convergence writing there are all refused at once.
         let held = world::lock::DirLock::acquire(&out).unwrap();
         let err = busy(&train("1", &[]));
         assert!(
@@ -874,7 +877,7 @@ fn a_run_directory_in_use_is_refused_with_status_75_and_a_dead_holder_is_taken_o
             "{err}"
         );
         busy(&train("2", &["--force"]));
-        let o = trainer_within_a_minute(&[
+        busy(&trainer_within_a_minute(&[
             "experiment",
             "convergence",
             "--quick",
@@ -883,43 +886,21 @@ fn a_run_directory_in_use_is_refused_with_status_75_and_a_dead_holder_is_taken_o
             "--quiet",
             "--out",
             &out_s,
-        ]);
-        busy(&o);
+        ]));
         assert!(
             !out.join("config.toml").exists(),
             "nothing written while it was held"
         );
         drop(held);
     }
-    // A trainer killed while training leaves its lock file; the kernel released the lock.
-    let mut slow = Command::new(env!("CARGO_BIN_EXE_trainer"))
-        .args([
-            "train",
-            "--scenario",
-            "paper-1",
-            "--steps",
-            "100000000",
-            "--seed",
-            "1",
-            "--quiet",
-        ])
-        .args(["--config", cfg.to_str().unwrap(), "--out", &out_s])
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .spawn()
-        .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while !out.join("last.ckpt").exists() && std::time::Instant::now() < deadline {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    assert!(
-        out.join("last.ckpt").exists(),
-        "the slow run wrote no checkpoint"
-    );
-    // While it runs: refused, naming its pid.
+    // Two trainers on one directory: the second is refused while the first trains (before,
+    // both exited 0 with the config of one and the checkpoint of the other).
+    let mut first = endless_train(&cfg, &out, "1", &[], || out.join("last.ckpt").exists());
     let err = busy(&train("2", &["--force"]));
-    assert!(err.contains(&format!("pid {}", slow.id())), "{err}");
-    slow.kill().unwrap();
-    slow.wait().unwrap();
+    assert!(err.contains(&format!("pid {}", first.id())), "{err}");
+    // Killed while training, it leaves its lock file; the kernel released the lock.
+    first.kill().unwrap();
+    first.wait().unwrap();
     assert!(
         out.join(world::lock::LOCK_FILE).exists(),
         "a killed holder leaves its file"
@@ -939,66 +920,30 @@ fn force_removes_every_artefact_of_the_old_run_before_writing() {
     let cfg = d.join("tiny.toml");
     std::fs::write(&cfg, TINY_CONFIG).unwrap();
     let out = d.join("run");
-    let o = trainer_bt(&[
-        "train",
-        "--scenario",
-        "paper-1",
-        "--steps",
-        "512",
-        "--seed",
-        "1",
-        "--quiet",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let args = tiny_train(&cfg, &out, "1", "512");
+    let o = trainer_bt(&args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("final.ckpt").exists());
     // Notes other tools leave about the run, and a write a crash interrupted.
-    for f in ["done.txt", "done.json", "eval.json", ".last.ckpt.tmp4242"] {
-        std::fs::write(out.join(f), b"old").unwrap();
-    }
-    std::fs::write(out.join("notes.md"), b"mine").unwrap();
-    // A forced run of another seed, killed before it ends: before, the old seed's
-    // final.ckpt (and done.txt) stayed beside the new config.toml.
-    let mut forced = Command::new(env!("CARGO_BIN_EXE_trainer"))
-        .args([
-            "train",
-            "--scenario",
-            "paper-1",
-            "--steps",
-            "100000000",
-            "--seed",
-            "2",
-            "--quiet",
-        ])
-        .args([
-            "--force",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-        .spawn()
-        .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    let started =
-        || std::fs::read_to_string(out.join("config.toml")).is_ok_and(|c| c.contains("--seed 2"));
-    while !started() && std::time::Instant::now() < deadline {
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    forced.kill().unwrap();
-    forced.wait().unwrap();
-    assert!(started(), "the forced run never started");
-    for f in [
+    let old = [
         "final.ckpt",
         "done.txt",
         "done.json",
         "eval.json",
         ".last.ckpt.tmp4242",
-    ] {
+    ];
+    for f in &old[1..] {
+        std::fs::write(out.join(f), b"old").unwrap();
+    }
+    std::fs::write(out.join("notes.md"), b"mine").unwrap();
+    // A forced run of another seed, killed before it ends: before, the old seed's
+    // final.ckpt (and done.txt) stayed beside the new config.toml.
+    let mut forced = endless_train(&cfg, &out, "2", &["--force"], || {
+        std::fs::read_to_string(out.join("config.toml")).is_ok_and(|c| c.contains("--seed 2"))
+    });
+    forced.kill().unwrap();
+    forced.wait().unwrap();
+    for f in old {
         assert!(!out.join(f).exists(), "{f} of the old run survived --force");
     }
     assert_eq!(

@@ -77,15 +77,20 @@ fn try_lock(file: &File) -> std::io::Result<bool> {
     }
 }
 
+/// The lock file's path in `dir`, the directory created if missing.
+fn lock_file_in(dir: &Path) -> Result<PathBuf, LockError> {
+    std::fs::create_dir_all(dir).map_err(|source| LockError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    Ok(dir.join(LOCK_FILE))
+}
+
 impl DirLock {
     /// Locks `dir` (created if missing) for this process, or says who holds it.
     #[cfg(unix)]
     pub fn acquire(dir: &Path) -> Result<DirLock, LockError> {
-        std::fs::create_dir_all(dir).map_err(|source| LockError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-        let path = dir.join(LOCK_FILE);
+        let path = lock_file_in(dir)?;
         let io = |source| LockError::Io {
             path: path.clone(),
             source,
@@ -130,11 +135,7 @@ impl DirLock {
     /// removed by hand.
     #[cfg(not(unix))]
     pub fn acquire(dir: &Path) -> Result<DirLock, LockError> {
-        std::fs::create_dir_all(dir).map_err(|source| LockError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-        let path = dir.join(LOCK_FILE);
+        let path = lock_file_in(dir)?;
         match std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
@@ -176,14 +177,18 @@ mod tests {
         d
     }
 
+    /// Locks `d` and checks that the lock file names this process.
+    fn acquire_as_me(d: &Path) -> DirLock {
+        let l = DirLock::acquire(d).unwrap();
+        let pid = std::fs::read_to_string(l.path()).unwrap();
+        assert_eq!(pid.trim(), std::process::id().to_string());
+        l
+    }
+
     #[test]
-    fn a_second_holder_is_refused_until_the_first_releases() {
+    fn a_second_holder_is_refused_until_the_first_releases_or_dies() {
         let d = scratch("twice");
-        let first = DirLock::acquire(&d).unwrap();
-        assert_eq!(
-            std::fs::read_to_string(first.path()).unwrap().trim(),
-            std::process::id().to_string()
-        );
+        let first = acquire_as_me(&d);
         let e = DirLock::acquire(&d).unwrap_err();
         assert!(
             matches!(&e, LockError::Busy { holder: Some(p), .. } if *p == std::process::id()),
@@ -200,24 +205,11 @@ mod tests {
             !d.join(LOCK_FILE).exists(),
             "released: the lock file is removed"
         );
-        let again = DirLock::acquire(&d).unwrap();
-        drop(again);
-        std::fs::remove_dir_all(&d).unwrap();
-    }
-
-    #[test]
-    fn a_lock_left_by_a_dead_process_is_taken_over() {
+        drop(acquire_as_me(&d));
         // A process that died holding the lock leaves its file with its pid; the kernel
-        // dropped its flock, so the file alone does not block.
-        let d = scratch("stale");
-        std::fs::create_dir_all(&d).unwrap();
+        // dropped its flock, so the file alone does not block: it is taken over.
         std::fs::write(d.join(LOCK_FILE), "999999999\n").unwrap();
-        let l = DirLock::acquire(&d).unwrap();
-        assert_eq!(
-            std::fs::read_to_string(l.path()).unwrap().trim(),
-            std::process::id().to_string()
-        );
-        drop(l);
+        drop(acquire_as_me(&d));
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -251,7 +243,7 @@ mod tests {
         ));
         child.kill().unwrap();
         child.wait().unwrap();
-        drop(DirLock::acquire(&d).unwrap());
+        drop(acquire_as_me(&d));
         std::fs::remove_dir_all(&d).unwrap();
     }
 }
