@@ -125,7 +125,7 @@ impl HostArgs {
         Ok(match self.model.as_deref() {
             Some("homing") => Model::Homing,
             Some(path) => Model::Blob(
-                std::fs::read(path)
+                ::world::files::read_capped(path.as_ref(), ::world::files::MAX_BLOB_BYTES)
                     .with_context(|| format!("reading model {path}"))?
                     .into(),
             ),
@@ -491,8 +491,8 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) if e.chain().any(StdoutError::is_closed) => std::process::ExitCode::from(141),
         Err(e) => {
-            // As `main() -> anyhow::Result` reports it.
-            eprintln!("Error: {e:?}");
+            // One line, never a backtrace (whatever RUST_BACKTRACE says), long inputs cut.
+            eprintln!("Error: {}", ::world::terminal::error_line(e.as_ref()));
             std::process::ExitCode::FAILURE
         }
     }

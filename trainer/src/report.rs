@@ -14,9 +14,9 @@ use world::metrics::Summary;
 #[error("{0}")]
 pub struct DrawError(pub String);
 
-/// The CLI's reports print names read from files through it; its home is the tools'
-/// standard output, [`world::stdout`].
-pub use world::stdout::terminal_safe;
+/// Text from files made safe to print on a terminal (its home is world's, beside the
+/// one-line errors that use it).
+pub use world::terminal::terminal_safe;
 
 /// How a legend entry is drawn.
 #[derive(Clone, Copy, Debug)]
