@@ -6,8 +6,10 @@
 //! policy blob is `$MC_MODEL`, default `../models/default.bin`; its MAVLink 2 signing key is
 //! `$MC_SIGNING_KEY` (a key file of 64 hex characters, as `firmware-sim --signing-key`),
 //! default none: the image then speaks unsigned MAVLink. Its autopilot profile is
-//! `$MC_AUTOPILOT`, `px4` (default) or `ardupilot`, for both vehicles (cfg `mc_ardupilot`);
-//! the home position is the `mission-computer` default.
+//! `$MC_AUTOPILOT`, for both vehicles: any name `mission_computer::Autopilot::from_name`
+//! takes (`px4`, `ardupilot`), unset or empty for the registry's default; the name is passed
+//! on to the image (`rustc-env`), which looks it up at compile time, so this script keeps no
+//! list of autopilots. The home position is the `mission-computer` default.
 use std::{env, fs, path::PathBuf};
 
 fn main() {
@@ -67,12 +69,13 @@ fn main() {
         }
     };
     fs::write(out.join("signing_key.bin"), key).unwrap();
-    // The autopilot profile: a cfg, so the image links only the code it flies.
-    println!("cargo::rustc-check-cfg=cfg(mc_ardupilot)");
+    // The autopilot profile's name, for src/bin/mission.rs to look up in the one registry
+    // (an unknown name fails that compilation).
     println!("cargo:rerun-if-env-changed=MC_AUTOPILOT");
-    match env::var("MC_AUTOPILOT").as_deref() {
-        Err(_) | Ok("px4") => {}
-        Ok("ardupilot") => println!("cargo:rustc-cfg=mc_ardupilot"),
-        Ok(other) => panic!("MC_AUTOPILOT={other}: expected px4 or ardupilot"),
-    }
+    let autopilot = match env::var("MC_AUTOPILOT") {
+        Ok(name) => name,
+        Err(env::VarError::NotPresent) => String::new(),
+        Err(env::VarError::NotUnicode(name)) => panic!("MC_AUTOPILOT={name:?}: not UTF-8"),
+    };
+    println!("cargo:rustc-env=MC_AUTOPILOT={autopilot}");
 }

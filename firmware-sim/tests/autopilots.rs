@@ -1,20 +1,21 @@
-//! The autopilot profiles at the vehicles' MAVLink boundary (issue 16, deliverables 1 and 2):
-//! each simulated autopilot acts only on what the real one acts on, answers mode and
-//! flight commands as the real one does, reports its modes in HEARTBEAT as the real one
-//! encodes them, and both profiles fly the mission.
+//! The autopilot profiles at the vehicles' MAVLink boundary: each simulated autopilot acts
+//! only on what the real one acts on, answers mode and flight commands as the real one
+//! does, reports its modes in HEARTBEAT as the real one encodes them, and both profiles
+//! fly the mission.
 
 mod common;
 
 use firmware_sim::brain::{default_model, PolicyBrain};
 use firmware_sim::link::{Faults, MemoryLink};
 use firmware_sim::mavlink::dialects::common::{
-    MavCmd, MavFrame, MavMessage, MavResult, COMMAND_INT_DATA, COMMAND_LONG_DATA,
+    MavCmd, MavFrame, MavMessage, MavResult, COMMAND_INT_DATA,
 };
 use firmware_sim::sim::{run, RunConfig};
 use firmware_sim::vehicle::{Airframe, Channel, Vehicle};
 use firmware_sim::wire::{self, decode_datagram, encode, header, Frame, SetpointFields};
 use firmware_sim::world::Environment;
 use mission_computer::autopilot::{arduplane, px4};
+use mission_computer::command::command_long;
 use mission_computer::{Autopilot, Home, Profile};
 use runtime::Vec2;
 use world::scenario::Scenario;
@@ -38,19 +39,7 @@ fn vehicle(a: Autopilot) -> Vehicle {
 }
 
 fn long(cmd: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-        command: cmd,
-        target_system: 1,
-        target_component: 1,
-        confirmation: 0,
-    })
+    MavMessage::COMMAND_LONG(command_long(cmd, p, 1, 0))
 }
 
 fn reposition(lat_e7: i32, lon_e7: i32, change_mode: bool) -> MavMessage {

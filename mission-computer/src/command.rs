@@ -1,6 +1,6 @@
 //! The command side of a vehicle link: the MAVLink command protocol (COMMAND_LONG /
 //! COMMAND_INT out, COMMAND_ACK back) for the mode entry and arming sequence and for the
-//! ArduPlane profile's per-decision commands.
+//! profiles' per-decision commands.
 //!
 //! Each vehicle has one slot per kind of command ([`Slot`]); a newer command of a kind
 //! replaces an unanswered older one (the newer decision wins). An unanswered command is
@@ -8,8 +8,11 @@
 //! says, at most [`TRIES`] times in all; a COMMAND_ACK for its command id ends it, whatever
 //! the result. The mode is what the vehicle last said in its HEARTBEAT, or what an
 //! accepted DO_SET_MODE made it.
+//!
+//! What it does not do: know autopilots. Which commands a vehicle gets, which mode it is
+//! asked into and how DO_SET_MODE's parameters spell that mode come from its profile
+//! ([`crate::autopilot`]).
 
-use crate::autopilot::{Autopilot, PX4_STREAM_BEFORE_OFFBOARD};
 use crate::protocol::AUTOPILOT_COMPID;
 use mavlink::dialects::common::{MavCmd, MavFrame, COMMAND_INT_DATA, COMMAND_LONG_DATA};
 
@@ -28,11 +31,22 @@ pub const REPOSITION_CHANGE_MODE: f32 = 1.0;
 /// `MAV_RESULT_ACCEPTED`.
 pub const RESULT_ACCEPTED: u8 = 0;
 
+/// A mode as a DO_SET_MODE asks for it: the `custom_mode` the vehicle will report, and the
+/// command's param2 and param3 as that vehicle's autopilot reads them (its profile's
+/// `set_mode_params`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeChange {
+    /// The `custom_mode` asked for.
+    pub custom_mode: u32,
+    /// DO_SET_MODE's param2 and param3.
+    pub params: [f32; 2],
+}
+
 /// A command the computer sends a vehicle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Cmd {
-    /// `MAV_CMD_DO_SET_MODE` to this `custom_mode` (COMMAND_LONG).
-    SetMode(u32),
+    /// `MAV_CMD_DO_SET_MODE` (COMMAND_LONG), param1 [`CUSTOM_MODE_ENABLED`].
+    SetMode(ModeChange),
     /// `MAV_CMD_COMPONENT_ARM_DISARM` 1 (COMMAND_LONG).
     Arm,
     /// `MAV_CMD_DO_REPOSITION` (COMMAND_INT, `MAV_FRAME_GLOBAL_RELATIVE_ALT`: the `_INT` name is superseded, same meaning).
@@ -94,31 +108,36 @@ pub enum Wire {
     Int(COMMAND_INT_DATA),
 }
 
+/// COMMAND_LONG `command` with `params` (param1..param7) to `target_system`'s autopilot,
+/// the `confirmation`-th resend.
+pub fn command_long(
+    command: MavCmd,
+    params: [f32; 7],
+    target_system: u8,
+    confirmation: u8,
+) -> COMMAND_LONG_DATA {
+    let [param1, param2, param3, param4, param5, param6, param7] = params;
+    COMMAND_LONG_DATA {
+        param1,
+        param2,
+        param3,
+        param4,
+        param5,
+        param6,
+        param7,
+        command,
+        target_system,
+        target_component: AUTOPILOT_COMPID,
+        confirmation,
+    }
+}
+
 /// `cmd` to `target_system`, the `confirmation`-th resend.
 pub fn encode(cmd: &Cmd, target_system: u8, confirmation: u8) -> Wire {
-    let long = |p: [f32; 7]| {
-        Wire::Long(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command: cmd.id(),
-            target_system,
-            target_component: AUTOPILOT_COMPID,
-            confirmation,
-        })
-    };
+    let long = |p: [f32; 7]| Wire::Long(command_long(cmd.id(), p, target_system, confirmation));
     match *cmd {
-        // param2 = the custom mode (PX4 reads main and sub mode from param2 and param3 as
-        // numbers; ArduPlane reads param2 as the mode number).
-        Cmd::SetMode(mode) => {
-            let (p2, p3) = match mode >> 16 {
-                0 => (mode as f32, 0.0),
-                _ => (((mode >> 16) & 0xff) as f32, (mode >> 24) as f32),
-            };
+        Cmd::SetMode(m) => {
+            let [p2, p3] = m.params;
             long([CUSTOM_MODE_ENABLED, p2, p3, 0.0, 0.0, 0.0, 0.0])
         }
         Cmd::Arm => long([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
@@ -166,10 +185,8 @@ pub enum Ack {
 }
 
 /// The command state of one vehicle (see the module docs).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct VehicleLink {
-    /// Who flies it.
-    pub autopilot: Autopilot,
     /// Its `custom_mode`, as last heard (HEARTBEAT or an accepted DO_SET_MODE).
     pub mode: Option<u32>,
     /// Whether its last HEARTBEAT said armed.
@@ -181,10 +198,9 @@ pub struct VehicleLink {
 }
 
 impl VehicleLink {
-    /// A link to a vehicle flown by `autopilot`, nothing heard yet.
-    pub const fn new(autopilot: Autopilot) -> VehicleLink {
+    /// A link to a vehicle, nothing heard yet.
+    pub const fn new() -> VehicleLink {
         VehicleLink {
-            autopilot,
             mode: None,
             armed: true,
             streamed: 0,
@@ -213,25 +229,22 @@ impl VehicleLink {
         self.armed = armed;
     }
 
-    /// The mode entry and arming sequence of the profile, at `now_us`, once the computer
-    /// commands the vehicle: arm if it says disarmed, then ask for the profile's mode when
-    /// it is in another one (PX4: only once the setpoint stream has run), at most once per
-    /// [`MODE_REQUEST_US`].
-    pub fn engage(&mut self, now_us: u64) {
+    /// The mode entry and arming sequence, at `now_us`, once the computer commands the
+    /// vehicle: arm if it says disarmed, then ask for `want` (the profile's mode; `None`
+    /// while its mode entry waits, PX4's for the setpoint stream) when it is in another
+    /// one, at most once per [`MODE_REQUEST_US`].
+    pub fn engage(&mut self, now_us: u64, want: Option<ModeChange>) {
         if now_us < self.next_request_us {
             return;
         }
-        let want = self.autopilot.flight_mode();
-        let ready = match self.autopilot {
-            Autopilot::Px4 => self.streamed >= PX4_STREAM_BEFORE_OFFBOARD,
-            Autopilot::ArduPlane => true,
-        };
         if !self.armed && !self.is_pending(Slot::Arm) {
             self.queue(Cmd::Arm, now_us);
             self.next_request_us = now_us + MODE_REQUEST_US;
-        } else if ready && self.mode != Some(want) && !self.is_pending(Slot::Mode) {
-            self.queue(Cmd::SetMode(want), now_us);
-            self.next_request_us = now_us + MODE_REQUEST_US;
+        } else if let Some(m) = want {
+            if self.mode != Some(m.custom_mode) && !self.is_pending(Slot::Mode) {
+                self.queue(Cmd::SetMode(m), now_us);
+                self.next_request_us = now_us + MODE_REQUEST_US;
+            }
         }
     }
 
@@ -251,7 +264,7 @@ impl VehicleLink {
             return Ack::Refused;
         }
         match p.cmd {
-            Cmd::SetMode(m) => self.mode = Some(m),
+            Cmd::SetMode(m) => self.mode = Some(m.custom_mode),
             Cmd::Arm => self.armed = true,
             _ => {}
         }
@@ -283,36 +296,10 @@ impl VehicleLink {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::autopilot::px4;
-
-    #[test]
-    fn px4_asks_for_offboard_only_after_the_stream_ran() {
-        let mut l = VehicleLink::new(Autopilot::Px4);
-        l.heard(px4::POSCTL, true);
-        l.engage(0);
-        assert!(!l.is_pending(Slot::Mode), "no stream yet");
-        l.streamed = PX4_STREAM_BEFORE_OFFBOARD;
-        l.engage(0);
-        let mut sent = 0;
-        l.due(0, |c, n| {
-            assert_eq!((*c, n), (Cmd::SetMode(px4::OFFBOARD), 0));
-            sent += 1;
-        });
-        assert_eq!(sent, 1);
-        assert_eq!(
-            l.acked(MavCmd::MAV_CMD_DO_SET_MODE as u16, 0),
-            Ack::Accepted
-        );
-        assert_eq!(l.mode, Some(px4::OFFBOARD));
-        assert_eq!(
-            l.acked(MavCmd::MAV_CMD_DO_SET_MODE as u16, 0),
-            Ack::Unexpected
-        );
-    }
 
     #[test]
     fn an_unanswered_command_is_resent_then_given_up() {
-        let mut l = VehicleLink::new(Autopilot::ArduPlane);
+        let mut l = VehicleLink::new();
         l.queue(Cmd::Speed(80.0), 0);
         let mut confirmations = Vec::new();
         let mut given_up = 0;
@@ -326,21 +313,45 @@ mod tests {
     }
 
     #[test]
-    fn set_mode_params_follow_each_autopilot() {
-        let Wire::Long(p) = encode(&Cmd::SetMode(px4::OFFBOARD), 1, 0) else {
-            panic!()
+    fn a_disarmed_vehicle_is_armed_before_its_mode_is_asked_for() {
+        let want = ModeChange {
+            custom_mode: 15,
+            params: [15.0, 0.0],
         };
-        assert_eq!((p.param1, p.param2, p.param3), (1.0, 6.0, 0.0));
-        let Wire::Long(p) = encode(&Cmd::SetMode(px4::HOLD), 1, 0) else {
-            panic!()
-        };
-        assert_eq!((p.param2, p.param3), (4.0, 3.0));
-        let Wire::Long(a) = encode(&Cmd::SetMode(15), 2, 1) else {
+        let mut l = VehicleLink::new();
+        l.heard(7, false);
+        l.engage(0, Some(want));
+        assert!(l.is_pending(Slot::Arm) && !l.is_pending(Slot::Mode));
+        assert_eq!(
+            l.acked(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM as u16, 0),
+            Ack::Unexpected,
+            "not sent yet"
+        );
+        l.due(0, |_, _| {});
+        assert_eq!(
+            l.acked(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM as u16, 0),
+            Ack::Accepted
+        );
+        l.engage(500_000, Some(want));
+        assert!(!l.is_pending(Slot::Mode), "at most one request a second");
+        l.engage(MODE_REQUEST_US, None);
+        assert!(!l.is_pending(Slot::Mode), "the profile's mode entry waits");
+        l.engage(MODE_REQUEST_US, Some(want));
+        let mut sent = Vec::new();
+        l.due(MODE_REQUEST_US, |c, _| sent.push(*c));
+        assert_eq!(sent, [Cmd::SetMode(want)]);
+        let Wire::Long(p) = encode(&sent[0], 2, 1) else {
             panic!()
         };
         assert_eq!(
-            (a.param2, a.param3, a.target_system, a.confirmation),
-            (15.0, 0.0, 2, 1)
+            (
+                p.param1,
+                p.param2,
+                p.param3,
+                p.target_system,
+                p.confirmation
+            ),
+            (CUSTOM_MODE_ENABLED, 15.0, 0.0, 2, 1)
         );
     }
 }

@@ -31,18 +31,23 @@
 //!   and turns it into [`Setpoint::for_command`]: where each vehicle should be at the next
 //!   decision.
 //! - Every [`Config::setpoint_us`] (default 50 ms, 20 Hz) it sends the current
-//!   `SET_POSITION_TARGET_LOCAL_NED` to each PX4 vehicle; a HEARTBEAT every second.
-//! - Autopilot profiles ([`Config::profile`], [`crate::autopilot`]): a PX4 vehicle is asked
-//!   into OFFBOARD once its stream has run; an ArduPlane vehicle gets no stream but, per
-//!   new setpoint, `MAV_CMD_DO_REPOSITION` to [`guided_point`] and `MAV_CMD_DO_CHANGE_SPEED`,
-//!   after `DO_SET_MODE` GUIDED. Both are asked into their mode again whenever their
-//!   HEARTBEAT shows another one; commands are resent until answered ([`crate::command`]).
+//!   `SET_POSITION_TARGET_LOCAL_NED` to each vehicle whose profile streams setpoints (PX4);
+//!   a HEARTBEAT every second.
+//! - Autopilot profiles ([`Config::profile`], [`crate::autopilot`]): each vehicle's
+//!   [`AutopilotProfile`] says what a new setpoint is sent as beyond the stream (ArduPlane:
+//!   `MAV_CMD_DO_REPOSITION` and `MAV_CMD_DO_CHANGE_SPEED`), which mode the vehicle is asked
+//!   into and when (PX4: OFFBOARD once its stream has run; ArduPlane: GUIDED at once), and
+//!   which `HEARTBEAT.autopilot` it should report. Vehicles are asked into their mode again
+//!   whenever their HEARTBEAT shows another one; commands are resent until answered
+//!   ([`crate::command`]). Nothing here names an autopilot.
 //! - Telemetry timeout: a vehicle silent for more than [`Config::telemetry_timeout_us`]
 //!   (default 2 s, shorter than the vehicles' 3 s failsafe) makes it command a safe loiter to
 //!   both vehicles (orbit the last known position at minimum speed) and say so in STATUSTEXT;
 //!   fresh telemetry from both resumes the policy at the next decision, also announced.
 //! - Envelope guard: a setpoint that is not finite or leaves the envelope
-//!   ([`setpoint_in_envelope`]) is never sent; the loiter is sent instead and counted.
+//!   ([`setpoint_in_envelope`]), or whose profile's commands would
+//!   ([`AutopilotProfile::commands_in_envelope`]), is never sent; the loiter is sent instead
+//!   and counted.
 //! - STATUSTEXT from the vehicles is queued as [`VehicleEvent`]s (16 deep; a full queue
 //!   counts [`ComputerStats::events_dropped`]) for the shell to log.
 //! - Signing ([`Config::signing`]): every frame sent is signed ([`crate::signing`]); every
@@ -50,7 +55,7 @@
 //!   and a refused one is counted in [`ComputerStats::signing`] and never reaches
 //!   [`MissionComputer::handle`] (which trusts what it is given).
 
-use crate::autopilot::{Autopilot, Profile, REPOSITION_LEAD_M};
+use crate::autopilot::{AutopilotProfile, Profile};
 use crate::brain::Brain;
 use crate::command::{self, Ack, Cmd, VehicleLink, Wire};
 use crate::frame::{self, Msg, Parser, ParserStats, Received};
@@ -64,7 +69,6 @@ use mavlink::dialects::common::{
     HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::MessageData;
-use runtime::action::SPEED_MIN_MPS;
 use runtime::mission::{MissionState, ALTITUDE_KM};
 use runtime::{Observation, Setpoint, ThreatMap, Uav, Vec2};
 
@@ -112,7 +116,7 @@ impl Default for Config {
             heartbeat_us: 1_000_000,
             telemetry_timeout_us: 2_000_000,
             signing: None,
-            profile: Profile::both(Autopilot::Px4),
+            profile: Profile::default(),
         }
     }
 }
@@ -247,7 +251,7 @@ pub struct MissionComputer<B: Brain> {
     candidates: [Option<Candidate>; 2],
     state: Option<MissionState>,
     setpoints: [Option<SetpointFields>; 2],
-    /// The setpoint of a slot changed since its commands were queued (ArduPlane profile).
+    /// The setpoint of a slot changed since its profile's commands for it were queued.
     changed: [bool; 2],
     links: [VehicleLink; 2],
     mismatch_said: [bool; 2],
@@ -281,10 +285,7 @@ impl<B: Brain> MissionComputer<B> {
             state: None,
             setpoints: [None, None],
             changed: [false; 2],
-            links: [
-                VehicleLink::new(cfg.profile.autopilots[0]),
-                VehicleLink::new(cfg.profile.autopilots[1]),
-            ],
+            links: [VehicleLink::new(); 2],
             mismatch_said: [false; 2],
             loiter: false,
             seq: 0,
@@ -437,11 +438,10 @@ impl<B: Brain> MissionComputer<B> {
                 let armed = d
                     .base_mode
                     .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
-                let link = &mut self.links[slot];
-                link.heard(d.custom_mode, armed);
+                self.links[slot].heard(d.custom_mode, armed);
                 // A vehicle flown by another autopilot than its profile says reads every
                 // command differently: counted, and said once per vehicle.
-                if d.autopilot as u8 != link.autopilot.mav_autopilot() {
+                if d.autopilot as u8 != self.profile(slot).mav_autopilot {
                     self.stats.autopilot_mismatches += 1;
                     if !self.mismatch_said[slot] {
                         self.mismatch_said[slot] = true;
@@ -458,6 +458,11 @@ impl<B: Brain> MissionComputer<B> {
             }
             Msg::Other => {}
         }
+    }
+
+    /// The profile of the vehicle in `slot` (0 recon, 1 jammer).
+    fn profile(&self, slot: usize) -> &'static AutopilotProfile {
+        self.cfg.profile.autopilots[slot].profile()
     }
 
     fn fresh(&self, slot: usize, now_us: u64) -> bool {
@@ -535,11 +540,12 @@ impl<B: Brain> MissionComputer<B> {
                 vel_ned_mps: [sp.vn_mps, sp.ve_mps, sp.vd_mps],
             });
         }
-        let guided_in_envelope = sps.iter().flatten().all(|f| {
-            self.cfg.profile.autopilots[usize::from(f.target_system - 1)] == Autopilot::Px4
-                || setpoint_in_envelope(&guided_point(f))
+        let commands_in_envelope = sps.iter().flatten().all(|f| {
+            (self
+                .profile(usize::from(f.target_system - 1))
+                .commands_in_envelope)(f)
         });
-        if sps.iter().flatten().all(setpoint_in_envelope) && guided_in_envelope {
+        if sps.iter().flatten().all(setpoint_in_envelope) && commands_in_envelope {
             self.setpoints = sps;
             self.changed = [true; 2];
         } else {
@@ -591,7 +597,7 @@ impl<B: Brain> MissionComputer<B> {
         }
         if now_us >= self.next_setpoint_us {
             for slot in 0..2 {
-                if !self.links[slot].autopilot.streams_setpoints() {
+                if !self.profile(slot).streams_setpoints {
                     continue;
                 }
                 if let Some(mut f) = self.setpoints[slot] {
@@ -611,44 +617,21 @@ impl<B: Brain> MissionComputer<B> {
         self.command(now_us, &mut out);
     }
 
-    /// The profile's commands: the ArduPlane reposition and speed for a new setpoint, the
-    /// mode entry once the computer commands a vehicle, and every command due (new or
-    /// resent).
+    /// The profiles' commands: those that say a new setpoint, the mode entry once the
+    /// computer commands a vehicle, and every command due (new or resent).
     fn command(&mut self, now_us: u64, out: &mut impl FnMut(&[u8])) {
-        let alt_m = ALTITUDE_KM * 1000.0;
         for slot in 0..2 {
             let Some(f) = self.setpoints[slot] else {
                 continue; // nothing commanded yet: the vehicle flies as it was
             };
+            let profile = self.profile(slot);
             let link = &mut self.links[slot];
-            if link.autopilot == Autopilot::ArduPlane && self.changed[slot] {
-                let p = guided_point(&f);
-                if setpoint_in_envelope(&p) {
-                    let (lat_e7, lon_e7) = self
-                        .cfg
-                        .profile
-                        .home
-                        .to_global(p.pos_ned_m[0], p.pos_ned_m[1]);
-                    let [vn, ve, _] = f.vel_ned_mps;
-                    let speed = libm::sqrtf(vn * vn + ve * ve);
-                    // Radius 0: the vehicle's WP_LOITER_RAD once it is there.
-                    link.queue(
-                        Cmd::Reposition {
-                            lat_e7,
-                            lon_e7,
-                            alt_m,
-                            radius_m: 0.0,
-                        },
-                        now_us,
-                    );
-                    link.queue(
-                        Cmd::Speed(if speed > 0.0 { speed } else { SPEED_MIN_MPS }),
-                        now_us,
-                    );
-                }
+            if self.changed[slot] {
+                let home = &self.cfg.profile.home;
+                (profile.decision_commands)(&f, home, &mut |c| link.queue(c, now_us));
             }
             self.changed[slot] = false;
-            link.engage(now_us);
+            link.engage(now_us, profile.mode_request(link.streamed));
         }
         for slot in 0..2 {
             let mut due: heapless::Vec<(Cmd, u8), 4> = heapless::Vec::new();
@@ -664,21 +647,6 @@ impl<B: Brain> MissionComputer<B> {
             }
         }
     }
-}
-
-/// Where the ArduPlane profile sends a vehicle for setpoint `f`: [`REPOSITION_LEAD_M`]
-/// beyond the setpoint position along its velocity (the commanded heading), or the
-/// setpoint position itself for a loiter (velocity zero). Same velocity, so the envelope
-/// check applies to it as to the setpoint.
-pub fn guided_point(f: &SetpointFields) -> SetpointFields {
-    let [vn, ve, _] = f.vel_ned_mps;
-    let speed = libm::sqrtf(vn * vn + ve * ve);
-    let mut p = *f;
-    if speed > 0.0 {
-        p.pos_ned_m[0] += vn / speed * REPOSITION_LEAD_M;
-        p.pos_ned_m[1] += ve / speed * REPOSITION_LEAD_M;
-    }
-    p
 }
 
 /// The mission computer's HEARTBEAT: an onboard controller, no autopilot, active.

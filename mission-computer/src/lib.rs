@@ -7,13 +7,15 @@
 //!
 //! - [`computer`]: [`MissionComputer`]: tracks from `LOCAL_POSITION_NED`, one decision per
 //!   period through `runtime::encode` and a [`Brain`], said as each vehicle's autopilot
-//!   needs it (`SET_POSITION_TARGET_LOCAL_NED` at 20 Hz for PX4, a reposition and a speed
-//!   per decision for ArduPlane), HEARTBEAT, STATUSTEXT, the telemetry-loss safe loiter and
-//!   the envelope guard.
-//! - [`autopilot`]: the autopilot profiles ([`Autopilot::Px4`]: local setpoints and
-//!   OFFBOARD; [`Autopilot::ArduPlane`]: GUIDED, a reposition point and a speed per
-//!   decision), their `custom_mode` numbers and the map's [`Home`].
-//! - [`command`]: the command protocol per vehicle (mode entry, arming, resends, ACKs).
+//!   profile needs it, HEARTBEAT, STATUSTEXT, the telemetry-loss safe loiter and the
+//!   envelope guard.
+//! - [`autopilot`]: the autopilot profiles behind one interface, [`AutopilotProfile`], one
+//!   file each ([`autopilot::px4`]: local setpoints at 20 Hz and OFFBOARD;
+//!   [`autopilot::arduplane`]: GUIDED, a reposition point and a speed per decision), with
+//!   their ids and `custom_mode` numbers; the one registry of them ([`Autopilot`]).
+//! - [`command`]: the command protocol per vehicle (mode entry, arming, resends, ACKs),
+//!   autopilot-agnostic.
+//! - [`home`]: the map origin's latitude/longitude ([`Home`]) and ArduPilot's conversion.
 //! - [`brain`]: what decides ([`Brain`]; [`PolicyBrain`] runs a runtime model blob).
 //! - [`frame`]: MAVLink 2 framing: a streaming [`frame::Parser`] in a fixed 280-byte buffer
 //!   that resynchronises on garbage and never panics, and the encoder of the frames the
@@ -39,12 +41,14 @@ pub mod brain;
 pub mod command;
 pub mod computer;
 pub mod frame;
+pub mod home;
 pub mod protocol;
 pub mod signing;
 
-pub use autopilot::{Autopilot, Home, HomeError, Profile};
+pub use autopilot::{Autopilot, AutopilotProfile, Profile};
 pub use brain::{Brain, PolicyBrain};
 pub use computer::{Briefing, BriefingError, ComputerStats, Config, MissionComputer, VehicleEvent};
+pub use home::{Home, HomeError};
 pub use protocol::{setpoint_in_envelope, SetpointFields, ENVELOPE_MARGIN_M};
 pub use signing::{Refusal, SecretKey, SigningConfig, SigningStats};
 

@@ -3,7 +3,8 @@
 
 mod common;
 use common::{brief, straight, telemetry};
-use mission_computer::autopilot::{px4, Profile, REPOSITION_LEAD_M};
+use mission_computer::autopilot::arduplane::REPOSITION_LEAD_M;
+use mission_computer::autopilot::{px4, Profile};
 use mission_computer::frame::encode;
 use mission_computer::mavlink::dialects::common::{
     MavAutopilot, MavCmd, MavModeFlag, MavState, MavType, COMMAND_INT_DATA, COMMAND_LONG_DATA,

@@ -259,9 +259,10 @@ fn fly<B: mission_computer::Brain>(mc: &mut MissionComputer<B>, from: u64, to: u
 
 #[test]
 fn spoofed_far_future_timestamps_are_refused_never_adopted_as_the_floor() {
-    // Attack 1 of issue 15: ten LOCAL_POSITION_NED as 1/1 and 2/1 with time_boot_ms =
-    // 0xFFFFFFFF at a far point. Before the bound, every later genuine sample was "not newer"
-    // and the computer loitered at the spoofed point for the rest of the flight.
+    // A spoofed clock: ten LOCAL_POSITION_NED as 1/1 and 2/1 with time_boot_ms =
+    // 0xFFFFFFFF at a far point. Adopted as the newest, it would make every later genuine
+    // sample "not newer", and the computer would loiter at the spoofed point for the rest
+    // of the flight: the clock-lead bound refuses it.
     let mut mc = MissionComputer::new(Config::default(), brief(), straight);
     fly(&mut mc, 0, 3_000, 0);
     for _ in 0..10 {
@@ -349,7 +350,7 @@ fn a_spoofed_first_sample_does_not_blind_the_computer_for_good() {
 
 #[test]
 fn statustext_and_commands_from_strangers_change_nothing() {
-    // Attack 2 of issue 15: "MISSION END success step 1" from system 255.
+    // A forged end: "MISSION END success step 1" from system 255.
     let mut mc = MissionComputer::new(Config::default(), brief(), straight);
     let t = STATUSTEXT_DATA {
         severity: MavSeverity::MAV_SEVERITY_NOTICE,

@@ -6,7 +6,7 @@
 //! - **UART0 (0x4000_4000): MAVLink 2**, both ways, exactly the bytes a companion computer
 //!   exchanges with its autopilots: telemetry, heartbeats, STATUSTEXT and COMMAND_ACK in;
 //!   heartbeats, STATUSTEXT, setpoints (PX4 profile) and commands out. The profile is
-//!   chosen at build time: `MC_AUTOPILOT=px4` (default) or `ardupilot`.
+//!   chosen at build time by name: `MC_AUTOPILOT=px4` (default) or `ardupilot`.
 //! - **UART1 (0x4000_5000): the lock-step clock line** of the PIL bridge (`firmware-sim pil`),
 //!   not MAVLink. First the briefing record (`u16` length + `Briefing::to_bytes`), then per
 //!   control tick an 8-byte header `now_ms: u32, n: u32` (little-endian): the simulated time
@@ -26,7 +26,7 @@ use board::stack::{self, Painted};
 use board::systick::{self, elapsed, now};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::hprintln;
-use mission_computer::{Briefing, Config, MissionComputer, PolicyBrain};
+use mission_computer::{Autopilot, Briefing, Config, MissionComputer, PolicyBrain};
 use panic_semihosting as _;
 
 static MODEL: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mission_model.bin"));
@@ -218,8 +218,17 @@ fn config() -> Config {
     }
 }
 
-/// The autopilot of both vehicles, chosen at build time (`MC_AUTOPILOT`, see build.rs).
-#[cfg(not(mc_ardupilot))]
-const AUTOPILOT: mission_computer::Autopilot = mission_computer::Autopilot::Px4;
-#[cfg(mc_ardupilot)]
-const AUTOPILOT: mission_computer::Autopilot = mission_computer::Autopilot::ArduPlane;
+/// The autopilot of both vehicles, chosen at build time by name (`MC_AUTOPILOT`, see
+/// build.rs; empty for the default) and looked up in mission-computer's registry by the
+/// compiler: a name no profile has fails the build.
+const AUTOPILOT: Autopilot = {
+    let name = env!("MC_AUTOPILOT");
+    if name.is_empty() {
+        Autopilot::DEFAULT
+    } else {
+        match Autopilot::from_name(name) {
+            Some(a) => a,
+            None => panic!("MC_AUTOPILOT is not the name of a mission_computer::Autopilot"),
+        }
+    }
+};
