@@ -10,11 +10,13 @@ Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
   - fields within range (docs/spec.md section 9): senders and ids, the mission computer's
     heartbeat type/autopilot, setpoint frame 1 and type_mask 3520, finite values inside
     the envelope, altitude 5000 m, timestamps from 2026-01-01 on and never going back;
-  - each vehicle's HEARTBEAT: a fixed wing under PX4 (autopilot 12) or ArduPilot (3); a
-    PX4 vehicle must be flown in OFFBOARD at some point, an ArduPilot one in GUIDED (modes
-    named by pymavlink's mode_string_v10);
-  - setpoint rate >= 10 Hz to each PX4 vehicle, DO_REPOSITION (COMMAND_INT, from 1/191)
-    >= 0.9 Hz to each ArduPilot vehicle (one per decision); telemetry >= 10 Hz from each;
+  - each vehicle's HEARTBEAT: a fixed wing under one of the mission computer's autopilot
+    profiles (tools/autopilots.json: PX4 12, ArduPilot 3), flown at some point in that
+    profile's flight mode (OFFBOARD, GUIDED; modes named by pymavlink's mode_string_v10);
+  - from the mission computer (1/191) to each vehicle, what its profile sends: every
+    per-tick message >= 10 Hz (PX4: setpoints), every per-decision command >= 0.9 Hz
+    (ArduPilot: DO_REPOSITION as COMMAND_INT and DO_CHANGE_SPEED), and no per-tick message
+    of another profile (ArduPilot ignores setpoints); telemetry >= 10 Hz from each;
   - the story holds: setpoints only from the mission computer (1/191), STATUSTEXT only from
     the mission computer and the vehicles, the MISSION END only from the recon's autopilot
     (1/1, where the judge speaks) and at most once, no vehicle's telemetry silent for more
@@ -26,6 +28,10 @@ Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
     per-stream timestamps increasing: a replay fails too); an unsigned or badly signed frame
     fails the check.
 Exits 0 when every check passes, 1 otherwise (2 for unusable input), listing the failures.
+
+The autopilot profiles (ids, flight modes, what is sent per tick and per decision) are not
+written here: they come from tools/autopilots.json, which mission-computer writes from its
+one definition (mission-computer/src/autopilot/) and its tests keep equal to it.
 """
 import argparse
 import json
@@ -37,11 +43,34 @@ from collections import Counter, defaultdict
 EPOCH_2026 = 1767225600.0
 MAP_M = 100_000.0
 MARGIN_M = 20_000.0
-EXPECTED = ["HEARTBEAT", "LOCAL_POSITION_NED", "SET_POSITION_TARGET_LOCAL_NED", "STATUSTEXT"]
+EXPECTED = ["HEARTBEAT", "LOCAL_POSITION_NED", "STATUSTEXT"]  # + each profile's per-tick messages
 COMPANION = (1, 191)
 VEHICLES = {(1, 1), (2, 1)}
 RECON = (1, 1)
 FAILSAFE_S = 3.0  # docs/spec.md section 9: a vehicle without setpoints for 3 s holds course
+PROFILES_JSON = os.path.join(os.path.dirname(os.path.abspath(__file__)), "autopilots.json")
+TICK_HZ = 10.0  # per-tick messages go at 20 Hz; half of it passes
+DECISION_HZ = 0.9  # per-decision commands go once a second (1 Hz decisions)
+
+
+def load_profiles(path=PROFILES_JSON):
+    """The autopilot profiles by HEARTBEAT.autopilot id, and the id of the default one."""
+    with open(path) as f:
+        table = json.load(f)
+    by_id = {p["mav_autopilot"]: p for p in table["autopilots"]}
+    default = next(p["mav_autopilot"] for p in table["autopilots"] if p["name"] == table["default"])
+    return by_id, default
+
+
+def label(msg):
+    """A per-tick message's or per-decision command's name in the summary's rate keys."""
+    return "setpoint" if msg["name"] == "SET_POSITION_TARGET_LOCAL_NED" else msg["name"].lower().removeprefix("do_")
+
+
+def sent_key(m):
+    """What a frame from the mission computer is, in the profiles' terms: (message, command)."""
+    t = m.get_type()
+    return (t, m.command if t in ("COMMAND_LONG", "COMMAND_INT") else None)
 
 
 def finite(*xs):
@@ -70,14 +99,15 @@ def structure(path):
     return n, None
 
 
-def check(path, report=None):
+def check(path, report=None, profiles=None):
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil  # noqa: E402 (after MAVLINK20 is set)
 
+    profiles, default_id = profiles or load_profiles()
+    known_ids = " or ".join(str(i) for i in profiles)
     failures = []
     counts = Counter()
-    setpoint_times = defaultdict(list)
-    reposition_times = defaultdict(list)
+    sent_times = defaultdict(list)  # (message, command, target system) -> times, from 1/191
     telemetry_times = defaultdict(list)
     autopilots = {}
     modes = defaultdict(set)
@@ -118,8 +148,8 @@ def check(path, report=None):
             elif src not in VEHICLES:
                 fail(f"HEARTBEAT from unexpected sender {src}")
             else:
-                if m.type != 1 or m.autopilot not in (3, 12):
-                    fail(f"vehicle {src} HEARTBEAT type {m.type} autopilot {m.autopilot}, want 1 and 12 or 3")
+                if m.type != 1 or m.autopilot not in profiles:
+                    fail(f"vehicle {src} HEARTBEAT type {m.type} autopilot {m.autopilot}, want 1 and {known_ids}")
                 elif autopilots.setdefault(src[0], m.autopilot) != m.autopilot:
                     fail(f"vehicle {src} changed autopilot to {m.autopilot}")
                 modes[src[0]].add(mavutil.mode_string_v10(m))
@@ -130,7 +160,6 @@ def check(path, report=None):
                 fail(f"DO_REPOSITION to {m.target_system} in frame {m.frame}")
             if not (abs(m.x) <= 900_000_000 and abs(m.y) <= 1_800_000_000 and finite(m.z)):
                 fail(f"DO_REPOSITION to lat/lon {m.x}/{m.y} alt {m.z}")
-            reposition_times[m.target_system].append(ts)
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             if src != COMPANION:
                 fail(f"setpoint from {src}, not the mission computer")
@@ -148,7 +177,6 @@ def check(path, report=None):
                 fail(f"setpoint altitude {m.z} / vz {m.vz}")
             elif not (speed == 0.0 or 49.99 <= speed <= 200.01):
                 fail(f"setpoint speed {speed:.2f} m/s outside 0 or [50, 200]")
-            setpoint_times[m.target_system].append(ts)
         elif t == "LOCAL_POSITION_NED":
             if src not in VEHICLES:
                 fail(f"LOCAL_POSITION_NED from unexpected sender {src}")
@@ -168,6 +196,8 @@ def check(path, report=None):
                     fail(f"`{text}` from {src}, not the recon autopilot {RECON} that announces the end")
                 else:
                     end_texts.append(text)
+        if src == COMPANION and hasattr(m, "target_system"):
+            sent_times[sent_key(m) + (m.target_system,)].append(ts)
 
     if len(end_texts) > 1:
         fail(f"{len(end_texts)} MISSION END texts: {end_texts}")
@@ -185,26 +215,27 @@ def check(path, report=None):
         fail(f"tlog structure: {broken}")
     elif records != sum(counts.values()):
         fail(f"{records} records but pymavlink decoded {sum(counts.values())} messages")
-    px4 = [s for s in (1, 2) if autopilots.get(s, 12) == 12]
-    for t in EXPECTED:
-        if counts[t] == 0 and (t != "SET_POSITION_TARGET_LOCAL_NED" or px4):
+    # A vehicle not heard from is taken to fly the default profile.
+    flown = {sysid: profiles[autopilots.get(sysid, default_id)] for sysid in (1, 2)}
+    expected = EXPECTED + [m["message"] for p in flown.values() for m in p["per_tick"]]
+    for t in dict.fromkeys(expected):
+        if counts[t] == 0:
             fail(f"no {t}")
+    every_tick = {(m["message"], m["command"]): m for p in profiles.values() for m in p["per_tick"]}
     rates = {}
     for sysid in (1, 2):
-        if sysid in px4:
-            r = rate_hz(setpoint_times[sysid])
-            rates[f"setpoint_hz_{sysid}"] = round(r, 3)
-            if r < 10.0:
-                fail(f"setpoint rate to vehicle {sysid}: {r:.2f} Hz < 10 Hz")
-            want = "OFFBOARD"
-        else:
-            r = rate_hz(reposition_times[sysid])
-            rates[f"reposition_hz_{sysid}"] = round(r, 3)
-            if r < 0.9:
-                fail(f"DO_REPOSITION rate to vehicle {sysid}: {r:.2f} Hz < 0.9 Hz")
-            if setpoint_times[sysid]:
-                fail(f"setpoints streamed to ArduPilot vehicle {sysid} (it ignores them)")
-            want = "GUIDED"
+        p = flown[sysid]
+        for least, msgs in ((TICK_HZ, p["per_tick"]), (DECISION_HZ, p["per_decision"])):
+            for msg in msgs:
+                r = rate_hz(sent_times[(msg["message"], msg["command"], sysid)])
+                rates[f"{label(msg)}_hz_{sysid}"] = round(r, 3)
+                if r < least:
+                    fail(f"{label(msg)} rate to vehicle {sysid}: {r:.2f} Hz < {least:g} Hz")
+        mine = {(m["message"], m["command"]) for m in p["per_tick"]}
+        for key, msg in every_tick.items():
+            if key not in mine and sent_times[key + (sysid,)]:
+                fail(f"{label(msg)}s streamed to {p['name']} vehicle {sysid} (it ignores them)")
+        want = p["flight_mode_name"]
         if want not in modes[sysid]:
             fail(f"vehicle {sysid} never reported {want} (modes seen: {sorted(modes[sysid])})")
         r = rate_hz(telemetry_times[sysid])
@@ -282,13 +313,12 @@ def check_signatures(path, key):
 
 
 def commanded(summary):
-    """How each vehicle was commanded: the setpoint or the reposition rate."""
+    """How each vehicle was commanded: the rate of each message its profile sends."""
     parts = []
     for sysid in (1, 2):
-        if f"setpoint_hz_{sysid}" in summary:
-            parts.append(f"setpoints to {sysid} {summary[f'setpoint_hz_{sysid}']} Hz")
-        else:
-            parts.append(f"repositions to {sysid} {summary.get(f'reposition_hz_{sysid}')} Hz")
+        for k, v in summary.items():
+            if k.endswith(f"_hz_{sysid}") and not k.startswith("telemetry"):
+                parts.append(f"{k[:-len(f'_hz_{sysid}')]} to {sysid} {v} Hz")
     return ", ".join(parts)
 
 
@@ -309,6 +339,11 @@ def main():
     if not os.path.isfile(a.tlog) or os.path.getsize(a.tlog) == 0:
         print(f"tlog_check: {a.tlog}: no such file or empty", file=sys.stderr)
         return 2
+    try:
+        profiles = load_profiles()
+    except (OSError, ValueError, KeyError, StopIteration) as e:
+        print(f"tlog_check: {PROFILES_JSON}: {e!r}", file=sys.stderr)
+        return 2
     report = None
     if a.report:
         try:
@@ -318,7 +353,7 @@ def main():
             print(f"tlog_check: --report {a.report}: {e}", file=sys.stderr)
             return 2
     try:
-        failures, summary = check(a.tlog, report)
+        failures, summary = check(a.tlog, report, profiles)
         if key is not None:
             failures += check_signatures(a.tlog, key)
             summary["signatures_verified"] = not failures

@@ -1,12 +1,14 @@
 //! `tools/tlog_check.py` on a genuine tlog (passes) and on doctored copies whose story does
 //! not hold (each fails with a one-line reason and a non-zero exit): a MISSION END from a
 //! stranger, a telemetry gap beyond the 3 s failsafe, a setpoint from an unexpected sender,
-//! a STATUSTEXT from a stranger. Needs python3 with pymavlink (CI installs it); without it
-//! the test says so and passes, as `tests/tests/train_export_fly.rs` does.
+//! a STATUSTEXT from a stranger, a vehicle under an autopilot no profile has, and one whose
+//! HEARTBEATs say ArduPilot while it is spoken to as PX4 (what each profile must be sent
+//! comes from tools/autopilots.json). Needs python3 with pymavlink (CI installs it);
+//! without it the test says so and passes, as `tests/tests/train_export_fly.rs` does.
 
 mod common;
 use common::*;
-use firmware_sim::mavlink::dialects::common::{MavMessage, MavSeverity};
+use firmware_sim::mavlink::dialects::common::{MavAutopilot, MavMessage, MavSeverity};
 use firmware_sim::tlog::{self, Tlog, EPOCH_US};
 use firmware_sim::wire::{self, decode_datagram, SetpointFields};
 use std::process::Command;
@@ -35,6 +37,22 @@ fn doctor(records: &[(u64, &[u8])], mut edit: impl FnMut(u64, &[u8]) -> Vec<Vec<
         }
     }
     t.bytes().to_vec()
+}
+
+/// `p` again with the HEARTBEAT of vehicle `sys` saying `autopilot`; other packets as they were.
+fn heartbeat_as(p: &[u8], sys: u8, autopilot: MavAutopilot) -> Vec<u8> {
+    let frames = decode_datagram(p).frames;
+    match frames.first() {
+        Some(f) if wire::source(&f.header) == Some((sys, 1)) => match &f.msg {
+            MavMessage::HEARTBEAT(h) => {
+                let mut h = h.clone();
+                h.autopilot = autopilot;
+                wire::encode(f.header, &MavMessage::HEARTBEAT(h))
+            }
+            _ => p.to_vec(),
+        },
+        _ => p.to_vec(),
+    }
 }
 
 fn is_telemetry_of(p: &[u8], sys: u8) -> bool {
@@ -131,12 +149,28 @@ fn the_checker_passes_a_genuine_log_and_fails_each_doctored_story() {
             }),
             "STATUSTEXT `hello` from unexpected sender",
         ),
+        (
+            "no-such-autopilot",
+            Box::new(|_, p| vec![heartbeat_as(p, 2, MavAutopilot::MAV_AUTOPILOT_GENERIC)]),
+            "autopilot 0, want 1 and 12 or 3",
+        ),
+        (
+            "ardupilot-spoken-to-as-px4",
+            Box::new(|_, p| {
+                vec![heartbeat_as(
+                    p,
+                    2,
+                    MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                )]
+            }),
+            "setpoints streamed to ardupilot vehicle 2",
+        ),
     ];
     for (name, mut edit, want) in cases {
         let mut added = false;
         let doctored = doctor(&records, |t, p| {
             let v = edit(t, p);
-            added |= v.len() != 1;
+            added |= v.len() != 1 || v[0] != p;
             v
         });
         assert!(added, "{name}: the doctoring changed nothing");
