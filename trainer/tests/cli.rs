@@ -2,6 +2,7 @@
 mod common;
 
 use common::{trainer, trainer_command};
+use std::process::Command;
 
 fn json(args: &[&str]) -> serde_json::Value {
     let out = trainer(args);
