@@ -76,6 +76,48 @@ fn outcome_names() -> Vec<&'static str> {
     Outcome::ALL.iter().map(|o| o.name()).collect()
 }
 
+/// The observation layout table (`runtime::observation::LAYOUT`), one dict per feature
+/// of each group repetition, in index order: `name` (`group.feature`, or
+/// `group[k].feature` in a repeated group), `group`, `slot` (`k`, or None), `feature`,
+/// `offset`, `width`, `low`, `high`, `scale`, `unit` (`km`, `m/s`, `steps`, `flag` or
+/// `""` for a pure number), `since` (the encoder version that added it) and `meaning`.
+#[pyfunction]
+fn observation_layout<'py>(py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    runtime::observation::LAYOUT
+        .slots()
+        .map(|p| {
+            let (g, f) = (p.group, p.feature);
+            let d = PyDict::new(py);
+            let repeated = g.count > 1;
+            let name = if repeated {
+                format!("{}[{}].{}", g.name, p.k, f.name)
+            } else {
+                format!("{}.{}", g.name, f.name)
+            };
+            d.set_item("name", name)?;
+            d.set_item("group", g.name)?;
+            d.set_item("slot", repeated.then_some(p.k))?;
+            d.set_item("feature", f.name)?;
+            d.set_item("offset", p.slot.start)?;
+            d.set_item("width", p.slot.width)?;
+            d.set_item("low", f.range.0)?;
+            d.set_item("high", f.range.1)?;
+            d.set_item("scale", f.scale)?;
+            d.set_item("unit", f.unit.symbol())?;
+            d.set_item("since", g.since)?;
+            d.set_item("meaning", f.meaning)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The input width of a policy trained against observation encoder `version`
+/// (`runtime::observation::input_dim`: the prefix of the observation it reads), or None.
+#[pyfunction]
+fn observation_dim(version: u16) -> Option<usize> {
+    runtime::observation::input_dim(version)
+}
+
 /// `(low, high)` of every observation feature (`runtime::observation::bounds`).
 #[pyfunction]
 fn observation_bounds<'py>(
@@ -428,7 +470,7 @@ impl PyVecEnv {
 
     /// Resets the sub-envs whose `mask` is true (all when `mask` is None): sub-env `i`
     /// starts episode `seeds[i]`, and its `k`-th autoreset episode is
-    /// `seeds[i] + k * num_envs`. Returns all observations `(num_envs, 158)` and the
+    /// `seeds[i] + k * num_envs`. Returns all observations `(num_envs, OBS_DIM)` and the
     /// episode seeds.
     #[pyo3(signature = (seeds, mask=None))]
     #[allow(clippy::type_complexity)]
@@ -636,8 +678,8 @@ impl PyBlobPolicy {
         Ok(PyBlobPolicy { bytes })
     }
 
-    /// Actions `(n, 4)` for observations `(n, 158)` (a blob trained against an earlier
-    /// observation encoder reads its version's first columns: 50 for 1, 122 for 2).
+    /// Actions `(n, 4)` for observations `(n, OBS_DIM)` (a blob trained against an earlier
+    /// observation encoder reads its version's first `observation_dim(version)` columns).
     fn act<'py>(
         &self,
         py: Python<'py>,
@@ -662,7 +704,7 @@ impl PyBlobPolicy {
 
 /// Flies episode `seed` with a `trainer --policy` (`straight`, `planner`, `.ckpt`, `.bin`)
 /// through the trainer's own loop (`trainer::env::Env`, as `trainer eval` flies it) and
-/// returns every step: `obs` `(T + 1, 158)`, `actions` `(T, 4)`, `rewards`, `terminated`,
+/// returns every step: `obs` `(T + 1, OBS_DIM)`, `actions` `(T, 4)`, `rewards`, `terminated`,
 /// `truncated` `(T,)`, and `metrics` (the episode's statistics).
 #[pyfunction]
 #[pyo3(signature = (scenario, policy, seed, reward_json=None, reward_path=None))]
@@ -722,6 +764,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBlobPolicy>()?;
     m.add_function(wrap_pyfunction!(outcome_names, m)?)?;
     m.add_function(wrap_pyfunction!(observation_bounds, m)?)?;
+    m.add_function(wrap_pyfunction!(observation_layout, m)?)?;
+    m.add_function(wrap_pyfunction!(observation_dim, m)?)?;
     m.add_function(wrap_pyfunction!(export_mlp, m)?)?;
     m.add_function(wrap_pyfunction!(reference_episode, m)?)?;
     m.add_function(wrap_pyfunction!(encoder_version, m)?)?;

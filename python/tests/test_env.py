@@ -24,11 +24,46 @@ def test_check_env_passes_without_warnings():
 
 def test_spaces_come_from_the_runtime_bounds():
     env = ReconJammerEnv()
-    assert env.observation_space.shape == (158,) and env.observation_space.dtype == np.float32
+    assert env.observation_space.shape == (recon_jammer.OBS_DIM,)
+    assert env.observation_space.dtype == np.float32
     assert env.action_space.shape == (4,)
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
+
+
+def test_the_layout_table_covers_the_observation_and_gives_its_space():
+    layout = recon_jammer.OBSERVATION_LAYOUT
+    end = 0
+    for f in layout:
+        assert f["offset"] == end, f["name"]
+        assert f["low"] < f["high"] and f["since"] <= recon_jammer.ENCODER_VERSION
+        end += f["width"]
+    assert end == recon_jammer.OBS_DIM
+    assert len({f["name"] for f in layout}) == len(layout)
+    low, high = recon_jammer._core.observation_bounds()
+    space = ReconJammerEnv().observation_space
+    assert np.array_equal(space.low, low) and np.array_equal(space.high, high)
+    # Each encoder version reads a prefix: the features of the versions up to it.
+    dims = [recon_jammer.observation_dim(v) for v in range(1, recon_jammer.ENCODER_VERSION + 1)]
+    assert dims == sorted(set(dims)) and dims[-1] == recon_jammer.OBS_DIM
+    for v, d in zip(range(1, len(dims) + 1), dims):
+        assert d == sum(f["width"] for f in layout if f["since"] <= v)
+    assert recon_jammer.observation_dim(0) is None
+    assert recon_jammer.observation_dim(recon_jammer.ENCODER_VERSION + 1) is None
+
+
+def test_named_features_read_the_state():
+    by_name = {f["name"]: f for f in recon_jammer.OBSERVATION_LAYOUT}
+    env = ReconJammerEnv(scenario="random-3")
+    obs, _ = env.reset(seed=4)
+    for row, who in enumerate(("recon", "jammer")):
+        x, y, psi = env.uav_states()[row]
+        pos, head = by_name[f"{who}.position"], by_name[f"{who}.heading"]
+        got = obs[pos["offset"]:pos["offset"] + 2] * pos["scale"]
+        assert np.allclose(got, [x, y], atol=1e-4), (who, got, x, y)
+        assert np.allclose(obs[head["offset"]:head["offset"] + 2], [np.sin(psi), np.cos(psi)], atol=1e-5)
+    assert by_name["entity[0].present"]["width"] == 1 and obs[by_name["entity[0].present"]["offset"]] == 1.0
 
 
 @pytest.mark.parametrize("scenario", ["paper-3", "random-3", "random-1"])
@@ -140,7 +175,7 @@ def test_scenario_toml_path(root):
         pytest.skip("no scenario files shipped")
     env = ReconJammerEnv(str(files[0]))
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (158,)
+    assert obs.shape == (recon_jammer.OBS_DIM,)
 
 
 def test_termination_and_truncation_split():

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from recon_jammer import BlobPolicy, ReconJammerEnv, export_mlp, reference_episode
+from recon_jammer import OBS_DIM, BlobPolicy, ReconJammerEnv, export_mlp, reference_episode
 
 from conftest import trainer, trainer_json
 from test_env import assert_same_summary, fly, summary
 
 
-def random_mlp(widths=(158, 64, 32, 4), seed=0):
+def random_mlp(widths=(OBS_DIM, 64, 32, 4), seed=0):
     rng = np.random.default_rng(seed)
     ws = [rng.uniform(-1, 1, (o, i)).astype(np.float32) / np.sqrt(i) for i, o in zip(widths, widths[1:])]
     bs = [rng.uniform(-0.1, 0.1, o).astype(np.float32) for o in widths[1:]]
@@ -24,7 +24,7 @@ def test_random_mlp_exports_and_trainer_inspects_it(tmp_path, quantize):
     assert out.stat().st_size == size
     r = trainer("inspect", str(out))
     assert r.returncode == 0, r.stderr
-    assert "158" in r.stdout and "64" in r.stdout and "32" in r.stdout
+    assert str(OBS_DIM) in r.stdout and "64" in r.stdout and "32" in r.stdout
 
 
 def test_exported_blob_flies_the_same_in_python_and_in_trainer_eval(tmp_path):

@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from recon_jammer import ReconJammerEnv, ReconJammerVectorEnv
+from recon_jammer import OBS_DIM, ReconJammerEnv, ReconJammerVectorEnv
 
 
 def test_make_vec_and_spaces():
@@ -13,7 +13,7 @@ def test_make_vec_and_spaces():
     assert isinstance(envs.unwrapped, ReconJammerVectorEnv)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     obs, info = envs.reset(seed=10)
-    assert obs.shape == (3, 158) and obs.dtype == np.float32
+    assert obs.shape == (3, OBS_DIM) and obs.dtype == np.float32
     assert list(info["episode_seed"]) == [10, 11, 12]
     assert envs.observation_space.contains(obs)
     obs, rew, term, trunc, info = envs.step(envs.action_space.sample())

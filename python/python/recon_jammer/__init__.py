@@ -15,6 +15,15 @@ from .export import export_mlp, export_sb3
 from .vector import ReconJammerVectorEnv
 
 OUTCOMES = tuple(_core.outcome_names())
+#: Width of the observation vector (``runtime::observation::OBS_DIM``).
+OBS_DIM = _core.OBS_DIM
+#: The observation encoder version of this build (blobs record the one they were trained on).
+ENCODER_VERSION = _core.encoder_version()
+#: The runtime's observation layout table: one dict per feature of each group repetition
+#: (``name``, ``offset``, ``width``, ``low``, ``high``, ``scale``, ``unit``, ...), in index order.
+OBSERVATION_LAYOUT = tuple(_core.observation_layout())
+#: ``observation_dim(version)``: the input width of a policy of that encoder version (or None).
+observation_dim = _core.observation_dim
 BlobPolicy = _core.BlobPolicy
 reference_episode = _core.reference_episode
 
@@ -26,6 +35,10 @@ __all__ = [
     "BlobPolicy",
     "reference_episode",
     "OUTCOMES",
+    "OBS_DIM",
+    "ENCODER_VERSION",
+    "OBSERVATION_LAYOUT",
+    "observation_dim",
 ]
 
 if "ReconJammer-v0" not in gymnasium.registry:

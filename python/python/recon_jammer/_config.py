@@ -27,11 +27,25 @@ def reward_args(reward: RewardArg) -> Tuple[Optional[str], Optional[str]]:
     return None, os.fspath(reward)
 
 
+def observation_bounds() -> Tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` of every observation feature, from the runtime's layout table
+    (``_core.observation_layout()``: each feature's offset, width and range)."""
+    low = np.full(_core.OBS_DIM, np.nan, dtype=np.float32)
+    high = np.full(_core.OBS_DIM, np.nan, dtype=np.float32)
+    for f in _core.observation_layout():
+        s = slice(f["offset"], f["offset"] + f["width"])
+        low[s] = f["low"]
+        high[s] = f["high"]
+    if np.isnan(low).any() or np.isnan(high).any():
+        raise RuntimeError("the observation layout leaves features without a range")
+    return low, high
+
+
 def spaces():
-    """Observation and action spaces from the runtime's bounds."""
+    """Observation and action spaces: the observation's from the runtime's layout table."""
     from gymnasium import spaces as sp
 
-    low, high = _core.observation_bounds()
+    low, high = observation_bounds()
     obs = sp.Box(low=low, high=high, shape=(_core.OBS_DIM,), dtype=np.float32)
     act = sp.Box(low=-1.0, high=1.0, shape=(_core.ACTION_DIM,), dtype=np.float32)
     return obs, act

@@ -14,7 +14,9 @@ from ._config import RewardArg, reward_args, spaces
 class ReconJammerEnv(gym.Env):
     """The dual-UAV mission of docs/spec.md as a Gymnasium env.
 
-    Observations: 158 float32 features (observation encoder 3) in the runtime's bounds (``runtime::encode``).
+    Observations: ``OBS_DIM`` float32 features (``runtime::encode``, observation encoder
+    ``ENCODER_VERSION``), laid out and bounded as ``OBSERVATION_LAYOUT`` (the runtime's
+    layout table) says.
     Actions: 4 float32 in [-1, 1]: (turn, speed) of the recon, then of the jammer.
 
     ``reset(seed=S)`` starts the episode that ``trainer eval --seed S`` flies first; a

@@ -22,11 +22,12 @@ def export_mlp(
     """Writes a runtime model blob for a tanh MLP and returns its size in bytes.
 
     ``weights[k]``: shape ``(outputs, inputs)`` (PyTorch ``nn.Linear.weight``), the first
-    ``(h1, 158)`` (``OBS_DIM``, observation encoder 3), the last ``(4, h_last)``; ``biases[k]``: ``(outputs,)``. Lists, NumPy
+    ``(h1, OBS_DIM)`` (the observation of encoder ``ENCODER_VERSION``), the last
+    ``(4, h_last)``; ``biases[k]``: ``(outputs,)``. Lists, NumPy
     arrays or anything ``np.asarray`` takes (detach torch tensors first). Tanh after every
     layer but the last, which gives the 4 action means (the runtime clamps them to [-1, 1]).
     ``quantize``: ``"int8"`` or ``"none"`` (f32). ``calibration_obs`` (int8 only): an
-    ``(n, 158)`` array of observations to round the weights against (GPTQ-style), or an
+    ``(n, OBS_DIM)`` array of observations to round the weights against (GPTQ-style), or an
     int ``n`` to record ``n`` as ``trainer export --calibration-obs n`` does, or None for
     plain rounding. ``log_std`` is kept for the shape check only (blobs are deterministic).
     The blob is written atomically and loads in ``trainer inspect``, ``trainer eval
