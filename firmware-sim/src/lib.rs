@@ -9,9 +9,9 @@
 //!   one mission computer, the `no_std` `mission-computer` crate (the same code the MCU image
 //!   runs): tracks, decisions through the runtime's encoder and a [`brain::Brain`], setpoints.
 //! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
-//! - [`vehicle`], [`world`]: simulated fixed-wing vehicles with their own, imperfect dynamics,
-//!   their MAVLink face, and the judge that scores the mission on their true positions;
-//!   [`params`]: the vehicles' parameter table a ground station reads and sets.
+//! - [`vehicle`], [`world`]: simulated fixed-wing vehicles (airframe, one simulated autopilot
+//!   per file, parameters, ground-station answers, telemetry) and the judge that scores
+//!   the mission on their true positions.
 //! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
 //! - [`tlog`]: the `.tlog` format.
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
@@ -31,7 +31,6 @@
 pub mod brain;
 pub mod computer;
 pub mod link;
-pub mod params;
 pub mod pil;
 pub mod signing;
 pub mod sim;

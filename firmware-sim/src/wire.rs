@@ -14,7 +14,6 @@ use mavlink::dialects::common::{
 use mavlink::{
     MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
 };
-use mission_computer::Autopilot;
 
 pub use mission_computer::protocol::{
     SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID, JAMMER_SYSID,
@@ -160,31 +159,22 @@ pub fn companion_heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(mission_computer::computer::heartbeat())
 }
 
-/// A vehicle's HEARTBEAT: a fixed-wing, `MAV_AUTOPILOT_PX4` or `_ARDUPILOTMEGA`, armed, its
-/// mode in `custom_mode` as that autopilot encodes it, `MAV_STATE_CRITICAL` in failsafe.
-pub fn vehicle_heartbeat(autopilot: Autopilot, custom_mode: u32, failsafe: bool) -> MavMessage {
-    use mission_computer::autopilot::{arduplane, px4};
-    // Both autopilots always set CUSTOM_MODE_ENABLED (the mode is in custom_mode) and
-    // SAFETY_ARMED when armed (always, in flight); the other flags as each one sets them
-    // for its modes (PX4 commander's get_mavlink_mode_state, ArduPlane's base_mode()).
-    let stabilize = MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
-    let guided = MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED | stabilize;
-    let flags = match (autopilot, custom_mode) {
-        (Autopilot::Px4, px4::OFFBOARD) | (Autopilot::Px4, px4::HOLD) => {
-            guided | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
-        }
-        (Autopilot::Px4, _) => guided | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
-        (Autopilot::ArduPlane, arduplane::CRUISE) => stabilize,
-        (Autopilot::ArduPlane, _) => guided,
-    };
+/// A vehicle's HEARTBEAT: a fixed-wing flown by `autopilot`, armed, its mode in
+/// `custom_mode` as that autopilot encodes it, `MAV_STATE_CRITICAL` in failsafe. `mode_flags`
+/// are the autopilot's own `base_mode` flags for that mode; `CUSTOM_MODE_ENABLED` (the mode
+/// is in `custom_mode`) and `SAFETY_ARMED` (armed: always, in flight) are added, as every
+/// autopilot sets them.
+pub fn vehicle_heartbeat(
+    autopilot: MavAutopilot,
+    mode_flags: MavModeFlag,
+    custom_mode: u32,
+    failsafe: bool,
+) -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode,
         mavtype: MavType::MAV_TYPE_FIXED_WING,
-        autopilot: match autopilot {
-            Autopilot::Px4 => MavAutopilot::MAV_AUTOPILOT_PX4,
-            Autopilot::ArduPlane => MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-        },
-        base_mode: flags
+        autopilot,
+        base_mode: mode_flags
             | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
             | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
         system_status: if failsafe {
@@ -282,7 +272,7 @@ mod tests {
         );
         let b = encode(
             header(2, 1, 0),
-            &vehicle_heartbeat(Autopilot::Px4, 0, false),
+            &crate::vehicle::heartbeat(mission_computer::Autopilot::Px4, 0, false),
         );
         let mut bytes = vec![0xFD, 0x00, 0x13, 0x37];
         bytes.extend_from_slice(&a);

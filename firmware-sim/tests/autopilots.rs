@@ -1,7 +1,7 @@
-//! The autopilot profiles at the vehicles' MAVLink boundary (issue 16, deliverables 1 and 2):
-//! each simulated autopilot acts only on what the real one acts on, answers mode and
-//! flight commands as the real one does, reports its modes in HEARTBEAT as the real one
-//! encodes them, and both profiles fly the mission.
+//! The autopilot profiles at the vehicles' MAVLink boundary: each simulated autopilot acts
+//! only on what the real one acts on, answers mode and flight commands as the real one
+//! does, reports its modes in HEARTBEAT as the real one encodes them, and both profiles fly
+//! the mission.
 
 mod common;
 
@@ -11,7 +11,7 @@ use firmware_sim::mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavResult, COMMAND_INT_DATA, COMMAND_LONG_DATA,
 };
 use firmware_sim::sim::{run, RunConfig};
-use firmware_sim::vehicle::{Airframe, Channel, Vehicle};
+use firmware_sim::vehicle::{self, Airframe, Channel, Vehicle};
 use firmware_sim::wire::{self, decode_datagram, encode, header, Frame, SetpointFields};
 use firmware_sim::world::Environment;
 use mission_computer::autopilot::{arduplane, px4};
@@ -258,7 +258,7 @@ fn arduplane_guided_reposition_and_speed_answered_as_arduplane_does() {
 fn heartbeats_carry_each_autopilots_own_mode_encoding() {
     // Golden values by hand: PX4 custom_mode = main << 16 | sub << 24, OFFBOARD main 6;
     // ArduPlane custom_mode = Mode::Number, GUIDED 15.
-    let hb = |a, mode| match wire::vehicle_heartbeat(a, mode, false) {
+    let hb = |a, mode| match vehicle::heartbeat(a, mode, false) {
         MavMessage::HEARTBEAT(h) => (
             h.autopilot as u8,
             h.mavtype as u8,
@@ -303,7 +303,7 @@ fn pymavlink_names_the_modes() {
         (Autopilot::ArduPlane, arduplane::GUIDED),
         (Autopilot::ArduPlane, arduplane::LOITER),
     ] {
-        let b = encode(header(1, 1, 0), &wire::vehicle_heartbeat(a, m, false));
+        let b = encode(header(1, 1, 0), &vehicle::heartbeat(a, m, false));
         hex.push(b.iter().map(|x| format!("{x:02x}")).collect::<String>());
     }
     let script = r#"

@@ -13,7 +13,7 @@ use firmware_sim::mavlink::dialects::common::{
 };
 use firmware_sim::signing::{Refusals, SecretKey};
 use firmware_sim::sim::{run_signed, RunConfig, RunResult};
-use firmware_sim::wire::{self, decode_datagram, SetpointFields};
+use firmware_sim::wire::{decode_datagram, SetpointFields};
 use firmware_sim::world::Environment;
 use mission_computer::frame::encode_signed;
 use mission_computer::signing::{Signing, SigningConfig};
@@ -118,7 +118,8 @@ impl Hostile {
             severity: MavSeverity::MAV_SEVERITY_NOTICE,
             text: "MISSION END success step 1 FORGED".into(),
         };
-        let hb = match wire::vehicle_heartbeat(mission_computer::Autopilot::Px4, 0, false) {
+        let hb = match firmware_sim::vehicle::heartbeat(mission_computer::Autopilot::Px4, 0, false)
+        {
             firmware_sim::mavlink::dialects::common::MavMessage::HEARTBEAT(h) => h,
             _ => HEARTBEAT_DATA::default(),
         };

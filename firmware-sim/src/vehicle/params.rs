@@ -1,15 +1,15 @@
-//! The simulated autopilot's parameters: a small table a ground station reads and sets with
-//! the MAVLink parameter protocol (`PARAM_REQUEST_LIST`, `PARAM_REQUEST_READ`, `PARAM_SET`),
-//! named as the vehicle's autopilot names them: PX4 ([`TABLE`]) or ArduPlane
-//! ([`ARDUPLANE_TABLE`]); docs/firmware-sim.md and docs/autopilots.md have the tables. Every parameter is used by
-//! the vehicle ([`crate::vehicle`]); the defaults are the constants the vehicles flew with
-//! before the table existed, so a run that sets nothing flies exactly as before.
+//! The simulated autopilot's parameters: the values the vehicle flies with, read and set by
+//! a ground station with the MAVLink parameter protocol (`PARAM_REQUEST_LIST`,
+//! `PARAM_REQUEST_READ`, `PARAM_SET`) under the names of the vehicle's autopilot. This file
+//! is the mechanism (values, lookup, range checks); each autopilot's table of names, units
+//! and ranges is in that autopilot's file (`super::px4::PARAMS`, `super::arduplane::PARAMS`;
+//! docs/firmware-sim.md and docs/autopilots.md have the tables). Every parameter is used by
+//! the vehicle; the defaults are the constants the vehicles flew with before the table
+//! existed, so a run that sets nothing flies exactly as before.
 //!
-//! Values are `MAV_PARAM_TYPE_REAL32` on the wire, in the unit of the PX4 parameter (seconds,
-//! m/s, deg/s); they are stored in SI units (the turn rate in rad/s) so that the defaults are
-//! bit-identical to the former constants.
-
-use mission_computer::Autopilot;
+//! Values are `MAV_PARAM_TYPE_REAL32` on the wire, in the unit of the autopilot's parameter
+//! (seconds, m/s, deg/s); they are stored in SI units (the turn rate in rad/s) so that the
+//! defaults are bit-identical to the former constants.
 
 /// Which value of [`Params`] a parameter is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,113 +49,26 @@ pub struct ParamDef {
     pub field: Field,
 }
 
-const fn def(
-    name: &'static str,
-    unit: &'static str,
-    min: f32,
-    max: f32,
-    field: Field,
-    meaning: &'static str,
-) -> ParamDef {
-    ParamDef {
-        name,
-        unit,
-        min,
-        max,
-        meaning,
-        field,
+impl ParamDef {
+    /// A parameter `name` (wire `unit`, accepted `min..=max`) that is `field`.
+    pub const fn new(
+        name: &'static str,
+        unit: &'static str,
+        min: f32,
+        max: f32,
+        field: Field,
+        meaning: &'static str,
+    ) -> ParamDef {
+        ParamDef {
+            name,
+            unit,
+            min,
+            max,
+            meaning,
+            field,
+        }
     }
 }
-
-/// The PX4 vehicle's table, in `param_index` order (PX4 names and units).
-pub const TABLE: [ParamDef; 4] = [
-    def(
-        "COM_OF_LOSS_T",
-        "s",
-        0.1,
-        60.0,
-        Field::FailsafeS,
-        "setpoint-stream loss time before the failsafe (OFFBOARD -> Position mode)",
-    ),
-    def(
-        "FW_AIRSPD_MIN",
-        "m/s",
-        20.0,
-        200.0,
-        Field::MinAirspeed,
-        "slowest airspeed flown (commanded speeds are clamped to it)",
-    ),
-    def(
-        "FW_AIRSPD_MAX",
-        "m/s",
-        50.0,
-        250.0,
-        Field::MaxAirspeed,
-        "fastest airspeed flown (commanded speeds are clamped to it)",
-    ),
-    def(
-        "FW_Y_RMAX",
-        "deg/s",
-        5.0,
-        90.0,
-        Field::MaxTurnRate,
-        "turn (yaw) rate limit",
-    ),
-];
-
-/// The ArduPlane vehicle's table, in `param_index` order (ArduPlane 4.5 names and units).
-/// Its turn-rate limit is the airframe's (0.6 rad/s), not a parameter: ArduPlane limits
-/// bank angle, and the simulated airframe is the same for both autopilots.
-pub const ARDUPLANE_TABLE: [ParamDef; 6] = [
-    def(
-        "AIRSPEED_MIN",
-        "m/s",
-        20.0,
-        200.0,
-        Field::MinAirspeed,
-        "slowest airspeed flown",
-    ),
-    def(
-        "AIRSPEED_MAX",
-        "m/s",
-        50.0,
-        250.0,
-        Field::MaxAirspeed,
-        "fastest airspeed flown",
-    ),
-    def(
-        "AIRSPEED_CRUISE",
-        "m/s",
-        20.0,
-        250.0,
-        Field::CruiseAirspeed,
-        "airspeed of CRUISE and GUIDED (DO_CHANGE_SPEED sets it)",
-    ),
-    def(
-        "NAVL1_PERIOD",
-        "s",
-        1.0,
-        60.0,
-        Field::L1Period,
-        "L1 navigation period",
-    ),
-    def(
-        "NAVL1_DAMPING",
-        "",
-        0.6,
-        1.0,
-        Field::L1Damping,
-        "L1 navigation damping",
-    ),
-    def(
-        "WP_LOITER_RAD",
-        "m",
-        1.0,
-        32767.0,
-        Field::LoiterRadius,
-        "loiter radius when a command gives none",
-    ),
-];
 
 /// Why a `PARAM_SET` was refused.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
@@ -178,11 +91,11 @@ pub enum ParamError {
     MinNotBelowMax,
 }
 
-/// The values the vehicle flies with (SI units), and whose names they carry.
+/// The values the vehicle flies with (SI units), and the table that names them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
-    /// Whose table (names) a ground station sees.
-    pub autopilot: Autopilot,
+    /// The names, units and ranges a ground station sees: the vehicle's autopilot's.
+    table: &'static [ParamDef],
     /// COM_OF_LOSS_T, s (PX4 only).
     pub failsafe_s: f32,
     /// FW_AIRSPD_MIN / AIRSPEED_MIN, m/s.
@@ -204,9 +117,10 @@ pub struct Params {
 /// The defaults: the values the vehicles flew with before the table existed (the
 /// `crate::vehicle` constants are these); ArduPlane's cruise speed is the mission's start
 /// speed, its L1 period and damping ArduPlane's defaults (17 s, 0.75), its loiter radius
-/// ArduPlane's default 60 m.
+/// ArduPlane's default 60 m. Under no names: a vehicle names them with its autopilot's
+/// table ([`Params::named`]).
 pub const DEFAULTS: Params = Params {
-    autopilot: Autopilot::Px4,
+    table: &[],
     failsafe_s: 3.0,
     min_airspeed_mps: 50.0,
     max_airspeed_mps: 200.0,
@@ -224,23 +138,14 @@ impl Default for Params {
 }
 
 impl Params {
-    /// Number of parameters of the PX4 table.
-    pub const COUNT: u16 = TABLE.len() as u16;
-
-    /// The defaults under `autopilot`'s names.
-    pub fn for_autopilot(autopilot: Autopilot) -> Params {
-        Params {
-            autopilot,
-            ..DEFAULTS
-        }
+    /// The defaults under the names of `table` (an autopilot's).
+    pub const fn named(table: &'static [ParamDef]) -> Params {
+        Params { table, ..DEFAULTS }
     }
 
     /// The table a ground station sees.
     pub fn table(&self) -> &'static [ParamDef] {
-        match self.autopilot {
-            Autopilot::Px4 => &TABLE,
-            Autopilot::ArduPlane => &ARDUPLANE_TABLE,
-        }
+        self.table
     }
 
     /// `param_count`.
@@ -309,6 +214,8 @@ impl Params {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vehicle::AUTOPILOTS;
+    use crate::vehicle::{arduplane, px4, stack_of};
 
     #[test]
     fn defaults_are_the_former_constants_and_in_range() {
@@ -316,8 +223,8 @@ mod tests {
         assert_eq!(p.failsafe_s, 3.0);
         assert_eq!((p.min_airspeed_mps, p.max_airspeed_mps), (50.0, 200.0));
         assert_eq!(p.max_turn_rate, 0.6);
-        for a in [Autopilot::Px4, Autopilot::ArduPlane] {
-            let p = Params::for_autopilot(a);
+        for a in AUTOPILOTS {
+            let p = Params::named(stack_of(a).params());
             for (i, d) in p.table().iter().enumerate() {
                 let v = p.get(i as u16).unwrap();
                 assert!((d.min..=d.max).contains(&v), "{} = {v}", d.name);
@@ -325,18 +232,22 @@ mod tests {
             }
             assert_eq!(p.get(p.count()), None);
         }
-        let ap = Params::for_autopilot(Autopilot::ArduPlane);
+        let ap = Params::named(&arduplane::PARAMS);
         assert_eq!(ap.index_of("NAVL1_PERIOD"), Some(3));
         assert_eq!(
             ap.index_of("FW_AIRSPD_MAX"),
             None,
             "PX4 names are not ArduPlane's"
         );
+        assert!(
+            p.table().is_empty() && p.get(0).is_none(),
+            "the defaults name nothing"
+        );
     }
 
     #[test]
     fn set_checks_range_name_and_consistency() {
-        let mut p = Params::default();
+        let mut p = Params::named(&px4::PARAMS);
         assert_eq!(p.set("FW_AIRSPD_MAX", 180.0), Ok(2));
         assert_eq!(p.max_airspeed_mps, 180.0);
         assert_eq!(p.set("FW_Y_RMAX", 20.0), Ok(3));

@@ -1,0 +1,263 @@
+//! The airframe: the physical state of one simulated fixed-wing (the truth the judge
+//! scores) and its dynamics, integrated every [`PHYSICS_DT_S`]. It flies what its
+//! autopilot asks for one step at a time: a setpoint tracked with a carrot law
+//! ([`Airframe::step`]), or a turn rate and an airspeed ([`Airframe::fly`]); ArduPlane's
+//! L1 guidance toward a guided point ([`Airframe::l1_rate`]) is here too, as a small
+//! guidance law with its parameters. It knows no MAVLink, no modes and no autopilot: which
+//! of these it flies is the autopilot's decision (`super::px4`, `super::arduplane`).
+//!
+//! # Dynamics (differ from the trainer's ideal kinematics on purpose)
+//!
+//! The trainer turns up to 45 degrees and changes speed instantly once per second. This
+//! airframe instead:
+//! - steers toward a carrot [`CARROT_M`] beyond the setpoint position along the setpoint
+//!   velocity (so it converges onto the commanded track), with a heading gain of
+//!   [`HEADING_GAIN`] per second, turn rate limited to [`MAX_TURN_RATE`] rad/s (about 34 deg/s,
+//!   below the trainer's 45 deg per decision), and a roll lag: the turn rate follows its
+//!   command with time constant [`TURN_LAG_S`];
+//! - flies at the setpoint speed (norm of the velocity), clamped to
+//!   [`MIN_AIRSPEED_MPS`]..[`MAX_AIRSPEED_MPS`], reached with a first-order lag of
+//!   [`SPEED_LAG_S`];
+//! - is pushed by a constant wind (ground velocity = air velocity + wind) if one is set;
+//! - holds altitude (down = -5000 m).
+
+use super::params::{Params, DEFAULTS};
+use runtime::geometry::wrap_angle;
+use runtime::Vec2;
+
+/// Physics integration step, s.
+pub const PHYSICS_DT_S: f32 = 0.01;
+/// Largest turn rate, rad/s (default of `FW_Y_RMAX`).
+pub const MAX_TURN_RATE: f32 = DEFAULTS.max_turn_rate;
+/// Heading error to turn-rate gain, 1/s.
+pub const HEADING_GAIN: f32 = 2.0;
+/// Roll lag: time constant of the turn rate, s.
+pub const TURN_LAG_S: f32 = 0.3;
+/// Speed response time constant, s.
+pub const SPEED_LAG_S: f32 = 1.5;
+/// Slowest airspeed the autopilot flies, m/s (default of `FW_AIRSPD_MIN`).
+pub const MIN_AIRSPEED_MPS: f32 = DEFAULTS.min_airspeed_mps;
+/// Fastest airspeed, m/s (default of `FW_AIRSPD_MAX`).
+pub const MAX_AIRSPEED_MPS: f32 = DEFAULTS.max_airspeed_mps;
+/// Lead of the steering carrot beyond the setpoint along its velocity, m.
+pub const CARROT_M: f32 = 150.0;
+
+/// The physical state of one aircraft (truth).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Airframe {
+    /// Position, km (x east, y north).
+    pub pos: Vec2,
+    /// Heading of the air velocity, rad from +x counter-clockwise.
+    pub psi: f32,
+    /// Airspeed, m/s.
+    pub airspeed_mps: f32,
+    /// Current turn rate, rad/s (counter-clockwise positive).
+    pub turn_rate: f32,
+}
+
+/// Where the autopilot is steering.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Target {
+    /// Setpoint position, km.
+    pub pos: Vec2,
+    /// Setpoint velocity (east, north), m/s.
+    pub vel: Vec2,
+}
+
+impl Airframe {
+    /// Ground velocity (east, north), m/s.
+    pub fn ground_velocity(&self, wind: Vec2) -> Vec2 {
+        Vec2::from_heading(self.psi) * self.airspeed_mps + wind
+    }
+
+    /// Integrates `dt` seconds toward `target` (or straight and level at the current speed
+    /// without one), within the airspeed and turn-rate limits of `p`.
+    pub fn step(&mut self, target: Option<Target>, wind: Vec2, dt: f32, p: &Params) {
+        let (rate_cmd, speed_cmd) = match target {
+            Some(t) => {
+                let speed = t.vel.norm();
+                let lead = if speed > 1e-3 {
+                    t.vel * (CARROT_M / 1000.0 / speed)
+                } else {
+                    Vec2::new(0.0, 0.0)
+                };
+                let to = t.pos + lead - self.pos;
+                let rate = if to.norm() > 1e-6 {
+                    let err = wrap_angle(to.heading() - self.psi);
+                    (HEADING_GAIN * err).clamp(-p.max_turn_rate, p.max_turn_rate)
+                } else {
+                    0.0
+                };
+                (rate, speed.clamp(p.min_airspeed_mps, p.max_airspeed_mps))
+            }
+            None => (0.0, self.airspeed_mps),
+        };
+        self.fly(rate_cmd, speed_cmd, wind, dt);
+    }
+
+    /// Integrates `dt` seconds of a commanded turn rate (rad/s, already within the limit)
+    /// and airspeed, through the roll and speed lags.
+    pub fn fly(&mut self, rate_cmd: f32, speed_cmd: f32, wind: Vec2, dt: f32) {
+        self.turn_rate += (rate_cmd - self.turn_rate) * (dt / TURN_LAG_S).min(1.0);
+        self.psi = wrap_angle(self.psi + self.turn_rate * dt);
+        self.airspeed_mps += (speed_cmd - self.airspeed_mps) * (dt / SPEED_LAG_S).min(1.0);
+        let v = self.ground_velocity(wind);
+        self.pos = self.pos + v * (dt / 1000.0);
+    }
+}
+
+/// What an autopilot asks of the airframe for one physics step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Steer {
+    /// Track a setpoint with the carrot law ([`Airframe::step`]); `None`: straight and
+    /// level at the current airspeed.
+    Track(Option<Target>),
+    /// A turn rate (rad/s, already within the limit) and an airspeed (m/s), through the
+    /// roll and speed lags ([`Airframe::fly`]).
+    Fly {
+        /// Commanded turn rate, rad/s.
+        rate: f32,
+        /// Commanded airspeed, m/s.
+        speed: f32,
+    },
+}
+
+impl Airframe {
+    /// Integrates `dt` seconds of what the autopilot asked, `steer`.
+    pub fn steer(&mut self, steer: Steer, wind: Vec2, dt: f32, p: &Params) {
+        match steer {
+            Steer::Track(target) => self.step(target, wind, dt, p),
+            Steer::Fly { rate, speed } => self.fly(rate, speed, wind, dt),
+        }
+    }
+}
+
+/// ArduPlane's guided point (GUIDED, LOITER): fly to it, then circle it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Guided {
+    /// The point, km.
+    pub to: Vec2,
+    /// Loiter radius, m (0: `WP_LOITER_RAD`).
+    pub radius_m: f32,
+    /// Circle counter-clockwise (DO_REPOSITION param4 non-zero), else clockwise.
+    pub ccw: bool,
+}
+
+impl Airframe {
+    /// The turn rate ArduPlane's L1 controller (`libraries/AP_L1_Control`, `update_loiter`)
+    /// commands toward guided point `g`, within the airframe's turn-rate limit.
+    ///
+    /// L1 distance = damping * period * ground speed / pi, gain `4 * damping^2`. Farther
+    /// than the loiter radius plus L1 from the point it captures: lateral acceleration
+    /// `gain * v^2 / L1 * sin(nu)`, `nu` the angle from the ground track to the point
+    /// (clamped to +-90 degrees), i.e. it turns onto the bearing to the point. Closer it
+    /// circles: the centripetal rate of the circle plus the same gain on the error to a
+    /// course that converges on the circle (a simpler form of L1's circle tracking). The
+    /// radius is at least the tightest circle the airframe can fly (airspeed over the
+    /// turn-rate limit).
+    pub fn l1_rate(&self, g: &Guided, wind: Vec2, p: &Params) -> f32 {
+        use std::f32::consts::FRAC_PI_2;
+        let v = self.ground_velocity(wind);
+        let gs = v.norm().max(1.0);
+        let l1 = (p.l1_damping * p.l1_period_s * gs / std::f32::consts::PI).max(1.0);
+        let k = 4.0 * p.l1_damping * p.l1_damping;
+        let to = (g.to - self.pos) * 1000.0;
+        let dist = to.norm();
+        let radius = if g.radius_m > 0.0 {
+            g.radius_m
+        } else {
+            p.loiter_radius_m
+        };
+        let r = radius.max(1.05 * self.airspeed_mps / p.max_turn_rate);
+        let rate = if dist > r + l1 {
+            let nu = wrap_angle(to.heading() - v.heading()).clamp(-FRAC_PI_2, FRAC_PI_2);
+            k * gs / l1 * nu.sin()
+        } else {
+            let around = (self.pos - g.to).heading();
+            let dir = if g.ccw { 1.0 } else { -1.0 };
+            // Tangent, turned toward the circle by the radial error over half L1.
+            let course = around + dir * (FRAC_PI_2 + ((dist - r) / (0.5 * l1)).atan());
+            dir * gs / r + k * gs / l1 * wrap_angle(course - v.heading())
+        };
+        rate.clamp(-p.max_turn_rate, p.max_turn_rate)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::fixtures::level;
+
+    #[test]
+    fn turn_rate_is_limited_and_lagged() {
+        // Target straight behind: the aircraft turns at most MAX_TURN_RATE.
+        let mut a = level(0.0, 100.0);
+        let t = Target {
+            pos: Vec2::new(40.0, 50.0),
+            vel: Vec2::new(-100.0, 0.0),
+        };
+        a.step(Some(t), Vec2::new(0.0, 0.0), 0.01, &Params::default());
+        assert!(
+            a.turn_rate.abs() < MAX_TURN_RATE * 0.05,
+            "lagged: {}",
+            a.turn_rate
+        );
+        for _ in 0..200 {
+            a.step(Some(t), Vec2::new(0.0, 0.0), 0.01, &Params::default());
+            assert!(a.turn_rate.abs() <= MAX_TURN_RATE + 1e-6);
+        }
+        // After 2 s at <= 0.6 rad/s it has turned at most 1.2 rad.
+        assert!(a.psi.abs() <= 1.2 + 1e-3);
+    }
+
+    #[test]
+    fn speed_follows_with_a_first_order_lag() {
+        let mut a = level(0.0, 100.0);
+        let t = Target {
+            pos: Vec2::new(60.0, 50.0),
+            vel: Vec2::new(200.0, 0.0),
+        };
+        for _ in 0..150 {
+            a.step(Some(t), Vec2::new(0.0, 0.0), 0.01, &Params::default());
+        }
+        // One time constant: 63 % of the way from 100 to 200.
+        assert!((a.airspeed_mps - 163.2).abs() < 1.0, "{}", a.airspeed_mps);
+    }
+
+    #[test]
+    fn wind_drifts_the_ground_track() {
+        let mut a = level(0.0, 100.0);
+        a.step(None, Vec2::new(0.0, 10.0), 1.0, &Params::default());
+        assert!((a.pos.y - 50.01).abs() < 1e-4 && (a.pos.x - 50.1).abs() < 1e-4);
+    }
+
+    #[test]
+    fn steer_flies_the_law_it_names() {
+        let p = Params::default();
+        let wind = Vec2::new(3.0, -2.0);
+        let t = Target {
+            pos: Vec2::new(52.0, 51.0),
+            vel: Vec2::new(0.0, 150.0),
+        };
+        let (mut a, mut b) = (level(0.2, 110.0), level(0.2, 110.0));
+        for _ in 0..50 {
+            a.steer(Steer::Track(Some(t)), wind, PHYSICS_DT_S, &p);
+            b.step(Some(t), wind, PHYSICS_DT_S, &p);
+        }
+        assert_eq!(a, b, "Track is the carrot law");
+        for _ in 0..300 {
+            a.steer(
+                Steer::Fly {
+                    rate: -0.4,
+                    speed: 90.0,
+                },
+                wind,
+                PHYSICS_DT_S,
+                &p,
+            );
+            b.fly(-0.4, 90.0, wind, PHYSICS_DT_S);
+        }
+        assert_eq!(a, b, "Fly is the commanded rate and speed");
+        assert!(a.turn_rate < -0.35 && a.airspeed_mps < 100.0, "{a:?}");
+    }
+}
