@@ -3,16 +3,16 @@
 //! face (telemetry, setpoints, commands, ground-station answers). Sans-IO like the mission
 //! computer: frames and time in, frames out.
 //!
-//! - [`airframe`]: the physical state and its dynamics (carrot tracking, turn-rate and
+//! - `airframe`: the physical state and its dynamics (carrot tracking, turn-rate and
 //!   speed lags, wind, ArduPlane's L1 law), integrated every [`PHYSICS_DT_S`];
-//! - [`autopilot`]: the interface every simulated autopilot implements (`FlightStack`);
+//! - `autopilot`: the interface every simulated autopilot implements (`FlightStack`);
 //! - `px4`, `arduplane`: one file per autopilot, how that autopilot's vehicle takes or
 //!   drops setpoints, answers flight commands, falls back, reports its modes, and names
-//!   its parameters; [`stack_of`] is the one place that picks one ([`AUTOPILOTS`] lists
+//!   its parameters; `stack_of` is the one place that picks one ([`AUTOPILOTS`] lists
 //!   them);
 //! - [`params`]: the parameter values and the protocol's lookup and range checks;
-//! - [`ground_station`]: answers to what a ground station asks ([`Vehicle::request`]);
-//! - [`telemetry`]: frames on each channel with its own sequence numbers, HEARTBEAT,
+//! - `ground_station`: answers to what a ground station asks ([`Vehicle::request`]);
+//! - `telemetry`: frames on each channel with its own sequence numbers, HEARTBEAT,
 //!   LOCAL_POSITION_NED, STATUSTEXT.
 //!
 //! This file is the [`Vehicle`]: its state, and the order of what happens to it (a frame
