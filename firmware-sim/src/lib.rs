@@ -11,10 +11,9 @@
 //!   same code the MCU image runs): tracks, decisions through the runtime's encoder and a
 //!   [`brain::Brain`], setpoints.
 //! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
-//! - [`vehicle`], [`fleet`]: simulated fixed-wing vehicles with their own, imperfect
-//!   dynamics and their MAVLink face, in their environment; [`judge`]: the judge that scores
-//!   the mission on their true positions; [`params`]: the vehicles' parameter table a ground
-//!   station reads and sets.
+//! - [`vehicle`], [`fleet`]: simulated fixed-wing vehicles (airframe, one simulated autopilot
+//!   per file, parameters, ground-station answers, telemetry) in their environment;
+//!   [`judge`]: the judge that scores the mission on their true positions.
 //! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
 //! - [`tlog`]: the `.tlog` format.
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
@@ -35,7 +34,6 @@ pub mod computer;
 pub mod fleet;
 pub mod judge;
 pub mod link;
-pub mod params;
 pub mod pil;
 pub mod signing;
 pub mod sim;
