@@ -1,10 +1,20 @@
-//! ns per inference on the host, for the int8 and f32 paths, over the shipped blobs
-//! (`cargo bench -p runtime`). The MCU numbers come from `tools/mcu-check`.
+//! ns per inference on the host, for the int8 and f32 paths, over the shipped network
+//! (`models/default.bin`, and `default-f32.bin` beside this file: the same checkpoint
+//! exported with `--quantize none`) and the synthetic test blobs (`cargo bench -p runtime`).
+//! The MCU numbers come from `tools/mcu-check`.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use runtime::{Observation, Policy, OBS_DIM};
 
-const BLOBS: [(&str, &[u8]); 5] = [
+const BLOBS: [(&str, &[u8]); 7] = [
+    (
+        "int8 shipped default 158-64-32-4",
+        include_bytes!("../../models/default.bin"),
+    ),
+    (
+        "f32 shipped default 158-64-32-4",
+        include_bytes!("default-f32.bin"),
+    ),
     (
         "int8 v2 50-64-32-4",
         include_bytes!("../tests/data/synthetic-64-32-int8-v2.bin"),
@@ -41,7 +51,7 @@ fn bench(c: &mut Criterion) {
         });
     }
     c.bench_function("from_bytes int8 v2 50-64-32-4 (CRC + validation)", |b| {
-        b.iter(|| Policy::from_bytes(black_box(BLOBS[0].1)).is_ok())
+        b.iter(|| Policy::from_bytes(black_box(BLOBS[2].1)).is_ok())
     });
 }
 

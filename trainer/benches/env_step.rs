@@ -1,6 +1,11 @@
-//! Environment steps per second on one core (`cargo bench -p trainer --bench env_step`).
+//! Environment steps per second on one core (`cargo bench -p trainer --bench env_step`):
+//! one env (`env_step`), and a batch of 1,024 envs stepped the way the Python vector env
+//! steps them (`vec_env`: next-step autoreset, sub-env `i` flying seeds `i`, `i + 1024`,
+//! ..., uniform random actions drawn in advance as `tools/bench_python.py` does), on one
+//! thread, so that a random-N scenario's layout draw at every reset is in the figure.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use rand::{Rng, SeedableRng};
 use runtime::Action;
 use trainer::env::Env;
 use trainer::reward::RewardConfig;
@@ -31,5 +36,45 @@ fn env_step(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, env_step);
+fn vec_env(c: &mut Criterion) {
+    const ENVS: usize = 1024;
+    let mut g = c.benchmark_group("vec_env");
+    g.throughput(Throughput::Elements(ENVS as u64));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let actions: Vec<Action> = (0..64 * ENVS)
+        .map(|_| Action([(); 4].map(|_| rng.gen_range(-1.0f32..=1.0))))
+        .collect();
+    for name in ["paper-3", "random-3"] {
+        let scenario = Scenario::by_name(name).unwrap();
+        let proto = Env::new(scenario, RewardConfig::default(), 0).unwrap();
+        // (env, episodes started, reset pending)
+        let mut slots: Vec<(Env, u64, bool)> = (0..ENVS)
+            .map(|i| {
+                let mut e = proto.clone();
+                e.reset(i as u64).unwrap();
+                (e, 0, false)
+            })
+            .collect();
+        let mut batch = 0usize;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let acts = &actions[(batch % 64) * ENVS..][..ENVS];
+                batch += 1;
+                for (i, ((env, k, pending), &a)) in slots.iter_mut().zip(acts).enumerate() {
+                    if *pending {
+                        *pending = false;
+                        *k += 1;
+                        env.reset(i as u64 + *k * ENVS as u64).unwrap();
+                        continue;
+                    }
+                    let r = env.step(a);
+                    *pending = r.terminated || r.truncated;
+                }
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, env_step, vec_env);
 criterion_main!(benches);
