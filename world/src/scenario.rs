@@ -817,6 +817,43 @@ radius_km = 15.0
         assert!((e.state.recon.psi - core::f32::consts::FRAC_PI_4).abs() < 1e-6);
     }
 
+    /// FNV-1a over the bits of every drawn episode's radars and start state.
+    fn episode_hash(names: &[&str], seeds: core::ops::Range<u64>) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let mut eat = |v: f32| {
+            for b in v.to_bits().to_le_bytes() {
+                h = (h ^ b as u64).wrapping_mul(0x100_0000_01b3);
+            }
+        };
+        for name in names {
+            let s = Scenario::by_name(name).unwrap();
+            for seed in seeds.clone() {
+                let e = s.episode(seed).unwrap();
+                for r in &e.radars {
+                    eat(r.centre.x);
+                    eat(r.centre.y);
+                    eat(r.radius_km);
+                }
+                for u in [&e.state.recon, &e.state.jammer] {
+                    eat(u.pos.x);
+                    eat(u.pos.y);
+                    eat(u.psi);
+                }
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn drawn_episodes_are_the_recorded_ones() {
+        // Hashes recorded before the solvability pre-check existed: the layouts (and the
+        // starts drawn after them from the same stream) of these seeds must never change.
+        let random = ["random-1", "random-2", "random-3", "random-4", "random-6", "random-8"];
+        let dense = ["dense-2", "dense-4", "dense-8"];
+        let (r, d) = (episode_hash(&random, 0..300), episode_hash(&dense, 0..40));
+        assert_eq!((r, d), (0xfeaf_0b32_4d37_66c8, 0xcb60_7786_19c1_1fee));
+    }
+
     #[test]
     fn random_layouts_are_acceptable_and_seeded() {
         for n in 1..=4 {
