@@ -25,7 +25,9 @@ use panic_semihosting as _;
 use runtime::action::ACTION_DIM;
 use runtime::{Observation, Policy, OBS_DIM};
 
-static MODEL: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/model.bin"));
+/// The model blob, word-aligned (see `board::Aligned`).
+static MODEL: &board::Aligned<[u8]> =
+    &board::Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/model.bin")));
 static OBS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/obs.bin"));
 static EXPECTED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/expected.bin"));
 
@@ -107,7 +109,7 @@ fn main() -> ! {
 
     let painted = stack::paint();
     let t0 = now();
-    let loaded = load(black_box(MODEL));
+    let loaded = load(black_box(&MODEL.0));
     let t1 = now();
     let load_ticks = elapsed(t0, t1);
     let load_stack = painted.used();
@@ -172,13 +174,13 @@ fn main() -> ! {
         load_stack,
         act_stack,
         policy.macs(),
-        MODEL.len(),
+        MODEL.0.len(),
         policy.dims().len() - 1
     );
     hprintln!(
         "MCU test_vector_bytes={} model_addr={:#x}",
         OBS.len() + EXPECTED.len(),
-        MODEL.as_ptr() as usize
+        MODEL.0.as_ptr() as usize
     );
     board::exit(mismatches == 0 && out_of_range == 0)
 }

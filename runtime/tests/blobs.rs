@@ -9,8 +9,8 @@ use runtime::model::{Activation, Field, LoadError, Policy, Quantization, MAX_WID
 use runtime::{Observation, ENCODER_VERSION, OBS_DIM};
 
 /// Blobs written by `trainer export --synthetic` (trainer's tests check that the exporter
-/// still produces exactly these bytes): format version 1 (the first three) and 2.
-const SHIPPED: [(&str, &[u8]); 5] = [
+/// still produces exactly these bytes): format version 1 (the first three), 2 and 3.
+const SHIPPED: [(&str, &[u8]); 7] = [
     (
         "synthetic-64-32-int8",
         include_bytes!("data/synthetic-64-32-int8.bin"),
@@ -30,6 +30,14 @@ const SHIPPED: [(&str, &[u8]); 5] = [
     (
         "synthetic-63-33-int8-v2",
         include_bytes!("data/synthetic-63-33-int8-v2.bin"),
+    ),
+    (
+        "synthetic-64-32-int8-v3",
+        include_bytes!("data/synthetic-64-32-int8-v3.bin"),
+    ),
+    (
+        "synthetic-63-33-int8-v3",
+        include_bytes!("data/synthetic-63-33-int8-v3.bin"),
     ),
 ];
 
@@ -76,7 +84,15 @@ struct Int8Layer {
 }
 
 /// The weight layout of `format::FORMAT_VERSION`, which [`header`] writes.
-const LAYOUT: WeightLayout = WeightLayout::PairedWords;
+const LAYOUT: WeightLayout = WeightLayout::FoldedPairs;
+
+/// Appends a layer record to `body` as `format::FORMAT_VERSION` writes it (after its
+/// alignment field).
+fn push_record(body: &mut Vec<u8>, rec: &LayerRecord<'_>) {
+    let field = format::alignment_field(format::FORMAT_VERSION, body.len(), rec.weights.len());
+    body.extend(&field);
+    body.extend(ser(rec));
+}
 
 fn int8_layer(inputs: usize, outputs: usize, hidden: bool) -> Int8Layer {
     let scale = 0.01f32; // = 1374389535 * 2^-37
@@ -115,7 +131,7 @@ fn int8_blob(dims: &[u16], h: Header) -> Vec<u8> {
     let n = dims.len() - 1;
     for k in 0..n {
         let l = int8_layer(dims[k] as usize, dims[k + 1] as usize, k + 1 < n);
-        body.extend(ser(&l.record()));
+        push_record(&mut body, &l.record());
     }
     with_crc(body)
 }
@@ -204,15 +220,15 @@ fn envelope_errors_by_phase() {
         LoadError::EnvelopeBadMagic
     );
     let blob = SHIPPED[0].1;
-    let mut v3 = blob.to_vec();
-    v3[4] = 3; // format version 3
+    let mut v4 = blob.to_vec();
+    v4[4] = 4; // format version 4
     assert_eq!(
-        Policy::from_bytes(&v3).unwrap_err(),
-        LoadError::EnvelopeUnsupportedVersion { found: 3 }
+        Policy::from_bytes(&v4).unwrap_err(),
+        LoadError::EnvelopeUnsupportedVersion { found: 4 }
     );
     assert_eq!(
-        LoadError::EnvelopeUnsupportedVersion { found: 3 }.to_string(),
-        "envelope: format version 3 is not supported (this runtime reads 1 to 2)"
+        LoadError::EnvelopeUnsupportedVersion { found: 4 }.to_string(),
+        "envelope: format version 4 is not supported (this runtime reads 1 to 3)"
     );
     let mut bad = blob.to_vec();
     let last = bad.len() - 1;
@@ -367,8 +383,8 @@ fn layer_errors_by_phase() {
         let mut body = ser(&header(q, &dims));
         let mut l0 = int8_layer(50, 8, true);
         edit(&mut l0);
-        body.extend(ser(&l0.record()));
-        body.extend(ser(&int8_layer(8, 4, false).record()));
+        push_record(&mut body, &l0.record());
+        push_record(&mut body, &int8_layer(8, 4, false).record());
         with_crc(body)
     };
     let err = |edit: &dyn Fn(&mut Int8Layer)| Policy::from_bytes(&build(edit)).unwrap_err();
@@ -443,8 +459,8 @@ fn layer_errors_by_phase() {
         .unwrap();
     assert_eq!(format::int8_weight_row(LAYOUT, pad, 50, 7), 7);
     l0.w[pad] = 1;
-    body.extend(ser(&l0.record()));
-    body.extend(ser(&int8_layer(7, 4, false).record()));
+    push_record(&mut body, &l0.record());
+    push_record(&mut body, &int8_layer(7, 4, false).record());
     assert_eq!(
         Policy::from_bytes(&with_crc(body)).unwrap_err(),
         LoadError::LayerValue {
@@ -456,7 +472,7 @@ fn layer_errors_by_phase() {
     assert!(Policy::from_bytes(&int8_blob(&odd, header(q, &odd))).is_ok());
     // Trailing bytes inside the checksummed body.
     let mut body = ser(&header(q, &[50, 4]));
-    body.extend(ser(&int8_layer(50, 4, false).record()));
+    push_record(&mut body, &int8_layer(50, 4, false).record());
     body.push(0);
     assert_eq!(
         Policy::from_bytes(&with_crc(body)).unwrap_err(),
@@ -471,10 +487,68 @@ fn layer_errors_by_phase() {
 }
 
 #[test]
+fn version_3_aligns_every_layers_weights_and_rejects_other_padding() {
+    let q = Quantization::Int8;
+    for dims in [[50u16, 8, 4], [50, 7, 4], [158, 64, 4]] {
+        let h = header_v(if dims[0] == 50 { 1 } else { 3 }, q, &dims);
+        let blob = int8_blob(&dims, h.clone());
+        assert!(Policy::from_bytes(&blob).is_ok(), "{dims:?}");
+        // Each record's weights start on a 4-byte boundary of the blob.
+        let mut off = ser(&h).len();
+        for k in 0..2 {
+            let l = int8_layer(dims[k] as usize, dims[k + 1] as usize, k == 0);
+            let field = format::alignment_field(3, off, l.w.len());
+            let rec = ser(&l.record());
+            // The record opens with the weights' varint length (1 or 2 bytes here).
+            let varint = if l.w.len() < 128 { 1 } else { 2 };
+            assert_eq!(&rec[varint..varint + l.w.len()], &l.w[..]);
+            let at = off + field.len() + varint;
+            assert_eq!(at % format::WEIGHT_ALIGN, 0, "{dims:?} layer {k}");
+            off += field.len() + rec.len();
+        }
+    }
+    // One zero too many or too few, or a non-zero padding byte: LayerAlignment.
+    let dims = [50u16, 8, 4];
+    let build = |edit: &dyn Fn(&mut Vec<u8>)| {
+        let mut body = ser(&header(q, &dims));
+        let l0 = int8_layer(50, 8, true);
+        let mut field = format::alignment_field(3, body.len(), l0.w.len()).to_vec();
+        edit(&mut field);
+        body.extend(field);
+        body.extend(ser(&l0.record()));
+        push_record(&mut body, &int8_layer(8, 4, false).record());
+        with_crc(body)
+    };
+    assert!(Policy::from_bytes(&build(&|_| {})).is_ok());
+    let grow = |f: &mut Vec<u8>| {
+        f[0] += 1;
+        f.push(0);
+    };
+    assert_eq!(
+        Policy::from_bytes(&build(&grow)).unwrap_err(),
+        LoadError::LayerAlignment { layer: 0 }
+    );
+    let nonzero = |f: &mut Vec<u8>| {
+        if f.len() == 1 {
+            f[0] = 1;
+            f.push(7);
+        } else {
+            f[1] = 7;
+        }
+    };
+    assert_eq!(
+        Policy::from_bytes(&build(&nonzero)).unwrap_err(),
+        LoadError::LayerAlignment { layer: 0 }
+    );
+}
+
+#[test]
 fn errors_display_as_one_line() {
     let errs = [
         LoadError::EnvelopeTooShort { len: 3 },
         LoadError::EnvelopeBadMagic,
+        LoadError::EnvelopeMisaligned,
+        LoadError::LayerAlignment { layer: 2 },
         LoadError::EnvelopeChecksum {
             stored: 1,
             computed: 2,

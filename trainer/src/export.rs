@@ -1,5 +1,5 @@
-//! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format version 2 by
-//! default, version 1 on request; `docs/model-format.md`), plus the host-side checks that
+//! Model export: a [`PolicySnapshot`] in, a runtime model blob out (format version 3 by
+//! default, 1 or 2 on request; `docs/model-format.md`), plus the host-side checks that
 //! go with it: int8-vs-f32 parity over observations recorded from evaluation episodes, and
 //! test vectors for the firmware.
 //!
@@ -307,8 +307,9 @@ pub fn export_blob_calibrated(
 }
 
 /// As [`export_blob_calibrated`], in a chosen format version (one of
-/// `runtime::model::SUPPORTED_VERSIONS`: version 1 for runtimes built before version 2;
-/// the two differ only in the order of int8 weights and compute identical actions).
+/// `runtime::model::SUPPORTED_VERSIONS`: 1 or 2 for runtimes built before version 3; the
+/// versions differ only in the order and encoding of int8 weights and in version 3's
+/// alignment fields, and compute identical actions).
 pub fn export_blob_as(
     snap: &PolicySnapshot,
     q: Quantization,
@@ -368,6 +369,11 @@ pub fn export_blob_as(
             multipliers: &fields[3],
             shifts: &fields[4],
         };
+        body.extend(&format::alignment_field(
+            format_version,
+            body.len(),
+            rec.weights.len(),
+        ));
         body.extend(postcard::to_allocvec(&rec).expect("serialising to a Vec cannot fail"));
     }
     let crc = format::crc32(&body);
@@ -660,7 +666,7 @@ mod tests {
         // the runtime's tests thereby also prove that such blobs keep loading.
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/tests/data");
         // (file, hidden widths, seed, quantisation, format version: `--format-version`)
-        let cases: [(&str, &[usize], u64, Quantization, u16); 5] = [
+        let cases: [(&str, &[usize], u64, Quantization, u16); 7] = [
             (
                 "synthetic-64-32-int8.bin",
                 &[64, 32],
@@ -690,6 +696,20 @@ mod tests {
                 Quantization::Int8,
                 2,
             ),
+            (
+                "synthetic-64-32-int8-v3.bin",
+                &[64, 32],
+                1,
+                Quantization::Int8,
+                3,
+            ),
+            (
+                "synthetic-63-33-int8-v3.bin",
+                &[63, 33],
+                4,
+                Quantization::Int8,
+                3,
+            ),
         ];
         for (file, hidden, seed, q, version) in cases {
             let want = std::fs::read(dir.join(file)).unwrap();
@@ -704,8 +724,8 @@ mod tests {
 
     #[test]
     fn both_format_versions_compute_identical_actions() {
-        // Same quantised weights in either layout: the runtime's two int8 paths must agree
-        // bit for bit (odd widths exercise the paired layout's padding), and the paired
+        // Same quantised weights in every layout: the runtime's three int8 paths must agree
+        // bit for bit (odd widths exercise the paired layouts' padding), and the folded
         // layout is what the default blob ships in.
         let shapes: [&[usize]; 5] = [&[64, 32], &[63, 33], &[7], &[1, 3, 5], &[64, 64, 64]];
         let mut obs = obs_samples(200);
@@ -714,19 +734,27 @@ mod tests {
             let snap = synthetic_snapshot(hidden, 10 + i as u64);
             let v1 = export_blob_as(&snap, Quantization::Int8, &[], 1).unwrap();
             let v2 = export_blob_as(&snap, Quantization::Int8, &[], 2).unwrap();
-            let (p1, p2) = (
+            let v3 = export_blob_as(&snap, Quantization::Int8, &[], 3).unwrap();
+            let (p1, p2, p3) = (
                 Policy::from_bytes(&v1).unwrap(),
                 Policy::from_bytes(&v2).unwrap(),
+                Policy::from_bytes(&v3).unwrap(),
             );
-            assert_eq!((p1.format_version(), p2.format_version()), (1, 2));
+            let versions = (
+                p1.format_version(),
+                p2.format_version(),
+                p3.format_version(),
+            );
+            assert_eq!(versions, (1, 2, 3));
             for o in &obs {
-                let (a1, a2) = (p1.act(o).0, p2.act(o).0);
+                let (a1, a2, a3) = (p1.act(o).0, p2.act(o).0, p3.act(o).0);
                 assert_eq!(a1.map(f32::to_bits), a2.map(f32::to_bits), "{hidden:?}");
+                assert_eq!(a1.map(f32::to_bits), a3.map(f32::to_bits), "{hidden:?}");
             }
         }
         assert!(matches!(
-            export_blob_as(&synthetic_snapshot(&[8], 0), Quantization::Int8, &[], 3),
-            Err(ExportError::FormatVersion(3))
+            export_blob_as(&synthetic_snapshot(&[8], 0), Quantization::Int8, &[], 4),
+            Err(ExportError::FormatVersion(4))
         ));
     }
 
@@ -734,12 +762,12 @@ mod tests {
     fn golden_bytes_of_the_header() {
         let snap = synthetic_snapshot(&[8], 0);
         let blob = export_blob(&snap, Quantization::Int8).unwrap();
-        // magic, version 2, encoder 3, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 158 8 4
+        // magic, version 3, encoder 3, Int8 = 1, Tanh = 0, 12 frac bits, 3 dims: 158 8 4
         // (158 >= 128: varint 0x9e 0x01), then action scale 1.0 x4 (00 00 80 3f) and offset
         // 0.0 x4.
         assert_eq!((ENCODER_VERSION, OBS_DIM), (3, 158));
         let mut want = b"UAVM".to_vec();
-        want.extend([2, 3, 1, 0, 12, 3, 0x9e, 0x01, 8, 4]);
+        want.extend([3, 3, 1, 0, 12, 3, 0x9e, 0x01, 8, 4]);
         for _ in 0..4 {
             want.extend(1.0f32.to_le_bytes());
         }

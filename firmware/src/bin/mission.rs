@@ -29,7 +29,9 @@ use cortex_m_semihosting::hprintln;
 use mission_computer::{Briefing, Config, MissionComputer, PolicyBrain};
 use panic_semihosting as _;
 
-static MODEL: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/mission_model.bin"));
+/// The model blob, word-aligned (see `board::Aligned`).
+static MODEL: &board::Aligned<[u8]> =
+    &board::Aligned(*include_bytes!(concat!(env!("OUT_DIR"), "/mission_model.bin")));
 /// The MAVLink 2 signing key embedded at build time (`MC_SIGNING_KEY=FILE`, see build.rs):
 /// 32 bytes, or empty for an unsigned image. No real-time clock: the signing clock adopts
 /// the newest valid timestamp heard (mission_computer::signing).
@@ -117,7 +119,7 @@ fn fly(mavlink: &Uart, clock: &Uart, painted: Painted) -> ! {
             board::exit(false)
         }
     };
-    let brain = match PolicyBrain::from_bytes(MODEL) {
+    let brain = match PolicyBrain::from_bytes(&MODEL.0) {
         Ok(b) => b,
         Err(e) => {
             hprintln!("MC load_error=\"{}\"", e);
@@ -185,7 +187,7 @@ fn fly(mavlink: &Uart, clock: &Uart, painted: Painted) -> ! {
         s.parser.frames,
         s.parser.skipped_bytes,
         painted.used(),
-        MODEL.len()
+        MODEL.0.len()
     );
     board::exit(true)
 }

@@ -18,6 +18,9 @@ pub enum LoadError {
         /// The blob's format version (0 when it could not be decoded).
         found: u16,
     },
+    /// Envelope: a version-3 blob not 4-byte aligned in memory, on a build that reads its
+    /// weights with word-multiple loads (ARMv7E-M; other builds read any address).
+    EnvelopeMisaligned,
     /// Envelope: the CRC-32 over the body does not match the stored one.
     EnvelopeChecksum {
         /// Stored checksum.
@@ -70,6 +73,12 @@ pub enum LoadError {
     },
     /// Layer: the postcard layer record could not be decoded.
     LayerMalformed {
+        /// Layer index.
+        layer: u8,
+    },
+    /// Layer: a version-3 record's alignment field is not the zero padding that puts its
+    /// weights on a 4-byte boundary of the blob.
+    LayerAlignment {
         /// Layer index.
         layer: u8,
     },
@@ -138,6 +147,10 @@ impl fmt::Display for LoadError {
                 super::format::SUPPORTED_VERSIONS[0],
                 super::format::SUPPORTED_VERSIONS[super::format::SUPPORTED_VERSIONS.len() - 1]
             ),
+            LoadError::EnvelopeMisaligned => write!(
+                f,
+                "envelope: the blob is not 4-byte aligned in memory (this build reads version-3 weights by words)"
+            ),
             LoadError::EnvelopeChecksum { stored, computed } => write!(
                 f,
                 "envelope: CRC-32 mismatch (stored {stored:#010x}, computed {computed:#010x})"
@@ -178,6 +191,10 @@ impl fmt::Display for LoadError {
             LoadError::LayerMalformed { layer } => {
                 write!(f, "layer {layer}: malformed postcard layer record")
             }
+            LoadError::LayerAlignment { layer } => write!(
+                f,
+                "layer {layer}: alignment field is not the padding that puts the weights on a 4-byte boundary"
+            ),
             LoadError::LayerFieldSize { layer, field } => {
                 write!(
                     f,

@@ -1,20 +1,27 @@
-//! The wire format of a model blob, versions 1 and 2 (specified in `docs/model-format.md`).
+//! The wire format of a model blob, versions 1, 2 and 3 (specified in
+//! `docs/model-format.md`).
 //!
 //! ```text
 //! blob   = body crc32
-//! body   = Header LayerRecord{n_layers}        (postcard, back to back)
+//! body   = Header Layer{n_layers}               (postcard, back to back)
+//! Layer  = LayerRecord                          (versions 1 and 2)
+//!        | Align LayerRecord                    (version 3: Align puts the weights on a
+//!                                                4-byte boundary of the blob)
 //! crc32  = CRC-32/ISO-HDLC of body, 4 bytes little-endian
 //! ```
 //!
 //! These types are the single definition of the format: the trainer serialises them with
 //! postcard, the runtime deserialises them (borrowing the byte fields, no copy).
 //!
-//! The two versions differ in one thing only, the order of int8 weights ([`WeightLayout`]):
-//! version 1 interleaves blocks of 8 rows input by input (one byte load per
-//! multiply-accumulate), version 2 packs two rows x two inputs per 32-bit word, the operand
-//! shape of the Cortex-M4 dual 16-bit multiply-accumulate (`smlad`). Header, records, f32
-//! layers and the arithmetic are the same, so a policy exported in both versions computes
-//! bit-identical actions.
+//! The versions differ in the order and encoding of int8 weights ([`WeightLayout`]) and in
+//! the alignment field only: version 1 interleaves blocks of 8 rows input by input (one
+//! byte load per multiply-accumulate), version 2 packs two rows x two inputs per 32-bit
+//! word, the operand shape of the Cortex-M4 dual 16-bit multiply-accumulate (`smlad`), and
+//! version 3 keeps version 2's words but stores each half as the one `i16` `w(even row) +
+//! 256 w(odd row)` (the even row's sign folded into the odd row's byte), so that one
+//! sign extension per word serves both rows, and aligns every layer's weights to 4 bytes
+//! for word-multiple loads. Header, records, f32 layers and the arithmetic are the same,
+//! so a policy exported in every version computes bit-identical actions.
 
 use crate::action::ACTION_DIM;
 use serde::{Deserialize, Serialize};
@@ -22,16 +29,16 @@ use serde::{Deserialize, Serialize};
 /// The first four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"UAVM";
 /// The format version the trainer writes by default (the newest).
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// Every format version this runtime reads.
-pub const SUPPORTED_VERSIONS: [u16; 2] = [1, 2];
+pub const SUPPORTED_VERSIONS: [u16; 3] = [1, 2, 3];
 /// Bytes of the trailing checksum.
 pub const CRC_LEN: usize = 4;
 /// Largest number of entries in [`Header::dims`] the wire format admits (8 layers). The
 /// runtime's own capacity ([`crate::model::MAX_LAYERS`]) is smaller and checked separately.
 pub const WIRE_MAX_DIMS: usize = 9;
 /// Fractional bits of the int8 path's fixed-point activations (Q4.12, which fits an `i16`:
-/// activations lie in `[-4096, 4096]`); the only value versions 1 and 2 accept.
+/// activations lie in `[-4096, 4096]`); the only value versions 1 to 3 accept.
 pub const ACT_FRAC_BITS: u8 = 12;
 /// One activation step of the int8 path: `2^-ACT_FRAC_BITS`.
 pub const ACT_ONE: i32 = 1 << ACT_FRAC_BITS;
@@ -143,6 +150,15 @@ pub enum WeightLayout {
     /// pair (`(2q, j), (2q+1, j)`); a last odd pair follows with its words in input order.
     /// `4 * ceil(outputs / 2) * ceil(inputs / 2)` bytes.
     PairedWords,
+    /// Version 3: the words of [`WeightLayout::PairedWords`] in the same order, each 16-bit
+    /// half holding the little-endian `i16` `w(2p, c) + 256 * w(2p+1, c)` instead of two
+    /// separate bytes: its low byte is the even row's weight, its high byte the odd row's
+    /// minus 1 when the even row's is negative (the borrow of the sum). Sign-extending the
+    /// low bytes (`sxtb16`) gives the even row's two weights; the word read as two `i16`
+    /// multiplies into `S(even) + 256 S(odd)` (`smlald`), so the odd row costs no
+    /// extension. Padding entries are weight 0 (an odd last row's high bytes are then the
+    /// borrow, `ff` under a negative even weight). Same size as version 2.
+    FoldedPairs,
 }
 
 impl WeightLayout {
@@ -151,20 +167,72 @@ impl WeightLayout {
         match version {
             1 => Some(WeightLayout::RowBlocks),
             2 => Some(WeightLayout::PairedWords),
+            3 => Some(WeightLayout::FoldedPairs),
             _ => None,
         }
     }
+}
+
+/// Whether the layer records of format `version` start with the alignment field (version
+/// 3 on): a postcard byte string of 0 to 3 zero bytes, exactly [`alignment_padding`] long,
+/// so that the record's weights begin at a multiple of [`WEIGHT_ALIGN`] from the blob's
+/// first byte.
+pub const fn has_alignment_field(version: u16) -> bool {
+    version >= 3
+}
+
+/// The boundary, in bytes from the start of the blob, on which version 3 places every
+/// layer's weights (the Cortex-M4 kernel reads them with `ldm`, which needs word alignment).
+pub const WEIGHT_ALIGN: usize = 4;
+
+/// Zero bytes in the alignment field of a version-3 layer record that starts `offset` bytes
+/// into the blob and holds `weights_len` weight bytes: the field (its one-byte length and
+/// the zeros) and the weights' varint length then end on a multiple of [`WEIGHT_ALIGN`].
+pub const fn alignment_padding(offset: usize, weights_len: usize) -> usize {
+    let varint = if weights_len < 1 << 7 {
+        1
+    } else if weights_len < 1 << 14 {
+        2
+    } else if weights_len < 1 << 21 {
+        3
+    } else if weights_len < 1 << 28 {
+        4
+    } else {
+        5
+    };
+    (WEIGHT_ALIGN - (offset + 1 + varint) % WEIGHT_ALIGN) % WEIGHT_ALIGN
+}
+
+/// The alignment field of a layer record that starts `offset` bytes into a blob of format
+/// `version` and holds `weights_len` weight bytes, as postcard encodes it (the length byte,
+/// then that many zeros): what a writer puts before each version-3 record (empty before
+/// version 3).
+pub fn alignment_field(version: u16, offset: usize, weights_len: usize) -> heapless::Vec<u8, 4> {
+    let mut field = heapless::Vec::new();
+    if has_alignment_field(version) {
+        let pad = alignment_padding(offset, weights_len);
+        // 1 + pad <= 4 = the capacity.
+        let _ = field.push(pad as u8);
+        for _ in 0..pad {
+            let _ = field.push(0);
+        }
+    }
+    field
 }
 
 /// Bytes of int8 weights of an `outputs x inputs` layer in `layout`.
 pub const fn int8_weights_len(layout: WeightLayout, inputs: usize, outputs: usize) -> usize {
     match layout {
         WeightLayout::RowBlocks => inputs * outputs,
-        WeightLayout::PairedWords => 4 * outputs.div_ceil(2) * inputs.div_ceil(2),
+        WeightLayout::PairedWords | WeightLayout::FoldedPairs => {
+            4 * outputs.div_ceil(2) * inputs.div_ceil(2)
+        }
     }
 }
 
-/// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in `layout`.
+/// Byte offset of int8 weight `(row, col)` of an `outputs x inputs` layer in `layout` (in
+/// [`WeightLayout::FoldedPairs`], the byte that carries it: an odd row's byte holds it
+/// minus the even row's borrow, see [`fold_halfword`]).
 pub const fn int8_weight_index(
     layout: WeightLayout,
     row: usize,
@@ -174,8 +242,25 @@ pub const fn int8_weight_index(
 ) -> usize {
     match layout {
         WeightLayout::RowBlocks => row_block_index(row, col, inputs, outputs),
-        WeightLayout::PairedWords => paired_word_index(row, col, inputs, outputs),
+        WeightLayout::PairedWords | WeightLayout::FoldedPairs => {
+            paired_word_index(row, col, inputs, outputs)
+        }
     }
+}
+
+/// The [`WeightLayout::FoldedPairs`] half-word of an even-row weight `even` and the odd
+/// row's weight `odd` below it: `even + 256 * odd` as little-endian bytes.
+pub const fn fold_halfword(even: i8, odd: i8) -> [u8; 2] {
+    (even as i16).wrapping_add((odd as i16) << 8).to_le_bytes()
+}
+
+/// The two weights of a [`WeightLayout::FoldedPairs`] half-word (inverse of
+/// [`fold_halfword`]): `(even, odd)`. A half-word no pair of weights in `-127..=127` folds
+/// to (odd 128 or -128) reads as odd -128, which the loader rejects like any -128.
+pub const fn unfold_halfword(h: [u8; 2]) -> (i8, i8) {
+    let even = h[0] as i8;
+    let odd = ((i16::from_le_bytes(h) as i32 - even as i32) >> 8) as i8;
+    (even, odd)
 }
 
 /// Writes the row-major int8 weights `row_major` of an `outputs x inputs` layer into `out`
@@ -202,6 +287,13 @@ pub fn lay_out_int8_weights(
     for (i, &v) in row_major.iter().enumerate() {
         out[int8_weight_index(layout, i / inputs, i % inputs, inputs, outputs)] = v as u8;
     }
+    if layout == WeightLayout::FoldedPairs {
+        // Version 2's bytes, each half-word then folded (bytes 0 and 2 are even rows').
+        for h in out.chunks_exact_mut(2) {
+            let f = fold_halfword(h[0] as i8, h[1] as i8);
+            h.copy_from_slice(&f);
+        }
+    }
 }
 
 /// The row of the int8 weight at byte offset `i` in `layout`, for reporting (a padding
@@ -215,12 +307,15 @@ pub const fn int8_weight_row(
 ) -> usize {
     match layout {
         WeightLayout::RowBlocks => row_block_row(i, inputs, outputs),
-        WeightLayout::PairedWords => paired_word_position(i, inputs, outputs).0,
+        WeightLayout::PairedWords | WeightLayout::FoldedPairs => {
+            paired_word_position(i, inputs, outputs).0
+        }
     }
 }
 
-/// Whether byte `i` of a [`WeightLayout::PairedWords`] layer is padding (past the last row
-/// or input), which must be 0.
+/// Whether byte `i` of a [`WeightLayout::PairedWords`] (or the weight carried by byte `i`
+/// of a [`WeightLayout::FoldedPairs`]) layer is padding (past the last row or input), which
+/// must be 0.
 pub const fn paired_word_is_padding(i: usize, inputs: usize, outputs: usize) -> bool {
     let (row, col) = paired_word_position(i, inputs, outputs);
     row >= outputs || col >= inputs
@@ -282,4 +377,118 @@ const fn paired_word_position(i: usize, inputs: usize, outputs: usize) -> (usize
         (2 * quads, word - 2 * quads * pairs_in)
     };
     (2 * p + byte % 2, 2 * j + byte / 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weight_layouts_round_trip() {
+        let layouts = [
+            WeightLayout::RowBlocks,
+            WeightLayout::PairedWords,
+            WeightLayout::FoldedPairs,
+        ];
+        for layout in layouts {
+            for (n, m) in [(50, 64), (64, 7), (3, 2), (5, 9), (1, 1), (63, 33), (2, 6)] {
+                let len = int8_weights_len(layout, n, m);
+                let mut seen = [false; 66 * 66];
+                for r in 0..m {
+                    for c in 0..n {
+                        let i = int8_weight_index(layout, r, c, n, m);
+                        assert!(i < len && !seen[i], "{layout:?} {n}x{m} ({r}, {c})");
+                        seen[i] = true;
+                        assert_eq!(int8_weight_row(layout, i, n, m), r);
+                    }
+                }
+                // Every byte not holding a weight is padding, and only those.
+                for (i, &s) in seen[..len].iter().enumerate() {
+                    let pad = layout != WeightLayout::RowBlocks && paired_word_is_padding(i, n, m);
+                    assert_eq!(pad, !s, "{layout:?} {n}x{m} byte {i}");
+                }
+            }
+        }
+        assert_eq!(
+            int8_weights_len(WeightLayout::PairedWords, 63, 33),
+            4 * 17 * 32
+        );
+        assert_eq!(int8_weights_len(WeightLayout::RowBlocks, 63, 33), 63 * 33);
+    }
+
+    #[test]
+    fn paired_layout_golden_offsets() {
+        // 6 rows x 3 inputs: one quad (rows 0-3), then the pair of rows 4-5; two input
+        // pairs, the second half padding. Quad words alternate row pair 0 / row pair 1.
+        let idx = |r, c| int8_weight_index(WeightLayout::PairedWords, r, c, 3, 6);
+        assert_eq!([idx(0, 0), idx(1, 0), idx(0, 1), idx(1, 1)], [0, 1, 2, 3]);
+        assert_eq!([idx(2, 0), idx(3, 0), idx(2, 1), idx(3, 1)], [4, 5, 6, 7]);
+        assert_eq!([idx(0, 2), idx(1, 2), idx(2, 2), idx(3, 2)], [8, 9, 12, 13]);
+        assert_eq!(
+            [idx(4, 0), idx(5, 1), idx(4, 2), idx(5, 2)],
+            [16, 19, 20, 21]
+        );
+        assert!(paired_word_is_padding(10, 3, 6) && paired_word_is_padding(23, 3, 6));
+        assert_eq!(int8_weights_len(WeightLayout::PairedWords, 3, 6), 24);
+    }
+
+    #[test]
+    fn folded_halfwords_golden_and_round_trip() {
+        // Low byte the even row's weight, high byte the odd row's minus the borrow.
+        assert_eq!(fold_halfword(-3, 5), [0xfd, 0x04]); // -3 + 1280 = 1277 = 0x04fd
+        assert_eq!(fold_halfword(3, 5), [0x03, 0x05]);
+        assert_eq!(fold_halfword(-1, 0), [0xff, 0xff]);
+        assert_eq!(fold_halfword(127, -127), [0x7f, 0x81]);
+        assert_eq!(fold_halfword(-127, -127), [0x81, 0x80]);
+        for e in -127..=127i8 {
+            for o in -127..=127i8 {
+                let h = fold_halfword(e, o);
+                assert_eq!(unfold_halfword(h), (e, o));
+                assert_eq!(i16::from_le_bytes(h), e as i16 + 256 * o as i16);
+            }
+        }
+        // Half-words no valid pair folds to read as an odd weight of -128.
+        assert_eq!(unfold_halfword([0x80, 0x7f]).1, -128); // would be 128
+        assert_eq!(unfold_halfword([0x00, 0x80]).1, -128);
+    }
+
+    #[test]
+    fn folded_layout_is_the_paired_one_with_halfwords_folded() {
+        let rows: [i8; 12] = [1, -2, 3, -4, 5, -6, -7, 8, 9, 10, -11, 12]; // 4 x 3
+        let mut v2 = [0u8; 16];
+        let mut v3 = [0u8; 16];
+        lay_out_int8_weights(WeightLayout::PairedWords, &rows, 3, 4, &mut v2);
+        lay_out_int8_weights(WeightLayout::FoldedPairs, &rows, 3, 4, &mut v3);
+        for (h2, h3) in v2.chunks_exact(2).zip(v3.chunks_exact(2)) {
+            assert_eq!(fold_halfword(h2[0] as i8, h2[1] as i8), [h3[0], h3[1]]);
+        }
+        // Row 1's weight of input 0 (-4 over row 0's 1: no borrow), row 3's of input 0
+        // (10 over row 2's -7: borrow, 9), rows 0 and 1 of the padding input 3 (0).
+        assert_eq!(v3[1] as i8, -4);
+        assert_eq!((v3[4] as i8, v3[5] as i8), (-7, 9));
+        assert_eq!(&v3[10..12], &[0, 0]);
+    }
+
+    #[test]
+    fn alignment_padding_puts_weights_on_a_word() {
+        for offset in 0..64 {
+            for len in [0, 1, 127, 128, 3200, 16383, 16384, 1 << 21] {
+                let pad = alignment_padding(offset, len);
+                let varint = postcard::to_slice(&(len as u32), &mut [0u8; 8])
+                    .unwrap()
+                    .len();
+                assert!(pad < WEIGHT_ALIGN);
+                assert_eq!(
+                    (offset + 1 + pad + varint) % WEIGHT_ALIGN,
+                    0,
+                    "{offset} {len}"
+                );
+                let field = alignment_field(3, offset, len);
+                assert_eq!(field.len(), 1 + pad);
+                assert_eq!(field[0] as usize, pad);
+                assert!(field[1..].iter().all(|&b| b == 0));
+                assert!(alignment_field(2, offset, len).is_empty());
+            }
+        }
+    }
 }

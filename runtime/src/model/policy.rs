@@ -3,7 +3,7 @@
 use super::error::{Field, LoadError};
 use super::format::{
     self, Activation, Header, LayerRecord, Quantization, WeightLayout, ACT_FRAC_BITS, BIAS_LIMIT,
-    CRC_LEN, MAGIC, MULT_RANGE, SCALE_LIMIT, SHIFT_RANGE, SUPPORTED_VERSIONS,
+    CRC_LEN, MAGIC, MULT_RANGE, SCALE_LIMIT, SHIFT_RANGE, SUPPORTED_VERSIONS, WEIGHT_ALIGN,
 };
 use super::kernels;
 use super::{MAX_LAYERS, MAX_WIDTH};
@@ -52,9 +52,22 @@ pub struct Policy<'a> {
     action_offset: [f32; ACTION_DIM],
 }
 
-/// Reads the fixed envelope: magic and format version. Used by [`Policy::from_bytes`] and
-/// by tools that describe a blob they may reject.
+/// Whether this build reads aligned-format weights with word-multiple loads, which fault on
+/// a misaligned address (the ARMv7E-M kernel's `ldm`): such a build needs a version-3 blob
+/// itself 4-byte aligned in memory ([`LoadError::EnvelopeMisaligned`]). Other builds read
+/// any address.
+const NEEDS_ALIGNED_BLOB: bool = cfg!(uavm_smlad);
+
+/// Reads the fixed envelope: magic and format version (and, on a build that needs it, that
+/// a version-3 blob lies 4-byte aligned in memory). Used by [`Policy::from_bytes`] and by
+/// tools that describe a blob they may reject.
 pub fn check_envelope(bytes: &[u8]) -> Result<(), LoadError> {
+    envelope(bytes, NEEDS_ALIGNED_BLOB)
+}
+
+/// [`check_envelope`] for a build that does (`aligned`) or does not need version-3 blobs
+/// aligned in memory.
+fn envelope(bytes: &[u8], aligned: bool) -> Result<(), LoadError> {
     // magic (4) + version (>= 1 byte) + crc (4)
     if bytes.len() < MAGIC.len() + 1 + CRC_LEN {
         return Err(LoadError::EnvelopeTooShort { len: bytes.len() });
@@ -63,7 +76,13 @@ pub fn check_envelope(bytes: &[u8]) -> Result<(), LoadError> {
         return Err(LoadError::EnvelopeBadMagic);
     }
     match postcard::take_from_bytes::<u16>(&bytes[4..bytes.len() - CRC_LEN]) {
-        Ok((v, _)) if SUPPORTED_VERSIONS.contains(&v) => Ok(()),
+        Ok((v, _)) if SUPPORTED_VERSIONS.contains(&v) => {
+            let misaligned = bytes.as_ptr() as usize % WEIGHT_ALIGN != 0;
+            if aligned && format::has_alignment_field(v) && misaligned {
+                return Err(LoadError::EnvelopeMisaligned);
+            }
+            Ok(())
+        }
         Ok((found, _)) => Err(LoadError::EnvelopeUnsupportedVersion { found }),
         Err(_) => Err(LoadError::EnvelopeUnsupportedVersion { found: 0 }),
     }
@@ -128,6 +147,38 @@ fn multiplier_matches(m: i32, shift: u8, scale: f32) -> bool {
     a.abs_diff(b).checked_mul(1_000_000).is_some_and(|d| d <= b)
 }
 
+/// The byte index of the first int8 weight out of range (-128) or of the first non-zero
+/// padding weight (odd widths of the paired layouts), if any. A
+/// [`WeightLayout::FoldedPairs`] weight is read through its half-word (an odd row's byte
+/// alone is not its weight).
+fn first_bad_weight(
+    w: &[u8],
+    layout: WeightLayout,
+    inputs: usize,
+    outputs: usize,
+) -> Option<usize> {
+    // Only odd widths leave padding in the paired layouts.
+    let padded = layout != WeightLayout::RowBlocks && (inputs % 2 == 1 || outputs % 2 == 1);
+    let bad = |i: usize, v: i8| {
+        v == i8::MIN || (padded && v != 0 && format::paired_word_is_padding(i, inputs, outputs))
+    };
+    if layout == WeightLayout::FoldedPairs {
+        w.chunks_exact(2).enumerate().find_map(|(k, h)| {
+            let (even, odd) = format::unfold_halfword([h[0], h[1]]);
+            let i = 2 * k;
+            if bad(i, even) {
+                Some(i)
+            } else if bad(i + 1, odd) {
+                Some(i + 1)
+            } else {
+                None
+            }
+        })
+    } else {
+        w.iter().enumerate().position(|(i, &b)| bad(i, b as i8))
+    }
+}
+
 fn validate_layer(
     layer: u8,
     rec: &LayerRecord<'_>,
@@ -175,14 +226,7 @@ fn validate_layer(
             let req = if hidden { outputs } else { 0 };
             size(Field::Multipliers, rec.multipliers.len(), 4 * req)?;
             size(Field::Shifts, rec.shifts.len(), req)?;
-            // Only odd widths leave padding bytes in the paired layout.
-            let padded =
-                layout == WeightLayout::PairedWords && (inputs % 2 == 1 || outputs % 2 == 1);
-            let bad = |(i, &b): (usize, &u8)| {
-                b as i8 == i8::MIN
-                    || (padded && b != 0 && format::paired_word_is_padding(i, inputs, outputs))
-            };
-            if let Some(i) = rec.weights.iter().enumerate().position(bad) {
+            if let Some(i) = first_bad_weight(rec.weights, layout, inputs, outputs) {
                 let row = format::int8_weight_row(layout, i, inputs, outputs);
                 return Err(value(Field::Weights, row));
             }
@@ -293,9 +337,22 @@ impl<'a> Policy<'a> {
             }
         }
         let mut layers = [LayerRecord::default(); MAX_LAYERS];
+        let aligned = format::has_alignment_field(h.format_version);
         for k in 0..n_layers {
-            let (rec, r) = postcard::take_from_bytes::<LayerRecord<'a>>(rest)
-                .map_err(|_| LoadError::LayerMalformed { layer: k as u8 })?;
+            let malformed = LoadError::LayerMalformed { layer: k as u8 };
+            let start = bytes.len() - CRC_LEN - rest.len();
+            let mut pad: &[u8] = &[];
+            if aligned {
+                (pad, rest) = postcard::take_from_bytes::<&[u8]>(rest).map_err(|_| malformed)?;
+            }
+            let (rec, r) =
+                postcard::take_from_bytes::<LayerRecord<'a>>(rest).map_err(|_| malformed)?;
+            if aligned
+                && (pad.len() != format::alignment_padding(start, rec.weights.len())
+                    || pad.iter().any(|&b| b != 0))
+            {
+                return Err(LoadError::LayerAlignment { layer: k as u8 });
+            }
             validate_layer(
                 k as u8,
                 &rec,
@@ -355,7 +412,8 @@ impl<'a> Policy<'a> {
     fn forward_int8(&self, obs: &Observation) -> [f32; ACTION_DIM] {
         let acc = match self.layout {
             WeightLayout::RowBlocks => self.accumulate_row_blocks(obs),
-            WeightLayout::PairedWords => self.accumulate_paired(obs),
+            WeightLayout::PairedWords => self.accumulate_paired(obs, kernels::matvec_i8_paired),
+            WeightLayout::FoldedPairs => self.accumulate_paired(obs, kernels::matvec_i8_folded),
         };
         let l = &self.layers[self.n_layers - 1];
         let mut out = [0.0f32; ACTION_DIM];
@@ -365,9 +423,14 @@ impl<'a> Policy<'a> {
         out
     }
 
-    /// The int8 output layer's accumulators, version 2 layout: activations travel as
-    /// packed `i16` pairs.
-    fn accumulate_paired(&self, obs: &Observation) -> [i32; ACTION_DIM] {
+    /// The int8 output layer's accumulators, version 2 or 3 layout (`matvec`, the version's
+    /// kernel): activations travel as packed `i16` pairs.
+    #[inline(always)]
+    fn accumulate_paired(
+        &self,
+        obs: &Observation,
+        matvec: kernels::PairedMatvec,
+    ) -> [i32; ACTION_DIM] {
         let mut x = [0u32; BUF / 2];
         let mut acc = [0i32; MAX_WIDTH];
         let n_obs = self.dims[0];
@@ -376,7 +439,7 @@ impl<'a> Policy<'a> {
             let (n_in, n_out) = (self.dims[k], self.dims[k + 1]);
             let l = &self.layers[k];
             let xs = &x[..n_in.div_ceil(2)];
-            kernels::matvec_i8_paired(l.weights, l.bias, xs, &mut acc[..n_out]);
+            matvec(l.weights, l.bias, xs, &mut acc[..n_out]);
             if k + 1 < self.n_layers {
                 let next = &mut x[..n_out.div_ceil(2)];
                 kernels::requantize_tanh_pairs(l.multipliers, l.shifts, &acc[..n_out], next);
@@ -443,7 +506,29 @@ impl<'a> Policy<'a> {
 
 #[cfg(test)]
 mod tests {
-    use super::multiplier_matches;
+    use super::{envelope, multiplier_matches};
+    use crate::model::LoadError;
+
+    #[test]
+    fn a_build_that_reads_words_refuses_a_misaligned_version_3_blob() {
+        /// Word-aligned bytes.
+        #[repr(align(4))]
+        struct Aligned([u8; 32]);
+        let mut a = Aligned([0; 32]);
+        let bytes = &mut a.0;
+        // Only the envelope matters here: magic, a version byte, then anything.
+        bytes[..5].copy_from_slice(b"UAVM\x03");
+        assert_eq!(envelope(&bytes[..16], true), Ok(()));
+        bytes.copy_within(0..16, 1);
+        assert_eq!(
+            envelope(&bytes[1..17], true),
+            Err(LoadError::EnvelopeMisaligned)
+        );
+        assert_eq!(envelope(&bytes[1..17], false), Ok(()));
+        // Versions 1 and 2 are read by bytes: any address.
+        bytes[5] = 2;
+        assert_eq!(envelope(&bytes[1..17], true), Ok(()));
+    }
 
     /// The float definition the integer check implements.
     fn by_f64(m: i32, shift: u8, scale: f32) -> bool {

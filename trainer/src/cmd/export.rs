@@ -48,8 +48,9 @@ pub struct ExportArgs {
     /// Output blob (written atomically, and only once the parity check, if any, passed).
     #[arg(long)]
     pub out: PathBuf,
-    /// Blob format version: 2 (int8 weights paired for the Cortex-M4's dual 16-bit
-    /// multiply-accumulate) or 1 (for runtimes that read only version 1; same actions).
+    /// Blob format version: 3 (int8 weights paired for the Cortex-M4's dual 16-bit
+    /// multiply-accumulate, the even row's sign folded in, aligned for word loads), 2 or 1
+    /// (for runtimes that read only up to those; same actions).
     #[arg(long, default_value_t = format::FORMAT_VERSION,
           value_parser = clap::value_parser!(u16).range(1..=format::FORMAT_VERSION as i64))]
     pub format_version: u16,
