@@ -17,6 +17,14 @@
 //! a factor `(tan(pi/n) / (pi/n))` on arc portions, 0.08 % for n = 64. The test
 //! `single_disc_matches_the_hand_computed_tangent_arc_length` checks this against a case
 //! solved by hand.
+//!
+//! # Whether a path exists, cheaply
+//!
+//! [`ring_reachable`] answers `shortest_path_to_ring(..).is_some()` without the search in
+//! the common case: it first tries evidence the search itself would find (the radial leg
+//! from the start, or from a vertex the start sees), computed by the same functions on the
+//! same nodes, and runs the search only when there is none. It never answers differently
+//! (the argument is at the function; a test compares the two on thousands of layouts).
 
 use runtime::geometry::segment_hits_circle;
 use runtime::mission::MAP_KM;
@@ -145,6 +153,90 @@ impl PartialOrd for Item {
     }
 }
 
+/// The nodes of the visibility graph: `start` first, then every polygon vertex that lies in
+/// the map and outside every disc.
+fn graph_nodes(start: Vec2, discs: &[Disc]) -> Vec<Vec2> {
+    let step = 2.0 * core::f32::consts::PI / POLYGON_SIDES as f32;
+    let grow = 1.0 / (core::f32::consts::PI / POLYGON_SIDES as f32).cos() * (1.0 + 1e-4);
+    let mut nodes = vec![start];
+    for d in discs {
+        for k in 0..POLYGON_SIDES {
+            let p = d.centre + Vec2::from_heading(k as f32 * step) * (d.radius_km * grow);
+            if in_map(p) && discs.iter().all(|o| p.dist(o.centre) >= o.radius_km) {
+                nodes.push(p);
+            }
+        }
+    }
+    nodes
+}
+
+/// The radial leg from `p` straight to the ring: where it enters the ring, and `p`'s
+/// distance to the target.
+fn radial_leg(p: Vec2, target: Vec2, ring_km: f32) -> (Vec2, f32) {
+    let to_t = target - p;
+    let dt = to_t.norm();
+    (p + to_t * ((dt - ring_km) / dt), dt)
+}
+
+/// Whether [`shortest_path_to_ring`] finds a path, i.e. exactly
+/// `shortest_path_to_ring(start, discs, target, ring_km).is_some()`, usually without its
+/// search.
+///
+/// Why the answers agree: the search starts at `start` and, until it has found a goal,
+/// settles every node reachable from `start` over clear segments that do not enter the
+/// ring (it relaxes such a segment from each settled node to every unsettled one, and a
+/// node settled already is reached). It checks the radial leg of every node it settles and
+/// takes a clear segment that enters the ring as a goal. So either evidence below, computed
+/// with the search's own functions on its own nodes and segments in the same direction,
+/// means it finds a goal: (1) a clear segment from the start that enters the ring (at the
+/// start nothing is settled, so the search examines it); (2) a node reached from the start
+/// over such segments whose radial leg is clear; (3) a segment between such a node and
+/// any node that is clear and enters the ring in both directions (the search examines it
+/// from whichever end it settles first, the other end not settled yet). This walks those
+/// segments greedily, the node nearest the target first, and stops at the first evidence
+/// (a node's radial leg is tried when the node is first reached); only when it runs out of
+/// nodes (an unsolvable layout) does the search itself decide.
+pub fn ring_reachable(start: Vec2, discs: &[Disc], target: Vec2, ring_km: f32) -> bool {
+    if discs.iter().any(|d| start.dist(d.centre) < d.radius_km) {
+        return false;
+    }
+    if start.dist(target) <= ring_km {
+        return true;
+    }
+    let radial_clear = |p: Vec2| clear(p, radial_leg(p, target, ring_km).0, discs);
+    if radial_clear(start) {
+        return true;
+    }
+    let nodes = graph_nodes(start, discs);
+    let mut reached = vec![false; nodes.len()];
+    reached[0] = true;
+    let mut open = BinaryHeap::new();
+    open.push(Item(nodes[0].dist(target), 0));
+    while let Some(Item(_, u)) = open.pop() {
+        let pu = nodes[u];
+        for (v, &pv) in nodes.iter().enumerate() {
+            if reached[v] || !clear(pu, pv, discs) {
+                continue;
+            }
+            if ring_entry(pu, pv, target, ring_km).is_some() {
+                // From the start, or clear and entering the ring both ways (the search
+                // examines this segment from whichever end it settles first).
+                if u == 0 || (clear(pv, pu, discs) && ring_entry(pv, pu, target, ring_km).is_some())
+                {
+                    return true;
+                }
+                continue;
+            }
+            if radial_clear(pv) {
+                return true;
+            }
+            reached[v] = true;
+            open.push(Item(pv.dist(target), v));
+        }
+    }
+    shortest_path_to_ring(start, discs, target, ring_km).is_some()
+}
+
 /// The shortest path from `start` to the ring of radius `ring_km` around `target` that stays
 /// outside every disc and inside the map, or `None` when there is none. A start inside a disc
 /// has no path; a start already inside the ring has a path of length 0.
@@ -163,17 +255,7 @@ pub fn shortest_path_to_ring(
             length_km: 0.0,
         });
     }
-    let step = 2.0 * core::f32::consts::PI / POLYGON_SIDES as f32;
-    let grow = 1.0 / (core::f32::consts::PI / POLYGON_SIDES as f32).cos() * (1.0 + 1e-4);
-    let mut nodes = vec![start];
-    for d in discs {
-        for k in 0..POLYGON_SIDES {
-            let p = d.centre + Vec2::from_heading(k as f32 * step) * (d.radius_km * grow);
-            if in_map(p) && discs.iter().all(|o| p.dist(o.centre) >= o.radius_km) {
-                nodes.push(p);
-            }
-        }
-    }
+    let nodes = graph_nodes(start, discs);
     let n = nodes.len();
     let mut dist = vec![f32::INFINITY; n];
     let mut prev = vec![usize::MAX; n];
@@ -195,9 +277,7 @@ pub fn shortest_path_to_ring(
         done[u] = true;
         let pu = nodes[u];
         // Radial leg straight to the ring.
-        let to_t = target - pu;
-        let dt = to_t.norm();
-        let entry = pu + to_t * ((dt - ring_km) / dt);
+        let (entry, dt) = radial_leg(pu, target, ring_km);
         if clear(pu, entry, discs) {
             let g = du + dt - ring_km;
             if goal.is_none_or(|(best, _, _)| g < best) {
@@ -313,6 +393,42 @@ mod tests {
         let p = shortest_path_to_ring(Vec2::new(75.0, 75.0), &[d], Vec2::new(80.0, 80.0), 20.0)
             .unwrap();
         assert_eq!(p.length_km, 0.0);
+    }
+
+    #[test]
+    fn ring_reachable_answers_as_the_search_does() {
+        // Random layouts of 1 to 8 discs of radius 15 in the random-N box, solvable or not,
+        // plus radius 25 ones that often wall the ring off: the cheap answer is the search's.
+        let mut st = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            (st >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (start, target) = (Vec2::new(23.0, 23.0), Vec2::new(80.0, 80.0));
+        let (mut yes, mut no) = (0, 0);
+        for i in 0..3000 {
+            let r = if i % 3 == 0 { 25.0 } else { 15.0 };
+            let discs: Vec<Disc> = (0..1 + i % 8)
+                .map(|_| Disc {
+                    centre: Vec2::new(25.0 + 50.0 * next(), 25.0 + 50.0 * next()),
+                    radius_km: r,
+                })
+                .collect();
+            let want = shortest_path_to_ring(start, &discs, target, 30.0).is_some();
+            assert_eq!(
+                ring_reachable(start, &discs, target, 30.0),
+                want,
+                "{discs:?}"
+            );
+            if want {
+                yes += 1;
+            } else {
+                no += 1;
+            }
+        }
+        assert!(yes > 500 && no > 500, "{yes} reachable, {no} not");
     }
 
     #[test]

@@ -11,10 +11,11 @@
 //! - no point of the ring between the suppressed SAM radius and the ring radius lies
 //!   outside every radar disc (the recon would have nowhere to dwell); or
 //! - the recon has no path from its start to the ring that stays outside every nominal
-//!   radar disc (checked with [`crate::path::shortest_path_to_ring`]).
+//!   radar disc (checked with [`crate::path::ring_reachable`]: the answer of
+//!   [`crate::path::shortest_path_to_ring`], usually without its search).
 
 use crate::files::{read_capped, FileError};
-use crate::path::{shortest_path_to_ring, Disc};
+use crate::path::{ring_reachable, shortest_path_to_ring, Disc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{Uav, MAP_KM, RING_KM};
@@ -532,7 +533,7 @@ impl Scenario {
                 radius_km: r.radius_km,
             })
             .collect();
-        shortest_path_to_ring(self.recon_start, &discs, self.target, RING_KM).is_some()
+        ring_reachable(self.recon_start, &discs, self.target, RING_KM)
     }
 
     /// Draws episode `seed`: the layout (if random), then the jittered starts and headings.
@@ -848,7 +849,9 @@ radius_km = 15.0
     fn drawn_episodes_are_the_recorded_ones() {
         // Hashes recorded before the solvability pre-check existed: the layouts (and the
         // starts drawn after them from the same stream) of these seeds must never change.
-        let random = ["random-1", "random-2", "random-3", "random-4", "random-6", "random-8"];
+        let random = [
+            "random-1", "random-2", "random-3", "random-4", "random-6", "random-8",
+        ];
         let dense = ["dense-2", "dense-4", "dense-8"];
         let (r, d) = (episode_hash(&random, 0..300), episode_hash(&dense, 0..40));
         assert_eq!((r, d), (0xfeaf_0b32_4d37_66c8, 0xcb60_7786_19c1_1fee));
