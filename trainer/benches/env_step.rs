@@ -2,8 +2,11 @@
 //! one env (`env_step`), and a batch of 1,024 envs stepped the way the Python vector env
 //! steps them (`vec_env`: next-step autoreset, sub-env `i` flying seeds `i`, `i + 1024`,
 //! ..., uniform random actions drawn in advance as `tools/bench_python.py` does), on one
-//! thread, so that a random-N scenario's layout draw at every reset is in the figure.
+//! thread, so that a random-N scenario's layout draw at every reset is in the figure. Each
+//! is measured in wall time and in the thread's CPU time (`-cpu` groups: on a shared
+//! machine the time other processes held the core left out).
 #![allow(missing_docs)] // criterion_group! generates undocumented items
+use criterion::measurement::Measurement;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use runtime::Action;
@@ -11,8 +14,11 @@ use trainer::env::Env;
 use trainer::reward::RewardConfig;
 use world::scenario::Scenario;
 
-fn env_step(c: &mut Criterion) {
-    let mut g = c.benchmark_group("env_step");
+#[path = "../../runtime/benches/cpu_time.rs"]
+mod cpu_time;
+
+fn env_step<M: Measurement>(c: &mut Criterion<M>, group: &str) {
+    let mut g = c.benchmark_group(group);
     const N: u64 = 10_000;
     g.throughput(Throughput::Elements(N));
     for name in ["paper-4", "paper-1"] {
@@ -36,9 +42,9 @@ fn env_step(c: &mut Criterion) {
     g.finish();
 }
 
-fn vec_env(c: &mut Criterion) {
+fn vec_env<M: Measurement>(c: &mut Criterion<M>, group: &str) {
     const ENVS: usize = 1024;
-    let mut g = c.benchmark_group("vec_env");
+    let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements(ENVS as u64));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let actions: Vec<Action> = (0..64 * ENVS)
@@ -76,5 +82,20 @@ fn vec_env(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, env_step, vec_env);
-criterion_main!(benches);
+fn wall(c: &mut Criterion) {
+    env_step(c, "env_step");
+    vec_env(c, "vec_env");
+}
+
+fn cpu(c: &mut Criterion<cpu_time::ThreadCpuTime>) {
+    env_step(c, "env_step-cpu");
+    vec_env(c, "vec_env-cpu");
+}
+
+criterion_group!(benches, wall);
+criterion_group! {
+    name = benches_cpu;
+    config = Criterion::default().with_measurement(cpu_time::ThreadCpuTime);
+    targets = cpu
+}
+criterion_main!(benches, benches_cpu);

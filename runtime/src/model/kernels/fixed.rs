@@ -31,12 +31,17 @@ pub fn unpack_pair(x: u32) -> (i32, i32) {
 /// [`quantize_input`] for the paired kernel: `out[j]` packs features `2j` and `2j + 1`
 /// (an odd last feature pairs with 0). `out.len()` is `features.len().div_ceil(2)`.
 pub fn quantize_input_pairs(features: &[f32], out: &mut [u32]) {
-    // On an ARMv7E-M FPU whole blocks of 8 features go through `dsp` (`vcvt` with 12
-    // fraction bits is exactly `trunc(x * 4096)` with NaN as 0 and saturation, then `ssat`).
-    #[cfg(uavm_vfp)]
+    // Whole blocks of 8 features go through the target's form where there is one: `dsp`
+    // on an ARMv7E-M FPU (`vcvt` with 12 fraction bits is exactly `trunc(x * 4096)` with
+    // NaN as 0 and saturation, then `ssat`), `sse2` on x86-64.
+    #[cfg(any(uavm_vfp, target_arch = "x86_64"))]
     let (features, out) = {
+        #[cfg(uavm_vfp)]
+        use super::dsp::quantize_blocks;
+        #[cfg(all(not(uavm_vfp), target_arch = "x86_64"))]
+        use super::sse2::quantize_blocks;
         let n = features.len() / 8;
-        super::dsp::quantize_blocks(&features[..8 * n], &mut out[..4 * n]);
+        quantize_blocks(&features[..8 * n], &mut out[..4 * n]);
         (&features[8 * n..], &mut out[4 * n..])
     };
     let pairs = features.chunks_exact(2);
@@ -203,6 +208,54 @@ mod tests {
         assert_eq!(tanh_q12(i32::MIN), -4096);
         // Knots are exact.
         assert_eq!(tanh_q12(32 * 128), TANH_TABLE[32] as i32);
+    }
+
+    #[test]
+    fn paired_quantisation_is_the_scalar_one_for_any_float() {
+        // Every length up to 40 (whole blocks and remainders), special values and any bit
+        // pattern: the target's blocks give quantize_input's bits.
+        let special = [
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            1.0,
+            -1.0,
+            0.999_9,
+            -1.000_1,
+            4095.5 / 4096.0,
+            -4096.5 / 4096.0,
+            1e30,
+            -1e30,
+            f32::MIN_POSITIVE,
+            f32::from_bits(1),
+        ];
+        let mut st = 0x1234_5678_9abc_def1u64;
+        for n in 0..=40usize {
+            let feats: Vec<f32> = (0..n)
+                .map(|i| {
+                    st ^= st << 13;
+                    st ^= st >> 7;
+                    st ^= st << 17;
+                    if i % 3 == 0 {
+                        special[(st % special.len() as u64) as usize]
+                    } else {
+                        f32::from_bits(st as u32)
+                    }
+                })
+                .collect();
+            let mut got = vec![u32::MAX; n.div_ceil(2)];
+            quantize_input_pairs(&feats, &mut got);
+            let want: Vec<u32> = feats
+                .chunks(2)
+                .map(|c| {
+                    let hi = c.get(1).map_or(0, |&f| quantize_input(f));
+                    pack_pair(quantize_input(c[0]), hi)
+                })
+                .collect();
+            assert_eq!(got, want, "{feats:?}");
+        }
     }
 
     #[test]

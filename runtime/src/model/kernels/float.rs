@@ -6,8 +6,21 @@ use super::bytes::le_f32;
 
 /// `out = W x + b` in f32 for row-major little-endian `W` (`out.len()` rows of `x.len()`
 /// inputs) and `b`: each row summed left to right from -0.0, then added to its bias (the
-/// order of the trainer's `Mlp::forward_reference`).
+/// order of the trainer's `Mlp::forward_reference`). On x86-64 blocks of 8 rows run in
+/// `super::sse2` (each row in its own SIMD lane, in the same order: the same bits), the
+/// rest in [`matvec_f32_scalar`].
 pub fn matvec_f32(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    let (w, bias, out) = {
+        let rows = super::sse2::matvec_f32_rows8(w, bias, x, out);
+        let n = x.len();
+        (&w[4 * n * rows..], &bias[4 * rows..], &mut out[rows..])
+    };
+    matvec_f32_scalar(w, bias, x, out);
+}
+
+/// [`matvec_f32`] one row at a time (the reference the SIMD form is tested against).
+pub fn matvec_f32_scalar(w: &[u8], bias: &[u8], x: &[f32], out: &mut [f32]) {
     let n = x.len();
     for ((row, o), b) in w
         .chunks_exact(4 * n)
@@ -85,6 +98,46 @@ mod tests {
         assert!(worst < 2e-6, "worst {worst}");
         assert_eq!(tanh_f32(0.0), 0.0);
         assert!(tanh_f32(f32::INFINITY) <= 1.0 && tanh_f32(f32::NEG_INFINITY) >= -1.0);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config::with_cases(300))]
+        /// The target's form (8-row SIMD blocks on x86-64) gives the scalar form's bits,
+        /// infinities and signed zeros included, for any shape; a NaN is a NaN (Rust leaves
+        /// a NaN's sign and payload unspecified, and the compiler may order a NaN-producing
+        /// operation's operands either way).
+        #[test]
+        fn matvec_f32_is_the_scalar_sum_bit_for_bit(
+            n in 1usize..=158,
+            m in 1usize..=64,
+            seed in proptest::prelude::any::<u64>(),
+        ) {
+            let mut st = seed | 1;
+            let mut next = move || {
+                st ^= st << 13;
+                st ^= st >> 7;
+                st ^= st << 17;
+                st
+            };
+            let special = [f32::NAN, f32::INFINITY, -0.0, 0.0, f32::MIN_POSITIVE / 3.0, 1e30];
+            let mut val = move || {
+                let r = next();
+                if r % 97 == 0 { special[(r >> 8) as usize % special.len()] }
+                else { ((r >> 11) % 20_001) as f32 / 10_000.0 - 1.0 }
+            };
+            let w: Vec<u8> = (0..n * m).flat_map(|_| val().to_le_bytes()).collect();
+            let b: Vec<u8> = (0..m).flat_map(|_| val().to_le_bytes()).collect();
+            let x: Vec<f32> = (0..n).map(|_| val()).collect();
+            let (mut got, mut want) = (vec![0.0f32; m], vec![0.0f32; m]);
+            matvec_f32(&w, &b, &x, &mut got);
+            matvec_f32_scalar(&w, &b, &x, &mut want);
+            let bits = |v: &[f32]| {
+                v.iter()
+                    .map(|f| if f.is_nan() { u32::MAX } else { f.to_bits() })
+                    .collect::<Vec<_>>()
+            };
+            proptest::prop_assert_eq!(bits(&got), bits(&want));
+        }
     }
 
     #[test]
