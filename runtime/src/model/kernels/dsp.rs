@@ -106,23 +106,16 @@ struct FoldedQuads {
     out: *mut i32,
     /// Quads, at least 1.
     quads: usize,
-    /// Input pairs, 1 to [`MAX_PAIRS`].
+    /// Input pairs, at least 1.
     pairs: usize,
 }
 
-/// Input pairs the unrolled steps can take: the widest layer input (the observation).
-const MAX_PAIRS: usize = if crate::OBS_DIM > crate::model::MAX_WIDTH {
-    crate::OBS_DIM
-} else {
-    crate::model::MAX_WIDTH
-}
-.div_ceil(2);
-/// Bytes of one unrolled step (14 instructions of 4 bytes): the entry arithmetic subtracts
-/// `steps << 6` and adds `steps << 3`.
+/// Steps (of two input pairs) unrolled in one pass of the quad loop.
+const BLOCK_STEPS: usize = 16;
+/// Bytes of one step (14 instructions of 4 bytes): the entry arithmetic multiplies by
+/// `(1 << 6) - (1 << 3)`.
 const STEP_BYTES: usize = 56;
-const _: () = assert!(STEP_BYTES == (1 << 6) - (1 << 3));
-// The entry address is formed with one `adr.w` (reach 4095 bytes) to the steps' end.
-const _: () = assert!(MAX_PAIRS / 2 * STEP_BYTES + 64 < 4096);
+const _: () = assert!(STEP_BYTES == (1 << 6) - (1 << 3) && BLOCK_STEPS == 16);
 
 // The full quads of a folded layer, as an AAPCS function (it needs 14 registers, more
 // than inline `asm!` may name on this target). Registers in the steps: r0-r3 the four
@@ -130,10 +123,12 @@ const _: () = assert!(MAX_PAIRS / 2 * STEP_BYTES + 64 < 4096);
 // and r9 the even rows' sums (`sxtb16` then `smlad`), r7:r8 and r10:r11 the 64-bit
 // `S(even) + 256 S(odd)` of each row pair (`smlald` on the raw word), r12 the activation
 // pointer, lr the weight pointer. Per quad: the accumulators start at the even rows'
-// biases; an odd first input pair is one half step; then a jump into the unrolled steps
-// (one per two input pairs, `MAX_PAIRS / 2` of them, entered so that exactly the
-// layer's run: the entry address depends on the shape only); after them each odd row is
-// `(T - S(even)) >> 8` plus its bias. 14 instructions per 16 multiply-accumulates.
+// biases; an odd first input pair is one half step; then the steps (one per two input
+// pairs) in passes of 16 unrolled ones, the first pass entered part-way so that exactly
+// the layer's steps run (the entry address depends on the shape only, computed once per
+// call), each pass ending with a compare of the activation pointer against its end; after
+// them each odd row is `(T - S(even)) >> 8` plus its bias. 14 instructions per 16
+// multiply-accumulates, 3 more per pass.
 core::arch::global_asm!(
     ".section .text.uavm_folded_quads,\"ax\",%progbits",
     ".p2align 2",
@@ -150,12 +145,23 @@ core::arch::global_asm!(
     "str r2, [sp, #4]",
     "str r3, [sp, #8]",
     "str r4, [sp, #12]",
+    "add r6, r1, r5, lsl #2",
+    "str r6, [sp, #24]",
     "and r6, r5, #1",
     "str r6, [sp, #16]",
-    "lsr r5, r5, #1",
+    // Full steps; none: straight past the passes.
+    "lsrs r5, r5, #1",
     "adr.w r7, 9f",
-    "sub r7, r7, r5, lsl #6",
-    "add r7, r7, r5, lsl #3",
+    "beq 5f",
+    // Else into the first pass, (16 - steps % 16) % 16 steps from its start.
+    "adr.w r7, 3f",
+    "and r8, r5, #15",
+    "rsb r8, r8, #16",
+    "and r8, r8, #15",
+    "lsl r9, r8, #6",
+    "sub r9, r9, r8, lsl #3",
+    "add r7, r7, r9",
+    "5:",
     "orr r7, r7, #1",
     "str r7, [sp, #20]",
     "mov lr, r0",
@@ -184,7 +190,8 @@ core::arch::global_asm!(
     // Every instruction of a step has a 32-bit encoding only (`ldrd`, `ldmia.w`, `smlald`,
     // `sxtb16`, `smlad`), so a step is exactly STEP_BYTES long and the entry arithmetic
     // above lands on a step's first instruction; a wrong size would show as wrong actions
-    // in tools/mcu-check (even and odd pair counts).
+    // in tools/mcu-check (even and odd pair counts, several pass lengths).
+    "3:",
     ".rept {steps}",
     "ldrd r4, r5, [r12], #8",
     "ldmia.w lr!, {{r0-r3}}",
@@ -201,6 +208,10 @@ core::arch::global_asm!(
     "sxtb16 r3, r3",
     "smlad r9, r3, r5, r9",
     ".endr",
+    // r0 is free after a step: the end of this quad's activations.
+    "ldr r0, [sp, #24]",
+    "cmp r12, r0",
+    "bne 3b",
     "9:",
     // Odd rows: (T - S(even)) >> 8, the low word of the 64-bit shift, plus the bias.
     "subs r1, r7, r6",
@@ -230,7 +241,7 @@ core::arch::global_asm!(
     "add sp, sp, #28",
     "pop {{r4-r11, pc}}",
     ".size uavm_folded_quads, . - uavm_folded_quads",
-    steps = const MAX_PAIRS / 2,
+    steps = const BLOCK_STEPS,
 );
 
 extern "C" {
@@ -245,7 +256,7 @@ pub fn folded_quads(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
     }
     // What the assembly relies on; the loader guarantees all of it for a loaded
     // policy (dimensions, field sizes, 4-byte aligned weights), so these never fire.
-    assert!(!x.is_empty() && x.len() <= MAX_PAIRS);
+    assert!(!x.is_empty());
     assert!(w.len() == 8 * x.len() * quads && bias.len() == 16 * quads);
     assert!(w.as_ptr() as usize % 4 == 0);
     let args = FoldedQuads {

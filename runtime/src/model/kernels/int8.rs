@@ -190,7 +190,7 @@ pub(super) fn folded_quads_scalar(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i
 
 /// Four rows of the folded layout: `s[r] += w(r, 2j) x[2j] + w(r, 2j+1) x[2j+1]`, each
 /// half-word decoded into its even and odd row's weights.
-#[cfg_attr(uavm_smlad, allow(dead_code))]
+#[cfg_attr(any(uavm_smlad, target_arch = "x86_64"), allow(dead_code))]
 #[inline(always)]
 pub(super) fn folded_quad(w: &[u8], x: &[u32], mut s: [i32; 4]) -> [i32; 4] {
     for (ww, &xv) in w.chunks_exact(8).zip(x) {
@@ -242,6 +242,57 @@ mod tests {
             out,
             [-5631, -5631, -5631, -5631, -5631, 715_137, -5631, -5631]
         );
+    }
+
+    #[test]
+    fn folded_kernel_at_the_extremes() {
+        // The largest sums the format allows (|w| = 127, |x| = 4096, 158 inputs, |bias| =
+        // 2^30), in every sign pattern of rows and inputs: where a wrapping or a chunked
+        // form would first go wrong.
+        let (n, m) = (158usize, 64usize);
+        for pattern in 0..4u32 {
+            let rows: Vec<i8> = (0..n * m)
+                .map(|i| {
+                    let (r, c) = (i / n, i % n);
+                    let neg = match pattern {
+                        0 => false,
+                        1 => r % 2 == 1,
+                        2 => (r + c) % 2 == 1,
+                        _ => c % 3 == 0,
+                    };
+                    if neg {
+                        -127
+                    } else {
+                        127
+                    }
+                })
+                .collect();
+            let xs: Vec<i32> = (0..n)
+                .map(|c| {
+                    if pattern == 3 && c % 3 == 0 {
+                        -4096
+                    } else {
+                        4096
+                    }
+                })
+                .collect();
+            let bias: Vec<i32> = (0..m)
+                .map(|r| if r % 2 == 0 { 1 << 30 } else { -(1 << 30) })
+                .collect();
+            let bias_b: Vec<u8> = bias.iter().flat_map(|b| b.to_le_bytes()).collect();
+            let want: Vec<i32> = (0..m)
+                .map(|r| bias[r] + (0..n).map(|c| rows[r * n + c] as i32 * xs[c]).sum::<i32>())
+                .collect();
+            let xp: Vec<u32> = xs.chunks(2).map(|c| pack_pair(c[0], c[1])).collect();
+            let mut got = vec![0i32; m];
+            matvec_i8_folded(
+                &lay_out(WeightLayout::FoldedPairs, &rows, n, m),
+                &bias_b,
+                &xp,
+                &mut got,
+            );
+            assert_eq!(got, want, "pattern {pattern}");
+        }
     }
 
     /// 3 rows x 3 inputs (odd both ways: one quad with a padding row, a padded input)

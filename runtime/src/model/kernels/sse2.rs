@@ -8,14 +8,13 @@
 //! [`super::float::matvec_f32_scalar`]), which property tests check bit for bit.
 
 use super::bytes::{le_f32, le_i32};
-use super::int8::folded_quad;
 use crate::model::format::{ACT_ONE, PAIRED_QUAD_ROWS};
 use safe_arch::{
     add_i32_m128i, add_m128, bitand_m128i, cast_to_m128i_from_m128, cmp_ordered_mask_m128, m128,
     m128i, max_m128, min_m128, move_high_low_m128, move_low_high_m128,
     mul_i16_horizontal_add_m128i, mul_m128, pack_i32_to_i16_m128i, set_splat_m128,
-    shl_imm_u16_m128i, shr_imm_i16_m128i, sub_i16_m128i, truncate_m128_to_m128i, unpack_high_m128,
-    unpack_low_m128,
+    shl_imm_u16_m128i, shr_imm_i16_m128i, shr_imm_i32_m128i, sub_i16_m128i, sub_i32_m128i,
+    truncate_m128_to_m128i, unpack_high_m128, unpack_low_m128,
 };
 
 /// Input pairs the folded quads take at most (the widest layer input, the observation).
@@ -28,9 +27,10 @@ const MAX_PAIRS: usize = if crate::OBS_DIM > crate::model::MAX_WIDTH {
 
 /// The full quads of a folded layer (as [`super::int8::folded_quads_scalar`]). Per two
 /// input pairs, the quad's 16 weight bytes are the half-words `[row pair 0, input pair j],
-/// [row pair 1, j], [0, j + 1], [1, j + 1]` (two each): the even rows' weights are their
-/// sign-extended low bytes, the odd rows' `(h - even) >> 8`, and `pmaddwd` against the
-/// activation pairs `[j, j, j + 1, j + 1]` gives each row's two products per input pair.
+/// [row pair 1, j], [0, j + 1], [1, j + 1]` (two each); `pmaddwd` against the activation
+/// pairs `[j, j, j + 1, j + 1]` gives each row pair's two products per input pair: of the
+/// even rows' weights (their sign-extended low bytes) in one, of the raw half-words
+/// (`even + 256 odd`) in the other, as the Cortex-M4 kernel does with `smlald`.
 pub(super) fn folded_quads(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
     // The activation operand of every two input pairs, built once for all the quads.
     let mut xs = [m128i::default(); MAX_PAIRS / 2];
@@ -46,14 +46,38 @@ pub(super) fn folded_quads(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
         .zip(bias.chunks_exact(4 * PAIRED_QUAD_ROWS))
     {
         let (body, tail) = blk.split_at(16 * xs.len());
+        // The odd rows need no sign extension: `pmaddwd` of the raw half-words gives
+        // `E + 256 O` per lane, wrapping in `i32`, and `(T - E) >> 8` is `O` exactly while
+        // `|256 O| < 2^31`, i.e. over at most FLUSH iterations (|O| <= FLUSH * 2 * 127 *
+        // 4096 < 2^23): the sums are carried into `odd` every FLUSH iterations.
+        const FLUSH: usize = 8;
         let (mut even, mut odd) = (m128i::default(), m128i::default());
-        for (ww, &xv) in body.chunks_exact(16).zip(xs.iter()) {
+        for (wc, xc) in body.chunks(16 * FLUSH).zip(xs.chunks(FLUSH)) {
+            let (mut t, mut e_sum) = (m128i::default(), m128i::default());
+            for (ww, &xv) in wc.chunks_exact(16).zip(xc) {
+                let h = m128i::from([
+                    le_i32(ww),
+                    le_i32(&ww[4..]),
+                    le_i32(&ww[8..]),
+                    le_i32(&ww[12..]),
+                ]);
+                let e = shr_imm_i16_m128i::<8>(shl_imm_u16_m128i::<8>(h));
+                t = add_i32_m128i(t, mul_i16_horizontal_add_m128i(h, xv));
+                e_sum = add_i32_m128i(e_sum, mul_i16_horizontal_add_m128i(e, xv));
+            }
+            odd = add_i32_m128i(odd, shr_imm_i32_m128i::<8>(sub_i32_m128i(t, e_sum)));
+            even = add_i32_m128i(even, e_sum);
+        }
+        // An odd last input pair: its two words in the low half, the high half zero.
+        if let [w0, w1, w2, w3, w4, w5, w6, w7] = *tail {
             let h = m128i::from([
-                le_i32(ww),
-                le_i32(&ww[4..]),
-                le_i32(&ww[8..]),
-                le_i32(&ww[12..]),
+                i32::from_le_bytes([w0, w1, w2, w3]),
+                i32::from_le_bytes([w4, w5, w6, w7]),
+                0,
+                0,
             ]);
+            let xl = x[x.len() - 1] as i32;
+            let xv = m128i::from([xl, xl, 0, 0]);
             let e = shr_imm_i16_m128i::<8>(shl_imm_u16_m128i::<8>(h));
             let o = shr_imm_i16_m128i::<8>(sub_i16_m128i(h, e));
             even = add_i32_m128i(even, mul_i16_horizontal_add_m128i(e, xv));
@@ -61,16 +85,12 @@ pub(super) fn folded_quads(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
         }
         let e: [i32; 4] = even.into();
         let o: [i32; 4] = odd.into();
-        let mut s = [
+        let s = [
             le_i32(b) + e[0] + e[2],
             le_i32(&b[4..]) + o[0] + o[2],
             le_i32(&b[8..]) + e[1] + e[3],
             le_i32(&b[12..]) + o[1] + o[3],
         ];
-        // An odd last input pair.
-        if x.len() % 2 == 1 {
-            s = folded_quad(tail, &x[x.len() - 1..], s);
-        }
         acc.copy_from_slice(&s);
     }
 }
