@@ -418,13 +418,19 @@ pub fn quantize_blocks(features: &[f32], out: &mut [u32]) {
 }
 
 /// The row pairs of `super::fixed::requantize_tanh_pairs` (`acc.len()` even, 2 per word
-/// of `out`, 4 multiplier bytes and 1 shift byte per row).
-pub fn requantize_pairs(multipliers: &[u8], shifts: &[u8], acc: &[i32], out: &mut [u32]) {
+/// of `out`, 4 multiplier bytes and 1 shift byte per row), through `table` (its
+/// `TANH_PACKED`).
+pub fn requantize_pairs(
+    multipliers: &[u8],
+    shifts: &[u8],
+    acc: &[i32],
+    out: &mut [u32],
+    table: &[u32; 256],
+) {
     let pairs = acc.len() / 2;
     assert!(acc.len() == 2 * pairs && out.len() == pairs);
     assert!(multipliers.len() == 8 * pairs && shifts.len() == 2 * pairs);
     if pairs > 0 {
-        let table = &super::fixed::TANH_PACKED;
         let args = RequantizePairs {
             acc: acc.as_ptr(),
             multipliers: multipliers.as_ptr(),

@@ -81,6 +81,7 @@ pub fn requantize_tanh_pairs(multipliers: &[u8], shifts: &[u8], acc: &[i32], out
         &shifts[..rows],
         &acc[..rows],
         full,
+        &TANH_PACKED,
     );
     #[cfg(not(uavm_smlad))]
     let pairs = acc[..rows]
