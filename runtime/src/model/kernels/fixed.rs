@@ -232,13 +232,11 @@ mod tests {
             f32::MIN_POSITIVE,
             f32::from_bits(1),
         ];
-        let mut st = 0x1234_5678_9abc_def1u64;
+        let mut next = crate::model::kernels::rng::xorshift(0x1234_5678_9abc_def1);
         for n in 0..=40usize {
             let feats: Vec<f32> = (0..n)
                 .map(|i| {
-                    st ^= st << 13;
-                    st ^= st >> 7;
-                    st ^= st << 17;
+                    let st = next();
                     if i % 3 == 0 {
                         special[(st % special.len() as u64) as usize]
                     } else {

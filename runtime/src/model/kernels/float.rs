@@ -112,13 +112,7 @@ mod tests {
             m in 1usize..=64,
             seed in proptest::prelude::any::<u64>(),
         ) {
-            let mut st = seed | 1;
-            let mut next = move || {
-                st ^= st << 13;
-                st ^= st >> 7;
-                st ^= st << 17;
-                st
-            };
+            let mut next = crate::model::kernels::rng::xorshift(seed);
             let special = [f32::NAN, f32::INFINITY, -0.0, 0.0, f32::MIN_POSITIVE / 3.0, 1e30];
             let mut val = move || {
                 let r = next();

@@ -52,26 +52,9 @@ pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
 /// integers as [`matvec_i8`] on the same weights (sums of exact products, no overflow; see
 /// there). The accumulators start at the bias.
 pub fn matvec_i8_paired(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
-    const Q: usize = PAIRED_QUAD_ROWS;
-    let j = x.len();
     // Quads whose four rows are all real; the 1 to 3 rows after them are `tail_rows`.
-    let full = out.len() / Q;
-    let (wq, wt) = w.split_at(2 * Q * j * full);
-    let (oq, ot) = out.split_at_mut(Q * full);
-    let (bq, bt) = bias.split_at(4 * Q * full);
-    for ((blk, acc), b) in wq
-        .chunks_exact(2 * Q * j)
-        .zip(oq.chunks_exact_mut(Q))
-        .zip(bq.chunks_exact(4 * Q))
-    {
-        let init = [
-            le_i32(&b[0..]),
-            le_i32(&b[4..]),
-            le_i32(&b[8..]),
-            le_i32(&b[12..]),
-        ];
-        acc.copy_from_slice(&quad(blk, x, init));
-    }
+    let ((wq, bq, oq), (wt, bt, ot)) = split_quads(w, bias, x.len(), out);
+    each_quad(wq, bq, x, oq, quad);
     if !ot.is_empty() {
         tail_rows(wt, bt, x, ot);
     }
@@ -125,11 +108,7 @@ use super::dsp::quad;
 /// on that target) and in `super::sse2` on x86-64.
 pub fn matvec_i8_folded(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
     const Q: usize = PAIRED_QUAD_ROWS;
-    let j = x.len();
-    let full = out.len() / Q;
-    let (wq, wt) = w.split_at(2 * Q * j * full);
-    let (oq, ot) = out.split_at_mut(Q * full);
-    let (bq, bt) = bias.split_at(4 * Q * full);
+    let ((wq, bq, oq), (wt, bt, ot)) = split_quads(w, bias, x.len(), out);
     folded_quads(wq, bq, x, oq);
     match ot.len() {
         // A quad whose fourth row is padding (weights 0): through the same quad code, with a
@@ -172,11 +151,45 @@ fn folded_quads(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
 /// `8 * x.len()` weight bytes, accumulators starting at the bias.
 #[cfg_attr(any(uavm_smlad, target_arch = "x86_64"), allow(dead_code))]
 pub(super) fn folded_quads_scalar(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i32]) {
-    let stride = 8 * x.len();
-    for ((blk, acc), b) in w
-        .chunks_exact(stride)
-        .zip(out.chunks_exact_mut(PAIRED_QUAD_ROWS))
-        .zip(bias.chunks_exact(4 * PAIRED_QUAD_ROWS))
+    each_quad(w, bias, x, out, folded_quad);
+}
+
+/// The weights, biases and outputs of a paired layer with `pairs` input pairs, split into
+/// the quads whose four rows are all real and the 1 to 3 rows after them.
+#[allow(clippy::type_complexity)] // two (weights, biases, outputs) triples
+#[inline(always)]
+fn split_quads<'a, 'o>(
+    w: &'a [u8],
+    bias: &'a [u8],
+    pairs: usize,
+    out: &'o mut [i32],
+) -> (
+    (&'a [u8], &'a [u8], &'o mut [i32]),
+    (&'a [u8], &'a [u8], &'o mut [i32]),
+) {
+    const Q: usize = PAIRED_QUAD_ROWS;
+    let full = out.len() / Q;
+    let (wq, wt) = w.split_at(2 * Q * pairs * full);
+    let (oq, ot) = out.split_at_mut(Q * full);
+    let (bq, bt) = bias.split_at(4 * Q * full);
+    ((wq, bq, oq), (wt, bt, ot))
+}
+
+/// Runs `quad` over the full quads of a paired layer: quad `q` takes its `8 * x.len()`
+/// weight bytes and starts from its four biases; its four sums are rows `4q..4q+4` of `out`.
+#[inline(always)]
+fn each_quad(
+    w: &[u8],
+    bias: &[u8],
+    x: &[u32],
+    out: &mut [i32],
+    quad: impl Fn(&[u8], &[u32], [i32; 4]) -> [i32; 4],
+) {
+    const Q: usize = PAIRED_QUAD_ROWS;
+    let blocks = w.chunks_exact(2 * Q * x.len());
+    for ((blk, acc), b) in blocks
+        .zip(out.chunks_exact_mut(Q))
+        .zip(bias.chunks_exact(4 * Q))
     {
         let init = [
             le_i32(&b[0..]),
@@ -184,7 +197,7 @@ pub(super) fn folded_quads_scalar(w: &[u8], bias: &[u8], x: &[u32], out: &mut [i
             le_i32(&b[8..]),
             le_i32(&b[12..]),
         ];
-        acc.copy_from_slice(&folded_quad(blk, x, init));
+        acc.copy_from_slice(&quad(blk, x, init));
     }
 }
 
@@ -325,13 +338,7 @@ mod tests {
             m in 1usize..=64,
             seed in proptest::prelude::any::<u64>(),
         ) {
-            let mut st = seed | 1;
-            let mut next = move || {
-                st ^= st << 13;
-                st ^= st >> 7;
-                st ^= st << 17;
-                st
-            };
+            let mut next = crate::model::kernels::rng::xorshift(seed);
             let rows: Vec<i8> = (0..n * m).map(|_| (next() % 255) as i8 as i16 as i8).map(|v| v.max(-127)).collect();
             let xs: Vec<i32> = (0..n).map(|_| (next() % 8193) as i32 - 4096).collect();
             let bias: Vec<i32> = (0..m).map(|_| (next() % (1 << 31)) as i32 - (1 << 30)).collect();

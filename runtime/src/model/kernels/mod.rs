@@ -29,6 +29,8 @@ mod dsp;
 pub mod fixed;
 pub mod float;
 pub mod int8;
+#[cfg(test)]
+mod rng;
 #[cfg(target_arch = "x86_64")]
 mod sse2;
 
