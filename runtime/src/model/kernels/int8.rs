@@ -14,8 +14,8 @@ use crate::model::format::{unfold_halfword, INT8_ROW_BLOCK, PAIRED_QUAD_ROWS};
 pub type PairedMatvec = fn(&[u8], &[u8], &[u32], &mut [i32]);
 
 /// `out = W x + b` for int8 `W` in the row-block interleaved layout of
-/// [`super::format::int8_weight_index`] (`out.len()` rows of `x.len()` inputs) and int32 `b`,
-/// accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 64 inputs,
+/// [`crate::model::format::int8_weight_index`] (`out.len()` rows of `x.len()` inputs) and int32 `b`,
+/// accumulating in `i32` (no overflow: |w| <= 127, |x| <= 4096, at most 158 inputs,
 /// |b| <= 2^30). A block of [`INT8_ROW_BLOCK`] rows walks one pointer through its weights
 /// and shares each activation load; its accumulators stay in registers on a Cortex-M4
 /// (one `ldrsb` and one `mla` per multiply-accumulate).
@@ -47,7 +47,7 @@ pub fn matvec_i8(w: &[u8], bias: &[u8], x: &[i32], out: &mut [i32]) {
     }
 }
 
-/// `out = W x + b` for int8 `W` in [`super::format::WeightLayout::PairedWords`]
+/// `out = W x + b` for int8 `W` in [`crate::model::format::WeightLayout::PairedWords`]
 /// (`out.len()` rows, `x.len()` packed input pairs, at least one) and int32 `b`: the same
 /// integers as [`matvec_i8`] on the same weights (sums of exact products, no overflow; see
 /// there). The accumulators start at the bias.
@@ -100,7 +100,7 @@ fn quad(w: &[u8], x: &[u32], mut s: [i32; 4]) -> [i32; 4] {
 #[cfg(uavm_smlad)]
 use super::dsp::quad;
 
-/// `out = W x + b` for int8 `W` in [`super::format::WeightLayout::FoldedPairs`] (`out.len()`
+/// `out = W x + b` for int8 `W` in [`crate::model::format::WeightLayout::FoldedPairs`] (`out.len()`
 /// rows, `x.len()` packed input pairs, at least one) and int32 `b`: the same integers as
 /// [`matvec_i8`] and [`matvec_i8_paired`] on the same weights (sums of exact products, no
 /// overflow). The full quads run in `super::dsp` on ARMv7E-M (which needs `w` 4-byte

@@ -7,7 +7,7 @@
 //! - [`fixed`]: the int8 path's Q4.12 arithmetic around the kernels: input quantisation,
 //!   packed activation pairs, requantisation with the table tanh, dequantisation.
 //! - [`int8`]: three kernels computing the same integers from the three weight layouts of
-//!   [`super::format::WeightLayout`]: [`matvec_i8`] (version 1, one byte load and one
+//!   [`crate::model::format::WeightLayout`]: [`matvec_i8`] (version 1, one byte load and one
 //!   multiply-accumulate per weight), [`matvec_i8_paired`] (version 2, activations as
 //!   packed `i16` pairs) and [`matvec_i8_folded`] (version 3, the paired words with the
 //!   even row's sign folded in), each with a plain-Rust scalar form.
