@@ -17,7 +17,7 @@ def export_mlp(
     out: Union[str, "os.PathLike[str]"] = "model.bin",
     quantize: str = "int8",
     calibration_obs: Union[None, int, np.ndarray] = None,
-    format_version: int = 2,
+    format_version: int = 3,
 ) -> int:
     """Writes a runtime model blob for a tanh MLP and returns its size in bytes.
 
@@ -28,7 +28,9 @@ def export_mlp(
     ``quantize``: ``"int8"`` or ``"none"`` (f32). ``calibration_obs`` (int8 only): an
     ``(n, 158)`` array of observations to round the weights against (GPTQ-style), or an
     int ``n`` to record ``n`` as ``trainer export --calibration-obs n`` does, or None for
-    plain rounding. ``log_std`` is kept for the shape check only (blobs are deterministic).
+    plain rounding. ``format_version``: 3 (the default), or 2 or 1 for runtimes built before
+    those (the same actions). ``log_std`` is kept for the shape check only (blobs are
+    deterministic).
     The blob is written atomically and loads in ``trainer inspect``, ``trainer eval
     --policy X.bin`` and ``firmware-sim run --model X.bin``.
     """
