@@ -1,4 +1,5 @@
-//! The flight model of paper eq. 1, below both the action decoder and the mission rules.
+//! The flight model of paper eq. 1 (the `paper` airframe; the envelopes are in
+//! [`crate::airframe`]), below both the action decoder and the mission rules.
 //!
 //! [`crate::action`] maps the policy's numbers onto a [`Command`] and [`crate::mission`]
 //! flies commands; both need the command envelope, the step length and [`Uav::advance`],

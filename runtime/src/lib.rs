@@ -9,6 +9,9 @@
 //!   [`threat::Suppression`] by the jammer.
 //! - [`kinematics`]: paper eq. 1: the command envelope, the step length, [`Uav::advance`],
 //!   and [`kinematics::clamp_unit`], the one sanitiser of the unit box.
+//! - [`airframe`]: how an action flies one decision: [`airframe::Airframe::Paper`] (eq. 1
+//!   bit for bit) or a fixed-wing [`airframe::Envelope`] (bank-limited coordinated turns,
+//!   roll lag, airspeed and acceleration limits), on a per-UAV [`airframe::FlightState`].
 //! - [`mission`]: the mission rules of `docs/spec.md` sections 1, 3 and 4 as pure functions over a
 //!   [`mission::MissionState`]: exposure, track, dwell and the episode-end order.
 //! - [`observation`]: the one observation encoder ([`observation::encode`]), its layout,
@@ -19,7 +22,7 @@
 //!   f32 / int8 inference ([`Policy::act`]).
 //!
 //! The modules point one way (`tools/import-cycles` checks it): `geometry` at the bottom,
-//! then `threat` and `kinematics`, then `mission` and `action`, then `observation`, then
+//! then `threat` and `kinematics`, then `airframe`, then `mission` and `action`, then `observation`, then
 //! `model`.
 //!
 //! It does not own files, sockets, clocks, randomness or training: time, seeds and bytes
@@ -27,6 +30,7 @@
 #![cfg_attr(not(test), no_std)]
 
 pub mod action;
+pub mod airframe;
 pub mod geometry;
 pub mod kinematics;
 pub mod mission;
@@ -35,6 +39,7 @@ pub mod observation;
 pub mod threat;
 
 pub use action::{Action, Setpoint};
+pub use airframe::{Airframe, Envelope, FlightState};
 pub use geometry::Vec2;
 pub use kinematics::{Command, Uav};
 pub use mission::{MissionState, Outcome, StepEvents};
