@@ -4,10 +4,15 @@
 //! [`runtime::mission`]; observations from [`runtime::encode`]; the reward from
 //! [`crate::reward`]. This module adds what only training needs: seeded episode draws,
 //! the reward, the termination/truncation split, and per-episode statistics.
+//!
+//! Both UAVs fly through the scenario's [`runtime::Airframe`] (`paper`: eq. 1 bit for bit;
+//! an envelope: bank, roll, airspeed and acceleration limits); the env keeps each UAV's
+//! bank between decisions and the load factor of the last one.
 
 use crate::reward::RewardConfig;
+use runtime::airframe::FlightState;
 use runtime::mission::{StepEvents, RING_KM};
-use runtime::{Action, MissionState, Observation, Outcome};
+use runtime::{Action, Airframe, MissionState, Observation, Outcome};
 use world::metrics::EpisodeStats;
 use world::scenario::{Radar, Scenario, ScenarioError};
 
@@ -36,6 +41,10 @@ pub struct Env {
     obs: Observation,
     stats: EpisodeStats,
     done: bool,
+    /// Bank angles of (recon, jammer), rad: all the flight state `MissionState` lacks.
+    bank_rad: [f32; 2],
+    /// Largest load factor of (recon, jammer) during the last decision (1 at the start).
+    load_factor: [f32; 2],
 }
 
 impl Env {
@@ -51,6 +60,8 @@ impl Env {
             radars: ep.radars,
             obs,
             done: false,
+            bank_rad: [0.0; 2],
+            load_factor: [1.0; 2],
         })
     }
 
@@ -62,6 +73,8 @@ impl Env {
         self.state = ep.state;
         self.radars = ep.radars;
         self.done = false;
+        self.bank_rad = [0.0; 2];
+        self.load_factor = [1.0; 2];
         Ok(self.obs)
     }
 
@@ -86,8 +99,7 @@ impl Env {
         }
         let before_recon = self.state.recon.pos;
         let before = self.needs_before().then(|| self.state.clone());
-        let (rc, jc) = action.decode();
-        let events = self.state.apply(rc, jc);
+        let events = self.fly(action);
         self.obs = runtime::encode(&self.state);
         let terms = self.reward.terms(
             before.as_ref().unwrap_or(&self.state),
@@ -112,6 +124,45 @@ impl Env {
             truncated,
             events,
         }
+    }
+
+    /// Flies both UAVs one decision through the airframe, then applies the rules.
+    fn fly(&mut self, action: Action) -> StepEvents {
+        // Under `paper` this is `MissionState::apply(action.decode())` bit for bit:
+        // `Airframe::advance` is `Uav::advance` of `Command::from_unit` of the same
+        // sanitised components.
+        let airframe = self.scenario.airframe;
+        let a = action.sanitized().0;
+        for (k, uav) in [&mut self.state.recon, &mut self.state.jammer]
+            .into_iter()
+            .enumerate()
+        {
+            let mut f = FlightState {
+                uav: *uav,
+                bank_rad: self.bank_rad[k],
+            };
+            self.load_factor[k] = airframe.advance(&mut f, a[2 * k], a[2 * k + 1]);
+            *uav = f.uav;
+            self.bank_rad[k] = f.bank_rad;
+        }
+        self.state.after_move()
+    }
+
+    /// The airframe both UAVs fly.
+    pub fn airframe(&self) -> Airframe {
+        self.scenario.airframe
+    }
+
+    /// Bank angles of (recon, jammer), rad (under `paper` the bank a coordinated turn at
+    /// the implied rate would need).
+    pub fn bank_rad(&self) -> [f32; 2] {
+        self.bank_rad
+    }
+
+    /// Largest load factor of (recon, jammer) during the last decision (under `paper` the
+    /// one implied by the turn: `sqrt(1 + (v dpsi / tau / g)^2)`).
+    pub fn load_factor(&self) -> [f32; 2] {
+        self.load_factor
     }
 
     fn needs_before(&self) -> bool {

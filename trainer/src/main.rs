@@ -64,6 +64,9 @@ struct EvalArgs {
     /// Reward constants (TOML, the `[reward]` table of a training config or a bare table).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// How the UAVs fly.
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    airframe: Option<String>,
 }
 
 #[derive(Args)]
@@ -80,6 +83,9 @@ struct PlotArgs {
     /// Output figure, `.png` or `.svg`.
     #[arg(long)]
     out: PathBuf,
+    /// How the UAVs fly.
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    airframe: Option<String>,
 }
 
 pub(crate) fn load_reward(path: Option<&PathBuf>) -> Result<RewardConfig> {
@@ -103,16 +109,35 @@ use serde::Deserialize;
 fn eval(a: EvalArgs) -> Result<()> {
     anyhow::ensure!(a.episodes > 0, "--episodes must be at least 1");
     let mut scenario = Scenario::resolve(&a.scenario)?;
+    cmd::airframe::choose(a.airframe.as_deref(), a.config.as_deref(), [&mut scenario])?;
     // The name as a terminal shows it (progress bar, table, errors); JSON gets it as read.
     let shown = terminal_safe(&scenario.name).into_owned();
     let name = std::mem::replace(&mut scenario.name, shown);
     let reward = load_reward(a.config.as_ref())?;
     let make = trainer::policies::resolve(&a.policy)?;
     let progress = std::io::stderr().is_terminal() && a.episodes >= 20;
-    let mut s = trainer::eval::summarize(&scenario, &reward, &*make, a.episodes, a.seed, progress)?;
+    let (mut s, load) = trainer::eval::summarize_with_load(
+        &scenario, &reward, &*make, a.episodes, a.seed, progress,
+    )?;
     if a.json {
         s.scenario = name;
-        out!("{}", serde_json::to_string(&s)?);
+        // The load factor joins the JSON when an airframe was asked for or is not `paper`,
+        // so that the paper reproduction's JSON stays what it was.
+        if a.airframe.is_some() || scenario.airframe != runtime::Airframe::Paper {
+            #[derive(serde::Serialize)]
+            struct WithLoad<'a> {
+                #[serde(flatten)]
+                summary: &'a world::metrics::Summary,
+                load_factor: &'a trainer::eval::LoadFactors,
+            }
+            let w = WithLoad {
+                summary: &s,
+                load_factor: &load,
+            };
+            out!("{}", serde_json::to_string(&w)?);
+        } else {
+            out!("{}", serde_json::to_string(&s)?);
+        }
         return Ok(());
     }
     let opt =
@@ -137,6 +162,11 @@ fn eval(a: EvalArgs) -> Result<()> {
         "jammer exposure %",
         s.jammer_exposure_pct
     );
+    out!("  {:<22} {:>8}", "airframe", load.airframe);
+    out!("  {:<22} {:>8.2}", "recon n p95 (g)", load.recon_p95);
+    out!("  {:<22} {:>8.2}", "recon n max (g)", load.recon_max);
+    out!("  {:<22} {:>8.2}", "jammer n p95 (g)", load.jammer_p95);
+    out!("  {:<22} {:>8.2}", "jammer n max (g)", load.jammer_max);
     out!("  outcomes:");
     for (k, v) in &s.outcomes {
         out!("    {k:<18} {v:>6}");
@@ -145,7 +175,8 @@ fn eval(a: EvalArgs) -> Result<()> {
 }
 
 fn plot(a: PlotArgs) -> Result<()> {
-    let scenario = Scenario::resolve(&a.scenario)?;
+    let mut scenario = Scenario::resolve(&a.scenario)?;
+    cmd::airframe::choose(a.airframe.as_deref(), None, [&mut scenario])?;
     let make = trainer::policies::resolve(&a.policy)?;
     let t = trainer::plot::fly(&scenario, &RewardConfig::default(), &*make, a.seed)?;
     let title = format!("{}: {}", a.policy, trainer::plot::title(&t));

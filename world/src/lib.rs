@@ -2,6 +2,8 @@
 //! are read and written. Both the trainer and firmware-sim stand on it.
 //!
 //! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
+//! - [`airframe`]: the `[airframe]` table and `--airframe` names, to a validated
+//!   `runtime::Airframe`.
 //! - [`bench`]: the fixed benchmark suite of dense belts (`scenarios/bench/`), never trained on.
 //! - [`path`]: shortest safe paths around radar discs (FL ratio, solvability, planner).
 //! - [`metrics`]: the paper's per-episode statistics and their aggregate summary.
@@ -16,6 +18,7 @@
 //! `runtime` and ordinary crates only, never on `trainer`, so firmware-sim can be built
 //! without the learning stack.
 
+pub mod airframe;
 pub mod bench;
 pub mod files;
 pub mod metrics;

@@ -13,13 +13,14 @@
 //! - the recon has no path from its start to the ring that stays outside every nominal
 //!   radar disc (checked with [`crate::path::shortest_path_to_ring`]).
 
+use crate::airframe::{AirframeError, AirframeTable};
 use crate::files::{read_capped, FileError};
 use crate::path::{shortest_path_to_ring, Disc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{Uav, MAP_KM, RING_KM};
 use runtime::threat::{ThreatMap, MAX_RADARS, SUPPRESSED_FACTOR};
-use runtime::{MissionState, Vec2};
+use runtime::{Airframe, MissionState, Vec2};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -104,6 +105,9 @@ pub struct Scenario {
     pub jitter_heading_deg: f32,
     /// Radar layout.
     pub layout: Layout,
+    /// How the UAVs fly (the file's `[airframe]` table; `paper` without one). A command's
+    /// `--airframe` or a training config's `[airframe]` replaces it.
+    pub airframe: Airframe,
 }
 
 /// Why a scenario could not be had.
@@ -143,6 +147,14 @@ pub enum ScenarioError {
         path: String,
         /// What the TOML parser said, with the field and line.
         message: String,
+    },
+    /// The `[airframe]` table names no airframe or describes an envelope out of range.
+    #[error("scenario file {path}: {source}")]
+    Airframe {
+        /// The file.
+        path: String,
+        /// What is wrong with the table.
+        source: AirframeError,
     },
     /// A field has a value outside what the mission allows.
     #[error("scenario file {path}: field `{field}` = {value}: {why}")]
@@ -373,6 +385,13 @@ impl Scenario {
             jitter_km,
             jitter_heading_deg,
             layout: Layout::Fixed(radars),
+            airframe: match &file.airframe {
+                Some(t) => t.resolve().map_err(|source| ScenarioError::Airframe {
+                    path: path.to_string(),
+                    source,
+                })?,
+                None => Airframe::Paper,
+            },
         })
     }
 
@@ -611,6 +630,7 @@ impl Default for Scenario {
             jitter_km: 2.0,
             jitter_heading_deg: 30.0,
             layout: Layout::Fixed(Vec::new()),
+            airframe: Airframe::Paper,
         }
     }
 }
@@ -636,6 +656,7 @@ struct ScenarioFile {
     start: Option<StartFile>,
     #[serde(default)]
     radar: Vec<RadarFile>,
+    airframe: Option<AirframeTable>,
 }
 
 #[derive(Deserialize, Default)]
@@ -719,6 +740,23 @@ radius_km = 15.0
                 ..Scenario::default()
             }
         );
+    }
+
+    #[test]
+    fn an_airframe_table_selects_the_envelope() {
+        let s =
+            Scenario::from_toml_str("[airframe]\nname = \"fixed-wing\"", "a.toml", "a").unwrap();
+        assert_eq!(s.airframe, Airframe::FIXED_WING);
+        let s = Scenario::from_toml_str("[airframe]\nbank_max_deg = 30.0", "a.toml", "a").unwrap();
+        assert_eq!(s.airframe.name(), "custom");
+        assert_eq!(
+            Scenario::by_name("paper-3").unwrap().airframe,
+            Airframe::Paper
+        );
+        let e = err("[airframe]\nname = \"glider\"");
+        assert!(e.contains("bad.toml") && e.contains("glider"), "{e}");
+        let e = err("[airframe]\nroll_tau_s = 0.0");
+        assert!(e.contains("roll_tau_s"), "{e}");
     }
 
     fn err(text: &str) -> String {

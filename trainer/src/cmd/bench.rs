@@ -44,6 +44,9 @@ pub struct BenchArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// How the UAVs fly.
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    airframe: Option<String>,
 }
 
 /// Arguments of `trainer bench-generate`.
@@ -109,7 +112,14 @@ pub fn run(a: BenchArgs) -> Result<()> {
             make: Box::new(|| Box::new(Planner::default()) as Box<dyn Pilot>),
         });
     }
-    let suite = world::bench::load(&a.suite, per_count)?;
+    let mut suite = world::bench::load(&a.suite, per_count)?;
+    crate::cmd::airframe::choose(
+        a.airframe.as_deref(),
+        a.config.as_deref(),
+        suite
+            .iter_mut()
+            .flat_map(|(_, g)| g.iter_mut().map(|l| &mut l.scenario)),
+    )?;
     let layouts: usize = suite.iter().map(|(_, g)| g.len()).sum();
     let show = !a.quiet && std::io::stderr().is_terminal();
     let total = (entries.len() * layouts * episodes) as u64;

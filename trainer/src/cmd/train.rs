@@ -42,6 +42,9 @@ pub struct TrainArgs {
     /// Never draw the progress bar (it is drawn only when stderr is a terminal anyway).
     #[arg(long)]
     pub quiet: bool,
+    /// How the UAVs fly.
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    pub airframe: Option<String>,
 }
 
 /// The files of a run in its output directory.
@@ -65,10 +68,14 @@ pub fn run(a: TrainArgs) -> Result<()> {
             existing.join(", ")
         );
     }
-    let config = match &a.config {
+    let mut config = match &a.config {
         Some(c) => Config::from_file(c)?,
         None => Config::default(),
     };
+    // The flag replaces the config's [airframe] and is saved with the run's config.
+    if let Some(name) = &a.airframe {
+        config.airframe = Some(world::airframe::AirframeTable::named(name));
+    }
     let spec = RunSpec {
         algo: a.algo,
         scenario: a.scenario.clone(),

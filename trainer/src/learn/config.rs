@@ -20,6 +20,8 @@ use super::trpo::TrpoConfig;
 use crate::reward::RewardConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use world::airframe::AirframeTable;
+use world::scenario::Scenario;
 
 /// The largest config file read (the shipped ones are under 3 KiB).
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
@@ -42,6 +44,10 @@ pub struct Config {
     pub dagger: DaggerConfig,
     /// Reward constants.
     pub reward: RewardConfig,
+    /// The airframe every training scenario is flown with (`[airframe]`, docs/spec.md
+    /// section 2a; `trainer train --airframe` sets it); absent: each scenario's own.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub airframe: Option<AirframeTable>,
 }
 
 /// Keys of the earlier schemas and what became of them.
@@ -123,7 +129,31 @@ impl Config {
         self.trpo.validate()?;
         self.td3.validate()?;
         self.dagger.validate()?;
+        self.airframe_override()?;
         Ok(self.reward.validate()?)
+    }
+
+    /// The `[airframe]` table's airframe, validated (none without the table).
+    pub fn airframe_override(&self) -> Result<Option<runtime::Airframe>, ConfigError> {
+        self.airframe
+            .as_ref()
+            .map(|t| t.resolve())
+            .transpose()
+            .map_err(|e| ConfigError::Parse {
+                path: None,
+                why: e.to_string(),
+            })
+    }
+
+    /// Flies every training scenario with the `[airframe]` table's airframe, if any (the
+    /// config overrides the scenario file).
+    pub fn apply_airframe(&self, scenarios: &mut [Scenario]) -> Result<(), ConfigError> {
+        if let Some(a) = self.airframe_override()? {
+            for s in scenarios {
+                s.airframe = a;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -280,7 +280,8 @@ impl Run {
         if spec.steps == 0 {
             return Err(TrainError::NoBudget);
         }
-        let scenarios = Scenario::resolve_set(&spec.scenario)?;
+        let mut scenarios = Scenario::resolve_set(&spec.scenario)?;
+        cfg.apply_airframe(&mut scenarios)?;
         let scenario_files = scenario_file_hashes(&spec.scenario)?;
         cfg.run.check_weight_counts(&scenarios)?;
         let mut learner = spec.algo.learner(cfg, spec.seed);
@@ -373,7 +374,8 @@ impl Run {
             what,
         };
         st.learner.check(&config).map_err(|e| bad(e.to_string()))?;
-        let scenarios = Scenario::resolve_set(&st.scenario)?;
+        let mut scenarios = Scenario::resolve_set(&st.scenario)?;
+        config.apply_airframe(&mut scenarios)?;
         config.run.check_weight_counts(&scenarios)?;
         let want = st.algo.num_envs(&config);
         if st.slots.len() != want {
