@@ -13,14 +13,22 @@
 //!   the recon's hold point, outside the SAM's suppressed radius.
 //! - The recon slows to wait when the jammer falls more than [`WAIT_SEPARATION_KM`] behind,
 //!   and circles before entering the ring until the SAM is suppressed.
+//!
+//! Under `paper` it turns by heading jumps (eq. 1). Under an airframe envelope it flies
+//! curves ([`CurveFlying`]): the turn component is a bank demand from the heading error to
+//! a lookahead point (the L1 law `a = 2 v^2 sin(eta) / L`), and the speed is capped so
+//! that the turns ahead fit the envelope (`v <= sqrt(R g tan(bank_max))` for the radius a
+//! corner leaves, slower to turn tight); the jammer holds its escort point by speed, not by
+//! circling around it.
 
 use crate::env::Env;
 use crate::pilot::{speed_unit, steer_toward, Pilot};
 use runtime::action::{SPEED_MAX_MPS, SPEED_MIN_MPS};
+use runtime::airframe::{Envelope, G_MPS2};
 use runtime::geometry::Vec2;
 use runtime::mission::RING_KM;
 use runtime::threat::SUPPRESSED_FACTOR;
-use runtime::Action;
+use runtime::{Action, Uav};
 use serde::{Deserialize, Serialize};
 use world::path::{shortest_path_to_ring, Disc, SafePath};
 
@@ -131,6 +139,9 @@ impl Pilot for Planner {
     }
 
     fn act(&mut self, env: &Env) -> Action {
+        if let Some(e) = env.airframe().envelope() {
+            return self.act_curving(env, *e);
+        }
         let s = env.state();
         let Some(path) = &self.path else {
             // No plan: fly at the target and hope (counts against the planner in the metrics).
@@ -189,6 +200,164 @@ impl Pilot for Planner {
     }
 }
 
+/// How the planner flies curves under an [`Envelope`] (see the module docs).
+pub struct CurveFlying;
+
+impl CurveFlying {
+    /// Preview distances along the path for the corner-speed cap, km.
+    pub const PREVIEW_KM: [f32; 6] = [0.5, 1.0, 2.0, 3.0, 4.5, 6.0];
+
+    /// The L1 lookahead at `speed_mps`, km: 5 s of flight, at least [`LOOKAHEAD_KM`].
+    pub fn lookahead_km(speed_mps: f32) -> f32 {
+        (speed_mps * 5.0 / 1000.0).max(LOOKAHEAD_KM)
+    }
+
+    /// The unit turn (bank demand / bank_max) that steers `uav` toward `aim` by the L1 law.
+    pub fn bank_toward(e: &Envelope, uav: &Uav, aim: Vec2) -> f32 {
+        let to = aim - uav.pos;
+        let l_m = (to.norm() * 1000.0).max(1.0);
+        let eta = runtime::geometry::wrap_angle(to.heading() - uav.psi);
+        let v = uav.speed_mps;
+        // Beyond 90 degrees off the aim, turn as hard as the envelope allows.
+        let a = if eta.abs() > core::f32::consts::FRAC_PI_2 {
+            f32::INFINITY.copysign(eta)
+        } else {
+            2.0 * v * v * eta.sin() / l_m
+        };
+        ((a / G_MPS2).atan() / e.bank_max_rad).clamp(-1.0, 1.0)
+    }
+
+    /// The fastest speed at which a coordinated turn of radius `r_m` stays inside the
+    /// envelope: `sqrt(r g tan(bank_max))`.
+    pub fn speed_for_radius(e: &Envelope, r_m: f32) -> f32 {
+        (r_m * G_MPS2 * e.bank_max_rad.tan()).sqrt()
+    }
+
+    /// The speed cap for flying `path` from `s_km` with `uav`: each previewed point of the
+    /// path, whose direction differs from the heading by `theta`, leaves a tangent arc of
+    /// radius `d / tan(theta / 2)` from here (`d` its distance along the path).
+    pub fn corner_speed(e: &Envelope, uav: &Uav, path: &SafePath, s_km: f32) -> f32 {
+        let mut cap = e.speed_max_mps;
+        for d in Self::PREVIEW_KM {
+            let (_, dir) = path.at(s_km + d);
+            let theta = runtime::geometry::wrap_angle(dir.heading() - uav.psi).abs();
+            let half = (0.5 * theta).min(1.5).tan();
+            if half > 1e-3 {
+                cap = cap.min(Self::speed_for_radius(e, 1000.0 * d / half));
+            }
+        }
+        cap.clamp(e.speed_min_mps, e.speed_max_mps)
+    }
+
+    /// The speed from which the envelope's deceleration still reaches `v_end` within
+    /// `dist_km`.
+    pub fn braking_speed(e: &Envelope, v_end: f32, dist_km: f32) -> f32 {
+        (v_end * v_end + 2.0 * e.decel_max_mps2 * 1000.0 * dist_km.max(0.0)).sqrt()
+    }
+}
+
+impl Planner {
+    /// [`Pilot::act`] under an envelope: the same plan, flown in curves.
+    fn act_curving(&mut self, env: &Env, e: Envelope) -> Action {
+        let s = env.state();
+        let unit = |v: f32| e.speed_unit(v);
+        let Some(path) = &self.path else {
+            return Action([
+                CurveFlying::bank_toward(&e, &s.recon, s.target),
+                1.0,
+                CurveFlying::bank_toward(&e, &s.jammer, s.target),
+                1.0,
+            ]);
+        };
+        let near = path.project(s.recon.pos);
+        if (near - self.progress_km).abs() < 5.0 {
+            self.progress_km = self.progress_km.max(near);
+        }
+        let arrived = self.progress_km >= path.length_km - 0.3;
+        let separation = s.separation_km();
+        let d_rt = s.recon.pos.dist(s.target);
+        let sam_suppressed = s.suppression.is(0);
+        let must_wait_for_sam = !sam_suppressed && d_rt < RING_KM + 1.5;
+        let holding = arrived || must_wait_for_sam;
+        let (recon_turn, recon_speed) = if holding {
+            (1.0, e.speed_min_mps)
+        } else {
+            let l = CurveFlying::lookahead_km(s.recon.speed_mps);
+            let (aim, _) = path.at(self.progress_km + l);
+            let mut v = if separation > WAIT_SEPARATION_KM {
+                e.speed_min_mps
+            } else {
+                e.speed_max_mps
+            };
+            v = v.min(CurveFlying::corner_speed(
+                &e,
+                &s.recon,
+                path,
+                self.progress_km,
+            ));
+            // Slow down in time for the hold circle, and for the ring while the SAM is up.
+            let to_end = path.length_km - self.progress_km;
+            v = v.min(CurveFlying::braking_speed(
+                &e,
+                e.speed_min_mps,
+                to_end - 0.3,
+            ));
+            if !sam_suppressed {
+                let to_wait = d_rt - (RING_KM + 1.5);
+                v = v.min(CurveFlying::braking_speed(&e, e.speed_min_mps, to_wait));
+            }
+            (CurveFlying::bank_toward(&e, &s.recon, aim), v)
+        };
+        let escort_s = (self.progress_km - TRAIL_KM).max(0.0);
+        let (escort, _) = path.at(escort_s);
+        let to_escort = s.jammer.pos.dist(escort);
+        let jp = path.project(s.jammer.pos);
+        let on_path = path.at(jp).0.dist(s.jammer.pos) < 1.0 && jp <= escort_s + 1.0;
+        let (jammer_turn, jammer_speed) = if holding && to_escort < 1.0 {
+            (-1.0, e.speed_min_mps)
+        } else if on_path {
+            // Along the path behind the recon: hold the escort point by speed.
+            let l = CurveFlying::lookahead_km(s.jammer.speed_mps);
+            let gap_km = escort_s - jp;
+            let v = (s.recon.speed_mps + 40.0 * gap_km)
+                .min(CurveFlying::corner_speed(&e, &s.jammer, path, jp))
+                .min(CurveFlying::braking_speed(
+                    &e,
+                    e.speed_min_mps,
+                    gap_km.max(0.0) + 0.2,
+                ))
+                .clamp(e.speed_min_mps, e.speed_max_mps);
+            (
+                CurveFlying::bank_toward(&e, &s.jammer, path.at(jp + l).0),
+                v,
+            )
+        } else {
+            let l = CurveFlying::lookahead_km(s.jammer.speed_mps);
+            let aim = if to_escort < l {
+                path.at(escort_s + l).0
+            } else {
+                escort
+            };
+            (
+                CurveFlying::bank_toward(&e, &s.jammer, aim),
+                e.speed_max_mps,
+            )
+        };
+        // Never close on the recon: slowest when within 1.5 km.
+        let jammer_speed = if separation < 1.5 {
+            e.speed_min_mps
+        } else {
+            jammer_speed
+        };
+        Action([
+            recon_turn,
+            unit(recon_speed),
+            jammer_turn,
+            unit(jammer_speed),
+        ])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,6 +371,50 @@ mod tests {
             seed,
         )
         .unwrap()
+    }
+
+    #[test]
+    fn under_fixed_wing_the_planner_flies_curves_inside_the_envelope_and_succeeds() {
+        let sc = Scenario {
+            airframe: runtime::Airframe::FIXED_WING,
+            ..Scenario::by_name("dense-5").unwrap()
+        };
+        for seed in 0..4 {
+            let mut e = Env::new(sc.clone(), RewardConfig::default(), seed).unwrap();
+            let mut p = Planner::default();
+            p.reset(&e);
+            let mut n_max: f32 = 0.0;
+            while !e.done() {
+                let a = p.act(&e);
+                e.step(a);
+                n_max = n_max.max(e.load_factor()[0]).max(e.load_factor()[1]);
+            }
+            assert_eq!(e.outcome(), Some(runtime::Outcome::Success), "seed {seed}");
+            assert!(n_max <= 1.4143, "{n_max}");
+        }
+    }
+
+    #[test]
+    fn the_corner_speed_is_slower_for_a_tighter_turn() {
+        let e = runtime::Envelope::FIXED_WING;
+        // 45-degree bank: v = sqrt(r g) for r = 255 m is 50 m/s.
+        assert!((CurveFlying::speed_for_radius(&e, 254.93) - 50.0).abs() < 0.01);
+        let path = SafePath {
+            points: vec![
+                Vec2::new(10.0, 10.0),
+                Vec2::new(12.0, 10.0),
+                Vec2::new(12.0, 20.0),
+            ],
+            length_km: 12.0,
+        };
+        let uav = |x: f32| Uav {
+            pos: Vec2::new(x, 10.0),
+            psi: 0.0,
+            speed_mps: 200.0,
+        };
+        let far = CurveFlying::corner_speed(&e, &uav(10.0), &path, 0.0);
+        let near = CurveFlying::corner_speed(&e, &uav(11.0), &path, 1.0);
+        assert!(near < far && near < 120.0, "{near} {far}");
     }
 
     #[test]
