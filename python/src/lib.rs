@@ -60,8 +60,18 @@ fn reward_config(json: Option<&str>, path: Option<&str>) -> PyResult<RewardConfi
     Ok(cfg)
 }
 
+/// The scenario `arg` names, flown with `airframe` (`paper` or `fixed-wing`) when given,
+/// else with the scenario file's own (docs/spec.md section 2a).
+fn scenario_flown(arg: &str, airframe: Option<&str>) -> PyResult<Scenario> {
+    let mut sc = Scenario::resolve(arg).map_err(value_err)?;
+    if let Some(name) = airframe {
+        sc.airframe = world::airframe::by_name(name).map_err(value_err)?;
+    }
+    Ok(sc)
+}
+
 fn scenario(arg: &str) -> PyResult<Scenario> {
-    Scenario::resolve(arg).map_err(value_err)
+    scenario_flown(arg, None)
 }
 
 /// Outcome as a small integer (the index in `Outcome::ALL`), -1 while running.
@@ -163,16 +173,18 @@ impl PyEnv {
 impl PyEnv {
     /// `scenario`: a name or `.toml` path (as `trainer --scenario`); reward from
     /// `reward_json` (an object of `[reward]` keys) or `reward_path` (TOML); `record` keeps
-    /// the tracks for `render_rgb`.
+    /// the tracks for `render_rgb`; `airframe` (`paper`, `fixed-wing`) overrides the
+    /// scenario's.
     #[new]
-    #[pyo3(signature = (scenario, reward_json=None, reward_path=None, record=false))]
+    #[pyo3(signature = (scenario, reward_json=None, reward_path=None, record=false, airframe=None))]
     fn new(
         scenario: &str,
         reward_json: Option<&str>,
         reward_path: Option<&str>,
         record: bool,
+        airframe: Option<&str>,
     ) -> PyResult<Self> {
-        let sc = self::scenario(scenario)?;
+        let sc = self::scenario_flown(scenario, airframe)?;
         let reward = reward_config(reward_json, reward_path)?;
         let env = Env::new(sc, reward, 0).map_err(value_err)?;
         let mut e = PyEnv {
@@ -392,17 +404,18 @@ fn step_chunk(slots: &mut [Slot], obs: &mut [f32], out: &mut [Out], actions: &[f
 impl PyVecEnv {
     /// `num_envs` envs over one scenario and reward (as [`PyEnv::new`]).
     #[new]
-    #[pyo3(signature = (scenario, num_envs, reward_json=None, reward_path=None))]
+    #[pyo3(signature = (scenario, num_envs, reward_json=None, reward_path=None, airframe=None))]
     fn new(
         scenario: &str,
         num_envs: usize,
         reward_json: Option<&str>,
         reward_path: Option<&str>,
+        airframe: Option<&str>,
     ) -> PyResult<Self> {
         if num_envs == 0 || num_envs > 1 << 20 {
             return Err(value_err("num_envs must be in 1..=1048576"));
         }
-        let sc = self::scenario(scenario)?;
+        let sc = self::scenario_flown(scenario, airframe)?;
         let reward = reward_config(reward_json, reward_path)?;
         let env = Env::new(sc, reward, 0).map_err(value_err)?;
         let slots = (0..num_envs)

@@ -26,6 +26,11 @@ class ReconJammerEnv(gym.Env):
     ``info`` holds the step's events (``recon_exposed``, ``jammer_exposed``, ``dwelled``)
     and, on the last step, ``outcome``, ``is_success`` and ``metrics`` (the episode's
     statistics as ``trainer eval`` computes them).
+
+    ``airframe``: ``"paper"`` (eq. 1) or ``"fixed-wing"`` (the 45-degree bank envelope of
+    docs/spec.md section 2a: the turn component is then a bank demand, the speed component
+    the commanded airspeed); ``None`` keeps the scenario's own (``paper`` unless its file
+    has an ``[airframe]`` table).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -36,11 +41,12 @@ class ReconJammerEnv(gym.Env):
         reward: RewardArg = None,
         render_mode: Optional[str] = None,
         render_size: tuple = (600, 600),
+        airframe: Optional[str] = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: only 'rgb_array' is supported")
         rj, rp = reward_args(reward)
-        self._core = _core.Env(scenario, rj, rp, record=render_mode is not None)
+        self._core = _core.Env(scenario, rj, rp, record=render_mode is not None, airframe=airframe)
         self.render_mode = render_mode
         self.render_size = (int(render_size[0]), int(render_size[1]))
         self.observation_space, self.action_space = spaces()
