@@ -152,16 +152,12 @@ impl Pilot for Planner {
                 1.0,
             ]);
         };
-        // Progress only moves forward (a path may pass near itself).
-        let near = path.project(s.recon.pos);
-        if (near - self.progress_km).abs() < 5.0 {
-            self.progress_km = self.progress_km.max(near);
-        }
-        let arrived = self.progress_km >= path.length_km - 0.3;
-        let separation = s.separation_km();
-        let d_rt = s.recon.pos.dist(s.target);
-        let sam_suppressed = s.suppression.is(0);
-        let must_wait_for_sam = !sam_suppressed && d_rt < RING_KM + 1.5;
+        let Situation {
+            arrived,
+            separation,
+            must_wait_for_sam,
+            ..
+        } = Situation::of(path, &mut self.progress_km, s);
         let (recon_turn, recon_speed) = if arrived || must_wait_for_sam {
             (1.0, SPEED_MIN_MPS)
         } else {
@@ -197,6 +193,40 @@ impl Pilot for Planner {
             jammer_turn,
             speed_unit(jammer_speed),
         ])
+    }
+}
+
+/// Where the mission stands for the planner at a decision.
+struct Situation {
+    /// The recon is at the end of its path (the hold point).
+    arrived: bool,
+    /// Recon-to-jammer distance, km.
+    separation: f32,
+    /// Recon-to-target distance, km.
+    d_rt: f32,
+    /// The SAM is suppressed.
+    sam_suppressed: bool,
+    /// The recon is about to enter the ring with the SAM not suppressed.
+    must_wait_for_sam: bool,
+}
+
+impl Situation {
+    /// Moves the recon's `progress_km` along `path` and reads the situation of `s`.
+    fn of(path: &SafePath, progress_km: &mut f32, s: &runtime::MissionState) -> Situation {
+        // Progress only moves forward (a path may pass near itself).
+        let near = path.project(s.recon.pos);
+        if (near - *progress_km).abs() < 5.0 {
+            *progress_km = progress_km.max(near);
+        }
+        let d_rt = s.recon.pos.dist(s.target);
+        let sam_suppressed = s.suppression.is(0);
+        Situation {
+            arrived: *progress_km >= path.length_km - 0.3,
+            separation: s.separation_km(),
+            d_rt,
+            sam_suppressed,
+            must_wait_for_sam: !sam_suppressed && d_rt < RING_KM + 1.5,
+        }
     }
 }
 
@@ -269,15 +299,13 @@ impl Planner {
                 1.0,
             ]);
         };
-        let near = path.project(s.recon.pos);
-        if (near - self.progress_km).abs() < 5.0 {
-            self.progress_km = self.progress_km.max(near);
-        }
-        let arrived = self.progress_km >= path.length_km - 0.3;
-        let separation = s.separation_km();
-        let d_rt = s.recon.pos.dist(s.target);
-        let sam_suppressed = s.suppression.is(0);
-        let must_wait_for_sam = !sam_suppressed && d_rt < RING_KM + 1.5;
+        let Situation {
+            arrived,
+            separation,
+            d_rt,
+            sam_suppressed,
+            must_wait_for_sam,
+        } = Situation::of(path, &mut self.progress_km, s);
         let holding = arrived || must_wait_for_sam;
         let (recon_turn, recon_speed) = if holding {
             (1.0, e.speed_min_mps)

@@ -395,6 +395,19 @@ impl Scenario {
         })
     }
 
+    /// Flies every one of `scenarios` with `airframe`, when one is given (the command
+    /// line's or a config's choice over the scenario files').
+    pub fn fly_all_with<'a>(
+        scenarios: impl IntoIterator<Item = &'a mut Scenario>,
+        airframe: Option<Airframe>,
+    ) {
+        if let Some(a) = airframe {
+            for s in scenarios {
+                s.airframe = a;
+            }
+        }
+    }
+
     /// The radars of episode `seed` (fixed ones, or the seeded random draw).
     pub fn radars_for(&self, rng: &mut ChaCha8Rng) -> Result<Vec<Radar>, ScenarioError> {
         match &self.layout {

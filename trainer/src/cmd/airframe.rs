@@ -7,6 +7,7 @@
 //! `runtime::airframe`.
 use anyhow::{Context, Result};
 use runtime::Airframe;
+use serde::Deserialize;
 use std::path::Path;
 use world::airframe::AirframeTable;
 use world::scenario::Scenario;
@@ -53,15 +54,10 @@ pub fn choose<'a>(
         Some(name) => Some(world::airframe::by_name(name)?),
         None => from_config(config)?,
     };
-    if let Some(a) = chosen {
-        for s in scenarios {
-            s.airframe = a;
-        }
-    }
+    Scenario::fly_all_with(scenarios, chosen);
     Ok(())
 }
 
-use serde::Deserialize;
 
 #[cfg(test)]
 mod tests {

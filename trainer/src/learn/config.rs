@@ -148,11 +148,7 @@ impl Config {
     /// Flies every training scenario with the `[airframe]` table's airframe, if any (the
     /// config overrides the scenario file).
     pub fn apply_airframe(&self, scenarios: &mut [Scenario]) -> Result<(), ConfigError> {
-        if let Some(a) = self.airframe_override()? {
-            for s in scenarios {
-                s.airframe = a;
-            }
-        }
+        Scenario::fly_all_with(scenarios.iter_mut(), self.airframe_override()?);
         Ok(())
     }
 }
