@@ -14,13 +14,14 @@
 //!   radar disc (checked with [`crate::path::ring_reachable`]: the answer of
 //!   [`crate::path::shortest_path_to_ring`], usually without its search).
 
+use crate::airframe::{AirframeError, AirframeTable};
 use crate::files::{read_capped, FileError};
 use crate::path::{ring_reachable, shortest_path_to_ring, Disc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{Uav, MAP_KM, RING_KM};
 use runtime::threat::{ThreatMap, MAX_RADARS, SUPPRESSED_FACTOR};
-use runtime::{MissionState, Vec2};
+use runtime::{Airframe, MissionState, Vec2};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -106,6 +107,9 @@ pub struct Scenario {
     pub jitter_heading_deg: f32,
     /// Radar layout.
     pub layout: Layout,
+    /// How the UAVs fly (the file's `[airframe]` table; `paper` without one). A command's
+    /// `--airframe` or a training config's `[airframe]` replaces it.
+    pub airframe: Airframe,
 }
 
 /// Why a scenario could not be had.
@@ -145,6 +149,14 @@ pub enum ScenarioError {
         path: String,
         /// What the TOML parser said, with the field and line.
         message: String,
+    },
+    /// The `[airframe]` table names no airframe or describes an envelope out of range.
+    #[error("scenario file {path}: {source}")]
+    Airframe {
+        /// The file.
+        path: String,
+        /// What is wrong with the table.
+        source: AirframeError,
     },
     /// A field has a value outside what the mission allows.
     #[error("scenario file {path}: field `{field}` = {value}: {why}")]
@@ -375,7 +387,27 @@ impl Scenario {
             jitter_km,
             jitter_heading_deg,
             layout: Layout::Fixed(radars),
+            airframe: match &file.airframe {
+                Some(t) => t.resolve().map_err(|source| ScenarioError::Airframe {
+                    path: path.to_string(),
+                    source,
+                })?,
+                None => Airframe::Paper,
+            },
         })
+    }
+
+    /// Flies every one of `scenarios` with `airframe`, when one is given (the command
+    /// line's or a config's choice over the scenario files').
+    pub fn fly_all_with<'a>(
+        scenarios: impl IntoIterator<Item = &'a mut Scenario>,
+        airframe: Option<Airframe>,
+    ) {
+        if let Some(a) = airframe {
+            for s in scenarios {
+                s.airframe = a;
+            }
+        }
     }
 
     /// The radars of episode `seed` (fixed ones, or the seeded random draw).
@@ -613,6 +645,7 @@ impl Default for Scenario {
             jitter_km: 2.0,
             jitter_heading_deg: 30.0,
             layout: Layout::Fixed(Vec::new()),
+            airframe: Airframe::Paper,
         }
     }
 }
@@ -638,6 +671,7 @@ struct ScenarioFile {
     start: Option<StartFile>,
     #[serde(default)]
     radar: Vec<RadarFile>,
+    airframe: Option<AirframeTable>,
 }
 
 #[derive(Deserialize, Default)]
@@ -721,6 +755,23 @@ radius_km = 15.0
                 ..Scenario::default()
             }
         );
+    }
+
+    #[test]
+    fn an_airframe_table_selects_the_envelope() {
+        let s =
+            Scenario::from_toml_str("[airframe]\nname = \"fixed-wing\"", "a.toml", "a").unwrap();
+        assert_eq!(s.airframe, Airframe::FIXED_WING);
+        let s = Scenario::from_toml_str("[airframe]\nbank_max_deg = 30.0", "a.toml", "a").unwrap();
+        assert_eq!(s.airframe.name(), "custom");
+        assert_eq!(
+            Scenario::by_name("paper-3").unwrap().airframe,
+            Airframe::Paper
+        );
+        let e = err("[airframe]\nname = \"glider\"");
+        assert!(e.contains("bad.toml") && e.contains("glider"), "{e}");
+        let e = err("[airframe]\nroll_tau_s = 0.0");
+        assert!(e.contains("roll_tau_s"), "{e}");
     }
 
     fn err(text: &str) -> String {

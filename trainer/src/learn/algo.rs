@@ -27,6 +27,7 @@ use ppo::{Ppo, PpoConfig};
 use serde::{Deserialize, Serialize};
 use td3::{Td3, Td3Config};
 use trpo::{Trpo, TrpoConfig};
+use world::airframe::AirframeTable;
 use world::scenario::ScenarioError;
 
 /// A training algorithm.
@@ -123,6 +124,10 @@ pub struct Config {
     pub dagger: DaggerConfig,
     /// Reward constants.
     pub reward: RewardConfig,
+    /// The airframe every training scenario is flown with (`[airframe]`, docs/spec.md
+    /// section 2a; `trainer train --airframe` sets it); absent: each scenario's own.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub airframe: Option<AirframeTable>,
 }
 
 impl Config {
@@ -134,6 +139,7 @@ impl Config {
         self.trpo.validate()?;
         self.td3.validate()?;
         self.dagger.validate()?;
+        self.airframe_override()?;
         Ok(self.reward.validate()?)
     }
 }

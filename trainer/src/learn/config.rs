@@ -12,6 +12,7 @@
 use super::algo::{Algo, Config};
 use super::schema::ConfigError;
 use std::path::Path;
+use world::scenario::Scenario;
 
 /// The largest config file read (the shipped ones are under 3 KiB).
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
@@ -105,6 +106,25 @@ impl Config {
     /// The config as TOML (every key, so a run's config.toml records all values used).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("every config value is representable in TOML")
+    }
+
+    /// The `[airframe]` table's airframe, validated (none without the table).
+    pub fn airframe_override(&self) -> Result<Option<runtime::Airframe>, ConfigError> {
+        self.airframe
+            .as_ref()
+            .map(|t| t.resolve())
+            .transpose()
+            .map_err(|e| ConfigError::Parse {
+                path: None,
+                why: e.to_string(),
+            })
+    }
+
+    /// Flies every training scenario with the `[airframe]` table's airframe, if any (the
+    /// config overrides the scenario file).
+    pub fn apply_airframe(&self, scenarios: &mut [Scenario]) -> Result<(), ConfigError> {
+        Scenario::fly_all_with(scenarios.iter_mut(), self.airframe_override()?);
+        Ok(())
     }
 }
 
