@@ -22,7 +22,7 @@ fn json(args: &[&str]) -> serde_json::Value {
 
 #[test]
 fn straight_on_exact_paper_3_matches_the_hand_computed_rules() {
-    // README worked case: detected on step 74 (first exposed on step 70, 5-step track).
+    // The worked case of docs/mission.md: detected on step 74 (first exposed on step 70, 5-step track).
     let v = json(&[
         "eval",
         "--policy",

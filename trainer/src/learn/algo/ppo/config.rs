@@ -64,7 +64,8 @@ pub struct PpoConfig {
     /// the policy the run started from (`run.init`), summed over the action components and
     /// averaged over the minibatch (0 = none). With both policies' standard deviation
     /// `sigma` it is `2 sigma^2` times their KL divergence. A fine-tuning run otherwise
-    /// forgets what the distillation taught on the layouts it draws least (docs/training.md).
+    /// forgets what the distillation taught on the layouts it draws least (the anchored
+    /// fine-tunings in docs/log/training-runs.md).
     pub anchor_coef: f32,
     /// Quantisation-aware training: the actor flies, and its gradients are taken, with its
     /// weights rounded onto the int8 grid of `trainer export --quantize int8` (the float
