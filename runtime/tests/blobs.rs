@@ -312,13 +312,16 @@ fn the_input_width_is_the_encoder_versions_not_bounded_by_max_width() {
             .flat_map(|_| 0.01f32.to_le_bytes())
             .collect();
         let bias = vec![0u8; 16];
-        body.extend(ser(&LayerRecord {
-            weights: &weights,
-            bias: &bias,
-            scales: &[],
-            multipliers: &[],
-            shifts: &[],
-        }));
+        push_record(
+            &mut body,
+            &LayerRecord {
+                weights: &weights,
+                bias: &bias,
+                scales: &[],
+                multipliers: &[],
+                shifts: &[],
+            },
+        );
         body
     });
     let p = Policy::from_bytes(&f32_blob).unwrap();
