@@ -440,9 +440,14 @@ mod tests {
             psi: 0.0,
             speed_mps: 200.0,
         };
+        // The corner at 2 km along the path is first previewed 3 km ahead from the start
+        // and 2 km ahead from 1 km along (a preview landing on the corner itself still reads
+        // the first leg): a 90-degree turn, tan(45 deg) = 1, leaves arcs of 3 and 2 km, so
+        // the caps are sqrt(r g tan 45) = sqrt(3000 g) and sqrt(2000 g).
         let far = CurveFlying::corner_speed(&e, &uav(10.0), &path, 0.0);
         let near = CurveFlying::corner_speed(&e, &uav(11.0), &path, 1.0);
-        assert!(near < far && near < 120.0, "{near} {far}");
+        assert!((far - (3000.0 * G_MPS2).sqrt()).abs() < 0.05, "{far}");
+        assert!((near - (2000.0 * G_MPS2).sqrt()).abs() < 0.05, "{near}");
     }
 
     #[test]

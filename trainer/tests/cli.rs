@@ -209,13 +209,13 @@ fn export_and_inspect_both_format_versions_and_reject_damage() {
         "--synthetic",
         "16",
         "--format-version",
-        "3",
+        "4",
         "--out",
         &bad,
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && err.contains("3 is not in 1..=2"),
+        !o.status.success() && err.contains("4 is not in 1..=3"),
         "{err}"
     );
     let o = trainer(&["inspect", &path("missing.bin")]);

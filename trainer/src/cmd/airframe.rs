@@ -5,11 +5,9 @@
 //!
 //! It only chooses; the tables are read by `world::airframe` and flown by
 //! `runtime::airframe`.
-use anyhow::{Context, Result};
+use anyhow::Result;
 use runtime::Airframe;
-use serde::Deserialize;
 use std::path::Path;
-use world::airframe::AirframeTable;
 use world::scenario::Scenario;
 
 /// Help text of every `--airframe` flag.
@@ -23,24 +21,13 @@ pub fn parse_name(s: &str) -> Result<String, String> {
         .map_err(|e| e.to_string())
 }
 
-/// The `[airframe]` table of a config file, if the file has one.
+/// The `[airframe]` table of a config file, if the file has one (the file read, capped and
+/// validated as every config is: [`trainer::learn::Config::from_file`]).
 pub fn from_config(path: Option<&Path>) -> Result<Option<Airframe>> {
     let Some(path) = path else {
         return Ok(None);
     };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading config {}", path.display()))?;
-    let value: toml::Table = toml::from_str(&text)
-        .map_err(|e| anyhow::anyhow!("config {}: {}", path.display(), e.message()))?;
-    let Some(table) = value.get("airframe") else {
-        return Ok(None);
-    };
-    let t = AirframeTable::deserialize(table.clone())
-        .map_err(|e| anyhow::anyhow!("config {}: [airframe]: {}", path.display(), e.message()))?;
-    Ok(Some(
-        t.resolve()
-            .with_context(|| format!("config {}", path.display()))?,
-    ))
+    Ok(trainer::learn::Config::from_file(path)?.airframe_override()?)
 }
 
 /// Sets the airframe of `scenarios` by the resolution order: `--airframe`, then the
@@ -57,7 +44,6 @@ pub fn choose<'a>(
     Scenario::fly_all_with(scenarios, chosen);
     Ok(())
 }
-
 
 #[cfg(test)]
 mod tests {
