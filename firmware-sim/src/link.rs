@@ -112,6 +112,34 @@ pub enum LinkError {
     /// The mavlink crate refused to send.
     #[error("UDP send: {0}")]
     Send(String),
+    /// A ground-station address that names no one ground station.
+    #[error("--gcs {spec}: {why}")]
+    GcsAddress {
+        /// What was given (cut to a line).
+        spec: String,
+        /// What is wrong with it.
+        why: &'static str,
+    },
+}
+
+/// Why `addr` is not the address of one peer to send to, if it is not: port 0 (a datagram
+/// to it goes nowhere), a multicast or broadcast address (every host on the segment would
+/// get the vehicles' telemetry and could answer), or the unspecified address. A directed
+/// broadcast (x.y.z.255 on a /24) cannot be told from a host without the netmask.
+pub fn not_one_peer(addr: std::net::SocketAddr) -> Option<&'static str> {
+    use std::net::IpAddr;
+    let ip = addr.ip();
+    if addr.port() == 0 {
+        Some("port 0 is no peer's port (datagrams to it go nowhere)")
+    } else if ip.is_multicast() {
+        Some("a multicast address: give the one peer's unicast address")
+    } else if matches!(ip, IpAddr::V4(v4) if v4.is_broadcast()) {
+        Some("a broadcast address: give the one peer's unicast address")
+    } else if ip.is_unspecified() {
+        Some("the unspecified address: give the peer's own address")
+    } else {
+        None
+    }
 }
 
 /// Seeded fault injection for one direction.
@@ -307,13 +335,21 @@ impl GcsLink {
     /// Opens `udpout:HOST:PORT`.
     pub fn open(spec: &str) -> Result<GcsLink, LinkError> {
         use std::net::ToSocketAddrs;
-        let bad = || LinkError::Send(format!("--gcs expects udpout:HOST:PORT, got `{spec}`"));
-        let hostport = spec.strip_prefix("udpout:").ok_or_else(bad)?;
+        let bad = |why| LinkError::GcsAddress {
+            spec: world::terminal::shorten(spec, 200).into_owned(),
+            why,
+        };
+        let hostport = spec
+            .strip_prefix("udpout:")
+            .ok_or_else(|| bad("expects udpout:HOST:PORT"))?;
         let addr = hostport
             .to_socket_addrs()
             .ok()
             .and_then(|mut a| a.next())
-            .ok_or_else(bad)?;
+            .ok_or_else(|| bad("expects udpout:HOST:PORT, HOST an address or a resolvable name"))?;
+        if let Some(why) = not_one_peer(addr) {
+            return Err(bad(why));
+        }
         let local = match (addr.is_ipv4(), addr.ip().is_loopback()) {
             (true, true) => "127.0.0.1:0",
             (true, false) => "0.0.0.0:0",

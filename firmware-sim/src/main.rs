@@ -16,6 +16,7 @@ use std::path::PathBuf;
 use world::out;
 use world::scenario::Scenario;
 use world::stdout::StdoutError;
+use world::terminal::terminal_safe;
 
 mod split;
 
@@ -300,7 +301,7 @@ struct EvalArgs {
 fn print_summary(r: &Report, tlog: Option<&PathBuf>) -> Result<()> {
     out!(
         "firmware-sim: {} seed {} over {} -> {} after {} decisions ({:.1} s simulated in {:.0} ms wall)",
-        r.scenario, r.seed, r.transport, r.outcome, r.steps, r.sim_time_s, r.wall_ms
+        terminal_safe(&r.scenario), r.seed, r.transport, r.outcome, r.steps, r.sim_time_s, r.wall_ms
     );
     out!(
         "  recon exposed {} steps, in ring unexposed {} steps, FL {}",
@@ -340,15 +341,17 @@ fn run(a: RunArgs) -> Result<()> {
         tlog: a.output.tlog.clone(),
         ..a.host.flight(&a.flight)?
     };
-    let gcs = match &a.gcs {
-        Some(addr) => {
-            if !addr.starts_with("udpout:") {
-                bail!("--gcs expects udpout:HOST:PORT, got `{addr}`");
-            }
-            Some(GcsLink::open(addr).with_context(|| format!("--gcs {addr}"))?)
-        }
-        None => None,
-    };
+    // The address is checked before the flight (a bad --gcs costs no mission).
+    let gcs = a
+        .gcs
+        .as_deref()
+        .map(|g| {
+            GcsLink::open(g).map_err(|e| match e {
+                LinkError::GcsAddress { .. } => anyhow::Error::new(e),
+                e => anyhow::Error::new(e).context(format!("--gcs {}", terminal_safe(g))),
+            })
+        })
+        .transpose()?;
     let attached = Attached {
         gcs: gcs.as_ref(),
         ..Attached::default()
@@ -460,7 +463,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     } else {
         out!(
             "firmware-sim eval {} ({} episodes, seeds {}..{}, loss {}, wind {} m/s): MCR {:.1} %, RT {:.2} %, PRC {:.2} %, mean steps {:.1}, worst tick {} us",
-            base.scenario.name,
+            terminal_safe(&base.scenario.name),
             a.episodes,
             a.flight.seed,
             a.flight.seed + a.episodes - 1,
@@ -479,8 +482,40 @@ fn eval(a: EvalArgs) -> Result<()> {
     Ok(())
 }
 
+/// Parses the command line: `--help` and `--version` print as clap prints them; a bad flag
+/// is one line (clap's first, without its usage block and "For more information" hint) and
+/// status 2, as clap exits.
+fn parse() -> Result<Cli, std::process::ExitCode> {
+    use clap::error::ErrorKind;
+    match Cli::try_parse() {
+        Ok(cli) => Ok(cli),
+        Err(e)
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) =>
+        {
+            e.exit()
+        }
+        Err(e) => {
+            let text = e.to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("");
+            let line = first.strip_prefix("error: ").unwrap_or(first);
+            let e = anyhow::Error::msg(line.to_string());
+            eprintln!("Error: {}", ::world::terminal::error_line(e.as_ref()));
+            Err(std::process::ExitCode::from(2))
+        }
+    }
+}
+
 fn main() -> std::process::ExitCode {
-    let result = match Cli::parse().command {
+    let cli = match parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    let result = match cli.command {
         Command::Run(a) => run(a),
         Command::Eval(a) => eval(a),
         Command::Vehicles(a) => split::vehicles(a),

@@ -14,8 +14,10 @@
 //! setpoints and loiter entries are counted here from the frames it sent.
 
 use crate::computer::{Briefing, Companion, CompanionError, ComputerStats};
+use crate::signing::{SecretKey, IFLAG_SIGNED};
 use crate::wire::{decode_datagram, statustext_str, Frame};
 use mavlink::dialects::common::MavMessage;
+use mission_computer::signing::signature_matches;
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -57,6 +59,32 @@ pub struct Pil {
     stats: ComputerStats,
     events: Vec<String>,
     report: PilReport,
+    /// The run's signing key; `None`: unsigned.
+    key: Option<SecretKey>,
+    /// Whether the image's first frames showed it signs as the run does.
+    key_checked: bool,
+}
+
+/// Why the image's first frames show it does not sign as the run does, if they do: an image
+/// built without `MC_SIGNING_KEY` with `--signing-key` (every frame of the mission would be
+/// refused as unsigned, and the vehicles fly their failsafe), one built with another key,
+/// or a signing image on an unsigned run.
+fn key_mismatch(key: Option<&SecretKey>, frames: &[Frame]) -> Option<String> {
+    let signed = |f: &Frame| f.bytes.get(2).is_some_and(|b| b & IFLAG_SIGNED != 0);
+    let rebuild = "rebuild it with MC_SIGNING_KEY=FILE, FILE the key of --signing-key";
+    match key {
+        Some(_) if !frames.iter().any(signed) => Some(format!(
+            "--signing-key: the image sends unsigned frames (built without MC_SIGNING_KEY): {rebuild}"
+        )),
+        Some(k) if !frames.iter().all(|f| signature_matches(k, &f.bytes)) => Some(format!(
+            "--signing-key: the image signs with another key: {rebuild}"
+        )),
+        None if frames.iter().any(signed) => Some(
+            "the image signs its frames (built with MC_SIGNING_KEY): pass that key as --signing-key"
+                .into(),
+        ),
+        _ => None,
+    }
 }
 
 fn err(e: impl std::fmt::Display) -> CompanionError {
@@ -94,8 +122,14 @@ fn accept(
 }
 
 impl Pil {
-    /// Starts QEMU with the image and briefs it.
-    pub fn start(cfg: &PilConfig, brief: &Briefing) -> Result<Pil, CompanionError> {
+    /// Starts QEMU with the image and briefs it; `key` is the run's signing key, which the
+    /// image must embed (checked on its first frames: a mismatch ends the run before the
+    /// mission is flown).
+    pub fn start(
+        cfg: &PilConfig,
+        brief: &Briefing,
+        key: Option<SecretKey>,
+    ) -> Result<Pil, CompanionError> {
         if !Path::new(&cfg.elf).is_file() {
             return Err(err(format!(
                 "{}: no such image; build it: (cd firmware && cargo build --release --bin mission)",
@@ -142,6 +176,8 @@ impl Pil {
             stats: ComputerStats::default(),
             events: Vec::new(),
             report: PilReport::default(),
+            key,
+            key_checked: false,
         })
     }
 
@@ -199,6 +235,12 @@ impl Companion for Pil {
         if dec.skipped_bytes != 0 || dec.rejected_frames != 0 {
             return Err(err("the image sent bytes that are not whole valid frames"));
         }
+        if !self.key_checked && !dec.frames.is_empty() {
+            if let Some(why) = key_mismatch(self.key.as_ref(), &dec.frames) {
+                return Err(err(why));
+            }
+            self.key_checked = true;
+        }
         let mut out = Vec::with_capacity(dec.frames.len());
         for f in dec.frames {
             match &f.msg {
@@ -253,5 +295,44 @@ impl Companion for Pil {
             self.stats.rejected = r;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::signing::CrateSigning;
+    use crate::wire::{decode_datagram, encode, header};
+
+    const KEY: SecretKey = SecretKey::new([0x21; 32]);
+
+    fn heartbeat(key: Option<SecretKey>) -> Vec<Frame> {
+        let f = encode(header(1, 191, 0), &crate::wire::companion_heartbeat());
+        let f = match key {
+            Some(k) => CrateSigning::new(k, 1).sign(&f),
+            None => f,
+        };
+        decode_datagram(&f).frames
+    }
+
+    #[test]
+    fn an_image_that_does_not_sign_as_the_run_does_is_named() {
+        let unsigned = heartbeat(None);
+        let signed = heartbeat(Some(KEY));
+        let other = heartbeat(Some(SecretKey::new([0x22; 32])));
+        assert_eq!(key_mismatch(None, &unsigned), None);
+        assert_eq!(key_mismatch(Some(&KEY), &signed), None);
+        let e = key_mismatch(Some(&KEY), &unsigned).unwrap();
+        assert!(
+            e.contains("unsigned") && e.contains("MC_SIGNING_KEY"),
+            "{e}"
+        );
+        let e = key_mismatch(Some(&KEY), &other).unwrap();
+        assert!(e.contains("another key"), "{e}");
+        let e = key_mismatch(None, &signed).unwrap();
+        assert!(e.contains("--signing-key"), "{e}");
+        for e in [&unsigned, &other] {
+            assert!(!key_mismatch(Some(&KEY), e).unwrap().contains('\n'));
+        }
     }
 }

@@ -336,7 +336,7 @@ pub fn fly(flight: &Flight, attached: Attached<'_>) -> Result<Debrief, SimError>
             gcs,
         )?,
         (None, Computer::Pil(pc)) => {
-            let mut mcu = Pil::start(pc, &flight.briefing()?)?;
+            let mut mcu = Pil::start(pc, &flight.briefing()?, flight.signing)?;
             let mut d = shell(flight, &mut mcu, link, gcs)?;
             d.report.transport = "pil-qemu".into();
             d.pil = Some(mcu.report().clone());

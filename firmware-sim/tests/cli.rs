@@ -272,3 +272,154 @@ fn input_files_that_are_not_regular_files_are_refused_in_one_line_even_with_rust
     }
     std::fs::remove_file(&fifo).unwrap();
 }
+
+/// `args` run with RUST_BACKTRACE=1: its status and standard error.
+fn run_with_backtrace(args: &[&str]) -> (Option<i32>, String) {
+    let o = bin()
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .expect("spawn firmware-sim");
+    (o.status.code(), stderr(&o))
+}
+
+#[test]
+fn every_refusal_is_one_line_whatever_rust_backtrace_says() {
+    // Before: clap's errors came with a usage block and a "For more information" line, a
+    // --gcs address error named the flag twice, and port 0, multicast and broadcast ground
+    // stations were accepted (a mission flown into nowhere, or to a whole segment).
+    let long = format!("udpout:{}:1", "h".repeat(5000));
+    let cases: [(&[&str], i32, &str); 9] = [
+        (
+            &["run", "--seed", "abc"],
+            2,
+            "invalid value 'abc' for '--seed",
+        ),
+        (&["run", "--no-such-flag"], 2, "--no-such-flag"),
+        (&["fly"], 2, "unrecognized subcommand"),
+        (
+            &["run", "--model", "homing", "--gcs", "udpout:127.0.0.1:0"],
+            1,
+            "--gcs udpout:127.0.0.1:0: port 0",
+        ),
+        (
+            &[
+                "run",
+                "--model",
+                "homing",
+                "--gcs",
+                "udpout:239.1.2.3:14550",
+            ],
+            1,
+            "multicast",
+        ),
+        (
+            &[
+                "run",
+                "--model",
+                "homing",
+                "--gcs",
+                "udpout:255.255.255.255:14550",
+            ],
+            1,
+            "broadcast",
+        ),
+        (
+            &["run", "--model", "homing", "--gcs", "tcp:127.0.0.1:5"],
+            1,
+            "--gcs tcp:127.0.0.1:5: expects udpout:HOST:PORT",
+        ),
+        (&["run", "--model", "homing", "--gcs", &long], 1, "…"),
+        (
+            &["companion", "--model", "homing", "--connect", "127.0.0.1:0"],
+            1,
+            "--connect 127.0.0.1:0: port 0",
+        ),
+    ];
+    for (args, code, want) in cases {
+        let (status, e) = run_with_backtrace(args);
+        assert_eq!(status, Some(code), "{args:?}: {e}");
+        assert_eq!(e.lines().count(), 1, "{args:?}: {e}");
+        assert!(e.contains(want), "{args:?}: {e}");
+        assert!(e.len() < 2500, "{args:?}: {} bytes", e.len());
+        assert!(
+            !e.contains("acktrace") && !e.contains("Caused by"),
+            "{args:?}: {e}"
+        );
+    }
+    // Help still prints whole, and succeeds.
+    let o = run(&["run", "--help"]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).lines().count() > 5);
+}
+
+#[test]
+fn a_scenario_name_with_terminal_escapes_is_printed_escaped() {
+    let dir = tmp("escape-name");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("evil.toml");
+    let paper = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/bench/dense-8-40.toml"),
+    )
+    .unwrap();
+    let evil = paper.replace(
+        "name = \"bench-dense-8-40\"",
+        "name = \"evil\\u001b[2J\\nsecond line\"",
+    );
+    assert_ne!(evil, paper);
+    std::fs::write(&file, evil).unwrap();
+    let o = run(&[
+        "run",
+        "--model",
+        "homing",
+        "--scenario",
+        file.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.contains('\u{1b}'), "{out}");
+    assert!(out.contains("evil\\u{1b}[2J\\nsecond line"), "{out}");
+    let o = run(&[
+        "eval",
+        "--model",
+        "homing",
+        "--episodes",
+        "1",
+        "--scenario",
+        file.to_str().unwrap(),
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && !out.contains('\u{1b}'), "{out}");
+}
+
+#[test]
+fn a_pil_run_whose_key_the_image_does_not_embed_refuses_to_start() {
+    // Before: 11,378 frames refused as unsigned, the recon detected, status 0, no warning.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let elf = root.join("firmware/target/thumbv7em-none-eabihf/release/mission");
+    let qemu = std::process::Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !elf.is_file() || !qemu {
+        eprintln!("no mission image or qemu-system-arm: the PIL key check not exercised");
+        return;
+    }
+    let key = tmp("pil.key");
+    std::fs::write(&key, "5a".repeat(32)).unwrap();
+    let elf_s = elf.to_str().unwrap();
+    let with_key = run_with_backtrace(&[
+        "pil",
+        "--elf",
+        elf_s,
+        "--signing-key",
+        key.to_str().unwrap(),
+    ]);
+    // A key of 0x5a bytes is no image's key: with it, every image is refused.
+    assert_eq!(with_key.0, Some(1), "{}", with_key.1);
+    assert_eq!(with_key.1.lines().count(), 1, "{}", with_key.1);
+    assert!(
+        with_key.1.contains("--signing-key: the image") && with_key.1.contains("MC_SIGNING_KEY"),
+        "{}",
+        with_key.1
+    );
+}

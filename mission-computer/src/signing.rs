@@ -272,6 +272,25 @@ fn frame_len(b: &[u8]) -> Option<usize> {
     Some(HEADER_LEN + usize::from(b[1]) + 2 + sig)
 }
 
+/// Whether `frame` is a signed MAVLink 2 frame whose signature matches `key` (its CRC not
+/// checked, no timestamp or stream rule applied, nothing recorded): the first question a
+/// verifier asks, for a caller that must know before it lets the frame touch any state (a
+/// stream not yet paired, an image whose key is unknown).
+pub fn signature_matches(key: &SecretKey, frame: &[u8]) -> bool {
+    let n = match frame_len(frame) {
+        Some(n) if frame[2] & IFLAG_SIGNED != 0 && frame.len() >= n => n,
+        _ => return false,
+    };
+    let sig_at = n - 6;
+    let want = signature(key, &frame[..sig_at]);
+    // Compare without an early exit.
+    let diff = want
+        .iter()
+        .zip(&frame[sig_at..n])
+        .fold(0u8, |d, (a, b)| d | (a ^ b));
+    diff == 0
+}
+
 impl Signing {
     /// A link end with this configuration and an empty stream table.
     pub fn new(cfg: SigningConfig) -> Signing {
@@ -339,14 +358,7 @@ impl Signing {
             Some(n) if frame[2] & IFLAG_SIGNED != 0 && frame.len() >= n => n,
             _ => return Err(Refusal::Unsigned),
         };
-        let sig_at = n - 6;
-        let want = signature(&self.cfg.key, &frame[..sig_at]);
-        // Compare without an early exit.
-        let diff = want
-            .iter()
-            .zip(&frame[sig_at..n])
-            .fold(0u8, |d, (a, b)| d | (a ^ b));
-        if diff != 0 {
+        if !signature_matches(&self.cfg.key, frame) {
             return Err(Refusal::BadSignature);
         }
         let link_id = frame[n - SIGNATURE_LEN];

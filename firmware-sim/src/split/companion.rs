@@ -5,7 +5,7 @@
 
 use crate::split::peer::{wait_for_peer, PeerLink};
 use crate::split::realtime::{fly_real_time, Clock, Drift, Side};
-use crate::split::session::{address, SplitArgs};
+use crate::split::session::{address, peer_address, SplitArgs};
 use crate::{FlightArgs, HostArgs};
 use anyhow::{bail, Result};
 use clap::Args;
@@ -143,7 +143,7 @@ pub fn companion(a: CompanionArgs) -> Result<()> {
     let brain = model.brain()?;
     let brief = f.briefing()?;
     let allow = a.split.allow_remote;
-    let peer = address("--connect", &a.connect, allow)?;
+    let peer = peer_address("--connect", &a.connect, allow)?;
     let mut end = PeerLink::open(
         "--bind",
         address("--bind", &a.bind, allow)?,

@@ -93,3 +93,13 @@ pub fn address(flag: &str, addr: &str, allow_remote: bool) -> Result<SocketAddr>
     }
     Ok(a)
 }
+
+/// [`address`] for the peer's address (`--connect`, `--companion`): also refused when it
+/// names no one peer (port 0, multicast, broadcast: [`firmware_sim::link::not_one_peer`]).
+pub fn peer_address(flag: &str, addr: &str, allow_remote: bool) -> Result<SocketAddr> {
+    let a = address(flag, addr, allow_remote)?;
+    if let Some(why) = firmware_sim::link::not_one_peer(a) {
+        bail!("{flag} {addr}: {why}");
+    }
+    Ok(a)
+}

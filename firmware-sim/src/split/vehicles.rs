@@ -4,7 +4,7 @@
 
 use crate::split::peer::{wait_for_peer, PeerLink};
 use crate::split::realtime::{fly_real_time, Drift, Side};
-use crate::split::session::{address, SplitArgs};
+use crate::split::session::{address, peer_address, SplitArgs};
 use crate::{FlightArgs, HostArgs};
 use anyhow::Result;
 use clap::Args;
@@ -86,7 +86,7 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
     let fixed = a
         .companion
         .as_deref()
-        .map(|c| address("--companion", c, allow))
+        .map(|c| peer_address("--companion", c, allow))
         .transpose()?;
     let mut end = PeerLink::open("--listen", listen, Direction::Down, f)?;
     // Wait for the mission computer: the first address that sends its ids (or --companion);

@@ -77,7 +77,9 @@ pub enum ParamError {
     #[error("unknown parameter")]
     Unknown,
     /// Not a finite number, or outside the parameter's range.
-    #[error("{value} outside {min}..{max}")]
+    // The range first and the value short: a STATUSTEXT holds 50 characters, and a value
+    // of 1e30 written out in full used to push the range out of it.
+    #[error("range {}..{}, got {}", short(*.min), short(*.max), short(*.value))]
     OutOfRange {
         /// The value asked for.
         value: f32,
@@ -89,6 +91,20 @@ pub enum ParamError {
     /// The minimum airspeed would not be below the maximum.
     #[error("the minimum airspeed must stay below the maximum")]
     MinNotBelowMax,
+}
+
+/// `v` in at most 10 characters: whole numbers below 10^7 and values from 0.001 as they
+/// are (up to 4 decimals), the rest in exponent form with 4 significant digits.
+fn short(v: f32) -> String {
+    let a = v.abs();
+    if !v.is_finite() || a == 0.0 || ((1e-3..1e7).contains(&a) && v == v.trunc()) {
+        format!("{v}")
+    } else if (1e-3..1e7).contains(&a) {
+        let t = format!("{v:.4}");
+        t.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{v:.3e}")
+    }
 }
 
 /// The values the vehicle flies with (SI units), and the table that names them.
@@ -267,5 +283,32 @@ mod tests {
             Err(ParamError::MinNotBelowMax)
         );
         assert_eq!(p, before, "a refused set changes nothing");
+    }
+
+    #[test]
+    fn an_out_of_range_warning_keeps_the_range_inside_a_statustext() {
+        // Before: "FW_Y_RMAX: 1000000000000000000000000000000 outside 0..90" was cut at 50
+        // characters, losing the range.
+        assert_eq!(short(1e30), "1.000e30");
+        assert_eq!(short(-0.00001), "-1.000e-5");
+        assert_eq!(
+            (short(90.0), short(0.25), short(-12.5)),
+            ("90".into(), "0.25".into(), "-12.5".into())
+        );
+        for &a in Autopilot::ALL {
+            let mut p = Params::named(stack_of(a).params());
+            for d in p.table() {
+                for bad in [1e30, -3.4e38, 1e-30, f32::NAN, f32::NEG_INFINITY, 1234567.9] {
+                    let Err(e) = p.set(d.name, bad) else {
+                        continue;
+                    };
+                    // As the vehicle words it (ground_station: "{name}: {e}").
+                    let text = format!("{}: {e}", d.name);
+                    assert!(text.len() <= 50, "{text}: {} bytes", text.len());
+                    let range = format!("range {}..{}", short(d.min), short(d.max));
+                    assert!(text.contains(&range), "{text}");
+                }
+            }
+        }
     }
 }
