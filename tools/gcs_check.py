@@ -48,9 +48,21 @@ def main():
     report = {"vehicles": {}, "timeouts": 0}
     failures = []
 
+    last_beat = [0.0]
+
+    def beat():
+        # A ground station's 1 Hz HEARTBEAT, as MAVProxy and QGroundControl send it: on the
+        # mirror the vehicles let answers out at most 4 bytes per byte heard in the last
+        # second (firmware-sim's answer budget), so a long answer (the parameter list)
+        # streams out at the pace of what the ground station sends.
+        if not a.as_companion and time.time() - last_beat[0] >= 1.0:
+            conn.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
+            last_beat[0] = time.time()
+
     def wait(pred, what, timeout=a.timeout):
         end = time.time() + timeout
         while time.time() < end:
+            beat()
             m = conn.recv_match(blocking=True, timeout=0.05)
             if m is not None and m.get_type() != "BAD_DATA" and pred(m):
                 return m

@@ -7,6 +7,12 @@
 //! as one `Vec<u8>` each, and the vehicles' STATUSTEXT lines are kept as strings. The other
 //! companion is the emulated MCU of [`crate::pil`]. No mission logic lives here; see the
 //! `mission-computer` crate for what the computer does.
+//!
+//! The one thing it adds is the signing clock: a [`HostComputer`] reads the wall clock
+//! (elapsed since it was made) before every receive and poll and hands it to the computer
+//! ([`mission_computer::MissionComputer::set_signing_clock`]), so that in lock-step and
+//! sped-up runs, whose `now_us` is simulated, its signing timestamps never run ahead of the
+//! wall clock (docs/spec.md section 9).
 
 use crate::brain::Brain;
 use crate::wire::Frame;
@@ -42,6 +48,8 @@ pub trait Companion {
 pub struct HostComputer<B: Brain> {
     core: mission_computer::MissionComputer<B>,
     events: Vec<String>,
+    /// When it was made: the zero of its signing clock (`Config::signing`'s Unix start).
+    made: std::time::Instant,
 }
 
 impl<B: Brain> HostComputer<B> {
@@ -50,7 +58,15 @@ impl<B: Brain> HostComputer<B> {
         HostComputer {
             core: mission_computer::MissionComputer::new(cfg, brief, brain),
             events: Vec::new(),
+            made: std::time::Instant::now(),
         }
+    }
+
+    /// The signing clock is the wall clock since this computer was made.
+    fn tick_signing_clock(&mut self) {
+        let us = self.made.elapsed().as_micros();
+        self.core
+            .set_signing_clock(u64::try_from(us).unwrap_or(u64::MAX));
     }
 
     /// Counters so far.
@@ -81,6 +97,7 @@ impl<B: Brain> HostComputer<B> {
 
     /// Feeds raw bytes received at `now_us` (any chunking).
     pub fn receive(&mut self, bytes: &[u8], now_us: u64) {
+        self.tick_signing_clock();
         self.core.receive(bytes, now_us);
         while let Some(e) = self.core.pop_event() {
             let text = String::from_utf8_lossy(e.text());
@@ -91,6 +108,7 @@ impl<B: Brain> HostComputer<B> {
     /// Runs everything due at `now_us` and returns the frames to send, in order.
     pub fn poll(&mut self, now_us: u64) -> Vec<Vec<u8>> {
         let mut out = Vec::new();
+        self.tick_signing_clock();
         self.core.poll(now_us, |f| out.push(f.to_vec()));
         out
     }

@@ -7,7 +7,9 @@
 //! With [`Fleet::with_signing`] the vehicles sign everything they send and refuse, before
 //! any vehicle sees it, every received frame that is unsigned, badly signed, replayed or
 //! stale ([`crate::signing::CrateSigning`], the `mavlink` crate's implementation), counted
-//! in [`Fleet::signing_stats`].
+//! in [`Fleet::signing_stats`]. The mission link and the ground-station mirror keep their
+//! streams apart (one verifier each): nothing arriving on the mirror, not even a replayed
+//! frame with the mission computer's ids, can raise a replay floor of the mission link.
 //!
 //! # Ground stations
 //!
@@ -74,6 +76,8 @@ pub struct Fleet {
     next_heartbeat_us: u64,
     failsafe_events: u64,
     signing: Option<CrateSigning>,
+    /// The ground-station mirror's verifier (its streams apart from the mission link's).
+    gcs_signing: Option<CrateSigning>,
     outbox: Vec<Outgoing>,
     gcs_ignored: u64,
 }
@@ -118,6 +122,7 @@ impl Fleet {
             next_heartbeat_us: 0,
             failsafe_events: 0,
             signing: None,
+            gcs_signing: None,
             outbox: Vec::new(),
             gcs_ignored: 0,
         }
@@ -126,17 +131,25 @@ impl Fleet {
     /// The same vehicles on a signed link: they sign what they send as link
     /// [`mission_computer::protocol::VEHICLES_LINK_ID`] and verify what they receive.
     pub fn with_signing(mut self, key: Option<SecretKey>) -> Fleet {
-        self.signing =
-            key.map(|k| CrateSigning::new(k, mission_computer::protocol::VEHICLES_LINK_ID));
+        let end = |k| CrateSigning::new(k, mission_computer::protocol::VEHICLES_LINK_ID);
+        self.signing = key.map(end);
+        self.gcs_signing = key.map(end);
         self
     }
 
-    /// Frames the vehicles' link refused by signature, by kind (zero when unsigned).
+    /// Frames the vehicles refused by signature, by kind, on the mission link and the
+    /// ground-station mirror together (zero when unsigned).
     pub fn signing_stats(&self) -> SigningStats {
-        self.signing
-            .as_ref()
-            .map(CrateSigning::stats)
-            .unwrap_or_default()
+        let of = |s: &Option<CrateSigning>| s.as_ref().map(CrateSigning::stats).unwrap_or_default();
+        let mut both = of(&self.signing);
+        both += of(&self.gcs_signing);
+        both
+    }
+
+    /// Whether `f` would pass the mission link's signature check now, nothing recorded
+    /// (always when unsigned): for a sender not paired yet (split mode).
+    pub fn acceptable(&self, f: &Frame) -> bool {
+        self.signing.as_ref().is_none_or(|s| s.acceptable(&f.bytes))
     }
 
     /// The judge's statistics so far (trainer definitions).
@@ -199,7 +212,7 @@ impl Fleet {
     /// a request is counted in [`Fleet::gcs_ignored`]; with signing on, a frame the
     /// vehicles' link refuses is counted there (by kind) and not answered.
     pub fn handle_gcs(&mut self, f: &Frame) -> Vec<Outgoing> {
-        if let Some(s) = &mut self.signing {
+        if let Some(s) = &mut self.gcs_signing {
             if s.verify(&f.bytes).is_err() {
                 return Vec::new();
             }

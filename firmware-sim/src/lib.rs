@@ -18,17 +18,22 @@
 //! - [`tlog`]: the `.tlog` format.
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
 //!   the `mavlink` crate's own implementation (the mission computer uses its `no_std` one).
+//! - [`answer_budget`]: answers to a ground station paced by the bytes it sends (at most 4
+//!   bytes out per byte in over a second), so that the vehicles are no reflector.
 //! - [`pil`]: processor in the loop: the mission computer on QEMU `mps2-an386` over its UARTs.
 //! - [`sim`]: a run's configuration ([`sim::Flight`]) and the lock-step (or real-time) shell
 //!   that flies it in one process ([`sim::fly`]). The binary adds the two-process split mode
 //!   (vehicles and companion over UDP, real time), configured by the same [`sim::Flight`].
 //!
 //! Nothing below [`sim`] reads a clock or an OS random source: time and seeds
-//! are passed in.
+//! are passed in. The one exception is signing, whose timestamps are a time by definition
+//! (docs/spec.md section 9): [`computer::HostComputer`] reads the wall clock for its signing
+//! clock, and the vehicles' signing stamps from the system clock.
 //!
 //! Scenarios, the judge's metrics and atomic writes come from the `world` crate, not from
 //! `trainer`: firmware-sim builds without the learning stack.
 
+pub mod answer_budget;
 pub mod brain;
 pub mod computer;
 pub mod fleet;

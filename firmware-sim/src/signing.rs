@@ -4,24 +4,29 @@
 //! implementations: the mission computer signs and verifies with the `no_std` module of the
 //! `mission-computer` crate ([`mission_computer::signing`]), the vehicles with the crate's.
 //!
-//! The crate's `SigningData` takes its clock from `SystemTime` (it cannot be driven with
-//! simulated time). That fits: a signing timestamp only has to increase and to lie within a
-//! minute of the receiver's clock when a stream opens. The mission computer's clock is the
-//! Unix time at start plus simulated time, so in lock-step it runs ahead of the wall clock
-//! (a 500 s mission flies in a fraction of a second); the crate accepts timestamps ahead of
-//! its clock (the spec bounds the past only) and the computer opens the vehicles' streams
-//! in the first tick, when both clocks agree. Timestamps therefore differ between two runs
-//! (the tlog of a signed run is not byte-for-byte reproducible; its outcome is).
+//! The crate signs (`SigningData::sign_message`, its clock the system's, `SystemTime`: real
+//! time, the same on every run) and computes signatures; the acceptance rules are this
+//! module's, the same as the mission computer's ([`mission_computer::signing`], the
+//! constants shared): the crate's `verify_signature` raises its clock to any newer valid
+//! timestamp and bounds the past only, so one replayed frame from a run that stamped ahead
+//! pushed the vehicles' own stamps minutes ahead and locked out every keyed ground station
+//! that spoke later. Here a frame is refused as stale when a new stream is more than a minute
+//! behind the wall clock or any frame more than [`FUTURE_WINDOW`] ahead of it, and nothing
+//! received moves the vehicles' clock. [`CrateSigning::acceptable`] asks the same questions
+//! without recording anything, for a sender not yet paired (split mode).
 //!
-//! The crate keeps its streams in an unbounded `HashMap`: the vehicles never refuse a
-//! stream as [`Refusal::TableFull`] (only correctly signed frames open one, so nobody
-//! without the key can grow it).
+//! The streams are kept in an unbounded `HashMap`: the vehicles never refuse a stream as
+//! [`Refusal::TableFull`] (only correctly signed, fresh frames open one, so nobody without
+//! the key can grow it). Timestamps differ between two runs (the tlog of a signed run is
+//! not byte-for-byte reproducible; its outcome is).
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MAVLinkV2MessageRaw, Message, SigningConfig, SigningData};
-pub use mission_computer::signing::{KeyError, Refusal, SecretKey, SigningStats, IFLAG_SIGNED};
+pub use mission_computer::signing::{
+    KeyError, Refusal, SecretKey, SigningStats, FUTURE_WINDOW, IFLAG_SIGNED, NEW_STREAM_WINDOW,
+};
 use serde::Serialize;
-use std::collections::HashSet;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Largest key file read (64 hex digits and whitespace).
@@ -89,11 +94,13 @@ impl Refusals {
     }
 }
 
-/// The vehicles' end of a signed link, on the `mavlink` crate's `SigningData`.
+/// The vehicles' end of a signed link: the `mavlink` crate's `SigningData` signs, this
+/// module's rules verify (see the module docs).
 pub struct CrateSigning {
     data: SigningData,
     key: SecretKey,
-    streams: HashSet<(u8, u32, u8)>,
+    /// The newest timestamp of each (link id, system, component) stream accepted.
+    streams: HashMap<(u8, u32, u8), u64>,
     stats: SigningStats,
 }
 
@@ -113,6 +120,19 @@ fn raw(bytes: &[u8]) -> Option<MAVLinkV2MessageRaw> {
     }
 }
 
+/// The Unix time now, µs (0 if the system clock is before 1970).
+pub fn unix_now_us() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
+}
+
+/// The wall clock in signing units (10 µs since 2015-01-01), as the crate stamps.
+pub fn wall_timestamp() -> u64 {
+    let epoch_us = mission_computer::signing::EPOCH_2015_UNIX_S * 1_000_000;
+    unix_now_us().saturating_sub(epoch_us) / 10
+}
+
 impl CrateSigning {
     /// Signs with `key` as link `link_id`; refuses unsigned frames.
     pub fn new(key: SecretKey, link_id: u8) -> CrateSigning {
@@ -120,7 +140,7 @@ impl CrateSigning {
         CrateSigning {
             data: SigningData::from_config(cfg),
             key,
-            streams: HashSet::new(),
+            streams: HashMap::new(),
             stats: SigningStats::default(),
         }
     }
@@ -150,36 +170,55 @@ impl CrateSigning {
         r.raw_bytes().to_vec()
     }
 
-    /// Verifies a received frame, counting the result by kind.
+    /// Verifies a received frame at the wall clock, counting the result by kind, and on
+    /// success records its stream's timestamp (the replay floor).
     pub fn verify(&mut self, frame: &[u8]) -> Result<(), Refusal> {
-        let r = self.check(frame);
+        let r = self.check(frame, wall_timestamp());
+        if let Ok((stream, ts)) = r {
+            self.streams.insert(stream, ts);
+        }
+        let r = r.map(|_| ());
         self.stats.count(r);
         r
     }
 
-    fn check(&mut self, frame: &[u8]) -> Result<(), Refusal> {
+    /// Whether [`CrateSigning::verify`] would accept `frame` now, without recording or
+    /// counting anything: for a sender that is not paired yet, whose stream must not set a
+    /// replay floor (a replayer's frames before the real peer's would lock it out).
+    pub fn acceptable(&self, frame: &[u8]) -> bool {
+        self.check(frame, wall_timestamp()).is_ok()
+    }
+
+    /// The verdict on `frame` at local time `local` (signing units): its stream and
+    /// timestamp if accepted.
+    fn check(&self, frame: &[u8], local: u64) -> Result<((u8, u32, u8), u64), Refusal> {
         let r = raw(frame).ok_or(Refusal::Unsigned)?;
         if r.incompatibility_flags() & IFLAG_SIGNED == 0 {
             return Err(Refusal::Unsigned);
         }
-        // The crate answers yes or no; the kind of a refusal is told apart here, after it:
-        // the signature (the crate's own computation), then whether the stream was known.
-        let stream = (r.signature_link_id(), r.system_id(), r.component_id());
-        if self.data.verify_signature(&r) {
-            if !self.streams.contains(&stream) {
-                self.streams.insert(stream);
-            }
-            return Ok(());
-        }
+        // The crate's own signature computation, compared without an early exit.
         let mut sig = [0u8; 6];
         r.calculate_signature(self.key.bytes(), &mut sig);
-        if sig[..] != *r.signature_value() {
-            Err(Refusal::BadSignature)
-        } else if self.streams.contains(&stream) {
-            Err(Refusal::Replay)
-        } else {
-            Err(Refusal::Stale)
+        let diff = sig
+            .iter()
+            .zip(r.signature_value())
+            .fold(0u8, |d, (a, b)| d | (a ^ b));
+        if diff != 0 {
+            return Err(Refusal::BadSignature);
         }
+        let stream = (r.signature_link_id(), r.system_id(), r.component_id());
+        let ts = r.signature_timestamp();
+        if let Some(&last) = self.streams.get(&stream) {
+            if ts <= last {
+                return Err(Refusal::Replay);
+            }
+        } else if ts.saturating_add(NEW_STREAM_WINDOW) < local {
+            return Err(Refusal::Stale);
+        }
+        if ts > local.saturating_add(FUTURE_WINDOW) {
+            return Err(Refusal::Stale);
+        }
+        Ok((stream, ts))
     }
 }
 

@@ -26,13 +26,15 @@
 //! leaves the mission and its tlog byte-identical; a `PARAM_SET` takes effect from that tick.
 //! With a signing key ([`Flight::signing`]) both ends sign what they send and verify what
 //! they receive: the mission computer with its `no_std` implementation (clock: the Unix
-//! time at the start of the run plus simulated time), the vehicles with the `mavlink`
+//! time at its start plus the wall time since, never simulated time, so a lock-step run's
+//! stamps never run ahead of the wall clock), the vehicles with the `mavlink`
 //! crate's ([`crate::signing`]). The tlog keeps the frames as they were on the wire,
 //! signatures included; the report counts refused frames by kind on each side.
 //!
 //! The run ends with the judge's outcome (or after [`runtime::mission::MAX_STEPS`] decisions,
 //! which the judge scores as a timeout).
 
+use crate::answer_budget::AnswerBudget;
 use crate::brain::{Brain, Homing, PolicyBrain};
 use crate::computer::{Briefing, Companion, CompanionError, ComputerStats, Config, HostComputer};
 use crate::fleet::{Environment, Fleet};
@@ -305,12 +307,8 @@ pub struct Debrief {
     pub pil: Option<PilReport>,
 }
 
-/// The Unix time now, µs (0 if the system clock is before 1970).
-pub fn unix_now_us() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_micros() as u64)
-}
+/// The Unix time now, µs (defined beside the signing clocks that read it).
+pub use crate::signing::unix_now_us;
 
 /// Flies one mission as `flight` says, with the parts `attached` brings, and writes its
 /// tlog to [`Flight::tlog`] if set.
@@ -371,6 +369,11 @@ fn shell(
     let mut fleet =
         Fleet::new(&ep.state, flight.seed, flight.environment()).with_signing(flight.signing);
     let mut tlog = Tlog::new();
+    // Answers to the ground-station mirror: an unsigned one's paced by what it sends.
+    let mut answers = match flight.signing {
+        Some(_) => AnswerBudget::unlimited(),
+        None => AnswerBudget::limited(),
+    };
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
     let mut ticks_us: Vec<u32> = Vec::with_capacity(10_100);
@@ -418,11 +421,14 @@ fn shell(
             }
         }
         if let Some(g) = gcs {
+            let t = u64::try_from(wall.elapsed().as_micros()).unwrap_or(u64::MAX);
             for d in g.receive() {
+                answers.heard(t, d.len());
                 for f in &decode_datagram(&d).frames {
-                    g.send(&fleet.handle_gcs(f));
+                    answers.offer(fleet.handle_gcs(f));
                 }
             }
+            g.send(&answers.due(t));
         }
         if fleet.outcome().is_some() {
             break;

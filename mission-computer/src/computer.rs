@@ -266,6 +266,8 @@ pub struct MissionComputer<B: Brain> {
     stats: ComputerStats,
     events: heapless::Deque<VehicleEvent, 16>,
     signing: Option<Signing>,
+    /// Real µs since start for the signing clock, when the shell's `now_us` is not real time.
+    signing_us: Option<u64>,
 }
 
 impl<B: Brain> MissionComputer<B> {
@@ -293,7 +295,16 @@ impl<B: Brain> MissionComputer<B> {
             stats: ComputerStats::default(),
             events: heapless::Deque::new(),
             signing: cfg.signing.map(Signing::new),
+            signing_us: None,
         }
+    }
+
+    /// Sets the signing clock to `real_us` µs of real time since start: a shell whose
+    /// `now_us` runs faster than real time (lock-step) calls it before each receive and
+    /// poll, so that signing timestamps mean time (docs/spec.md section 9); without a call
+    /// they follow `now_us`.
+    pub fn set_signing_clock(&mut self, real_us: u64) {
+        self.signing_us = Some(real_us);
     }
 
     /// Counters so far.
@@ -332,13 +343,14 @@ impl<B: Brain> MissionComputer<B> {
     /// Feeds bytes received at `now_us` (any chunking: a datagram, a UART burst, one byte)
     /// and handles every valid frame they complete (and, with a key, verify).
     pub fn receive(&mut self, bytes: &[u8], now_us: u64) {
+        let clock_us = self.signing_us.unwrap_or(now_us);
         for &b in bytes {
             self.parser.push(b);
             loop {
                 let r = match &mut self.signing {
                     Some(s) => self
                         .parser
-                        .next_frame_checked(|raw| s.verify(raw, now_us).is_ok()),
+                        .next_frame_checked(|raw| s.verify(raw, clock_us).is_ok()),
                     None => self.parser.next_frame(),
                 };
                 let Some(r) = r else { break };
@@ -559,7 +571,10 @@ impl<B: Brain> MissionComputer<B> {
     fn send<D: MessageData>(&mut self, data: &D, now_us: u64, out: &mut impl FnMut(&[u8])) {
         let (sys, comp, seq) = (COMPANION_SYSID, COMPANION_COMPID, self.seq);
         let raw = match &mut self.signing {
-            Some(s) => frame::encode_signed(sys, comp, seq, data, s, now_us),
+            Some(s) => {
+                let clock_us = self.signing_us.unwrap_or(now_us);
+                frame::encode_signed(sys, comp, seq, data, s, clock_us)
+            }
             None => frame::encode(sys, comp, seq, data),
         };
         self.seq = self.seq.wrapping_add(1);

@@ -15,23 +15,34 @@
 //!   ([`Refusal::Unsigned`]); a signature that does not match is refused
 //!   ([`Refusal::BadSignature`]); a frame of a known stream — the (link id, system,
 //!   component) tuple — whose timestamp is not greater than that stream's last is a replay
-//!   ([`Refusal::Replay`]); a new stream is accepted only if its timestamp is not more than
-//!   one minute (6,000,000 units) behind the local clock, as the spec says
-//!   ([`Refusal::Stale`]; the spec bounds the past only: a stream ahead of the clock is
-//!   accepted, and since its signature is valid, adopted), and only while the stream table
-//!   ([`MAX_STREAMS`] entries, fixed) has room: a full table refuses new streams
-//!   ([`Refusal::TableFull`]) and never evicts one, so a stream once accepted keeps its
-//!   replay floor for the whole flight. Only frames with a valid signature can create a
-//!   stream, so without the key nobody can fill the table.
-//! - **Clock**: the caller passes `now_us` (µs since its own start); the local timestamp is
-//!   `base + now_us / 10`, raised (as the spec asks) to any greater timestamp of an accepted
-//!   frame. On a host the base is the Unix time at start ([`SigningConfig::unix_start_us`]);
-//!   on an MCU without a real-time clock it is `None`: the clock starts at 2015-01-01 and
-//!   adopts the newest valid timestamp seen on the link, the spec's rule for systems without
-//!   an RTC. Until then any new stream is within the window (nothing is behind 2015), so the
+//!   ([`Refusal::Replay`]); a frame whose timestamp is outside the window of the local
+//!   clock is [`Refusal::Stale`]: a new stream more than one minute (6,000,000 units) behind
+//!   it, as the spec says, or any frame more than [`FUTURE_WINDOW`] (10 s) ahead of it once
+//!   this end has a clock (the spec bounds the past only; a timestamp from the future is a
+//!   recording of a clock that ran ahead, and accepting it would raise the stream's replay
+//!   floor past every genuine frame: a lockout by one replayed frame). A new stream is
+//!   accepted only while the stream table ([`MAX_STREAMS`] entries, fixed) has room: a full
+//!   table refuses new streams ([`Refusal::TableFull`]) and never evicts one, so a stream
+//!   once accepted keeps its replay floor for the whole flight. Only frames with a valid
+//!   signature can create a stream, so without the key nobody can fill the table.
+//! - **Clock**: the caller passes `now_us` (µs since its own start, real time: a shell that
+//!   flies faster than real time passes its wall clock here, not simulated time); the local
+//!   timestamp is `base + now_us / 10`. On a host the base is the Unix time at start
+//!   ([`SigningConfig::unix_start_us`]) and the clock is never moved by what is received:
+//!   the spec's rule of raising the local clock to a newer received timestamp is the remedy
+//!   for systems without a clock, and on one with a clock it let a single replayed frame
+//!   from a run that stamped ahead push this end's stamps ahead too, so that every keyed
+//!   peer which opened its stream later, at the true time, was refused as stale. On an MCU
+//!   without a real-time clock the base is `None`: the clock starts at 2015-01-01 and adopts
+//!   the newest valid timestamp of an autopilot's stream (component id
+//!   [`CLOCK_COMPONENT`]: the vehicles it flies with; a ground station or any other sender
+//!   never moves it), and it stamps what it sends with that newest timestamp (+1 per frame),
+//!   not with its own elapsed time, so that a lock-step run, whose `now_us` is simulated,
+//!   never stamps ahead of the peers' wall clock. Until the first adoption any new stream is
+//!   within the window (nothing is behind 2015) and the future bound does not apply, so the
 //!   first frames are accepted on their signature alone; a replay of frames recorded before
-//!   a reboot is then not detected (the spec's remedy, a timestamp kept in persistent
-//!   storage, is not implemented: the MCU image has none).
+//!   a reboot is then not detected unless the image keeps its newest timestamp across the
+//!   reset (the spec's remedy; see docs/spec.md section 9).
 //!
 //! The key never leaves [`SecretKey`]: its `Debug` prints `<redacted>`, and no error or
 //! counter carries it.
@@ -45,6 +56,13 @@ pub const KEY_LEN: usize = 32;
 pub const EPOCH_2015_UNIX_S: u64 = 1_420_070_400;
 /// The new-stream window: one minute in 10 µs units.
 pub const NEW_STREAM_WINDOW: u64 = 6_000_000;
+/// How far ahead of the local clock a timestamp may be, 10 µs units (10 s): two ends that
+/// both stamp from a real clock agree within their clocks' skew, and a stamp further ahead
+/// is a recording of a clock that ran ahead.
+pub const FUTURE_WINDOW: u64 = 1_000_000;
+/// The component id whose streams set a clockless end's clock: an autopilot's
+/// (`MAV_COMP_ID_AUTOPILOT1`), the vehicles the mission computer flies with.
+pub const CLOCK_COMPONENT: u8 = 1;
 /// Streams a verifier keeps (link id, system, component): two vehicles and room for a
 /// ground station and a few more components.
 pub const MAX_STREAMS: usize = 8;
@@ -147,7 +165,8 @@ pub enum Refusal {
     BadSignature,
     /// A known stream's timestamp did not increase.
     Replay,
-    /// A new stream more than one minute behind the local clock.
+    /// A new stream more than one minute behind the local clock, or any frame more than
+    /// [`FUTURE_WINDOW`] ahead of it (once this end has a clock).
     Stale,
     /// A new stream while the stream table is full.
     TableFull,
@@ -168,6 +187,18 @@ pub struct SigningStats {
     pub stale: u64,
     /// New streams refused because the stream table was full.
     pub table_full: u64,
+}
+
+impl core::ops::AddAssign for SigningStats {
+    /// Adds another end's (or another run's) counters, kind by kind.
+    fn add_assign(&mut self, o: SigningStats) {
+        self.accepted += o.accepted;
+        self.unsigned += o.unsigned;
+        self.bad_signature += o.bad_signature;
+        self.replay += o.replay;
+        self.stale += o.stale;
+        self.table_full += o.table_full;
+    }
 }
 
 impl SigningStats {
@@ -212,6 +243,9 @@ pub struct Signing {
     /// Local timestamp at `now_us == 0`.
     base: u64,
     last_sent: Option<u64>,
+    /// Without a real-time clock: the newest timestamp adopted from an autopilot's stream,
+    /// which stamps what is sent.
+    heard: Option<u64>,
     streams: heapless::Vec<Stream, MAX_STREAMS>,
     stats: SigningStats,
 }
@@ -301,6 +335,7 @@ impl Signing {
             cfg,
             base,
             last_sent: None,
+            heard: None,
             streams: heapless::Vec::new(),
             stats: SigningStats::default(),
         }
@@ -329,9 +364,14 @@ impl Signing {
         if buf[2] & IFLAG_SIGNED != 0 || buf.len() < n + SIGNATURE_LEN {
             return Err(SignError::NotAnUnsignedFrame);
         }
+        // Without a clock, once one was adopted: the newest heard, never elapsed time.
+        let clock = match (self.cfg.unix_start_us, self.heard) {
+            (None, Some(h)) => h,
+            _ => self.timestamp(now_us),
+        };
         let ts = match self.last_sent {
-            Some(l) => self.timestamp(now_us).max(l + 1),
-            None => self.timestamp(now_us),
+            Some(l) => clock.max(l + 1),
+            None => clock,
         } & TS_MASK;
         self.last_sent = Some(ts);
         buf[2] |= IFLAG_SIGNED;
@@ -367,6 +407,8 @@ impl Signing {
         let ts = u64::from_le_bytes(t);
         let (system_id, component_id) = (frame[5], frame[6]);
         let local = self.timestamp(now_us);
+        let has_clock = self.cfg.unix_start_us.is_some() || self.heard.is_some();
+        let ahead = has_clock && ts > local.saturating_add(FUTURE_WINDOW);
         match self.streams.iter_mut().find(|s| {
             (s.link_id, s.system_id, s.component_id) == (link_id, system_id, component_id)
         }) {
@@ -374,10 +416,13 @@ impl Signing {
                 if ts <= s.last {
                     return Err(Refusal::Replay);
                 }
+                if ahead {
+                    return Err(Refusal::Stale);
+                }
                 s.last = ts;
             }
             None => {
-                if ts.saturating_add(NEW_STREAM_WINDOW) < local {
+                if ts.saturating_add(NEW_STREAM_WINDOW) < local || ahead {
                     return Err(Refusal::Stale);
                 }
                 self.streams
@@ -390,9 +435,12 @@ impl Signing {
                     .map_err(|_| Refusal::TableFull)?;
             }
         }
-        if ts > local {
-            // Adopt the newer clock: base + now_us / 10 == ts from here on.
-            self.base = ts - (now_us / 10).min(ts);
+        if self.cfg.unix_start_us.is_none() && component_id == CLOCK_COMPONENT {
+            if ts > local {
+                // Adopt the newer clock: base + now_us / 10 == ts from here on.
+                self.base = ts - (now_us / 10).min(ts);
+            }
+            self.heard = Some(self.heard.map_or(ts, |h| h.max(ts)));
         }
         Ok(())
     }

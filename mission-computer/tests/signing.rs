@@ -153,3 +153,96 @@ fn the_parser_still_decodes_what_it_verified() {
     p.feed(b, |r| n += usize::from(matches!(r.msg, Msg::Statustext(_))));
     assert_eq!(n, 1);
 }
+
+/// The signing timestamp of a signed frame.
+fn stamp(f: &[u8]) -> u64 {
+    let n = f.len();
+    let mut t = [0u8; 8];
+    t[..6].copy_from_slice(&f[n - 12..n - 6]);
+    u64::from_le_bytes(t)
+}
+
+#[test]
+fn a_frame_stamped_ahead_is_stale_and_moves_no_clock_of_a_host() {
+    // Before: a host adopted any newer valid timestamp, so one replayed frame from a
+    // lock-step run (stamped up to 400 s ahead) pushed its stamps ahead and every keyed
+    // peer that opened its stream later at the true time was refused as stale.
+    let mut rx = Signing::new(signing(KEY, 2));
+    let before = rx.timestamp(0);
+    let mut ahead = Signing::new(signing(KEY, VEHICLES_LINK_ID));
+    let f = encode_signed(1, 1, 0, &position(1, 23.0), &mut ahead, 400_000_000);
+    assert_eq!(
+        rx.verify(f.raw_bytes(), 0),
+        Err(mission_computer::Refusal::Stale)
+    );
+    assert_eq!(rx.timestamp(0), before, "the clock did not move");
+    // A genuine stream of the same ids, at the true time, then ahead: the floor stays.
+    let mut now = Signing::new(signing(KEY, VEHICLES_LINK_ID));
+    let g = encode_signed(1, 1, 0, &position(1, 23.0), &mut now, 0);
+    assert_eq!(rx.verify(g.raw_bytes(), 0), Ok(()));
+    let f = encode_signed(1, 1, 1, &position(2, 23.0), &mut ahead, 401_000_000);
+    assert_eq!(
+        rx.verify(f.raw_bytes(), 0),
+        Err(mission_computer::Refusal::Stale)
+    );
+    let g = encode_signed(1, 1, 1, &position(2, 23.0), &mut now, 50_000);
+    assert_eq!(rx.verify(g.raw_bytes(), 50_000), Ok(()), "not locked out");
+    // Within the future window (clock skew between two hosts): accepted.
+    let mut skewed = Signing::new(signing(KEY, 5));
+    let f = encode_signed(1, 1, 0, &position(1, 23.0), &mut skewed, 9_000_000);
+    assert_eq!(rx.verify(f.raw_bytes(), 0), Ok(()));
+    assert_eq!(rx.timestamp(0), before);
+}
+
+#[test]
+fn a_clockless_end_adopts_only_its_autopilots_and_stamps_what_it_heard() {
+    let clockless = |link_id| SigningConfig {
+        unix_start_us: None,
+        ..signing(KEY, link_id)
+    };
+    let mut mcu = Signing::new(clockless(COMPANION_LINK_ID));
+    let mut gcs = Signing::new(signing(KEY, 7));
+    let mut vehicles = Signing::new(signing(KEY, VEHICLES_LINK_ID));
+    // A ground station (component 190) is accepted but does not set the clock.
+    let hb = mission_computer::computer::heartbeat();
+    let g = encode_signed(255, 190, 0, &hb, &mut gcs, 0);
+    assert_eq!(mcu.verify(g.raw_bytes(), 0), Ok(()));
+    assert_eq!(mcu.timestamp(0), 0);
+    // The recon's telemetry does.
+    let v = encode_signed(1, 1, 0, &position(1, 23.0), &mut vehicles, 0);
+    assert_eq!(mcu.verify(v.raw_bytes(), 0), Ok(()));
+    let heard = stamp(v.raw_bytes());
+    assert_eq!(mcu.timestamp(0), heard);
+    // 500 s of simulated time later (lock-step), it still stamps what it heard, +1 a frame.
+    let a = encode_signed(1, 191, 0, &hb, &mut mcu, 500_000_000);
+    let b = encode_signed(1, 191, 1, &hb, &mut mcu, 500_050_000);
+    assert_eq!(
+        (stamp(a.raw_bytes()), stamp(b.raw_bytes())),
+        (heard, heard + 1)
+    );
+    // Once it has a clock, a frame far ahead of it is stale and not adopted.
+    let mut ahead = Signing::new(signing(KEY, 9));
+    let f = encode_signed(2, 1, 0, &position(1, 23.0), &mut ahead, 3_600_000_000);
+    assert_eq!(
+        mcu.verify(f.raw_bytes(), 0),
+        Err(mission_computer::Refusal::Stale)
+    );
+    let c = encode_signed(1, 191, 2, &hb, &mut mcu, 500_100_000);
+    assert_eq!(stamp(c.raw_bytes()), heard + 2);
+}
+
+#[test]
+fn with_a_signing_clock_a_lock_step_computer_stamps_real_time() {
+    // Before: a lock-step computer stamped its start plus simulated time, 400 s ahead of
+    // the wall clock by the end of a mission, and its recording stayed acceptable for minutes.
+    let mut mc = computer();
+    let rx = Signing::new(signing(KEY, 9));
+    let base = rx.timestamp(0);
+    let mut newest = 0;
+    for k in 0..10_000u64 {
+        let now = k * 50_000; // 500 s simulated
+        mc.set_signing_clock(k); // 10 ms of real time
+        mc.poll(now, |f| newest = newest.max(stamp(f)));
+    }
+    assert!(newest > base && newest < base + 10_000, "{}", newest - base);
+}

@@ -3,6 +3,7 @@
 //! clock at theirs and keeps it slaved to their telemetry, flies the real-time loop and ends
 //! on the recon's MISSION END.
 
+use crate::split::pairing;
 use crate::split::peer::{wait_for_peer, PeerLink};
 use crate::split::realtime::{fly_real_time, Clock, Drift, Side};
 use crate::split::session::{address, peer_address, SplitArgs};
@@ -171,7 +172,7 @@ pub fn companion(a: CompanionArgs) -> Result<()> {
                 };
                 end.send(peer, std::slice::from_ref(&hello));
             }
-            let first: Vec<Frame> = end
+            let mut first: Vec<Frame> = end
                 .receive(peer)
                 .into_iter()
                 .filter(|f| {
@@ -180,6 +181,17 @@ pub fn companion(a: CompanionArgs) -> Result<()> {
                         .is_none_or(|s| s.verify(&f.bytes).is_ok())
                 })
                 .collect();
+            // The vehicles' challenge (keyed pairing): answered, signed, and not telemetry.
+            if let Some(s) = &hello_signing {
+                first.retain(|f| {
+                    let Some(a) = pairing::answer(f, unix_now_us() as i64 * 1000) else {
+                        return true;
+                    };
+                    let h = wire::header(wire::COMPANION_SYSID, wire::COMPANION_COMPID, 0);
+                    end.send(peer, &[s.sign(&wire::encode(h, &a))]);
+                    false
+                });
+            }
             (!first.is_empty()).then_some(first)
         },
         || {

@@ -43,10 +43,12 @@
 //!
 //! `--signing-key FILE` on both sides signs both directions (the vehicles with the
 //! `mavlink` crate's signing, the companion with the mission computer's); the companion's
-//! hello heartbeats are signed too, and with a key the vehicles pair only on a correctly
-//! signed frame from the mission computer's ids.
+//! hello heartbeats are signed too, and with a key the vehicles pair only with an address
+//! that answers a fresh challenge ([`pairing`]: a signed `TIMESYNC` nonce echoed, signed):
+//! a valid signature alone, which a recording of an earlier run also has, pairs with nobody.
 
 mod companion;
+mod pairing;
 mod peer;
 mod realtime;
 mod session;

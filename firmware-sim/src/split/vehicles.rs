@@ -1,7 +1,9 @@
 //! `firmware-sim vehicles`: the vehicle side of the split mode, the two vehicles and the
 //! judge ([`VehicleSide`]); it pairs with the first mission computer it hears (or the one
-//! `--companion` names), flies the real-time loop and prints the judge's report.
+//! `--companion` names; with a key, the first that answers a fresh challenge:
+//! [`crate::split::pairing`]), flies the real-time loop and prints the judge's report.
 
+use crate::split::pairing::Challenges;
 use crate::split::peer::{wait_for_peer, PeerLink};
 use crate::split::realtime::{fly_real_time, Drift, Side};
 use crate::split::session::{address, peer_address, SplitArgs};
@@ -10,7 +12,7 @@ use anyhow::Result;
 use clap::Args;
 use firmware_sim::fleet::Fleet;
 use firmware_sim::link::Direction;
-use firmware_sim::signing::Refusals;
+use firmware_sim::signing::{CrateSigning, Refusals};
 use firmware_sim::sim::Computer;
 use firmware_sim::wire::{self, Frame};
 use mavlink::dialects::common::MavMessage;
@@ -89,8 +91,13 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
         .map(|c| peer_address("--companion", c, allow))
         .transpose()?;
     let mut end = PeerLink::open("--listen", listen, Direction::Down, f)?;
+    // With a key, what signs the challenges (the recon's ids, the vehicles' link id).
+    let challenger = f
+        .signing
+        .map(|k| CrateSigning::new(k, mission_computer::protocol::VEHICLES_LINK_ID));
+    let mut challenges = Challenges::default();
     // Wait for the mission computer: the first address that sends its ids (or --companion);
-    // with a key, in a frame whose signature the vehicles' link accepts.
+    // with a key, the first that answers a fresh challenge (`pairing`).
     let peer = wait_for_peer(
         s.wait,
         |_| {
@@ -101,8 +108,22 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
                 let mc_ids = (wire::COMPANION_SYSID, wire::COMPANION_COMPID);
                 let mut paired = false;
                 for f in dec.frames {
-                    if wire::source(&f.header) == Some(mc_ids) {
+                    if wire::source(&f.header) != Some(mc_ids) {
+                        continue;
+                    }
+                    let Some(signer) = &challenger else {
                         paired |= side.fleet.handle(&f, 0);
+                        continue;
+                    };
+                    // Checked, not recorded: an unpaired stream sets no replay floor.
+                    if !side.fleet.acceptable(&f) {
+                        continue;
+                    }
+                    if challenges.answered(from, &f) {
+                        paired = true;
+                    } else if let Some(c) = challenges.due(from) {
+                        let c = wire::encode(wire::header(wire::RECON_SYSID, 1, 0), &c);
+                        end.send(from, &[signer.sign(&c)]);
                     }
                 }
                 if paired {
