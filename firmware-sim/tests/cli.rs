@@ -367,28 +367,17 @@ fn a_scenario_name_with_terminal_escapes_is_printed_escaped() {
     );
     assert_ne!(evil, paper);
     std::fs::write(&file, evil).unwrap();
-    let o = run(&[
-        "run",
-        "--model",
-        "homing",
-        "--scenario",
-        file.to_str().unwrap(),
-    ]);
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(!out.contains('\u{1b}'), "{out}");
-    assert!(out.contains("evil\\u{1b}[2J\\nsecond line"), "{out}");
-    let o = run(&[
-        "eval",
-        "--model",
-        "homing",
-        "--episodes",
-        "1",
-        "--scenario",
-        file.to_str().unwrap(),
-    ]);
-    let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success() && !out.contains('\u{1b}'), "{out}");
+    let scenario = file.to_str().unwrap();
+    for cmd in [&["run"][..], &["eval", "--episodes", "1"]] {
+        let o = run(&[cmd, &["--model", "homing", "--scenario", scenario]].concat());
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{cmd:?}: {}", stderr(&o));
+        assert!(!out.contains('\u{1b}'), "{cmd:?}: {out}");
+        assert!(
+            out.contains("evil\\u{1b}[2J\\nsecond line"),
+            "{cmd:?}: {out}"
+        );
+    }
 }
 
 #[test]
