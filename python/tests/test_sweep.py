@@ -205,7 +205,14 @@ def test_a_second_sweep_into_the_same_out_is_refused_while_the_first_runs(tmp_pa
     import time
 
     out = tmp_path / "sweep"
-    first = subprocess.Popen(one_run(out, trainer_bin, steps="8192"), stdout=subprocess.PIPE,
+    # The first sweep's trainer waits for a gate the test opens only after the second sweep
+    # has answered, so the first holds the lock however slowly the second starts (on a loaded
+    # machine it could finish its tiny run before the second reached the lock).
+    gate = tmp_path / "gate"
+    gated = tmp_path / "trainer-gated"
+    gated.write_text(f'#!/bin/sh\nwhile [ ! -e "{gate}" ]; do sleep 0.05; done\nexec "{trainer_bin}" "$@"\n')
+    gated.chmod(0o755)
+    first = subprocess.Popen(one_run(out, str(gated), steps="8192"), stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 120
@@ -219,8 +226,10 @@ def test_a_second_sweep_into_the_same_out_is_refused_while_the_first_runs(tmp_pa
         second = subprocess.run(one_run(out, trainer_bin), capture_output=True, text=True, timeout=120)
         assert second.returncode == 75, second.stderr
         assert "in use by another process" in second.stderr and f"pid {first.pid}" in second.stderr
+        gate.touch()
         _, err = first.communicate(timeout=600)
     finally:
+        gate.touch()
         if first.poll() is None:
             first.kill()
     assert first.returncode == 0, err
