@@ -19,7 +19,13 @@ MAV_CMD_REQUEST_MESSAGE and with MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (each AC
 sends a command the vehicles do not act on (UNSUPPORTED), asks MISSION_REQUEST_LIST for
 the mission and the fence (MISSION_COUNT 0, mission_type echoed), opens MAVProxy's FTP
 parameter file (NAK FileNotFound at once, no FTP timeout), and sends a setpoint
-that must not be answered. Every wait is bounded (--timeout s per answer); a wait that
+that must not be answered. Then what a ground station's map and instruments read
+(`telemetry`): HOME_POSITION on MAV_CMD_REQUEST_MESSAGE, GLOBAL_POSITION_INT within 1 m of
+the LOCAL_POSITION_NED of the same instant placed through that home (ArduPilot's
+flat-earth conversion; the run must have no position noise), VFR_HUD ground speed within
+1 m/s of it, EXTENDED_SYS_STATE in the air, SYS_STATUS and ATTITUDE present, and a
+SET_MESSAGE_INTERVAL / GET_MESSAGE_INTERVAL round trip; with --telemetry-only only that
+(any autopilot: ArduPlane's REQUEST_DATA_STREAM is asked too). Every wait is bounded (--timeout s per answer); a wait that
 expires is a request timeout. Prints one JSON line; exit 0 when every answer arrived and
 was right, 1 otherwise (the first failure on stderr).
 """
@@ -42,6 +48,7 @@ def main():
     ap.add_argument("--timeout", type=float, default=3.0, help="seconds per answer")
     ap.add_argument("--connect-timeout", type=float, default=20.0)
     ap.add_argument("--as-companion", action="store_true", help="ids 1/191 and hello heartbeats (split mode)")
+    ap.add_argument("--telemetry-only", action="store_true", help="only the map and instruments checks")
     a = ap.parse_args()
     ids = (1, 191) if a.as_companion else (255, 230)
     conn = mavutil.mavlink_connection(a.device, source_system=ids[0], source_component=ids[1])
@@ -80,6 +87,11 @@ def main():
 
         def of(m, t, sysid=sysid):
             return m.get_type() == t and m.get_srcSystem() == sysid and m.get_srcComponent() == 1
+
+        v["telemetry"] = telemetry(conn, sysid, of, wait, check)
+        if a.telemetry_only:
+            report["vehicles"][str(sysid)] = v
+            continue
 
         # The parameter list, as MAVProxy fetches it: one request, every index.
         t0 = time.time()
@@ -164,6 +176,76 @@ def main():
         print("gcs_check: " + failures[0], file=sys.stderr)
         return 1
     return 0
+
+
+METRES_PER_E7 = 0.011131884502  # ArduPilot's LOCATION_SCALING_FACTOR
+
+
+def to_global(home, north_m, east_m):
+    """ArduPilot's flat-earth offset of a home (lat, lon in 1e-7 degree)."""
+    import math
+    lat = home[0] + north_m / METRES_PER_E7
+    mean = (home[0] + (lat - home[0]) * 0.5) * 1e-7
+    lon = home[1] + east_m / (METRES_PER_E7 * max(math.cos(math.radians(mean)), 0.01))
+    return lat, lon
+
+
+def telemetry(conn, sysid, of, wait, check):
+    """What a ground station's map and instruments read from one vehicle (module docs)."""
+    import math
+    t = {}
+    conn.mav.command_long_send(sysid, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0)
+    ack = wait(lambda m: of(m, "COMMAND_ACK") and m.command == M.MAV_CMD_REQUEST_MESSAGE, "ACK home")
+    home = wait(lambda m: of(m, "HOME_POSITION"), "HOME_POSITION")
+    check(ack is not None and ack.result == M.MAV_RESULT_ACCEPTED and home is not None, f"{sysid}: home")
+    if home is None:
+        return t
+    t["home"] = [home.latitude, home.longitude]
+    # A GLOBAL_POSITION_INT and the LOCAL_POSITION_NED of the same instant.
+    local, glob, hud, state = {}, None, None, None
+    end = time.time() + 10
+    while time.time() < end and (glob is None or hud is None or state is None):
+        m = conn.recv_match(blocking=True, timeout=0.05)
+        if m is None or m.get_srcSystem() != sysid or m.get_srcComponent() != 1:
+            continue
+        k = m.get_type()
+        if k == "LOCAL_POSITION_NED":
+            local[m.time_boot_ms] = m
+        elif k == "GLOBAL_POSITION_INT" and m.time_boot_ms in local:
+            glob = (m, local[m.time_boot_ms])
+        elif k == "VFR_HUD" and local:
+            hud = (m, local[max(local)])
+        elif k == "EXTENDED_SYS_STATE":
+            state = m
+    check(glob is not None and hud is not None and state is not None, f"{sysid}: map messages")
+    if glob is None or hud is None or state is None:
+        return t
+    g, l = glob
+    lat, lon = to_global(t["home"], l.x, l.y)
+    dn = (g.lat - lat) * METRES_PER_E7
+    de = (g.lon - lon) * METRES_PER_E7 * math.cos(math.radians(g.lat * 1e-7))
+    t["position_error_m"] = round(math.hypot(dn, de), 3)
+    check(t["position_error_m"] < 1.0, f"{sysid}: GLOBAL_POSITION_INT {t['position_error_m']} m off")
+    gs = math.hypot(g.vx, g.vy) / 100.0
+    h, hl = hud
+    t["groundspeed_error_mps"] = round(max(abs(h.groundspeed - math.hypot(hl.vx, hl.vy)), abs(gs - math.hypot(l.vx, l.vy))), 3)
+    check(t["groundspeed_error_mps"] < 1.0, f"{sysid}: ground speed {t['groundspeed_error_mps']} m/s off")
+    t["landed_state"] = state.landed_state
+    check(state.landed_state == M.MAV_LANDED_STATE_IN_AIR, f"{sysid}: landed state {state.landed_state}")
+    for kind in ("SYS_STATUS", "ATTITUDE"):
+        check(wait(lambda m, kind=kind: of(m, kind), kind) is not None, f"{sysid}: {kind}")
+    # The schedule: ATTITUDE at 2 Hz, read back, restored.
+    conn.mav.command_long_send(sysid, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 500000, 0, 0, 0, 0, 0)
+    ack = wait(lambda m: of(m, "COMMAND_ACK") and m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL, "ACK interval")
+    conn.mav.command_long_send(sysid, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0, 30, 0, 0, 0, 0, 0, 0)
+    got = wait(lambda m: of(m, "MESSAGE_INTERVAL") and m.message_id == 30, "MESSAGE_INTERVAL")
+    t["attitude_interval_us"] = got and got.interval_us
+    check(ack is not None and ack.result == M.MAV_RESULT_ACCEPTED and t["attitude_interval_us"] == 500000,
+          f"{sysid}: SET_MESSAGE_INTERVAL {ack and ack.result} {t['attitude_interval_us']}")
+    conn.mav.command_long_send(sysid, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 30, 0, 0, 0, 0, 0, 0)
+    # ArduPilot's stream groups (PX4 ignores them): EXTRA1 (ATTITUDE) at 4 Hz.
+    conn.mav.request_data_stream_send(sysid, 1, M.MAV_DATA_STREAM_EXTRA1, 4, 1)
+    return t
 
 
 if __name__ == "__main__":

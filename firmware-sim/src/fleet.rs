@@ -243,7 +243,7 @@ impl Fleet {
 
     /// Advances to `now_us` (a multiple of the telemetry period in lock-step) and returns the
     /// frames the vehicles send: failsafe notices, the judge's events at a decision,
-    /// telemetry, heartbeats. Does nothing once the mission has ended.
+    /// telemetry, heartbeats, the reports their autopilots stream. Does nothing once the mission has ended.
     pub fn poll(&mut self, now_us: u64) -> Vec<Outgoing> {
         if self.outcome().is_some() {
             return Vec::new();
@@ -280,6 +280,9 @@ impl Fleet {
             }
             self.next_heartbeat_us += 1_000_000;
         }
+        for v in &mut self.vehicles {
+            out.extend(v.report(now_us, self.wind));
+        }
         if let Some(s) = &self.signing {
             out = out.iter().map(|f| s.sign(f)).collect();
         }
@@ -309,6 +312,80 @@ mod tests {
             target_system,
             target_component: 0,
         })
+    }
+
+    /// What a ground station's map reads from `out`: each vehicle's GLOBAL_POSITION_INT,
+    /// VFR_HUD and EXTENDED_SYS_STATE.
+    fn map_of(out: &[Outgoing]) -> Vec<(u8, MavMessage)> {
+        out.iter()
+            .flat_map(|d| decode_datagram(d).frames)
+            .filter(|f| {
+                matches!(
+                    f.msg,
+                    MavMessage::GLOBAL_POSITION_INT(_)
+                        | MavMessage::VFR_HUD(_)
+                        | MavMessage::EXTENDED_SYS_STATE(_)
+                )
+            })
+            .map(|f| (f.header.system_id as u8, f.msg))
+            .collect()
+    }
+
+    #[test]
+    fn a_ground_station_map_reads_the_true_positions_speeds_and_in_air_for_each_autopilot() {
+        use mission_computer::{Autopilot, Home};
+        let home = Home::from_deg(47.397742, 8.545594).unwrap(); // PX4 SITL's, Zurich
+        for autopilot in [Autopilot::Px4, Autopilot::ArduPlane] {
+            let s = world::scenario::Scenario::resolve("paper-3").unwrap();
+            let env = Environment {
+                wind_mps: 12.0,
+                profile: Profile {
+                    autopilots: [autopilot; 2],
+                    home,
+                },
+                ..Environment::default()
+            };
+            let mut w = Fleet::new(&s.episode(0).unwrap().state, 0, env);
+            let mut seen = [0usize; 3];
+            for k in 0..=60 {
+                let out = w.poll(k * 50_000);
+                for (sys, m) in map_of(&out) {
+                    let v = &w.vehicles[usize::from(sys - 1)];
+                    let truth = v.air.pos * 1000.0;
+                    let gv = v.air.ground_velocity(w.wind());
+                    match m {
+                        MavMessage::GLOBAL_POSITION_INT(g) => {
+                            let (n, e) = home.to_local(g.lat, g.lon);
+                            let err = (Vec2::new(e, n) - truth).norm();
+                            assert!(err < 1.0, "{autopilot:?} {sys}: {err} m");
+                            let gs = f32::hypot(f32::from(g.vx), f32::from(g.vy)) / 100.0;
+                            assert!((gs - gv.norm()).abs() < 1.0, "{gs} {}", gv.norm());
+                            assert_eq!(g.relative_alt, 5_000_000);
+                            seen[0] += 1;
+                        }
+                        MavMessage::VFR_HUD(h) => {
+                            assert!((h.groundspeed - gv.norm()).abs() < 1.0);
+                            assert!((h.airspeed - v.air.airspeed_mps).abs() < 1e-3);
+                            seen[1] += 1;
+                        }
+                        MavMessage::EXTENDED_SYS_STATE(x) => {
+                            assert_eq!(
+                                x.landed_state,
+                                mavlink::dialects::common::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                            );
+                            seen[2] += 1;
+                        }
+                        _ => unreachable!(),
+                    }
+                }
+            }
+            // 3 s: PX4 5 Hz positions and 4 Hz HUD, ArduPlane 1 Hz each; both vehicles.
+            let want = match autopilot {
+                Autopilot::Px4 => [2 * 16, 2 * 13, 2 * 4],
+                Autopilot::ArduPlane => [2 * 4, 2 * 4, 2 * 4],
+            };
+            assert_eq!(seen, want, "{autopilot:?}");
+        }
     }
 
     #[test]

@@ -12,6 +12,13 @@
 //! - corruption: one random bit of it is flipped;
 //! - garbage: random bytes are put in front of it (garbage between frames).
 //!
+//! The faults are the mission link's as the mission sees it: they hit the mission's frames
+//! (heartbeats, positions, events, setpoints, commands, answers). The reports a vehicle
+//! streams for a ground station ([`crate::wire::is_report`]: SYS_STATUS, ATTITUDE,
+//! GLOBAL_POSITION_INT, ...) are carried clean at the end of their tick, outside the fault
+//! stream and its counts, so a seed injects the same faults on the same mission frames with
+//! or without them.
+//!
 //! [`MemoryLink`] delivers in memory (fast tests, every fault). [`UdpLink`] sends through two
 //! `mavlink` crate UDP connections over 127.0.0.1; since the receiver waits for exactly the
 //! number of datagrams sent, it supports loss only (a corrupted frame would never be counted
@@ -150,6 +157,9 @@ impl FaultyPipe {
     pub fn pass(&mut self, datagrams: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
         // Datagrams held back last tick go first: they were overtaken by the rest of it.
         let mut out = std::mem::take(&mut self.held);
+        let (reports, datagrams): (Vec<_>, Vec<_>) = datagrams
+            .into_iter()
+            .partition(|d| crate::wire::is_report(d));
         for mut d in datagrams {
             self.stats.offered += 1;
             let f = self.faults;
@@ -181,6 +191,7 @@ impl FaultyPipe {
             }
             out.push(d);
         }
+        out.extend(reports);
         out
     }
 }

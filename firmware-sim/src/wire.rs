@@ -42,6 +42,24 @@ pub struct Decoded {
     pub rejected_frames: usize,
 }
 
+/// The message ids of the reports a vehicle streams to a ground station beside the mission's
+/// own frames (`crate::vehicle`'s per-autopilot stream tables): SYS_STATUS, GPS_RAW_INT,
+/// ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD, ALTITUDE, BATTERY_STATUS, HOME_POSITION,
+/// EXTENDED_SYS_STATE.
+pub const REPORT_IDS: [u32; 9] = [1, 24, 30, 33, 74, 141, 147, 242, 245];
+
+/// Whether `datagram` is one MAVLink 2 frame of a report ([`REPORT_IDS`]).
+pub fn is_report(datagram: &[u8]) -> bool {
+    datagram.len() >= 10
+        && datagram[0] == 0xFD
+        && REPORT_IDS.contains(&u32::from_le_bytes([
+            datagram[7],
+            datagram[8],
+            datagram[9],
+            0,
+        ]))
+}
+
 /// Encodes one MAVLink 2 frame (unsigned, no flags).
 pub fn encode(header: MavHeader, msg: &MavMessage) -> Vec<u8> {
     let mut raw = MAVLinkV2MessageRaw::new();

@@ -46,6 +46,60 @@ fn pymavlink_as_mavproxy_gets_every_answer_from_the_mirror() {
     check_report(&o);
 }
 
+#[test]
+fn a_ground_station_map_shows_arduplane_vehicles_at_their_true_positions() {
+    if !has_pymavlink_or_say("tools/gcs_check.py") {
+        return;
+    }
+    let port = free_port();
+    let mut sim = bin()
+        .args(["run", "--realtime"])
+        .args(homing())
+        .args(["--autopilot", "ardupilot", "--home", "47.397742,8.545594"])
+        .args(["--transport", "memory", "--json"])
+        .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn firmware-sim");
+    let check = Command::new("python3")
+        .arg(tool("gcs_check.py"))
+        .arg(format!("udpin:127.0.0.1:{port}"))
+        .args([
+            "--telemetry-only",
+            "--timeout",
+            "3",
+            "--connect-timeout",
+            "20",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("python3");
+    let o = finish(check, Duration::from_secs(90), "tools/gcs_check.py");
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{out} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON line");
+    for sys in ["1", "2"] {
+        let t = &v["vehicles"][sys]["telemetry"];
+        assert_eq!(
+            t["home"],
+            serde_json::json!([473_977_420, 85_455_940]),
+            "{v}"
+        );
+        assert!(t["position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+        assert!(t["groundspeed_error_mps"].as_f64().unwrap() < 1.0, "{v}");
+        assert_eq!(t["landed_state"], 2, "{v}");
+        assert_eq!(t["attitude_interval_us"], 500_000, "{v}");
+    }
+}
+
 fn check_report(o: &Output) {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -65,6 +119,10 @@ fn check_report(o: &Output) {
         assert_eq!(veh["disarm_ack"], 2, "{v}");
         assert_eq!(veh["mission_count"], 0, "{v}");
         assert_eq!(veh["ftp_nak"], true, "{v}");
+        let t = &veh["telemetry"];
+        assert!(t["position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+        assert!(t["groundspeed_error_mps"].as_f64().unwrap() < 1.0, "{v}");
+        assert_eq!(t["landed_state"], 2, "{v}");
     }
 }
 

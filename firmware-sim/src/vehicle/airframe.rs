@@ -106,6 +106,39 @@ impl Airframe {
     }
 }
 
+/// Standard gravity, m/s^2 (the coordinated turn's bank).
+const G_MPS2: f32 = 9.80665;
+
+/// The airframe's attitude as an autopilot reports it (`ATTITUDE`): aircraft body angles in
+/// the NED convention (roll right wing down, pitch nose up, yaw clockwise from north), rad,
+/// and their rates, rad/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attitude {
+    /// Roll, rad (right wing down positive).
+    pub roll: f32,
+    /// Pitch, rad (nose up positive).
+    pub pitch: f32,
+    /// Yaw, rad clockwise from north, in (-pi, pi].
+    pub yaw: f32,
+    /// Yaw rate, rad/s (clockwise positive).
+    pub yaw_rate: f32,
+}
+
+impl Airframe {
+    /// The attitude of this kinematic airframe: level flight at constant altitude (pitch 0)
+    /// banked for a coordinated turn, roll = atan(yaw rate * airspeed / g), yaw the heading
+    /// of the air velocity. A flight-dynamics model reports its own.
+    pub fn attitude(&self) -> Attitude {
+        let yaw_rate = -self.turn_rate; // counter-clockwise positive -> NED
+        Attitude {
+            roll: (yaw_rate * self.airspeed_mps / G_MPS2).atan(),
+            pitch: 0.0,
+            yaw: wrap_angle(std::f32::consts::FRAC_PI_2 - self.psi),
+            yaw_rate,
+        }
+    }
+}
+
 /// What an autopilot asks of the airframe for one physics step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Steer {
@@ -229,6 +262,23 @@ mod tests {
         let mut a = level(0.0, 100.0);
         a.step(None, Vec2::new(0.0, 10.0), 1.0, &Params::default());
         assert!((a.pos.y - 50.01).abs() < 1e-4 && (a.pos.x - 50.1).abs() < 1e-4);
+    }
+
+    #[test]
+    fn attitude_is_the_coordinated_bank_in_ned_angles() {
+        let mut a = level(0.0, 100.0); // east
+        let att = a.attitude();
+        assert!(
+            (att.yaw - std::f32::consts::FRAC_PI_2).abs() < 1e-6,
+            "east is yaw 90 deg"
+        );
+        assert_eq!((att.roll, att.pitch), (0.0, 0.0));
+        a.turn_rate = 0.2; // counter-clockwise: a left turn, left wing down
+        let att = a.attitude();
+        assert!((att.roll + (0.2f32 * 100.0 / 9.80665).atan()).abs() < 1e-6);
+        assert!(att.roll < 0.0 && att.yaw_rate == -0.2);
+        a.psi = std::f32::consts::FRAC_PI_2; // north
+        assert!(a.attitude().yaw.abs() < 1e-6);
     }
 
     #[test]

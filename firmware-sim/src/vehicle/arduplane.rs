@@ -15,8 +15,11 @@
 use super::airframe::{Airframe, Guided, Steer};
 use super::autopilot::{valid_latlon, Command, Craft, FlightStack, Verdict};
 use super::params::{Field, ParamDef, Params};
+use super::streams::StreamDef;
+// MavDataStream: superseded by MESSAGE_INTERVAL in MAVLink, still ArduPilot's stream groups.
+#[allow(deprecated)]
 use mavlink::dialects::common::{
-    MavCmd, MavFrame, MavModeFlag, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavCmd, MavDataStream, MavFrame, MavModeFlag, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use mission_computer::autopilot::arduplane;
 use runtime::Vec2;
@@ -74,6 +77,27 @@ pub const PARAMS: [ParamDef; 6] = [
         "loiter radius when a command gives none",
     ),
 ];
+
+/// What ArduPlane streams to a ground station unasked, by stream group (`GCS_Mavlink.cpp`'s
+/// `STREAM_*_msgs`; each group's rate is its `SRn_` parameter, 1 Hz here, what a port
+/// sends before the ground station raises it with `REQUEST_DATA_STREAM`), beside the
+/// mission's HEARTBEAT and LOCAL_POSITION_NED. HOME_POSITION is sent on request only
+/// (`MAV_CMD_REQUEST_MESSAGE`, as ground stations ask on connecting); ArduPlane sends no
+/// ALTITUDE.
+#[allow(deprecated)]
+pub const STREAMS: [StreamDef; 8] = {
+    use MavDataStream as G;
+    [
+        StreamDef::new(1, 1.0, Some(G::MAV_DATA_STREAM_EXTENDED_STATUS)), // SYS_STATUS
+        StreamDef::new(24, 1.0, Some(G::MAV_DATA_STREAM_EXTENDED_STATUS)), // GPS_RAW_INT
+        StreamDef::new(245, 1.0, Some(G::MAV_DATA_STREAM_EXTENDED_STATUS)), // EXTENDED_SYS_STATE
+        StreamDef::new(33, 1.0, Some(G::MAV_DATA_STREAM_POSITION)),       // GLOBAL_POSITION_INT
+        StreamDef::new(30, 1.0, Some(G::MAV_DATA_STREAM_EXTRA1)),         // ATTITUDE
+        StreamDef::new(74, 1.0, Some(G::MAV_DATA_STREAM_EXTRA2)),         // VFR_HUD
+        StreamDef::new(147, 1.0, Some(G::MAV_DATA_STREAM_EXTRA3)),        // BATTERY_STATUS
+        StreamDef::new(242, 0.0, None),                                   // HOME_POSITION
+    ]
+};
 
 /// An ArduPlane's state: its guided (or loiter) point.
 #[derive(Clone, Debug, Default)]
@@ -174,6 +198,10 @@ impl FlightStack for ArduPlane {
 
     fn params(&self) -> &'static [ParamDef] {
         &PARAMS
+    }
+
+    fn streams(&self) -> &'static [StreamDef] {
+        &STREAMS
     }
 
     /// ArduPlane's `base_mode()`: CRUISE is stabilised, the modes it navigates are guided.

@@ -10,6 +10,7 @@
 
 use super::airframe::{Airframe, Guided, Steer, Target};
 use super::params::{ParamDef, Params};
+use super::streams::StreamDef;
 use mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
@@ -86,6 +87,9 @@ pub(crate) trait FlightStack: std::fmt::Debug + Send + Sync + CloneStack {
 
     /// Its parameter table, in `param_index` order.
     fn params(&self) -> &'static [ParamDef];
+
+    /// What it streams to a ground station unasked, and at which default rates.
+    fn streams(&self) -> &'static [StreamDef];
 
     /// `HEARTBEAT.base_mode` flags of `custom_mode` as this autopilot sets them, beyond
     /// `CUSTOM_MODE_ENABLED` and `SAFETY_ARMED` (which every autopilot sets in flight).

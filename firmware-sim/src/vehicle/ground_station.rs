@@ -4,7 +4,10 @@
 //! on `MAV_CMD_REQUEST_MESSAGE` (148) and `MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`, a
 //! `COMMAND_ACK` for every `COMMAND_LONG` / `COMMAND_INT` (`UNSUPPORTED` for the commands it
 //! does not act on), `MISSION_COUNT` 0 for `MISSION_REQUEST_LIST` (no mission stored) and a
-//! NAK for MAVLink FTP (no file system).
+//! NAK for MAVLink FTP (no file system). The telemetry schedule (`super::streams`) is
+//! changed here: `MAV_CMD_SET_MESSAGE_INTERVAL`, `MAV_CMD_GET_MESSAGE_INTERVAL` (answered
+//! with `MESSAGE_INTERVAL`), ArduPilot's `REQUEST_DATA_STREAM` (no answer, as ArduPilot),
+//! and `MAV_CMD_REQUEST_MESSAGE` sends any report the vehicle streams once.
 //!
 //! Requests never steer: flight commands ([`FLIGHT_COMMANDS`]) are passed to the vehicle's
 //! autopilot only from the mission computer on the mission link, and are `DENIED`
@@ -16,12 +19,13 @@
 
 use super::autopilot::Command;
 use super::params::ParamError;
+use super::streams::StreamError;
 use super::telemetry::{Channel, Outgoing};
 use super::Vehicle;
 use crate::wire::{self, Frame, COMPANION_COMPID, COMPANION_SYSID};
 use mavlink::dialects::common::{
     MavCmd, MavMessage, MavParamType, MavProtocolCapability, MavResult, MavSeverity,
-    AUTOPILOT_VERSION_DATA, FILE_TRANSFER_PROTOCOL_DATA, PARAM_VALUE_DATA,
+    AUTOPILOT_VERSION_DATA, FILE_TRANSFER_PROTOCOL_DATA, MESSAGE_INTERVAL_DATA, PARAM_VALUE_DATA,
 };
 use mavlink::Message;
 
@@ -137,9 +141,44 @@ impl Vehicle {
                 self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, to, ch),
                 self.autopilot_version(ch),
             ],
-            // A message it cannot send: ArduPilot's answer (handle_command_request_message).
             MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                vec![self.ack(cmd, MavResult::MAV_RESULT_FAILED, to, ch)]
+                let id = c.params[0] as u32;
+                match self.report_message(id, now_us, self.wind) {
+                    Some(m) => vec![
+                        self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, to, ch),
+                        self.frame_on(&m, ch),
+                    ],
+                    // A message it cannot send: ArduPilot's answer
+                    // (handle_command_request_message).
+                    None => vec![self.ack(cmd, MavResult::MAV_RESULT_FAILED, to, ch)],
+                }
+            }
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let (id, interval) = (c.params[0] as u32, c.params[1] as i64);
+                let result = match self.streams.set_interval(id, interval, now_us) {
+                    Ok(()) => MavResult::MAV_RESULT_ACCEPTED,
+                    Err(StreamError::Mission) => MavResult::MAV_RESULT_DENIED,
+                    Err(StreamError::Unknown) => MavResult::MAV_RESULT_UNSUPPORTED,
+                };
+                vec![self.ack(cmd, result, to, ch)]
+            }
+            // Superseded by REQUEST_MESSAGE(MESSAGE_INTERVAL), still sent and answered.
+            #[allow(deprecated)]
+            MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => {
+                let id = c.params[0] as u32;
+                match self.streams.interval(id) {
+                    Some(interval_us) => {
+                        let m = MavMessage::MESSAGE_INTERVAL(MESSAGE_INTERVAL_DATA {
+                            interval_us,
+                            message_id: id as u16,
+                        });
+                        vec![
+                            self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, to, ch),
+                            self.frame_on(&m, ch),
+                        ]
+                    }
+                    None => vec![self.ack(cmd, MavResult::MAV_RESULT_UNSUPPORTED, to, ch)],
+                }
             }
             // Superseded by REQUEST_MESSAGE, still sent by MAVProxy and older ground
             // stations, still answered by ArduPlane and PX4.
@@ -162,6 +201,8 @@ impl Vehicle {
 
     /// [`Vehicle::request`] at `now_us` (mode changes depend on how fresh the setpoint
     /// stream is).
+    // REQUEST_DATA_STREAM: superseded in MAVLink, still ArduPilot's way to set stream rates.
+    #[allow(deprecated)]
     pub fn request_at(&mut self, f: &Frame, ch: Channel, now_us: u64) -> Option<Vec<Outgoing>> {
         use MavMessage as M;
         let is_request = matches!(
@@ -173,6 +214,7 @@ impl Vehicle {
                 | M::COMMAND_INT(_)
                 | M::MISSION_REQUEST_LIST(_)
                 | M::FILE_TRANSFER_PROTOCOL(_)
+                | M::REQUEST_DATA_STREAM(_)
         );
         let ts = f.msg.target_system_id()?;
         let tc = f.msg.target_component_id()?;
@@ -240,6 +282,12 @@ impl Vehicle {
                 vec![self.raw_on(MISSION_COUNT_ID, &payload, ch)]
             }
             M::FILE_TRANSFER_PROTOCOL(d) => vec![self.ftp_nak(&d.payload, from, ch)],
+            M::REQUEST_DATA_STREAM(d) => {
+                let start = d.start_stop != 0;
+                self.streams
+                    .request_group(d.req_stream_id, d.req_message_rate, start, now_us);
+                Vec::new()
+            }
             _ => return None,
         };
         // The mission computer's own flight commands are the mission, not a ground
@@ -389,9 +437,107 @@ mod tests {
                 .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2));
             assert_eq!(a.uid & 0xff, 1);
         }
-        // A message it does not send on request: FAILED.
-        let got = ask(&mut v, command_long(MavCmd::MAV_CMD_REQUEST_MESSAGE, 33.0)).unwrap();
+        // A message it does not send (ATTITUDE_QUATERNION, 31): FAILED.
+        let got = ask(&mut v, command_long(MavCmd::MAV_CMD_REQUEST_MESSAGE, 31.0)).unwrap();
         assert_eq!(ack_of(&got[0]).1, MavResult::MAV_RESULT_FAILED as u8);
+    }
+
+    #[test]
+    fn every_report_is_sent_once_on_request_message() {
+        let mut v = px4_vehicle(1);
+        for id in wire::REPORT_IDS {
+            let got = ask(
+                &mut v,
+                command_long(MavCmd::MAV_CMD_REQUEST_MESSAGE, id as f32),
+            )
+            .unwrap();
+            assert_eq!(got.len(), 2, "{id}");
+            assert_eq!(ack_of(&got[0]).1, MavResult::MAV_RESULT_ACCEPTED as u8);
+            assert_eq!(got[1].msg.message_id(), id);
+        }
+    }
+
+    #[test]
+    fn message_intervals_are_set_read_and_the_mission_streams_kept() {
+        let mut v = px4_vehicle(1);
+        let set = |v: &mut Vehicle, id: f32, us: f32| {
+            let mut c = command_long(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, id);
+            if let MavMessage::COMMAND_LONG(d) = &mut c {
+                d.param2 = us;
+            }
+            ack_of(&ask(v, c).unwrap()[0]).1
+        };
+        assert_eq!(
+            set(&mut v, 30.0, 500_000.0),
+            MavResult::MAV_RESULT_ACCEPTED as u8
+        );
+        #[allow(deprecated)]
+        let got = ask(
+            &mut v,
+            command_long(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, 30.0),
+        )
+        .unwrap();
+        let MavMessage::MESSAGE_INTERVAL(m) = &got[1].msg else {
+            panic!("{:?}", got[1].msg)
+        };
+        assert_eq!((m.message_id, m.interval_us), (30, 500_000));
+        assert_eq!(set(&mut v, 32.0, 1e6), MavResult::MAV_RESULT_DENIED as u8);
+        assert_eq!(set(&mut v, 0.0, 1e6), MavResult::MAV_RESULT_DENIED as u8);
+        assert_eq!(
+            set(&mut v, 31.0, 1e6),
+            MavResult::MAV_RESULT_UNSUPPORTED as u8
+        );
+        // 2 Hz ATTITUDE over 2 s of ticks: 4 (from 15 Hz).
+        let n: usize = (0..40u64)
+            .map(|k| {
+                v.report(k * 50_000, Vec2::new(0.0, 0.0))
+                    .iter()
+                    .filter(|d| decode_datagram(d).frames[0].msg.message_id() == 30)
+                    .count()
+            })
+            .sum();
+        assert_eq!(n, 4);
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn arduplane_takes_stream_rates_by_group_and_px4_ignores_them() {
+        use crate::vehicle::fixtures::level;
+        use mavlink::dialects::common::{MavDataStream, REQUEST_DATA_STREAM_DATA};
+        use mission_computer::{Autopilot, Home};
+        let req = MavMessage::REQUEST_DATA_STREAM(REQUEST_DATA_STREAM_DATA {
+            req_message_rate: 10,
+            target_system: 1,
+            target_component: 1,
+            req_stream_id: MavDataStream::MAV_DATA_STREAM_POSITION,
+            start_stop: 1,
+        });
+        let count = |v: &mut Vehicle| -> usize {
+            (0..20u64)
+                .map(|k| {
+                    v.report(k * 50_000, Vec2::new(0.0, 0.0))
+                        .iter()
+                        .filter(|d| decode_datagram(d).frames[0].msg.message_id() == 33)
+                        .count()
+                })
+                .sum()
+        };
+        let mut a = Vehicle::flown_by(
+            1,
+            level(0.0, 125.0),
+            0,
+            Autopilot::ArduPlane,
+            Home::default(),
+        );
+        assert_eq!(
+            ask(&mut a, req.clone()).map(|f| f.len()),
+            Some(0),
+            "no answer, as ArduPilot"
+        );
+        assert_eq!(count(&mut a), 10, "POSITION at 10 Hz");
+        let mut p = px4_vehicle(1);
+        assert_eq!(ask(&mut p, req).map(|f| f.len()), Some(0));
+        assert_eq!(count(&mut p), 5, "PX4 keeps its 5 Hz");
     }
 
     #[test]

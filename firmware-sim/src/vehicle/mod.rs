@@ -12,8 +12,10 @@
 //!   mission-computer's registry (`mission_computer::Autopilot::ALL`);
 //! - [`params`]: the parameter values and the protocol's lookup and range checks;
 //! - `ground_station`: answers to what a ground station asks ([`Vehicle::request`]);
+//! - `streams`: what it streams to a ground station and how often (its autopilot's table,
+//!   changed by SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM);
 //! - `telemetry`: frames on each channel with its own sequence numbers, HEARTBEAT,
-//!   LOCAL_POSITION_NED, STATUSTEXT.
+//!   LOCAL_POSITION_NED, STATUSTEXT and the streamed reports.
 //!
 //! This file is the [`Vehicle`]: its state, and the order of what happens to it (a frame
 //! handled, a physics interval advanced). It holds no autopilot's logic.
@@ -26,15 +28,16 @@ mod fixtures;
 mod ground_station;
 pub mod params;
 mod px4;
+mod streams;
 mod telemetry;
 
 pub use airframe::{
-    Airframe, Guided, Steer, Target, CARROT_M, HEADING_GAIN, MAX_AIRSPEED_MPS, MAX_TURN_RATE,
-    MIN_AIRSPEED_MPS, PHYSICS_DT_S, SPEED_LAG_S, TURN_LAG_S,
+    Airframe, Attitude, Guided, Steer, Target, CARROT_M, HEADING_GAIN, MAX_AIRSPEED_MPS,
+    MAX_TURN_RATE, MIN_AIRSPEED_MPS, PHYSICS_DT_S, SPEED_LAG_S, TURN_LAG_S,
 };
 pub use ground_station::AUTOPILOT_VERSION_ID;
 pub use px4::{FAILSAFE_S, SETPOINT_MARGIN_M, SETPOINT_MAX_SPEED_MPS};
-pub use telemetry::{heartbeat, Channel, Outgoing};
+pub use telemetry::{heartbeat, Channel, Outgoing, ENDURANCE_S};
 
 use crate::wire::{self, Frame, COMPANION_COMPID, COMPANION_SYSID};
 use autopilot::{Command, Craft, FlightStack, Verdict};
@@ -43,6 +46,7 @@ use mavlink::Message;
 use mission_computer::{Autopilot, Home};
 use params::Params;
 use runtime::Vec2;
+use streams::Streams;
 use telemetry::Sequences;
 
 /// The simulated autopilot of `autopilot`, in its start state: the one place that maps an
@@ -86,6 +90,10 @@ pub struct Vehicle {
     pub mode: u32,
     /// Its autopilot's logic and state (setpoint, hold or guided point, failsafe).
     stack: Box<dyn FlightStack>,
+    /// What it streams unasked and how often (its autopilot's defaults until asked).
+    streams: Streams,
+    /// The wind of the last physics interval (for reports sent on request).
+    wind: Vec2,
 }
 
 impl Vehicle {
@@ -118,6 +126,8 @@ impl Vehicle {
             autopilot,
             home,
             mode: stack.start_mode(),
+            streams: Streams::new(stack.streams()),
+            wind: Vec2::new(0.0, 0.0),
             stack,
         }
     }
@@ -199,6 +209,7 @@ impl Vehicle {
         let said = stack.watch(craft);
         let steps = ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32;
         let p = self.params;
+        self.wind = wind;
         for _ in 0..steps {
             let steer = self.stack.steer(self.mode, &self.air, wind, &p);
             self.air.steer(steer, wind, PHYSICS_DT_S, &p);

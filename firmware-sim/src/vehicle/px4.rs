@@ -17,6 +17,7 @@
 use super::airframe::{Airframe, Steer, Target};
 use super::autopilot::{valid_latlon, Command, Craft, FlightStack, Verdict};
 use super::params::{Field, ParamDef, Params, DEFAULTS};
+use super::streams::StreamDef;
 use crate::wire::{self, SETPOINT_TYPE_MASK};
 use mavlink::dialects::common::{
     MavCmd, MavFrame, MavMessage, MavModeFlag, MavResult, MavSeverity,
@@ -68,6 +69,22 @@ pub const PARAMS: [ParamDef; 4] = [
         Field::MaxTurnRate,
         "turn (yaw) rate limit",
     ),
+];
+
+/// What PX4 streams to a ground station on a UDP link unasked (its `mavlink` module's
+/// "normal" mode, `mavlink_main.cpp`), beside the mission's HEARTBEAT and
+/// LOCAL_POSITION_NED: message id and rate. PX4 has no stream groups (it ignores
+/// `REQUEST_DATA_STREAM`); `SET_MESSAGE_INTERVAL` changes each.
+pub const STREAMS: [StreamDef; 9] = [
+    StreamDef::new(1, 1.0, None),   // SYS_STATUS
+    StreamDef::new(24, 1.0, None),  // GPS_RAW_INT
+    StreamDef::new(30, 15.0, None), // ATTITUDE
+    StreamDef::new(33, 5.0, None),  // GLOBAL_POSITION_INT
+    StreamDef::new(74, 4.0, None),  // VFR_HUD
+    StreamDef::new(141, 1.0, None), // ALTITUDE
+    StreamDef::new(147, 0.5, None), // BATTERY_STATUS
+    StreamDef::new(242, 0.5, None), // HOME_POSITION
+    StreamDef::new(245, 1.0, None), // EXTENDED_SYS_STATE
 ];
 
 /// A PX4's state: the setpoint it tracks, its Hold point, its failsafe.
@@ -138,6 +155,10 @@ impl FlightStack for Px4 {
 
     fn params(&self) -> &'static [ParamDef] {
         &PARAMS
+    }
+
+    fn streams(&self) -> &'static [StreamDef] {
+        &STREAMS
     }
 
     /// PX4 commander's `get_mavlink_mode_state`: OFFBOARD and the AUTO modes are guided

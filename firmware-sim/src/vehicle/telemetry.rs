@@ -1,17 +1,36 @@
 //! What the vehicle sends: its frames on each channel, numbered with that channel's own
-//! sequence ([`Channel`]), and the telemetry it streams unasked: `HEARTBEAT` (its
-//! autopilot's identity and mode encoding), `LOCAL_POSITION_NED`, `STATUSTEXT`. It decides
-//! nothing: what the autopilot says about its modes comes from the vehicle's autopilot
+//! sequence ([`Channel`]), and the telemetry it streams unasked: the mission's `HEARTBEAT`
+//! (its autopilot's identity and mode encoding), `LOCAL_POSITION_NED` and `STATUSTEXT`, and
+//! what its autopilot streams to a ground station on the schedule of `super::streams`
+//! ([`Vehicle::report`]: SYS_STATUS, GPS_RAW_INT, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD,
+//! ALTITUDE, BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE). It decides nothing: what
+//! the autopilot says about its modes comes from the vehicle's autopilot
 //! (`super::autopilot::FlightStack::mode_flags`), its identity from mission-computer's
-//! profile table (`mission_computer::Autopilot::profile`, `mav_autopilot`).
+//! profile table (`mission_computer::Autopilot::profile`, `mav_autopilot`), which messages
+//! and how often from its stream table (`FlightStack::streams`).
+//!
+//! The reports are the truth, without the position noise of `LOCAL_POSITION_NED` (that
+//! noise is the mission's sensor model and is drawn only for it): latitude and longitude
+//! through the map's home ([`mission_computer::Home::to_global`], `--home`), altitude above
+//! a home at 0 m above mean sea level, attitude from the airframe
+//! ([`super::Airframe::attitude`]). The battery is a model: a 4S LiPo drained linearly over
+//! [`ENDURANCE_S`], 16.8 V full to 13.2 V empty.
 
 use super::{stack_of, Vehicle};
 use crate::wire;
-use mavlink::dialects::common::{MavAutopilot, MavMessage, MavSeverity};
+use mavlink::dialects::common::{
+    GpsFixType, MavAutopilot, MavBatteryFunction, MavBatteryType, MavLandedState, MavMessage,
+    MavSeverity, MavSysStatusSensor, MavVtolState, ALTITUDE_DATA, ATTITUDE_DATA,
+    BATTERY_STATUS_DATA, EXTENDED_SYS_STATE_DATA, GLOBAL_POSITION_INT_DATA, GPS_RAW_INT_DATA,
+    HOME_POSITION_DATA, SYS_STATUS_DATA, VFR_HUD_DATA,
+};
 use mission_computer::Autopilot;
 use num_traits::FromPrimitive;
 use runtime::mission::ALTITUDE_KM;
 use runtime::Vec2;
+
+/// The battery model's endurance: full to empty, s.
+pub const ENDURANCE_S: f32 = 3600.0;
 
 /// A frame to send: from this vehicle, with its sequence number.
 pub type Outgoing = Vec<u8>;
@@ -116,6 +135,164 @@ impl Vehicle {
             self.in_failsafe(),
         );
         self.frame(&msg)
+    }
+}
+
+/// Degrees in [0, 360) of a yaw in radians (clockwise from north).
+fn compass_deg(yaw: f32) -> f32 {
+    yaw.to_degrees().rem_euclid(360.0)
+}
+
+/// The sensors a fixed-wing autopilot reports present, enabled and healthy in SYS_STATUS.
+fn sensors() -> MavSysStatusSensor {
+    use MavSysStatusSensor as S;
+    S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+}
+
+impl Vehicle {
+    /// Battery left at `now_us`, percent, and the pack's voltage, mV.
+    fn battery(now_us: u64) -> (i8, u16) {
+        let left = (1.0 - now_us as f32 * 1e-6 / ENDURANCE_S).clamp(0.0, 1.0);
+        (
+            (left * 100.0).round() as i8,
+            (13_200.0 + 3_600.0 * left) as u16,
+        )
+    }
+
+    /// Message `id` of this vehicle's reports at `now_us` in `wind` (see the module docs),
+    /// `None` for one it does not send.
+    pub(super) fn report_message(&self, id: u32, now_us: u64, wind: Vec2) -> Option<MavMessage> {
+        use MavMessage as M;
+        let v = self.air.ground_velocity(wind);
+        let p = self.air.pos * 1000.0;
+        let (lat, lon) = self.home.to_global(p.y, p.x);
+        let alt_m = ALTITUDE_KM * 1000.0;
+        let alt_mm = (alt_m * 1000.0) as i32;
+        let att = self.air.attitude();
+        let time_boot_ms = (now_us / 1000) as u32;
+        let (remaining, mv) = Vehicle::battery(now_us);
+        let cm = |x: f32| (x * 100.0).round() as i16;
+        Some(match id {
+            1 => M::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: sensors(),
+                onboard_control_sensors_enabled: sensors(),
+                onboard_control_sensors_health: sensors(),
+                load: 250,
+                voltage_battery: mv,
+                current_battery: -1,
+                battery_remaining: remaining,
+                ..Default::default()
+            }),
+            24 => M::GPS_RAW_INT(GPS_RAW_INT_DATA {
+                time_usec: now_us,
+                lat,
+                lon,
+                alt: alt_mm,
+                eph: 80,
+                epv: 120,
+                vel: (v.norm() * 100.0).round() as u16,
+                cog: (compass_deg(std::f32::consts::FRAC_PI_2 - v.heading()) * 100.0) as u16,
+                fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+                satellites_visible: 12,
+            }),
+            30 => M::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms,
+                roll: att.roll,
+                pitch: att.pitch,
+                yaw: att.yaw,
+                rollspeed: 0.0,
+                pitchspeed: 0.0,
+                yawspeed: att.yaw_rate,
+            }),
+            33 => M::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms,
+                lat,
+                lon,
+                alt: alt_mm,
+                relative_alt: alt_mm,
+                vx: cm(v.y),
+                vy: cm(v.x),
+                vz: 0,
+                hdg: (compass_deg(att.yaw) * 100.0) as u16,
+            }),
+            74 => M::VFR_HUD(VFR_HUD_DATA {
+                airspeed: self.air.airspeed_mps,
+                groundspeed: v.norm(),
+                alt: alt_m,
+                climb: 0.0,
+                heading: compass_deg(att.yaw) as i16,
+                throttle: (100.0 * self.air.airspeed_mps / self.params.max_airspeed_mps)
+                    .clamp(0.0, 100.0) as u16,
+            }),
+            141 => M::ALTITUDE(ALTITUDE_DATA {
+                time_usec: now_us,
+                altitude_monotonic: alt_m,
+                altitude_amsl: alt_m,
+                altitude_local: alt_m,
+                altitude_relative: alt_m,
+                altitude_terrain: alt_m,
+                bottom_clearance: -1.0,
+            }),
+            147 => M::BATTERY_STATUS(BATTERY_STATUS_DATA {
+                current_consumed: -1,
+                energy_consumed: -1,
+                temperature: i16::MAX,
+                // One pack voltage, no cells: cell 0 holds it, the rest are unused.
+                voltages: [
+                    mv,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                    u16::MAX,
+                ],
+                current_battery: -1,
+                id: 0,
+                battery_function: MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+                mavtype: MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+                battery_remaining: remaining,
+            }),
+            242 => M::HOME_POSITION(HOME_POSITION_DATA {
+                latitude: self.home.lat_e7,
+                longitude: self.home.lon_e7,
+                altitude: 0,
+                q: [1.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            }),
+            245 => M::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
+            }),
+            _ => return None,
+        })
+    }
+
+    /// The reports due at `now_us` on this vehicle's schedule, as frames on the mission link
+    /// (the mirror copies them).
+    pub fn report(&mut self, now_us: u64, wind: Vec2) -> Vec<Outgoing> {
+        let due = self.streams.due(now_us);
+        let msgs: Vec<MavMessage> = due
+            .into_iter()
+            .filter_map(|id| self.report_message(id, now_us, wind))
+            .collect();
+        msgs.iter().map(|m| self.frame(m)).collect()
     }
 }
 
