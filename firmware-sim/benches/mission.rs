@@ -51,6 +51,7 @@ fn main() {
                     companion: Some(&mut mc),
                     link: Some(link.as_mut()),
                     gcs: None,
+                    view: None,
                 };
                 let r = sim::fly(&flight, attached).expect("run");
                 walls[i].push(t.elapsed().as_secs_f64() * 1e3);

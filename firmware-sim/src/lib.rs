@@ -19,6 +19,7 @@
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
 //!   the `mavlink` crate's own implementation (the mission computer uses its `no_std` one).
 //! - [`pil`]: processor in the loop: the mission computer on QEMU `mps2-an386` over its UARTs.
+//! - [`view`]: the mission in a browser (live or from a `.tlog`) and as GeoJSON.
 //! - [`sim`]: a run's configuration ([`sim::Flight`]) and the lock-step (or real-time) shell
 //!   that flies it in one process ([`sim::fly`]). The binary adds the two-process split mode
 //!   (vehicles and companion over UDP, real time), configured by the same [`sim::Flight`].
@@ -39,6 +40,7 @@ pub mod signing;
 pub mod sim;
 pub mod tlog;
 pub mod vehicle;
+pub mod view;
 pub mod wire;
 
 /// The `mavlink` crate as this crate uses it (common dialect), for tests and tools.

@@ -17,6 +17,7 @@ use world::out;
 use world::scenario::Scenario;
 use world::stdout::StdoutError;
 
+mod operator;
 mod split;
 
 #[derive(Parser)]
@@ -43,6 +44,9 @@ enum Command {
     /// Processor in the loop: the mission computer on QEMU mps2-an386 (the firmware's
     /// `mission` image, its policy embedded at build time) over its UARTs, lock-step
     Pil(PilArgs),
+    /// Show a recorded mission (`.tlog`) in the browser: map, threats, tracks, events,
+    /// decisions, replay; or write it as GeoJSON.
+    View(operator::ViewArgs),
 }
 
 /// What is flown, where and in which conditions: the flags of every command that flies.
@@ -281,6 +285,8 @@ struct RunArgs {
     /// it steers the vehicles.
     #[arg(long)]
     gcs: Option<String>,
+    #[command(flatten)]
+    view: operator::ViewFlags,
 }
 
 #[derive(Args)]
@@ -349,11 +355,14 @@ fn run(a: RunArgs) -> Result<()> {
         }
         None => None,
     };
+    let live = operator::live(&a.view, &flight)?;
     let attached = Attached {
         gcs: gcs.as_ref(),
+        view: live.as_deref(),
         ..Attached::default()
     };
     let r = sim::fly(&flight, attached)?;
+    operator::finish(&a.view, live.as_deref())?;
     if a.output.json {
         out!("{}", serde_json::to_string(&r.report)?);
     } else {
@@ -486,6 +495,7 @@ fn main() -> std::process::ExitCode {
         Command::Vehicles(a) => split::vehicles(a),
         Command::Companion(a) => split::companion(a),
         Command::Pil(a) => pil(a),
+        Command::View(a) => operator::view(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

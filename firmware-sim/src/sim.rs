@@ -189,6 +189,8 @@ pub struct Attached<'a> {
     pub link: Option<&'a mut dyn Link>,
     /// The ground-station mirror (`run --gcs`).
     pub gcs: Option<&'a GcsLink>,
+    /// The mission view (`run --view`, `--geojson`): every logged frame, as the tlog gets it.
+    pub view: Option<&'a crate::view::Live>,
 }
 
 /// What a run did.
@@ -319,6 +321,7 @@ pub fn fly(flight: &Flight, attached: Attached<'_>) -> Result<Debrief, SimError>
         companion,
         link,
         gcs,
+        view,
     } = attached;
     let mut opened = None;
     let link = match link {
@@ -328,16 +331,17 @@ pub fn fly(flight: &Flight, attached: Attached<'_>) -> Result<Debrief, SimError>
             .as_mut(),
     };
     let debrief = match (companion, &flight.computer) {
-        (Some(mc), _) => shell(flight, mc, link, gcs)?,
+        (Some(mc), _) => shell(flight, mc, link, gcs, view)?,
         (None, Computer::Host(model)) => shell(
             flight,
             &mut flight.host_computer(model.brain()?)?,
             link,
             gcs,
+            view,
         )?,
         (None, Computer::Pil(pc)) => {
             let mut mcu = Pil::start(pc, &flight.briefing()?)?;
-            let mut d = shell(flight, &mut mcu, link, gcs)?;
+            let mut d = shell(flight, &mut mcu, link, gcs, view)?;
             d.report.transport = "pil-qemu".into();
             d.pil = Some(mcu.report().clone());
             d
@@ -365,6 +369,7 @@ fn shell(
     mc: &mut dyn Companion,
     link: &mut dyn Link,
     gcs: Option<&GcsLink>,
+    view: Option<&crate::view::Live>,
 ) -> Result<Debrief, SimError> {
     let wall = Instant::now();
     let ep = flight.scenario.episode(flight.seed)?;
@@ -403,6 +408,9 @@ fn shell(
         logged.extend(up.iter().cloned());
         for p in &logged {
             tlog.record(now, p);
+        }
+        if let Some(v) = view {
+            v.push(now, &logged);
         }
         if let Some(g) = gcs {
             // A ground station that is not listening must not stop the mission.
