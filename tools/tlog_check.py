@@ -5,6 +5,11 @@
 
 Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
   - no bad packets (pymavlink's BAD_DATA) and every packet is MAVLink 2;
+  - the reports a vehicle streams to a ground station (SYS_STATUS, GPS_RAW_INT, ATTITUDE,
+    GLOBAL_POSITION_INT, VFR_HUD, ALTITUDE, BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE)
+    come from a vehicle, in the air; with --map-tolerance M each GLOBAL_POSITION_INT is within
+    M metres of the LOCAL_POSITION_NED of the same instant placed through the vehicle's
+    HOME_POSITION (the worst is `map_error_m` in the summary);
   - every expected message type is present: HEARTBEAT, LOCAL_POSITION_NED,
     SET_POSITION_TARGET_LOCAL_NED, STATUSTEXT;
   - fields within range (docs/spec.md section 9): senders and ids, the mission computer's
@@ -99,7 +104,21 @@ def structure(path):
     return n, None
 
 
-def check(path, report=None, profiles=None):
+# The reports a vehicle streams to a ground station (firmware-sim's vehicle telemetry).
+REPORTS = {"SYS_STATUS", "GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "VFR_HUD", "ALTITUDE",
+           "BATTERY_STATUS", "HOME_POSITION", "EXTENDED_SYS_STATE"}
+METRES_PER_E7 = 0.011131884502  # ArduPilot's LOCATION_SCALING_FACTOR
+
+
+def to_local(home, lat, lon):
+    """North, east metres of a latitude/longitude (1e-7 degree) from home: ArduPilot's
+    flat-earth conversion, as mission_computer::Home."""
+    mean = (home[0] + (lat - home[0]) * 0.5) * 1e-7
+    return ((lat - home[0]) * METRES_PER_E7,
+            (lon - home[1]) * METRES_PER_E7 * max(math.cos(math.radians(mean)), 0.01))
+
+
+def check(path, report=None, profiles=None, map_tolerance_m=None):
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil  # noqa: E402 (after MAVLINK20 is set)
 
@@ -112,6 +131,7 @@ def check(path, report=None, profiles=None):
     autopilots = {}
     modes = defaultdict(set)
     end_texts = []
+    homes, globals_, locals_ = {}, defaultdict(list), {}
     bad = 0
     last_t = None
     first_t = None
@@ -187,6 +207,20 @@ def check(path, report=None, profiles=None):
                 fail(f"telemetry altitude {m.z} or speed {math.hypot(m.vx, m.vy):.1f}")
             if src in VEHICLES:
                 telemetry_times[src[0]].append(ts)
+                locals_[(src[0], ts)] = (m.x, m.y, m.vx, m.vy)
+        elif t in REPORTS:
+            # What a ground station's map and instruments read: GLOBAL_POSITION_INT against
+            # the LOCAL_POSITION_NED of the same instant placed through HOME_POSITION.
+            if src not in VEHICLES:
+                fail(f"{t} from unexpected sender {src}")
+            elif t == "HOME_POSITION":
+                homes[src[0]] = (m.latitude, m.longitude)
+            elif t == "GLOBAL_POSITION_INT":
+                globals_[src[0]].append((ts, m.lat, m.lon, m.vx, m.vy))
+            elif t == "EXTENDED_SYS_STATE" and m.landed_state != 2:
+                fail(f"vehicle {src[0]} landed state {m.landed_state}, not in the air")
+            elif t == "VFR_HUD" and not finite(m.airspeed, m.groundspeed):
+                fail(f"VFR_HUD {m.airspeed} {m.groundspeed}")
         elif t == "STATUSTEXT":
             text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
             if src != COMPANION and src not in VEHICLES:
@@ -199,6 +233,19 @@ def check(path, report=None, profiles=None):
         if src == COMPANION and hasattr(m, "target_system"):
             sent_times[sent_key(m) + (m.target_system,)].append(ts)
 
+    map_error_m = None
+    for sysid, fixes in globals_.items():
+        if sysid not in homes:
+            continue  # ArduPlane sends its home on request only
+        for ts, lat, lon, vx, vy in fixes:
+            local = locals_.get((sysid, ts))
+            if local is None:
+                continue
+            n, e = to_local(homes[sysid], lat, lon)
+            err = math.hypot(n - local[0], e - local[1])
+            map_error_m = err if map_error_m is None else max(map_error_m, err)
+    if map_error_m is not None and map_tolerance_m is not None and map_error_m > map_tolerance_m:
+        fail(f"GLOBAL_POSITION_INT {map_error_m:.2f} m from LOCAL_POSITION_NED (> {map_tolerance_m} m)")
     if len(end_texts) > 1:
         fail(f"{len(end_texts)} MISSION END texts: {end_texts}")
     for sysid in (1, 2):
@@ -252,6 +299,7 @@ def check(path, report=None, profiles=None):
         "autopilots": {str(k): v for k, v in sorted(autopilots.items())},
         "modes": {str(k): sorted(v) for k, v in sorted(modes.items())},
         "mission_end": end_texts[-1] if end_texts else None,
+        "map_error_m": None if map_error_m is None else round(map_error_m, 3),
     }
     if report is not None:
         sent = counts["SET_POSITION_TARGET_LOCAL_NED"]
@@ -328,6 +376,9 @@ def main():
     ap.add_argument("--report", help="JSON report of `firmware-sim run --json` to compare with")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     ap.add_argument("--signing-key", metavar="FILE", help="verify every frame's MAVLink 2 signature with this key")
+    ap.add_argument("--map-tolerance", type=float, metavar="M",
+                    help="fail if a GLOBAL_POSITION_INT is farther than M metres from the LOCAL_POSITION_NED "
+                         "of the same instant placed through HOME_POSITION (a run without --noise)")
     a = ap.parse_args()
     key = None
     if a.signing_key:
@@ -353,7 +404,7 @@ def main():
             print(f"tlog_check: --report {a.report}: {e}", file=sys.stderr)
             return 2
     try:
-        failures, summary = check(a.tlog, report, profiles)
+        failures, summary = check(a.tlog, report, profiles, a.map_tolerance)
         if key is not None:
             failures += check_signatures(a.tlog, key)
             summary["signatures_verified"] = not failures
