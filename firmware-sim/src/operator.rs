@@ -35,33 +35,16 @@ pub struct ViewArgs {
     /// Its episode seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Its `--home` (latitude,longitude of the map origin, degrees), for GeoJSON.
-    #[arg(
-        long,
-        default_value = "-35.363261,149.165230",
-        value_name = "LAT,LON",
-        allow_hyphen_values = true
-    )]
-    pub home: String,
+    /// Its `--autopilot` and `--home` (the home places the map on the earth for GeoJSON and
+    /// ArduPlane's repositions).
+    #[command(flatten)]
+    pub autopilot: crate::AutopilotArgs,
     /// Serve the page on this address (port 0 picks one); the address is printed on stdout.
     #[arg(long, default_value = "127.0.0.1:8080", value_name = "HOST:PORT")]
     pub listen: String,
     /// Write the mission as GeoJSON here and exit instead of serving.
     #[arg(long, value_name = "FILE")]
     pub geojson: Option<PathBuf>,
-}
-
-fn home(deg: &str) -> Result<mission_computer::Home> {
-    let v: Vec<f64> = deg
-        .split(',')
-        .map(|s| s.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--home takes LAT,LON in degrees, got {deg:?}"))?;
-    match v[..] {
-        [lat, lon] => mission_computer::Home::from_deg(lat, lon)
-            .map_err(|e| anyhow::anyhow!("--home {deg}: {e}")),
-        _ => anyhow::bail!("--home takes LAT,LON in degrees, got {deg:?}"),
-    }
 }
 
 fn write_geojson(path: &std::path::Path, live: &Live) -> Result<()> {
@@ -76,8 +59,14 @@ pub fn view(a: ViewArgs) -> Result<()> {
     let start = scenario.episode(a.seed)?.state;
     let bytes = world::files::read_capped(&a.tlog, 1 << 30)
         .with_context(|| format!("reading {}", a.tlog.display()))?;
-    let record = MissionRecord::from_tlog(&bytes, &scenario.name, a.seed, &start, home(&a.home)?)
-        .with_context(|| format!("{}", a.tlog.display()))?;
+    let record = MissionRecord::from_tlog(
+        &bytes,
+        &scenario.name,
+        a.seed,
+        &start,
+        crate::profile(&a.autopilot)?.home,
+    )
+    .with_context(|| format!("{}", a.tlog.display()))?;
     let live = Live::new(record, None);
     if let Some(path) = &a.geojson {
         return write_geojson(path, &live);

@@ -14,15 +14,15 @@ use std::net::UdpSocket;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
-#[test]
-fn pymavlink_as_mavproxy_gets_every_answer_from_the_mirror() {
-    if !has_pymavlink_or_say("tools/gcs_check.py") {
-        return;
-    }
+/// `tools/gcs_check.py` (with `check_args`) on the mirror of a `run --realtime` of the
+/// homing flight (with `run_args`); the run is stopped once the check is done (the mission
+/// would go on in real time for minutes) and must still have been running.
+fn on_the_mirror(run_args: &[&str], check_args: &[&str]) -> Output {
     let port = free_port();
     let mut sim = bin()
         .args(["run", "--realtime"])
         .args(homing())
+        .args(run_args)
         .args(["--transport", "memory", "--json"])
         .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
         .stdout(Stdio::null())
@@ -32,18 +32,26 @@ fn pymavlink_as_mavproxy_gets_every_answer_from_the_mirror() {
     let check = Command::new("python3")
         .arg(tool("gcs_check.py"))
         .arg(format!("udpin:127.0.0.1:{port}"))
+        .args(check_args)
         .args(["--timeout", "3", "--connect-timeout", "20"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("python3");
     let o = finish(check, Duration::from_secs(90), "tools/gcs_check.py");
-    // The mission would go on in real time for minutes: stop it (the child we started).
     let still_running = sim.try_wait().unwrap().is_none();
     let _ = sim.kill();
     let _ = sim.wait();
     assert!(still_running, "firmware-sim run stopped early");
-    check_report(&o);
+    o
+}
+
+#[test]
+fn pymavlink_as_mavproxy_gets_every_answer_from_the_mirror() {
+    if !has_pymavlink_or_say("tools/gcs_check.py") {
+        return;
+    }
+    check_report(&on_the_mirror(&[], &[]));
 }
 
 #[test]
@@ -51,34 +59,10 @@ fn a_ground_station_map_shows_arduplane_vehicles_at_their_true_positions() {
     if !has_pymavlink_or_say("tools/gcs_check.py") {
         return;
     }
-    let port = free_port();
-    let mut sim = bin()
-        .args(["run", "--realtime"])
-        .args(homing())
-        .args(["--autopilot", "ardupilot", "--home", "47.397742,8.545594"])
-        .args(["--transport", "memory", "--json"])
-        .args(["--gcs", &format!("udpout:127.0.0.1:{port}")])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn firmware-sim");
-    let check = Command::new("python3")
-        .arg(tool("gcs_check.py"))
-        .arg(format!("udpin:127.0.0.1:{port}"))
-        .args([
-            "--telemetry-only",
-            "--timeout",
-            "3",
-            "--connect-timeout",
-            "20",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("python3");
-    let o = finish(check, Duration::from_secs(90), "tools/gcs_check.py");
-    let _ = sim.kill();
-    let _ = sim.wait();
+    let o = on_the_mirror(
+        &["--autopilot", "ardupilot", "--home", "47.397742,8.545594"],
+        &["--telemetry-only"],
+    );
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(
         o.status.success(),
