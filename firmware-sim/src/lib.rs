@@ -21,6 +21,7 @@
 //! - [`answer_budget`]: answers to a ground station paced by the bytes it sends (at most 4
 //!   bytes out per byte in over a second), so that the vehicles are no reflector.
 //! - [`pil`]: processor in the loop: the mission computer on QEMU `mps2-an386` over its UARTs.
+//! - [`view`]: the mission in a browser (live or from a `.tlog`) and as GeoJSON.
 //! - [`sim`]: a run's configuration ([`sim::Flight`]) and the lock-step (or real-time) shell
 //!   that flies it in one process ([`sim::fly`]). The binary adds the two-process split mode
 //!   (vehicles and companion over UDP, real time), configured by the same [`sim::Flight`].
@@ -44,6 +45,7 @@ pub mod signing;
 pub mod sim;
 pub mod tlog;
 pub mod vehicle;
+pub mod view;
 pub mod wire;
 
 /// The `mavlink` crate as this crate uses it (common dialect), for tests and tools.
