@@ -45,6 +45,9 @@ pub struct Environment {
     pub decision_us: u64,
     /// Which autopilot flies each vehicle, and where the map origin is on the earth.
     pub profile: Profile,
+    /// How the vehicles fly: `paper` the paper-era vehicles, an envelope the fixed-wing
+    /// ones (`crate::vehicle::Airframe::envelope`).
+    pub airframe: runtime::Airframe,
 }
 
 impl Default for Environment {
@@ -56,6 +59,7 @@ impl Default for Environment {
             telemetry_us: 50_000,
             decision_us: 1_000_000,
             profile: Profile::default(),
+            airframe: runtime::Airframe::Paper,
         }
     }
 }
@@ -85,12 +89,7 @@ impl Fleet {
         let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x05ee_d0ff_1e1d);
         let dir: f32 = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
         let wind = Vec2::from_heading(dir) * env.wind_mps;
-        let air = |u: &runtime::Uav| Airframe {
-            pos: u.pos,
-            psi: u.psi,
-            airspeed_mps: u.speed_mps,
-            turn_rate: 0.0,
-        };
+        let air = |u: &runtime::Uav| Airframe::level(u, env.airframe.envelope().copied());
         Fleet {
             vehicles: [
                 Vehicle::flown_by(

@@ -142,6 +142,7 @@ impl Flight {
             noise_m: self.noise_m,
             seed: self.seed,
             profile: self.profile,
+            airframe: self.scenario.airframe,
             ..Environment::default()
         }
     }

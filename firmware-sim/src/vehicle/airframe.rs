@@ -1,10 +1,23 @@
 //! The airframe: the physical state of one simulated fixed-wing (the truth the judge
 //! scores) and its dynamics, integrated every [`PHYSICS_DT_S`]. It flies what its
-//! autopilot asks for one step at a time: a setpoint tracked with a carrot law
-//! ([`Airframe::step`]), or a turn rate and an airspeed ([`Airframe::fly`]); ArduPlane's
-//! L1 guidance toward a guided point ([`Airframe::l1_rate`]) is here too, as a small
-//! guidance law with its parameters. It knows no MAVLink, no modes and no autopilot: which
-//! of these it flies is the autopilot's decision (`super::px4`, `super::arduplane`).
+//! autopilot asks for one step at a time ([`Steer`], the one seam between an autopilot and
+//! its airframe): a setpoint tracked with a carrot law ([`Airframe::step`]), a turn rate
+//! and an airspeed ([`Airframe::fly`]), or a bank angle and an airspeed
+//! ([`Airframe::bank`], the `fixed-wing` vehicles). The L1 guidance law (toward a point and
+//! around it, [`Airframe::l1_rate`]; along a track, [`Airframe::l1_track_accel`]) is here
+//! too, as a small guidance law with its parameters. It knows no MAVLink, no modes and no
+//! autopilot: which of these it flies is the autopilot's decision (`super::px4`,
+//! `super::arduplane`).
+//!
+//! # Two kinds of vehicle
+//!
+//! [`Airframe::envelope`] says which: `None` is the vehicle every run flew before airframe
+//! envelopes existed (`--airframe paper`, kept bit for bit: carrot law, turn-rate limit,
+//! lags below); `Some(envelope)` is a fixed-wing that flies coordinated turns only: its
+//! autopilot demands a bank ([`Steer::Bank`]), the bank follows with the envelope's
+//! first-order lag and roll-rate limit, the turn rate is `g tan(bank) / v`, and the
+//! airspeed follows its demand through a first-order loop of [`SPEED_LAG_S`] within the
+//! envelope's acceleration and deceleration limits. Its load factor is `1 / cos(bank)`.
 //!
 //! # Dynamics (differ from the trainer's ideal kinematics on purpose)
 //!
@@ -22,8 +35,9 @@
 //! - holds altitude (down = -5000 m).
 
 use super::params::{Params, DEFAULTS};
+use runtime::airframe::{load_factor, Envelope, G_MPS2};
 use runtime::geometry::wrap_angle;
-use runtime::Vec2;
+use runtime::{Uav, Vec2};
 
 /// Physics integration step, s.
 pub const PHYSICS_DT_S: f32 = 0.01;
@@ -41,6 +55,12 @@ pub const MIN_AIRSPEED_MPS: f32 = DEFAULTS.min_airspeed_mps;
 pub const MAX_AIRSPEED_MPS: f32 = DEFAULTS.max_airspeed_mps;
 /// Lead of the steering carrot beyond the setpoint along its velocity, m.
 pub const CARROT_M: f32 = 150.0;
+/// The steepest bank any airframe reaches, rad (80 degrees): a structural bound that keeps
+/// `tan(bank)` finite whatever an autopilot's roll limit is set to.
+pub const BANK_STRUCTURAL_RAD: f32 = 80.0 * std::f32::consts::PI / 180.0;
+/// Margin on the tightest circle a loiter flies: 5 % above the full-bank (or
+/// full-turn-rate) radius, so that holding the circle leaves some bank in reserve.
+pub const LOITER_RADIUS_MARGIN: f32 = 1.05;
 
 /// The physical state of one aircraft (truth).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -53,6 +73,12 @@ pub struct Airframe {
     pub airspeed_mps: f32,
     /// Current turn rate, rad/s (counter-clockwise positive).
     pub turn_rate: f32,
+    /// Bank angle, rad (counter-clockwise turn positive); 0 on a paper-era vehicle, which
+    /// flies turn rates.
+    pub bank_rad: f32,
+    /// The envelope a fixed-wing flies [`Steer::Bank`] within (roll lag and rate,
+    /// acceleration limits); `None`: the paper-era vehicle (see the module docs).
+    pub envelope: Option<Envelope>,
 }
 
 /// Where the autopilot is steering.
@@ -65,6 +91,44 @@ pub struct Target {
 }
 
 impl Airframe {
+    /// Wings level at `u` (position, heading, airspeed), not turning, flying `envelope`.
+    pub fn level(u: &Uav, envelope: Option<Envelope>) -> Airframe {
+        Airframe {
+            pos: u.pos,
+            psi: u.psi,
+            airspeed_mps: u.speed_mps,
+            turn_rate: 0.0,
+            bank_rad: 0.0,
+            envelope,
+        }
+    }
+
+    /// The load factor of the turn it is flying: `sqrt(1 + (v psi_dot / g)^2)`, which is
+    /// `1 / cos(bank)` in a coordinated turn.
+    pub fn load_factor(&self) -> f32 {
+        load_factor(self.airspeed_mps * self.turn_rate)
+    }
+
+    /// Integrates `dt` seconds of a commanded bank (rad, already within the autopilot's
+    /// roll limit) and airspeed (m/s, already within its airspeed limits) as a fixed-wing
+    /// of [`Airframe::envelope`] (the `fixed-wing` envelope's dynamics without one): roll
+    /// first, then airspeed, then the coordinated turn and the position.
+    pub fn bank(&mut self, bank_cmd: f32, speed_cmd: f32, wind: Vec2, dt: f32) {
+        let e = self.envelope.unwrap_or(Envelope::FIXED_WING);
+        let roll_step = e.roll_rate_max_rad_s * dt;
+        let d = ((bank_cmd - self.bank_rad) * (dt / e.roll_tau_s).min(1.0))
+            .clamp(-roll_step, roll_step);
+        self.bank_rad = (self.bank_rad + d).clamp(-BANK_STRUCTURAL_RAD, BANK_STRUCTURAL_RAD);
+        let dv = ((speed_cmd - self.airspeed_mps) * (dt / SPEED_LAG_S).min(1.0))
+            .clamp(-e.decel_max_mps2 * dt, e.accel_max_mps2 * dt);
+        // A positive airspeed keeps g tan(bank) / v finite.
+        self.airspeed_mps = (self.airspeed_mps + dv).max(1.0);
+        self.turn_rate = Envelope::turn_rate(self.bank_rad, self.airspeed_mps);
+        self.psi = wrap_angle(self.psi + self.turn_rate * dt);
+        let v = self.ground_velocity(wind);
+        self.pos = self.pos + v * (dt / 1000.0);
+    }
+
     /// Ground velocity (east, north), m/s.
     pub fn ground_velocity(&self, wind: Vec2) -> Vec2 {
         Vec2::from_heading(self.psi) * self.airspeed_mps + wind
@@ -120,6 +184,16 @@ pub enum Steer {
         /// Commanded airspeed, m/s.
         speed: f32,
     },
+    /// A bank angle and an airspeed, what a fixed-wing autopilot's guidance and TECS hand
+    /// their inner loops ([`Airframe::bank`]: roll lag and rate limit, coordinated turn
+    /// `g tan(bank) / v`, airspeed within the acceleration limits).
+    Bank {
+        /// Commanded bank, rad (counter-clockwise turn positive), within the autopilot's
+        /// roll limit.
+        bank_rad: f32,
+        /// Commanded airspeed, m/s, within the autopilot's airspeed limits.
+        airspeed_mps: f32,
+    },
 }
 
 impl Airframe {
@@ -128,6 +202,10 @@ impl Airframe {
         match steer {
             Steer::Track(target) => self.step(target, wind, dt, p),
             Steer::Fly { rate, speed } => self.fly(rate, speed, wind, dt),
+            Steer::Bank {
+                bank_rad,
+                airspeed_mps,
+            } => self.bank(bank_rad, airspeed_mps, wind, dt),
         }
     }
 }
@@ -156,20 +234,35 @@ impl Airframe {
     /// radius is at least the tightest circle the airframe can fly (airspeed over the
     /// turn-rate limit).
     pub fn l1_rate(&self, g: &Guided, wind: Vec2, p: &Params) -> f32 {
-        use std::f32::consts::FRAC_PI_2;
-        let v = self.ground_velocity(wind);
-        let gs = v.norm().max(1.0);
-        let l1 = (p.l1_damping * p.l1_period_s * gs / std::f32::consts::PI).max(1.0);
-        let k = 4.0 * p.l1_damping * p.l1_damping;
-        let to = (g.to - self.pos) * 1000.0;
-        let dist = to.norm();
         let radius = if g.radius_m > 0.0 {
             g.radius_m
         } else {
             p.loiter_radius_m
         };
-        let r = radius.max(1.05 * self.airspeed_mps / p.max_turn_rate);
-        let rate = if dist > r + l1 {
+        let r = radius.max(LOITER_RADIUS_MARGIN * self.airspeed_mps / p.max_turn_rate);
+        self.l1_point_rate(g, wind, p.l1_period_s, p.l1_damping, r)
+            .clamp(-p.max_turn_rate, p.max_turn_rate)
+    }
+
+    /// The L1 law toward guided point `g` and around it at radius `r` (m), with L1
+    /// `period_s` and `damping`: the turn rate it asks for, unlimited (see
+    /// [`Airframe::l1_rate`]; its lateral acceleration is this rate times the ground speed).
+    pub fn l1_point_rate(
+        &self,
+        g: &Guided,
+        wind: Vec2,
+        period_s: f32,
+        damping: f32,
+        r: f32,
+    ) -> f32 {
+        use std::f32::consts::FRAC_PI_2;
+        let v = self.ground_velocity(wind);
+        let gs = v.norm().max(1.0);
+        let l1 = (damping * period_s * gs / std::f32::consts::PI).max(1.0);
+        let k = 4.0 * damping * damping;
+        let to = (g.to - self.pos) * 1000.0;
+        let dist = to.norm();
+        if dist > r + l1 {
             let nu = wrap_angle(to.heading() - v.heading()).clamp(-FRAC_PI_2, FRAC_PI_2);
             k * gs / l1 * nu.sin()
         } else {
@@ -178,9 +271,50 @@ impl Airframe {
             // Tangent, turned toward the circle by the radial error over half L1.
             let course = around + dir * (FRAC_PI_2 + ((dist - r) / (0.5 * l1)).atan());
             dir * gs / r + k * gs / l1 * wrap_angle(course - v.heading())
-        };
-        rate.clamp(-p.max_turn_rate, p.max_turn_rate)
+        }
     }
+
+    /// The L1 law along a track (`AP_L1_Control::update_waypoint`'s form): the lateral
+    /// acceleration, m/s^2 (counter-clockwise positive), that converges onto the line
+    /// through `t.pos` along `t.vel`. L1 distance = damping * period * ground speed / pi,
+    /// gain `4 * damping^2`; `nu` is the angle from the ground velocity to the track
+    /// direction plus `asin` of the cross-track error over L1 (that one clamped to +-45
+    /// degrees, the sum to +-90), and the demand is `gain * v^2 / L1 * sin(nu)`. A target
+    /// without a velocity has no track: the demand is 0.
+    pub fn l1_track_accel(&self, t: &Target, wind: Vec2, period_s: f32, damping: f32) -> f32 {
+        use std::f32::consts::{FRAC_1_SQRT_2, FRAC_PI_2};
+        let speed = t.vel.norm();
+        if speed <= 1e-3 {
+            return 0.0;
+        }
+        let along = t.vel * (1.0 / speed);
+        let v = self.ground_velocity(wind);
+        let gs = v.norm().max(1.0);
+        let l1 = (damping * period_s * gs / std::f32::consts::PI).max(1.0);
+        let k = 4.0 * damping * damping;
+        let cross = |a: Vec2, b: Vec2| a.x * b.y - a.y * b.x;
+        // Positive: the vehicle is left of the track (it must turn right, clockwise).
+        let left_m = cross(along, (self.pos - t.pos) * 1000.0);
+        let nu1 = (-left_m / l1).clamp(-FRAC_1_SQRT_2, FRAC_1_SQRT_2).asin();
+        let nu2 = cross(v, along).atan2(v.x * along.x + v.y * along.y);
+        let nu = (nu1 + nu2).clamp(-FRAC_PI_2, FRAC_PI_2);
+        k * gs * gs / l1 * nu.sin()
+    }
+}
+
+/// The bank a coordinated turn needs for lateral acceleration `a_mps2`, `atan(a / g)`,
+/// limited to `+-roll_limit_rad` (the autopilot's roll limit, `FW_R_LIM` or
+/// `ROLL_LIMIT_DEG`).
+pub fn bank_for(a_mps2: f32, roll_limit_rad: f32) -> f32 {
+    (a_mps2 / G_MPS2)
+        .atan()
+        .clamp(-roll_limit_rad, roll_limit_rad)
+}
+
+/// The tightest loiter circle at `airspeed_mps` within `roll_limit_rad`, m: the full-bank
+/// radius `v^2 / (g tan(limit))` with [`LOITER_RADIUS_MARGIN`].
+pub fn loiter_floor_m(airspeed_mps: f32, roll_limit_rad: f32) -> f32 {
+    LOITER_RADIUS_MARGIN * airspeed_mps * airspeed_mps / (G_MPS2 * roll_limit_rad.tan())
 }
 
 #[cfg(test)]
@@ -259,5 +393,91 @@ mod tests {
         }
         assert_eq!(a, b, "Fly is the commanded rate and speed");
         assert!(a.turn_rate < -0.35 && a.airspeed_mps < 100.0, "{a:?}");
+    }
+
+    #[test]
+    fn a_bank_demand_rolls_with_the_envelopes_lag_and_turns_coordinated() {
+        let e = Envelope::FIXED_WING;
+        let mut a = level(0.0, 125.0);
+        a.envelope = Some(e);
+        let calm = Vec2::new(0.0, 0.0);
+        let bank = Steer::Bank {
+            bank_rad: e.bank_max_rad,
+            airspeed_mps: 125.0,
+        };
+        let mut last = 0.0f32;
+        for _ in 0..100 {
+            a.steer(bank, calm, PHYSICS_DT_S, &Params::default());
+            // Never faster than the 60 deg/s roll-rate limit.
+            assert!(a.bank_rad - last <= e.roll_rate_max_rad_s * PHYSICS_DT_S + 1e-6);
+            last = a.bank_rad;
+        }
+        // One second in: 0.6 s at 60 deg/s would be 36 deg; the lag keeps it below 45.
+        assert!(a.bank_rad > 30f32.to_radians() && a.bank_rad < e.bank_max_rad);
+        for _ in 0..500 {
+            a.steer(bank, calm, PHYSICS_DT_S, &Params::default());
+        }
+        // Settled: g tan(45) / 125 = 0.0785 rad/s, n = 1.414.
+        assert!((a.bank_rad - e.bank_max_rad).abs() < 1e-4, "{}", a.bank_rad);
+        assert!(
+            (a.turn_rate - G_MPS2 / 125.0).abs() < 1e-5,
+            "{}",
+            a.turn_rate
+        );
+        assert!((a.load_factor() - std::f32::consts::SQRT_2).abs() < 1e-3);
+        // Airspeed: at most +5 m/s^2.
+        let fast = Steer::Bank {
+            bank_rad: 0.0,
+            airspeed_mps: 200.0,
+        };
+        let v0 = a.airspeed_mps;
+        a.steer(fast, calm, 1.0, &Params::default());
+        assert!(
+            (a.airspeed_mps - v0 - 5.0).abs() < 1e-4,
+            "{}",
+            a.airspeed_mps
+        );
+        // The paper-era laws leave the bank alone.
+        let mut b = level(0.0, 125.0);
+        b.steer(
+            Steer::Fly {
+                rate: 0.3,
+                speed: 125.0,
+            },
+            calm,
+            0.5,
+            &Params::default(),
+        );
+        assert_eq!(b.bank_rad, 0.0);
+    }
+
+    #[test]
+    fn the_track_law_turns_toward_the_line_and_holds_it() {
+        let calm = Vec2::new(0.0, 0.0);
+        // Heading east, 1 km south of an eastbound track: turn left (positive).
+        let a = level(0.0, 125.0);
+        let north = Target {
+            pos: Vec2::new(51.0, 51.0),
+            vel: Vec2::new(125.0, 0.0),
+        };
+        assert!(a.l1_track_accel(&north, calm, 10.0, 0.7) > 0.0);
+        let south = Target {
+            pos: Vec2::new(51.0, 49.0),
+            ..north
+        };
+        assert!(a.l1_track_accel(&south, calm, 10.0, 0.7) < 0.0);
+        // On the line and along it: no demand. A target at rest has no track.
+        let on = Target {
+            pos: Vec2::new(51.0, 50.0),
+            ..north
+        };
+        assert_eq!(a.l1_track_accel(&on, calm, 10.0, 0.7), 0.0);
+        let rest = Target { vel: calm, ..north };
+        assert_eq!(a.l1_track_accel(&rest, calm, 10.0, 0.7), 0.0);
+        // atan(a / g) within the roll limit; the 45-degree loiter floor at 125 m/s.
+        assert!((bank_for(1e6, 0.5) - 0.5).abs() < 1e-6);
+        assert!((bank_for(G_MPS2, 1.0) - std::f32::consts::FRAC_PI_4).abs() < 1e-6);
+        let floor = loiter_floor_m(125.0, std::f32::consts::FRAC_PI_4);
+        assert!((floor - 1.05 * 1593.30).abs() < 0.5, "{floor}");
     }
 }
