@@ -59,6 +59,13 @@ struct FlightArgs {
     conditions: Conditions,
     #[command(flatten)]
     autopilot: AutopilotArgs,
+    /// How the vehicles fly and the mission computer makes its setpoints: `paper` (the
+    /// paper-era vehicles and eq. 1 setpoints, bit for bit) or `fixed-wing` (bank-limited
+    /// coordinated turns: the autopilots' guidance within FW_R_LIM / ROLL_LIMIT_DEG,
+    /// docs/firmware-sim.md); default: the scenario file's `[airframe]`, else `paper`.
+    /// `pil`: the vehicles only (the image's computer makes paper setpoints).
+    #[arg(long, value_name = "NAME")]
+    airframe: Option<String>,
     /// Sign every MAVLink frame and refuse unsigned, forged and replayed ones (MAVLink 2
     /// signing): FILE holds the 32-byte shared secret as 64 hex characters.
     #[arg(long, value_name = "FILE")]
@@ -73,7 +80,10 @@ impl FlightArgs {
         transport: Transport,
         computer: impl FnOnce() -> Result<Computer>,
     ) -> Result<Flight> {
-        let scenario = Scenario::resolve(&self.scenario)?;
+        let mut scenario = Scenario::resolve(&self.scenario)?;
+        if let Some(name) = &self.airframe {
+            scenario.airframe = ::world::airframe::by_name(name).context("--airframe")?;
+        }
         let faults = self.conditions.faults()?;
         let c = &self.conditions;
         if !(c.wind.is_finite() && (0.0..=60.0).contains(&c.wind)) {

@@ -161,6 +161,7 @@ impl Flight {
     pub fn computer_config(&self, unix_start_us: u64) -> Config {
         Config {
             profile: self.profile,
+            airframe: self.scenario.airframe,
             signing: self.signing.map(|key| mission_computer::SigningConfig {
                 key,
                 link_id: mission_computer::protocol::COMPANION_LINK_ID,

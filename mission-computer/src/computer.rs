@@ -47,7 +47,10 @@
 //! - Envelope guard: a setpoint that is not finite or leaves the envelope
 //!   ([`setpoint_in_envelope`]), or whose profile's commands would
 //!   ([`AutopilotProfile::commands_in_envelope`]), is never sent; the loiter is sent instead
-//!   and counted.
+//!   and counted. Under an airframe envelope ([`Config::airframe`], [`crate::envelope`])
+//!   the decision is flown through the envelope, a turn it cannot fly is shaped, and each
+//!   vehicle's roll and airspeed limits are read at start-up; a vehicle that cannot fly the
+//!   envelope is said in STATUSTEXT and flown in what it can (or the mission refused).
 //! - STATUSTEXT from the vehicles is queued as [`VehicleEvent`]s (16 deep; a full queue
 //!   counts [`ComputerStats::events_dropped`]) for the shell to log.
 //! - Signing ([`Config::signing`]): every frame sent is signed ([`crate::signing`]); every
@@ -57,7 +60,9 @@
 
 use crate::autopilot::{AutopilotProfile, Profile};
 use crate::brain::Brain;
+pub use crate::briefing::{briefing_len, Briefing, BriefingError};
 use crate::command::{self, Ack, Cmd, VehicleLink, Wire};
+use crate::envelope::{EnvelopeGuard, Fit};
 use crate::frame::{self, Msg, Parser, ParserStats, Received};
 use crate::protocol::{
     setpoint_in_envelope, SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID,
@@ -66,11 +71,11 @@ use crate::protocol::{
 use crate::signing::{Signing, SigningConfig, SigningStats};
 use mavlink::dialects::common::{
     MavAutopilot, MavFrame, MavModeFlag, MavSeverity, MavState, MavType, PositionTargetTypemask,
-    HEARTBEAT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
+    HEARTBEAT_DATA, PARAM_REQUEST_READ_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA, STATUSTEXT_DATA,
 };
 use mavlink::MessageData;
 use runtime::mission::{MissionState, ALTITUDE_KM};
-use runtime::{Observation, Setpoint, ThreatMap, Uav, Vec2};
+use runtime::{Airframe, Observation, Setpoint, Uav, Vec2};
 
 /// How far a telemetry sample's `time_boot_ms` may run ahead of the track's clock anchor
 /// (vehicle clock minus local clock at the first sample), ms. Genuine samples run at most a
@@ -88,8 +93,8 @@ pub const MAX_GROUND_SPEED_MPS: f32 = 260.0;
 /// 8-sigma event).
 pub const POSITION_SLACK_M: f32 = 4_000.0;
 
-/// Timing of the mission computer, µs, and its link's signing.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Timing of the mission computer, µs, its link's signing, its vehicles and their airframe.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Config {
     /// Mission clock start: decision k happens at `start_us + k * decision_us`.
     pub start_us: u64,
@@ -105,6 +110,9 @@ pub struct Config {
     pub signing: Option<SigningConfig>,
     /// Which autopilot flies each vehicle, and the map origin's latitude/longitude.
     pub profile: Profile,
+    /// How the vehicles fly (`paper`: eq. 1 setpoints, nothing read; an envelope: the
+    /// setpoints fly it, [`crate::envelope`]).
+    pub airframe: Airframe,
 }
 
 impl Default for Config {
@@ -117,17 +125,9 @@ impl Default for Config {
             telemetry_timeout_us: 2_000_000,
             signing: None,
             profile: Profile::default(),
+            airframe: Airframe::Paper,
         }
     }
-}
-
-/// What the mission computer is told before take-off.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Briefing {
-    /// The target (SAM site), km.
-    pub target: Vec2,
-    /// The SAM and the radars.
-    pub threats: ThreatMap,
 }
 
 /// Counters for the report.
@@ -169,6 +169,10 @@ pub struct ComputerStats {
     pub command_timeouts: u64,
     /// Vehicle HEARTBEATs whose `autopilot` is not the one of the vehicle's profile.
     pub autopilot_mismatches: u64,
+    /// Setpoints turned back inside the airframe envelope ([`EnvelopeGuard::shape`]).
+    pub envelope_shaped: u64,
+    /// Vehicles (recon, jammer) whose roll or airspeed limits cannot fly the envelope.
+    pub envelope_unfit: [bool; 2],
 }
 
 /// A STATUSTEXT line from a vehicle.
@@ -236,6 +240,11 @@ mod say {
     pub const RESTORED: &str = "MC telemetry restored: resuming";
     pub const ENVELOPE: &str = "MC setpoint outside envelope: safe loiter";
     pub const MISMATCH: &str = "MC vehicle autopilot is not its profile's";
+    pub const UNFIT: [&str; 2] = [
+        "MC recon limits below envelope: adapted",
+        "MC jammer limits below envelope: adapted",
+    ];
+    pub const REFUSED: &str = "MC vehicle limits exclude envelope: loiter";
 }
 
 /// The mission computer (see the module docs).
@@ -260,12 +269,13 @@ pub struct MissionComputer<B: Brain> {
     next_setpoint_us: u64,
     next_heartbeat_us: u64,
     seq: u8,
-    /// At most five texts can be due in one poll (start, lost or envelope, restored, an
-    /// autopilot mismatch per vehicle).
-    outbox: heapless::Vec<(MavSeverity, &'static str), 6>,
+    /// At most seven texts can be due in one poll (start, lost or envelope, restored, an
+    /// autopilot mismatch and a limits verdict per vehicle).
+    outbox: heapless::Vec<(MavSeverity, &'static str), 8>,
     stats: ComputerStats,
     events: heapless::Deque<VehicleEvent, 16>,
     signing: Option<Signing>,
+    guard: EnvelopeGuard,
 }
 
 impl<B: Brain> MissionComputer<B> {
@@ -293,6 +303,7 @@ impl<B: Brain> MissionComputer<B> {
             stats: ComputerStats::default(),
             events: heapless::Deque::new(),
             signing: cfg.signing.map(Signing::new),
+            guard: EnvelopeGuard::new(cfg.airframe),
         }
     }
 
@@ -305,6 +316,8 @@ impl<B: Brain> MissionComputer<B> {
                 .as_ref()
                 .map(Signing::stats)
                 .unwrap_or_default(),
+            envelope_shaped: self.guard.shaped(),
+            envelope_unfit: self.guard.unfit(),
             ..self.stats
         }
     }
@@ -456,6 +469,22 @@ impl<B: Brain> MissionComputer<B> {
                     Ack::Unexpected => {}
                 }
             }
+            Msg::ParamValue { id, value } => {
+                let names = self.profile(slot).limit_params.names();
+                let len = id.iter().position(|&b| b == 0).unwrap_or(id.len());
+                let Some(k) = names.iter().position(|n| n.as_bytes() == &id[..len]) else {
+                    return;
+                };
+                match self.guard.answered(slot, k, *value) {
+                    Some(Fit::Adapted(_)) => {
+                        self.say(MavSeverity::MAV_SEVERITY_WARNING, say::UNFIT[slot])
+                    }
+                    Some(Fit::Refused) => {
+                        self.say(MavSeverity::MAV_SEVERITY_CRITICAL, say::REFUSED)
+                    }
+                    _ => {}
+                }
+            }
             Msg::Other => {}
         }
     }
@@ -481,7 +510,7 @@ impl<B: Brain> MissionComputer<B> {
     }
 
     fn say(&mut self, severity: MavSeverity, text: &'static str) {
-        // Capacity 6 > the five texts one poll can queue; a seventh would be a logic error,
+        // Capacity 8 > the seven texts one poll can queue; a ninth would be a logic error,
         // and dropping a text is the harmless way to meet it.
         let _ = self.outbox.push((severity, text));
     }
@@ -522,28 +551,40 @@ impl<B: Brain> MissionComputer<B> {
             self.enter_loiter(now_us, say::LOST);
             return;
         }
+        if self.guard.refused() {
+            self.enter_loiter(now_us, say::REFUSED);
+            return;
+        }
         if self.loiter {
             self.loiter = false;
             self.say(MavSeverity::MAV_SEVERITY_NOTICE, say::RESTORED);
         }
         let Some(s) = &self.state else { return };
         runtime::observation::encode_into(s, &mut self.obs);
-        let (cr, cj) = self.brain.act(&self.obs).decode();
+        let action = self.brain.act(&self.obs);
+        let (cr, cj) = action.decode();
+        let a = action.sanitized().0;
         self.stats.decisions += 1;
         let mut sps = [None, None];
+        let units = [[a[0], a[1]], [a[2], a[3]]];
         for (slot, (uav, cmd)) in [(s.recon, cr), (s.jammer, cj)].into_iter().enumerate() {
-            let sp = Setpoint::for_command(&uav, cmd);
-            sps[slot] = Some(SetpointFields {
+            let [turn, speed] = units[slot];
+            let sp = match self.guard.setpoint(slot, &uav, turn, speed) {
+                Some(sp) => sp,
+                None => Setpoint::for_command(&uav, cmd),
+            };
+            let mut f = SetpointFields {
                 time_boot_ms: (now_us / 1000) as u32,
                 target_system: slot as u8 + 1,
                 pos_ned_m: [sp.north_m, sp.east_m, sp.down_m],
                 vel_ned_mps: [sp.vn_mps, sp.ve_mps, sp.vd_mps],
-            });
+            };
+            self.guard.shape(slot, &uav, &mut f);
+            sps[slot] = Some(f);
         }
         let commands_in_envelope = sps.iter().flatten().all(|f| {
-            (self
-                .profile(usize::from(f.target_system - 1))
-                .commands_in_envelope)(f)
+            let slot = usize::from(f.target_system - 1);
+            (self.profile(slot).commands_in_envelope)(f, self.guard.envelope(slot).as_ref())
         });
         if sps.iter().flatten().all(setpoint_in_envelope) && commands_in_envelope {
             self.setpoints = sps;
@@ -614,7 +655,29 @@ impl<B: Brain> MissionComputer<B> {
                 self.next_setpoint_us += self.cfg.setpoint_us;
             }
         }
+        self.read_limits(now_us, &mut out);
         self.command(now_us, &mut out);
+    }
+
+    /// The start-up limit reads due (under an airframe envelope only): PARAM_REQUEST_READ
+    /// by name (`param_index` -1) to each vehicle's autopilot.
+    fn read_limits(&mut self, now_us: u64, out: &mut impl FnMut(&[u8])) {
+        let mut due: heapless::Vec<(usize, usize), 6> = heapless::Vec::new();
+        self.guard.reads_due(now_us, |slot, k| {
+            let _ = due.push((slot, k)); // three per vehicle: never full
+        });
+        for (slot, k) in due {
+            let name = self.profile(slot).limit_params.names()[k];
+            let mut param_id = [0u8; 16];
+            param_id[..name.len()].copy_from_slice(name.as_bytes());
+            let d = PARAM_REQUEST_READ_DATA {
+                param_index: -1,
+                target_system: slot as u8 + 1,
+                target_component: AUTOPILOT_COMPID,
+                param_id: param_id.into(),
+            };
+            self.send(&d, now_us, out);
+        }
     }
 
     /// The profiles' commands: those that say a new setpoint, the mode entry once the
@@ -628,7 +691,8 @@ impl<B: Brain> MissionComputer<B> {
             let link = &mut self.links[slot];
             if self.changed[slot] {
                 let home = &self.cfg.profile.home;
-                (profile.decision_commands)(&f, home, &mut |c| link.queue(c, now_us));
+                let e = self.guard.envelope(slot);
+                (profile.decision_commands)(&f, home, e.as_ref(), &mut |c| link.queue(c, now_us));
             }
             self.changed[slot] = false;
             link.engage(now_us, profile.mode_request(link.streamed));
@@ -681,78 +745,5 @@ pub fn setpoint(f: &SetpointFields) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
         target_system: f.target_system,
         target_component: AUTOPILOT_COMPID,
         coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-    }
-}
-
-/// Why a briefing record was refused.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BriefingError {
-    /// Shorter than its header says, or than the header itself.
-    Truncated,
-    /// A number is not finite, a radius not positive, or too many radars.
-    Invalid,
-}
-
-impl core::fmt::Display for BriefingError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            BriefingError::Truncated => write!(f, "briefing record truncated"),
-            BriefingError::Invalid => write!(f, "briefing holds an invalid threat or target"),
-        }
-    }
-}
-
-/// Bytes of a briefing record with `radars` radars.
-pub const fn briefing_len(radars: usize) -> usize {
-    13 + 12 * radars
-}
-
-impl Briefing {
-    /// The largest briefing record.
-    pub const MAX_LEN: usize = briefing_len(runtime::threat::MAX_RADARS);
-
-    /// The briefing as a record for a link that has no MAVLink message for it (the PIL
-    /// bridge's clock line): target x, y (km), SAM radius (km) as little-endian f32, the
-    /// radar count (u8), then x, y, radius per radar. Returns the bytes written.
-    pub fn to_bytes(&self, out: &mut [u8; Self::MAX_LEN]) -> usize {
-        let put = |out: &mut [u8; Self::MAX_LEN], at: usize, v: f32| {
-            out[at..at + 4].copy_from_slice(&v.to_le_bytes());
-        };
-        put(out, 0, self.target.x);
-        put(out, 4, self.target.y);
-        put(out, 8, self.threats.sam().radius_km);
-        let radars = self.threats.radars();
-        out[12] = radars.len() as u8;
-        for (k, r) in radars.iter().enumerate() {
-            let at = 13 + 12 * k;
-            put(out, at, r.centre.x);
-            put(out, at + 4, r.centre.y);
-            put(out, at + 8, r.radius_km);
-        }
-        briefing_len(radars.len())
-    }
-
-    /// Reads and validates a record written by [`Briefing::to_bytes`].
-    pub fn from_bytes(b: &[u8]) -> Result<Briefing, BriefingError> {
-        let f = |i: usize| -> Result<f32, BriefingError> {
-            let c = b.get(i..i + 4).ok_or(BriefingError::Truncated)?;
-            Ok(f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-        };
-        let target = Vec2::new(f(0)?, f(4)?);
-        if !(target.x.is_finite() && target.y.is_finite()) {
-            return Err(BriefingError::Invalid);
-        }
-        let mut threats = ThreatMap::new(target, f(8)?).map_err(|_| BriefingError::Invalid)?;
-        let radars = usize::from(*b.get(12).ok_or(BriefingError::Truncated)?);
-        if b.len() < briefing_len(radars) {
-            return Err(BriefingError::Truncated);
-        }
-        for k in 0..radars {
-            let at = 13 + 12 * k;
-            threats
-                .push_radar(Vec2::new(f(at)?, f(at + 4)?), f(at + 8)?)
-                .map_err(|_| BriefingError::Invalid)?;
-        }
-        Ok(Briefing { target, threats })
     }
 }

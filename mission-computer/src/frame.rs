@@ -13,7 +13,8 @@
 //! - the CRC-extra byte comes from the `common` dialect table (`mavlink` crate), so every
 //!   common message is verified, not only the ones the computer reads; an id outside the
 //!   dialect fails its CRC like garbage (as in the `mavlink` crate's own reader);
-//! - frames the computer reads (HEARTBEAT, LOCAL_POSITION_NED, STATUSTEXT, COMMAND_ACK) are decoded with
+//! - frames the computer reads (HEARTBEAT, LOCAL_POSITION_NED, STATUSTEXT, COMMAND_ACK,
+//!   PARAM_VALUE) are decoded with
 //!   the dialect's deserialisers; a payload that does not decode (an invalid enum value) is
 //!   counted as malformed; other verified frames are passed on as [`Msg::Other`].
 //!
@@ -23,7 +24,8 @@
 //! [`Parser::next_frame_checked`]; [`Parser::next_frame`] takes a signed frame unchecked.
 
 use mavlink::dialects::common::{
-    MavMessage, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA,
+    MavMessage, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, PARAM_VALUE_DATA,
+    STATUSTEXT_DATA,
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, MessageData};
 
@@ -69,6 +71,14 @@ pub enum Msg {
         command: u16,
         /// `MAV_RESULT`.
         result: u8,
+    },
+    /// PARAM_VALUE: the value and the `param_id` (NUL-padded), read from the payload's bytes
+    /// 0..4 and 8..24 (what a start-up limit read needs).
+    ParamValue {
+        /// `param_id`.
+        id: [u8; 16],
+        /// `param_value` (REAL32).
+        value: f32,
     },
     /// Any other CRC-valid message of the common dialect.
     Other,
@@ -252,6 +262,18 @@ impl Parser {
                 Msg::CommandAck {
                     command: u16::from_le_bytes([b(0), b(1)]),
                     result: b(2),
+                }
+            }
+            // Raw too: the trailing zeros MAVLink 2 cuts are zeros again here.
+            PARAM_VALUE_DATA::ID => {
+                let b = |i: usize| payload.get(i).copied().unwrap_or(0);
+                let mut id = [0u8; 16];
+                for (k, c) in id.iter_mut().enumerate() {
+                    *c = b(8 + k);
+                }
+                Msg::ParamValue {
+                    id,
+                    value: f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
                 }
             }
             _ => Msg::Other,

@@ -13,9 +13,13 @@
 //!   file each ([`autopilot::px4`]: local setpoints at 20 Hz and OFFBOARD;
 //!   [`autopilot::arduplane`]: GUIDED, a reposition point and a speed per decision), with
 //!   their ids and `custom_mode` numbers; the one registry of them ([`Autopilot`]).
+//! - [`envelope`]: the envelope guard's flight side: setpoints flown through the mission's
+//!   airframe envelope, shaping of turns it cannot fly, each vehicle's roll and airspeed
+//!   limits read at start-up and the verdict on them.
 //! - [`command`]: the command protocol per vehicle (mode entry, arming, resends, ACKs),
 //!   autopilot-agnostic.
 //! - [`home`]: the map origin's latitude/longitude ([`Home`]) and ArduPilot's conversion.
+//! - [`briefing`]: what the computer is told before take-off, and its byte record.
 //! - [`brain`]: what decides ([`Brain`]; [`PolicyBrain`] runs a runtime model blob).
 //! - [`frame`]: MAVLink 2 framing: a streaming [`frame::Parser`] in a fixed 280-byte buffer
 //!   that resynchronises on garbage and never panics, and the encoder of the frames the
@@ -38,8 +42,10 @@
 
 pub mod autopilot;
 pub mod brain;
+pub mod briefing;
 pub mod command;
 pub mod computer;
+pub mod envelope;
 pub mod frame;
 pub mod home;
 pub mod protocol;

@@ -64,13 +64,19 @@ impl Setpoint {
     pub fn for_command(uav: &Uav, cmd: Command) -> Setpoint {
         let mut next = *uav;
         next.advance(cmd);
+        Setpoint::reaching(&next, cmd.speed_mps)
+    }
+
+    /// The setpoint at `next` (where the vehicle should be at the next decision), moving
+    /// along its heading at `speed_mps`.
+    pub fn reaching(next: &Uav, speed_mps: f32) -> Setpoint {
         let dir = Vec2::from_heading(next.psi);
         Setpoint {
             north_m: next.pos.y * 1000.0,
             east_m: next.pos.x * 1000.0,
             down_m: -ALTITUDE_KM * 1000.0,
-            vn_mps: cmd.speed_mps * dir.y,
-            ve_mps: cmd.speed_mps * dir.x,
+            vn_mps: speed_mps * dir.y,
+            ve_mps: speed_mps * dir.x,
             vd_mps: 0.0,
             yaw_ned: wrap_angle(FRAC_PI_2 - next.psi),
         }

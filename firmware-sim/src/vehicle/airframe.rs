@@ -274,6 +274,26 @@ impl Airframe {
         }
     }
 
+    /// The bank the L1 law asks for toward guided point `g` and around it, within
+    /// `roll_limit_rad`: the circle is `radius_m` but at least the tightest one the roll
+    /// limit flies at the current airspeed ([`loiter_floor_m`]); the lateral acceleration is
+    /// [`Airframe::l1_point_rate`] times the ground speed.
+    #[allow(clippy::too_many_arguments)]
+    pub fn l1_point_bank(
+        &self,
+        g: &Guided,
+        radius_m: f32,
+        wind: Vec2,
+        period_s: f32,
+        damping: f32,
+        roll_limit_rad: f32,
+    ) -> f32 {
+        let r = radius_m.max(loiter_floor_m(self.airspeed_mps, roll_limit_rad));
+        let gs = self.ground_velocity(wind).norm().max(1.0);
+        let rate = self.l1_point_rate(g, wind, period_s, damping, r);
+        bank_for(rate * gs, roll_limit_rad)
+    }
+
     /// The L1 law along a track (`AP_L1_Control::update_waypoint`'s form): the lateral
     /// acceleration, m/s^2 (counter-clockwise positive), that converges onto the line
     /// through `t.pos` along `t.vel`. L1 distance = damping * period * ground speed / pi,

@@ -21,10 +21,14 @@ use mavlink::dialects::common::{
 use mission_computer::autopilot::arduplane;
 use runtime::Vec2;
 
-/// The ArduPlane vehicle's table, in `param_index` order (ArduPlane 4.5 names and units).
-/// Its turn-rate limit is the airframe's (0.6 rad/s), not a parameter: ArduPlane limits
-/// bank angle, and the simulated airframe is the same for both autopilots.
-pub const PARAMS: [ParamDef; 6] = [
+/// The ArduPlane vehicle's table, in `param_index` order (ArduPlane 4.5 names and units:
+/// `AIRSPEED_MIN` / `AIRSPEED_MAX` were `ARSPD_FBW_MIN` / `ARSPD_FBW_MAX` and
+/// `ROLL_LIMIT_DEG` was `LIM_ROLL_CD`, in centidegrees, before 4.5). The paper-era
+/// vehicle's turn-rate limit is the airframe's (0.6 rad/s), not a parameter: ArduPlane
+/// limits bank angle, which the fixed-wing vehicle flies within `ROLL_LIMIT_DEG`
+/// (appended last so the others keep their indices; ArduPilot documents 0..90, the
+/// simulation starts at 1 degree because 0 forbids any turn).
+pub const PARAMS: [ParamDef; 7] = [
     ParamDef::new(
         "AIRSPEED_MIN",
         "m/s",
@@ -72,6 +76,14 @@ pub const PARAMS: [ParamDef; 6] = [
         32767.0,
         Field::LoiterRadius,
         "loiter radius when a command gives none",
+    ),
+    ParamDef::new(
+        "ROLL_LIMIT_DEG",
+        "deg",
+        1.0,
+        90.0,
+        Field::RollLimit,
+        "maximum bank angle the navigation may demand (fixed-wing vehicle)",
     ),
 ];
 
@@ -212,11 +224,32 @@ impl FlightStack for ArduPlane {
     }
 
     /// CRUISE holds course at `AIRSPEED_CRUISE`; GUIDED and LOITER fly the L1 controller
-    /// to their point and circle it, at the same speed.
+    /// to their point and circle it, at the same speed. The paper-era vehicle turns at the
+    /// L1 rate within the airframe's turn-rate limit; the fixed-wing one banks
+    /// `atan(a / g)` for L1's lateral acceleration within `ROLL_LIMIT_DEG`, on a circle no
+    /// tighter than that limit flies.
     fn steer(&self, mode: u32, air: &Airframe, wind: Vec2, p: &Params) -> Steer {
         let speed = p
             .cruise_airspeed_mps
             .clamp(p.min_airspeed_mps, p.max_airspeed_mps);
+        if air.envelope.is_some() {
+            let bank = match (mode, self.guided) {
+                (arduplane::GUIDED | arduplane::LOITER, Some(g)) => {
+                    let radius = if g.radius_m > 0.0 {
+                        g.radius_m
+                    } else {
+                        p.loiter_radius_m
+                    };
+                    let (period, damping) = (p.l1_period_s, p.l1_damping);
+                    air.l1_point_bank(&g, radius, wind, period, damping, p.roll_limit_rad)
+                }
+                _ => 0.0,
+            };
+            return Steer::Bank {
+                bank_rad: bank,
+                airspeed_mps: speed,
+            };
+        }
         let rate = match (mode, self.guided) {
             (arduplane::GUIDED | arduplane::LOITER, Some(g)) => air.l1_rate(&g, wind, p),
             _ => 0.0,

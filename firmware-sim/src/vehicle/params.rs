@@ -8,8 +8,15 @@
 //! existed, so a run that sets nothing flies exactly as before.
 //!
 //! Values are `MAV_PARAM_TYPE_REAL32` on the wire, in the unit of the autopilot's parameter
-//! (seconds, m/s, deg/s); they are stored in SI units (the turn rate in rad/s) so that the
-//! defaults are bit-identical to the former constants.
+//! (seconds, m/s, deg/s, deg); they are stored in SI units (the turn rate in rad/s, the roll
+//! limit in rad) so that the defaults are bit-identical to the former constants. A
+//! parameter whose default differs between autopilots (the roll limit: PX4 50 degrees,
+//! ArduPlane 45) carries its own default in its table ([`ParamDef::defaulting`]).
+//!
+//! Which parameters a vehicle flies with depends on its airframe: the paper-era vehicle
+//! uses the turn-rate limit (`FW_Y_RMAX`, kept for it alone: no fixed-wing autopilot
+//! limits its turns that way), the fixed-wing vehicle the roll limit and the guidance
+//! period and damping instead.
 
 /// Which value of [`Params`] a parameter is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -30,6 +37,12 @@ pub enum Field {
     L1Damping,
     /// Loiter radius, m.
     LoiterRadius,
+    /// Roll (bank) limit (wire unit deg, stored rad): `FW_R_LIM`, `ROLL_LIMIT_DEG`.
+    RollLimit,
+    /// NPFG period, s (PX4's lateral guidance).
+    NpfgPeriod,
+    /// NPFG damping ratio.
+    NpfgDamping,
 }
 
 /// One parameter of the table.
@@ -47,6 +60,8 @@ pub struct ParamDef {
     pub meaning: &'static str,
     /// The value it is.
     pub field: Field,
+    /// Its default in this table (wire unit), where it differs from [`DEFAULTS`].
+    pub default: Option<f32>,
 }
 
 impl ParamDef {
@@ -66,6 +81,15 @@ impl ParamDef {
             max,
             meaning,
             field,
+            default: None,
+        }
+    }
+
+    /// The same parameter with its own default `value` (wire unit) in this table.
+    pub const fn defaulting(self, value: f32) -> ParamDef {
+        ParamDef {
+            default: Some(value),
+            ..self
         }
     }
 }
@@ -112,12 +136,19 @@ pub struct Params {
     pub l1_damping: f32,
     /// WP_LOITER_RAD, m (ArduPlane only).
     pub loiter_radius_m: f32,
+    /// FW_R_LIM / ROLL_LIMIT_DEG, rad (fixed-wing vehicles only).
+    pub roll_limit_rad: f32,
+    /// NPFG_PERIOD, s (PX4 fixed-wing only).
+    pub npfg_period_s: f32,
+    /// NPFG_DAMPING (PX4 fixed-wing only).
+    pub npfg_damping: f32,
 }
 
 /// The defaults: the values the vehicles flew with before the table existed (the
 /// `crate::vehicle` constants are these); ArduPlane's cruise speed is the mission's start
 /// speed, its L1 period and damping ArduPlane's defaults (17 s, 0.75), its loiter radius
-/// ArduPlane's default 60 m. Under no names: a vehicle names them with its autopilot's
+/// ArduPlane's default 60 m, the roll limit ArduPlane's 45 degrees (PX4's table says 50),
+/// NPFG's period and damping PX4's defaults (10 s, 0.7). Under no names: a vehicle names them with its autopilot's
 /// table ([`Params::named`]).
 pub const DEFAULTS: Params = Params {
     table: &[],
@@ -129,6 +160,9 @@ pub const DEFAULTS: Params = Params {
     l1_period_s: 17.0,
     l1_damping: 0.75,
     loiter_radius_m: 60.0,
+    roll_limit_rad: 45.0 * std::f32::consts::PI / 180.0,
+    npfg_period_s: 10.0,
+    npfg_damping: 0.7,
 };
 
 impl Default for Params {
@@ -138,9 +172,16 @@ impl Default for Params {
 }
 
 impl Params {
-    /// The defaults under the names of `table` (an autopilot's).
-    pub const fn named(table: &'static [ParamDef]) -> Params {
-        Params { table, ..DEFAULTS }
+    /// The defaults under the names of `table` (an autopilot's), with the table's own
+    /// defaults where it has them.
+    pub fn named(table: &'static [ParamDef]) -> Params {
+        let mut p = Params { table, ..DEFAULTS };
+        for d in table {
+            if let Some(v) = d.default {
+                p.put(d.field, v);
+            }
+        }
+        p
     }
 
     /// The table a ground station sees.
@@ -171,6 +212,26 @@ impl Params {
             Field::L1Period => self.l1_period_s,
             Field::L1Damping => self.l1_damping,
             Field::LoiterRadius => self.loiter_radius_m,
+            Field::RollLimit => self.roll_limit_rad.to_degrees(),
+            Field::NpfgPeriod => self.npfg_period_s,
+            Field::NpfgDamping => self.npfg_damping,
+        }
+    }
+
+    /// Stores `value` (wire unit) as field `f`, unchecked.
+    fn put(&mut self, f: Field, value: f32) {
+        match f {
+            Field::FailsafeS => self.failsafe_s = value,
+            Field::MinAirspeed => self.min_airspeed_mps = value,
+            Field::MaxAirspeed => self.max_airspeed_mps = value,
+            Field::MaxTurnRate => self.max_turn_rate = value.to_radians(),
+            Field::CruiseAirspeed => self.cruise_airspeed_mps = value,
+            Field::L1Period => self.l1_period_s = value,
+            Field::L1Damping => self.l1_damping = value,
+            Field::LoiterRadius => self.loiter_radius_m = value,
+            Field::RollLimit => self.roll_limit_rad = value.to_radians(),
+            Field::NpfgPeriod => self.npfg_period_s = value,
+            Field::NpfgDamping => self.npfg_damping = value,
         }
     }
 
@@ -193,16 +254,7 @@ impl Params {
             });
         }
         let mut next = *self;
-        match def.field {
-            Field::FailsafeS => next.failsafe_s = value,
-            Field::MinAirspeed => next.min_airspeed_mps = value,
-            Field::MaxAirspeed => next.max_airspeed_mps = value,
-            Field::MaxTurnRate => next.max_turn_rate = value.to_radians(),
-            Field::CruiseAirspeed => next.cruise_airspeed_mps = value,
-            Field::L1Period => next.l1_period_s = value,
-            Field::L1Damping => next.l1_damping = value,
-            Field::LoiterRadius => next.loiter_radius_m = value,
-        }
+        next.put(def.field, value);
         if next.min_airspeed_mps >= next.max_airspeed_mps {
             return Err(ParamError::MinNotBelowMax);
         }

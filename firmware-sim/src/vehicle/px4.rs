@@ -14,7 +14,7 @@
 //! orbiting the point. Modes are PX4's `custom_mode` encodings
 //! (`mission_computer::autopilot::px4`).
 
-use super::airframe::{Airframe, Steer, Target};
+use super::airframe::{bank_for, Airframe, Guided, Steer, Target};
 use super::autopilot::{valid_latlon, Command, Craft, FlightStack, Verdict};
 use super::params::{Field, ParamDef, Params, DEFAULTS};
 use crate::wire::{self, SETPOINT_TYPE_MASK};
@@ -34,8 +34,12 @@ pub const SETPOINT_MARGIN_M: f32 = 20_000.0;
 /// Setpoint speeds above this are refused, m/s.
 pub const SETPOINT_MAX_SPEED_MPS: f32 = 250.0;
 
-/// The PX4 vehicle's table, in `param_index` order (PX4 names and units).
-pub const PARAMS: [ParamDef; 4] = [
+/// The PX4 vehicle's table, in `param_index` order (PX4 names and units; ranges and
+/// defaults of PX4's parameter reference for the last three, appended so that the first
+/// four keep their indices). `FW_Y_RMAX` limits the turns of the paper-era vehicle only;
+/// the fixed-wing vehicle banks within `FW_R_LIM` and steers with NPFG's period and
+/// damping instead.
+pub const PARAMS: [ParamDef; 7] = [
     ParamDef::new(
         "COM_OF_LOSS_T",
         "s",
@@ -66,7 +70,32 @@ pub const PARAMS: [ParamDef; 4] = [
         5.0,
         90.0,
         Field::MaxTurnRate,
-        "turn (yaw) rate limit",
+        "turn (yaw) rate limit (the paper-era vehicle only)",
+    ),
+    ParamDef::new(
+        "FW_R_LIM",
+        "deg",
+        35.0,
+        65.0,
+        Field::RollLimit,
+        "maximum roll angle the guidance may demand (fixed-wing vehicle)",
+    )
+    .defaulting(50.0),
+    ParamDef::new(
+        "NPFG_PERIOD",
+        "s",
+        1.0,
+        100.0,
+        Field::NpfgPeriod,
+        "lateral guidance period (fixed-wing vehicle)",
+    ),
+    ParamDef::new(
+        "NPFG_DAMPING",
+        "",
+        0.1,
+        1.0,
+        Field::NpfgDamping,
+        "lateral guidance damping ratio (fixed-wing vehicle)",
     ),
 ];
 
@@ -127,6 +156,46 @@ impl Px4 {
         self.hold = craft.local_km(lat, lon);
         *craft.mode = px4::HOLD;
         MavResult::MAV_RESULT_ACCEPTED
+    }
+}
+
+impl Px4 {
+    /// The fixed-wing PX4's guidance: OFFBOARD tracks the line through the setpoint along
+    /// its velocity with the L1 law at `NPFG_PERIOD` and `NPFG_DAMPING` (NPFG's period and
+    /// damping mean what L1's do; NPFG's wind-feasibility and track-error-bound logic is
+    /// not modelled) at the setpoint's speed within `FW_AIRSPD_MIN..FW_AIRSPD_MAX`; a
+    /// setpoint at rest (the safe loiter) and Hold orbit their point on the tightest circle
+    /// the roll limit allows, at `FW_AIRSPD_MIN`; Position mode holds wings level and the
+    /// airspeed. The lateral acceleration becomes a bank `atan(a / g)` within `FW_R_LIM`.
+    fn steer_bank(&self, mode: u32, air: &Airframe, wind: Vec2, p: &Params) -> Steer {
+        let (lim, slow) = (p.roll_limit_rad, p.min_airspeed_mps);
+        let orbit = |to: Vec2| {
+            let g = Guided {
+                to,
+                radius_m: 0.0,
+                ccw: false,
+            };
+            let bank = air.l1_point_bank(&g, 0.0, wind, p.npfg_period_s, p.npfg_damping, lim);
+            Steer::Bank {
+                bank_rad: bank,
+                airspeed_mps: slow,
+            }
+        };
+        match (mode, self.target) {
+            (px4::OFFBOARD, Some(t)) if t.vel.norm() > 1e-3 => {
+                let a = air.l1_track_accel(&t, wind, p.npfg_period_s, p.npfg_damping);
+                Steer::Bank {
+                    bank_rad: bank_for(a, lim),
+                    airspeed_mps: t.vel.norm().clamp(slow, p.max_airspeed_mps),
+                }
+            }
+            (px4::OFFBOARD, Some(t)) => orbit(t.pos),
+            (px4::HOLD, _) => orbit(self.hold),
+            _ => Steer::Bank {
+                bank_rad: 0.0,
+                airspeed_mps: air.airspeed_mps,
+            },
+        }
     }
 }
 
@@ -215,8 +284,12 @@ impl FlightStack for Px4 {
     }
 
     /// OFFBOARD flies the setpoint, Hold orbits the hold point, Position mode (and any
-    /// other) holds course and speed.
-    fn steer(&self, mode: u32, _air: &Airframe, _wind: Vec2, _p: &Params) -> Steer {
+    /// other) holds course and speed; a fixed-wing vehicle through its lateral guidance
+    /// ([`Px4::steer_bank`]).
+    fn steer(&self, mode: u32, air: &Airframe, wind: Vec2, p: &Params) -> Steer {
+        if air.envelope.is_some() {
+            return self.steer_bank(mode, air, wind, p);
+        }
         match mode {
             px4::OFFBOARD => Steer::Track(self.target),
             px4::HOLD => Steer::Track(Some(Target {

@@ -9,6 +9,9 @@
 //!   `WP_LOITER_RAD`) at the minimum speed. Without commands ArduPlane keeps flying to the
 //!   last point and loiters there.
 //! - Mode entry: `MAV_CMD_DO_SET_MODE` GUIDED at once, the mode number in param2.
+//! - Limits read at start-up under an airframe envelope (ArduPlane 4.5 names; before 4.5
+//!   `LIM_ROLL_CD` in centidegrees and `ARSPD_FBW_MIN` / `ARSPD_FBW_MAX`):
+//!   `ROLL_LIMIT_DEG`, `AIRSPEED_MIN`, `AIRSPEED_MAX`.
 //! - Expected back: `MAV_AUTOPILOT_ARDUPILOTMEGA`, `COMMAND_ACK` per command. ArduPlane
 //!   has no stream-loss failsafe in GUIDED (it flies on to the last point and circles).
 //!
@@ -16,10 +19,12 @@
 
 use super::profile::AutopilotProfile;
 use crate::command::Cmd;
+use crate::envelope::LimitParams;
 use crate::home::Home;
 use crate::protocol::{setpoint_in_envelope, SetpointFields};
 use mavlink::dialects::common::MavAutopilot;
 use runtime::action::SPEED_MIN_MPS;
+use runtime::Envelope;
 use runtime::mission::ALTITUDE_KM;
 
 /// MANUAL.
@@ -63,6 +68,11 @@ pub const PROFILE: AutopilotProfile = AutopilotProfile {
     streams_setpoints: false,
     commands_in_envelope,
     decision_commands,
+    limit_params: LimitParams {
+        roll_limit_deg: "ROLL_LIMIT_DEG",
+        airspeed_min: "AIRSPEED_MIN",
+        airspeed_max: "AIRSPEED_MAX",
+    },
 };
 
 /// ArduPlane reads param2 as the mode number.
@@ -71,14 +81,19 @@ fn set_mode_params(custom_mode: u32) -> [f32; 2] {
 }
 
 /// Whether the guided point lies in the envelope.
-fn commands_in_envelope(f: &SetpointFields) -> bool {
-    setpoint_in_envelope(&guided_point(f))
+fn commands_in_envelope(f: &SetpointFields, envelope: Option<&Envelope>) -> bool {
+    setpoint_in_envelope(&guided_point(f, envelope))
 }
 
 /// A reposition to the guided point and the setpoint's speed (the minimum for a loiter),
 /// if the guided point lies in the envelope.
-fn decision_commands(f: &SetpointFields, home: &Home, queue: &mut dyn FnMut(Cmd)) {
-    let p = guided_point(f);
+fn decision_commands(
+    f: &SetpointFields,
+    home: &Home,
+    envelope: Option<&Envelope>,
+    queue: &mut dyn FnMut(Cmd),
+) {
+    let p = guided_point(f, envelope);
     if !setpoint_in_envelope(&p) {
         return;
     }
@@ -95,19 +110,33 @@ fn decision_commands(f: &SetpointFields, home: &Home, queue: &mut dyn FnMut(Cmd)
     queue(Cmd::Speed(if speed > 0.0 { speed } else { SPEED_MIN_MPS }));
 }
 
-/// Where a vehicle is sent for setpoint `f`: [`REPOSITION_LEAD_M`] beyond the setpoint
+/// Where a vehicle is sent for setpoint `f`: [`reposition_lead_m`] beyond the setpoint
 /// position along its velocity (the commanded heading), or the setpoint position itself
 /// for a loiter (velocity zero). Same velocity, so the envelope check applies to it as to
 /// the setpoint.
-pub fn guided_point(f: &SetpointFields) -> SetpointFields {
+pub fn guided_point(f: &SetpointFields, envelope: Option<&Envelope>) -> SetpointFields {
     let [vn, ve, _] = f.vel_ned_mps;
     let speed = libm::sqrtf(vn * vn + ve * ve);
+    let lead = reposition_lead_m(envelope);
     let mut p = *f;
     if speed > 0.0 {
-        p.pos_ned_m[0] += vn / speed * REPOSITION_LEAD_M;
-        p.pos_ned_m[1] += ve / speed * REPOSITION_LEAD_M;
+        p.pos_ned_m[0] += vn / speed * lead;
+        p.pos_ned_m[1] += ve / speed * lead;
     }
     p
+}
+
+/// How far ahead the guided point lies, m: [`REPOSITION_LEAD_M`] under `paper`; under an
+/// airframe envelope that plus twice the full-bank turn radius at the envelope's top speed
+/// (11.2 km for `fixed-wing`: 3 + 2 * 4.08). L1 circles a point closer than its loiter
+/// radius plus the L1 distance, and a bank-limited ArduPlane's loiter radius is at least
+/// its full-bank radius (4.1 km at 200 m/s), so a 3 km point would be circled, not flown
+/// toward.
+pub fn reposition_lead_m(envelope: Option<&Envelope>) -> f32 {
+    match envelope {
+        None => REPOSITION_LEAD_M,
+        Some(e) => REPOSITION_LEAD_M + 2.0 * e.min_turn_radius_m(e.speed_max_mps),
+    }
 }
 
 #[cfg(test)]
@@ -139,7 +168,7 @@ mod tests {
 
     fn commands(f: &SetpointFields) -> Vec<Cmd> {
         let mut c = Vec::new();
-        decision_commands(f, &Home::default(), &mut |cmd| c.push(cmd));
+        decision_commands(f, &Home::default(), None, &mut |cmd| c.push(cmd));
         c
     }
 
@@ -167,9 +196,9 @@ mod tests {
         // 19 km past the north edge is inside the 20 km margin; 3 km further is not.
         let edge = 100_000.0 + 19_000.0;
         assert!(setpoint_in_envelope(&setpoint(edge, [100.0, 0.0])));
-        assert!(!commands_in_envelope(&setpoint(edge, [100.0, 0.0])));
+        assert!(!commands_in_envelope(&setpoint(edge, [100.0, 0.0]), None));
         assert!(commands(&setpoint(edge, [100.0, 0.0])).is_empty());
-        assert!(commands_in_envelope(&setpoint(edge, [-100.0, 0.0])));
+        assert!(commands_in_envelope(&setpoint(edge, [-100.0, 0.0]), None));
         assert_eq!(commands(&setpoint(edge, [-100.0, 0.0])).len(), 2);
     }
 }

@@ -60,7 +60,7 @@ pub fn write_json(out: &mut impl Write) -> fmt::Result {
         write!(out, "], \"per_decision\": [")?;
         let home = Home::default();
         let mut commands = heapless::Vec::<Cmd, 4>::new();
-        (p.decision_commands)(&SAMPLE, &home, &mut |c| {
+        (p.decision_commands)(&SAMPLE, &home, None, &mut |c| {
             let _ = commands.push(c); // one per command slot: four at most
         });
         for (k, c) in commands.iter().enumerate() {

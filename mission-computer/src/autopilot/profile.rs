@@ -8,8 +8,10 @@
 
 use super::Autopilot;
 use crate::command::{Cmd, ModeChange};
+use crate::envelope::LimitParams;
 use crate::home::Home;
 use crate::protocol::SetpointFields;
+use runtime::Envelope;
 
 /// What the mission computer says to one kind of autopilot and what it expects back.
 ///
@@ -43,12 +45,21 @@ pub struct AutopilotProfile {
     /// Per decision: whether what [`AutopilotProfile::decision_commands`] would command for
     /// a setpoint (already inside the envelope itself) lies inside the envelope too. If not,
     /// the envelope guard refuses the decision as one outside it.
-    pub commands_in_envelope: fn(f: &SetpointFields) -> bool,
+    /// `envelope`: the airframe envelope the vehicle is flown in (`None` under `paper`).
+    pub commands_in_envelope: fn(f: &SetpointFields, envelope: Option<&Envelope>) -> bool,
     /// Per decision (and per safe-loiter setpoint): the commands that say a new setpoint
     /// `f`, handed to `queue` (at most one per [`crate::command::Slot`]), with `home` the
     /// map origin's latitude/longitude. Nothing when what they would command lies outside
     /// the envelope (a safe-loiter setpoint is not guarded before).
-    pub decision_commands: fn(f: &SetpointFields, home: &Home, queue: &mut dyn FnMut(Cmd)),
+    pub decision_commands: fn(
+        f: &SetpointFields,
+        home: &Home,
+        envelope: Option<&Envelope>,
+        queue: &mut dyn FnMut(Cmd),
+    ),
+    /// At start-up under an airframe envelope: the names of the autopilot's roll limit and
+    /// airspeed limits, read with `PARAM_REQUEST_READ` ([`crate::envelope`]).
+    pub limit_params: LimitParams,
 }
 
 impl AutopilotProfile {

@@ -8,6 +8,8 @@
 //! - Mode entry: once the stream has run for [`STREAM_BEFORE_OFFBOARD`] setpoints,
 //!   `MAV_CMD_DO_SET_MODE` to OFFBOARD, main mode in param2 and sub mode in param3
 //!   (Commander's `VEHICLE_CMD_DO_SET_MODE`); PX4 refuses OFFBOARD without a live stream.
+//! - Limits read at start-up under an airframe envelope: `FW_R_LIM` (degrees),
+//!   `FW_AIRSPD_MIN`, `FW_AIRSPD_MAX` (m/s).
 //! - Expected back: `MAV_AUTOPILOT_PX4`, `COMMAND_ACK` per command. Its failsafe: the
 //!   stream lost for `COM_OF_LOSS_T` puts the vehicle in `COM_OBL_RC_ACT` (Position mode by
 //!   default) and it does not come back by itself; the computer asks for OFFBOARD again
@@ -17,8 +19,10 @@
 
 use super::profile::AutopilotProfile;
 use crate::command::Cmd;
+use crate::envelope::LimitParams;
 use crate::home::Home;
 use crate::protocol::SetpointFields;
+use runtime::Envelope;
 use mavlink::dialects::common::MavAutopilot;
 
 /// `PX4_CUSTOM_MAIN_MODE_POSCTL`.
@@ -62,8 +66,13 @@ pub const PROFILE: AutopilotProfile = AutopilotProfile {
     setpoints_before_mode: STREAM_BEFORE_OFFBOARD,
     set_mode_params,
     streams_setpoints: true,
-    commands_in_envelope: |_| true,
+    commands_in_envelope: |_, _| true,
     decision_commands,
+    limit_params: LimitParams {
+        roll_limit_deg: "FW_R_LIM",
+        airspeed_min: "FW_AIRSPD_MIN",
+        airspeed_max: "FW_AIRSPD_MAX",
+    },
 };
 
 /// Commander reads the main mode from param2 and the sub mode from param3, as numbers.
@@ -73,7 +82,7 @@ fn set_mode_params(custom_mode: u32) -> [f32; 2] {
 }
 
 /// Nothing beyond the stream: the new setpoint goes out with the next tick.
-fn decision_commands(_: &SetpointFields, _: &Home, _: &mut dyn FnMut(Cmd)) {}
+fn decision_commands(_: &SetpointFields, _: &Home, _: Option<&Envelope>, _: &mut dyn FnMut(Cmd)) {}
 
 #[cfg(test)]
 mod tests {
