@@ -18,7 +18,7 @@
 //! returned at once, and nothing else from it is obeyed: setpoints and every other message
 //! addressed to a vehicle are counted ([`Fleet::gcs_ignored`]) and dropped.
 
-use crate::judge::Judge;
+use crate::judge::{Judge, LoadFactor};
 use crate::signing::{CrateSigning, SecretKey, SigningStats};
 use crate::vehicle::{Airframe, Channel, Outgoing, Vehicle};
 use crate::wire::Frame;
@@ -156,6 +156,37 @@ impl Fleet {
     /// The wind, m/s (east, north).
     pub fn wind(&self) -> Vec2 {
         self.wind
+    }
+
+    /// The load factor each vehicle (recon, jammer) pulled so far, judged against the
+    /// flight's envelope (`fixed-wing`'s under `paper`).
+    pub fn load_factors(&self) -> [LoadFactor; 2] {
+        let e = self
+            .env
+            .airframe
+            .envelope()
+            .copied()
+            .unwrap_or(runtime::Envelope::FIXED_WING);
+        let limit = 1.0 / e.bank_max_rad.cos();
+        let dt = crate::vehicle::PHYSICS_DT_S;
+        [0, 1].map(|k| LoadFactor::of(&self.vehicles[k].load_factors, dt, limit))
+    }
+
+    /// Sets parameter `name` of vehicle `sysid` to `value` (wire unit) before the flight,
+    /// as a ground station's PARAM_SET would; a vehicle it does not name is
+    /// [`crate::vehicle::params::ParamError::Unknown`].
+    pub fn set_param(
+        &mut self,
+        sysid: u8,
+        name: &str,
+        value: f32,
+    ) -> Result<(), crate::vehicle::params::ParamError> {
+        let v = self
+            .vehicles
+            .iter_mut()
+            .find(|v| v.sysid == sysid)
+            .ok_or(crate::vehicle::params::ParamError::Unknown)?;
+        v.params.set(name, value).map(|_| ())
     }
 
     /// Times a vehicle entered its no-setpoint failsafe.
@@ -313,9 +344,9 @@ mod tests {
     #[test]
     fn the_mirror_is_answered_and_never_obeyed() {
         let mut w = fleet();
-        // A broadcast list: both vehicles answer, four parameters each.
+        // A broadcast list: both vehicles answer, every parameter of PX4's table each.
         let got = w.handle_gcs(&from(255, 190, &list(0)));
-        assert_eq!(got.len(), 8);
+        assert_eq!(got.len(), 2 * usize::from(w.vehicles[0].params.count()));
         // Setpoints, even with the mission computer's ids: ignored, counted, not flown.
         let sp = wire::setpoint(SetpointFields {
             time_boot_ms: 0,
@@ -346,8 +377,8 @@ mod tests {
         let out = w.poll(0);
         assert_eq!(
             out.len(),
-            quiet + 4,
-            "the jammer's four parameters, then the rest"
+            quiet + usize::from(w.vehicles[1].params.count()),
+            "the jammer's parameters, then the rest"
         );
         let first = decode_datagram(&out[0]).frames.remove(0);
         assert!(matches!(first.msg, MavMessage::PARAM_VALUE(_)));

@@ -9,6 +9,10 @@
 //! [`EpisodeStats::record`] the trainer uses (from the `world` crate), so `steps`,
 //! `exposed_steps`, `ring_steps` and `fl_km` have the trainer's definitions.
 //!
+//! It also summarises the load factor each vehicle truly pulled ([`LoadFactor`]: from its
+//! airframe's state after every physics step, `sqrt(1 + (v psi_dot / g)^2)`), for the
+//! report.
+//!
 //! Its events go out as the vehicles' STATUSTEXT: recon exposure starting and ending
 //! (system 1), suppression of each threat starting and ending (system 2, the jammer), dwell
 //! complete and the outcome (system 1).
@@ -17,7 +21,43 @@ use crate::vehicle::{Outgoing, Vehicle};
 use mavlink::dialects::common::MavSeverity;
 use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
 use runtime::{Suppression, Vec2};
+use serde::Serialize;
 use world::metrics::EpisodeStats;
+
+/// The load factor one vehicle pulled during a run, from its true states.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct LoadFactor {
+    /// Median over the physics steps.
+    pub p50: f32,
+    /// 95th percentile.
+    pub p95: f32,
+    /// Largest.
+    pub max: f32,
+    /// The limit it is judged against: `1 / cos(bank_max)` of the flight's envelope (of
+    /// `fixed-wing` under `paper`, which has none), g.
+    pub limit: f32,
+    /// Time above `limit`, s.
+    pub above_limit_s: f32,
+}
+
+impl LoadFactor {
+    /// The summary of `samples`, one per `dt_s`, against `limit` (nearest-rank
+    /// percentiles; all zero without samples).
+    pub fn of(samples: &[f32], dt_s: f32, limit: f32) -> LoadFactor {
+        let mut s = samples.to_vec();
+        s.sort_unstable_by(f32::total_cmp);
+        let rank = |q: usize| s.get(s.len().saturating_sub(1) * q / 100).copied();
+        // A limit met exactly (a settled full-bank turn) is not above it.
+        let above = s.iter().filter(|&&n| n > limit * (1.0 + 1e-5)).count();
+        LoadFactor {
+            p50: rank(50).unwrap_or(0.0),
+            p95: rank(95).unwrap_or(0.0),
+            max: s.last().copied().unwrap_or(0.0),
+            limit,
+            above_limit_s: above as f32 * dt_s,
+        }
+    }
+}
 
 /// The judge's mission state and statistics, and what it last announced.
 pub struct Judge {

@@ -66,6 +66,11 @@ struct FlightArgs {
     /// `pil`: the vehicles only (the image's computer makes paper setpoints).
     #[arg(long, value_name = "NAME")]
     airframe: Option<String>,
+    /// Set a vehicle's parameter before take-off, as a ground station's PARAM_SET would
+    /// (repeatable): SYS the system id (1 recon, 2 jammer), NAME its autopilot's name
+    /// (`FW_R_LIM=20`, `ROLL_LIMIT_DEG=30`). `run`, `eval` and `pil` only.
+    #[arg(long = "param", value_name = "SYS:NAME=VALUE")]
+    params: Vec<String>,
     /// Sign every MAVLink frame and refuse unsigned, forged and replayed ones (MAVLink 2
     /// signing): FILE holds the 32-byte shared secret as 64 hex characters.
     #[arg(long, value_name = "FILE")]
@@ -98,8 +103,23 @@ impl FlightArgs {
             .as_deref()
             .map(firmware_sim::signing::load_key)
             .transpose()?;
+        let params = self
+            .params
+            .iter()
+            .map(|p| {
+                let bad = || anyhow::anyhow!("--param {p}: expected SYS:NAME=VALUE");
+                let (sys, rest) = p.split_once(':').ok_or_else(bad)?;
+                let (name, value) = rest.split_once('=').ok_or_else(bad)?;
+                Ok((
+                    sys.parse().map_err(|_| bad())?,
+                    name.to_string(),
+                    value.parse().map_err(|_| bad())?,
+                ))
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(Flight {
             seed: self.seed,
+            params,
             profile,
             faults,
             wind_mps: c.wind,
@@ -418,6 +438,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     let mut success = 0u64;
     let mut refused_mc = firmware_sim::signing::Refusals::default();
     let mut refused_veh = firmware_sim::signing::Refusals::default();
+    let mut load_max = [0.0f32; 2];
     for i in 0..a.episodes {
         let flight = Flight {
             seed: a.flight.seed + i,
@@ -430,6 +451,9 @@ fn eval(a: EvalArgs) -> Result<()> {
         exposed += u64::from(r.exposed_steps);
         ring += u64::from(r.ring_steps);
         max_tick = max_tick.max(r.max_tick_us);
+        for (m, l) in load_max.iter_mut().zip(&r.load_factor) {
+            *m = m.max(l.max);
+        }
         for (sum, one) in [
             (&mut refused_mc, &r.refused_by_computer),
             (&mut refused_veh, &r.refused_by_vehicles),
@@ -464,6 +488,8 @@ fn eval(a: EvalArgs) -> Result<()> {
         "signed": base.signing.is_some(),
         "refused_by_computer": refused_mc,
         "refused_by_vehicles": refused_veh,
+        "airframe": base.scenario.airframe.name(),
+        "load_factor_max": load_max,
     });
     if a.json {
         out!("{out}");

@@ -36,6 +36,7 @@
 use crate::brain::{Brain, Homing, PolicyBrain};
 use crate::computer::{Briefing, Companion, CompanionError, ComputerStats, Config, HostComputer};
 use crate::fleet::{Environment, Fleet};
+use crate::judge::LoadFactor;
 use crate::link::{Direction, FaultStats, Faults, GcsLink, Link, LinkError, Transport};
 use crate::pil::{Pil, PilConfig, PilReport};
 use crate::signing::{Refusals, SecretKey};
@@ -114,6 +115,9 @@ pub struct Flight {
     pub realtime: bool,
     /// Write the tlog here (atomically, at the end of a [`fly`]; split mode streams it).
     pub tlog: Option<PathBuf>,
+    /// Vehicle parameters set before take-off, as a ground station's PARAM_SET sets them:
+    /// (system id, name, value in the parameter's unit). Lock-step runs only.
+    pub params: Vec<(u8, String, f32)>,
 }
 
 impl Flight {
@@ -132,6 +136,7 @@ impl Flight {
             transport: Transport::Memory,
             realtime: false,
             tlog: None,
+            params: Vec::new(),
         }
     }
 
@@ -264,6 +269,16 @@ pub struct Report {
     /// Setpoints from the mission computer a vehicle's autopilot does not act on
     /// (ArduPlane: horizontal SET_POSITION_TARGET_*).
     pub setpoints_ignored: u64,
+    /// How the vehicles flew (`paper`, `fixed-wing`, `custom`).
+    pub airframe: &'static str,
+    /// The load factor each vehicle (recon, jammer) truly pulled, every physics step.
+    pub load_factor: [LoadFactor; 2],
+    /// Setpoints the mission computer turned back inside the airframe envelope.
+    pub envelope_shaped: u64,
+    /// Vehicles (recon, jammer) whose roll or airspeed limits, read at start-up, cannot fly
+    /// the envelope (the mission computer says so in STATUSTEXT and flies them in what they
+    /// can).
+    pub envelope_unfit: [bool; 2],
 }
 
 /// Run errors.
@@ -281,6 +296,16 @@ pub enum SimError {
     /// The runtime's loader refused the model blob.
     #[error("model rejected by the runtime: {0}")]
     Model(runtime::LoadError),
+    /// A vehicle refused a parameter of [`Flight::params`].
+    #[error("vehicle {sysid} parameter {name}: {source}")]
+    Param {
+        /// The vehicle.
+        sysid: u8,
+        /// The parameter.
+        name: String,
+        /// Why.
+        source: crate::vehicle::params::ParamError,
+    },
     /// The tlog could not be written.
     #[error("writing {}", path.display())]
     Tlog {
@@ -372,6 +397,15 @@ fn shell(
     let ep = flight.scenario.episode(flight.seed)?;
     let mut fleet =
         Fleet::new(&ep.state, flight.seed, flight.environment()).with_signing(flight.signing);
+    for (sysid, name, value) in &flight.params {
+        fleet
+            .set_param(*sysid, name, *value)
+            .map_err(|source| SimError::Param {
+                sysid: *sysid,
+                name: name.clone(),
+                source,
+            })?;
+    }
     let mut tlog = Tlog::new();
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
@@ -474,6 +508,10 @@ fn shell(
         command_timeouts: cs.command_timeouts,
         autopilot_mismatches: cs.autopilot_mismatches,
         setpoints_ignored: fleet.ignored(),
+        airframe: flight.scenario.airframe.name(),
+        load_factor: fleet.load_factors(),
+        envelope_shaped: cs.envelope_shaped,
+        envelope_unfit: cs.envelope_unfit,
     };
     Ok(Debrief {
         report,

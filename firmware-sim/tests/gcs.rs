@@ -57,7 +57,9 @@ fn check_report(o: &Output) {
     assert_eq!(v["timeouts"], 0, "{v}");
     for sys in ["1", "2"] {
         let veh = &v["vehicles"][sys];
-        assert_eq!(veh["param_count"], 4, "{v}");
+        // PX4's table: COM_OF_LOSS_T, FW_AIRSPD_MIN/MAX, FW_Y_RMAX, FW_R_LIM, NPFG_PERIOD/DAMPING.
+        assert_eq!(veh["param_count"], 7, "{v}");
+        assert_eq!(veh["params"]["FW_R_LIM"], 50.0, "{v}");
         assert_eq!(veh["params"]["COM_OF_LOSS_T"], 3.0, "{v}");
         assert_eq!(veh["params"]["FW_AIRSPD_MAX"], 200.0, "{v}");
         assert_eq!(veh["set_echo"], 4.0, "{v}");

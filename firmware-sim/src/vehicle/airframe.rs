@@ -278,7 +278,6 @@ impl Airframe {
     /// `roll_limit_rad`: the circle is `radius_m` but at least the tightest one the roll
     /// limit flies at the current airspeed ([`loiter_floor_m`]); the lateral acceleration is
     /// [`Airframe::l1_point_rate`] times the ground speed.
-    #[allow(clippy::too_many_arguments)]
     pub fn l1_point_bank(
         &self,
         g: &Guided,

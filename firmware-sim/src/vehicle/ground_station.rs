@@ -321,25 +321,27 @@ mod tests {
 
     #[test]
     fn param_request_read_by_name_and_by_index() {
+        const N: u16 = crate::vehicle::px4::PARAMS.len() as u16;
         let mut v = px4_vehicle(1);
         let by_name = ask(&mut v, read(-1, "FW_AIRSPD_MAX")).unwrap();
-        assert_eq!(value_of(&by_name[0]), ("FW_AIRSPD_MAX".into(), 200.0, 2, 4));
+        assert_eq!(value_of(&by_name[0]), ("FW_AIRSPD_MAX".into(), 200.0, 2, N));
         // By index the name is ignored.
         let by_index = ask(&mut v, read(0, "ignored")).unwrap();
-        assert_eq!(value_of(&by_index[0]), ("COM_OF_LOSS_T".into(), 3.0, 0, 4));
+        assert_eq!(value_of(&by_index[0]), ("COM_OF_LOSS_T".into(), 3.0, 0, N));
         let (_, deg, _, _) = value_of(&ask(&mut v, read(3, "")).unwrap()[0]);
         assert!((deg - 34.377).abs() < 1e-3, "FW_Y_RMAX in deg/s: {deg}");
         // Unknown name or index: no answer, as the real autopilots do.
         assert!(ask(&mut v, read(-1, "NOPE")).unwrap().is_empty());
-        assert!(ask(&mut v, read(4, "")).unwrap().is_empty());
+        assert!(ask(&mut v, read(N as i16, "")).unwrap().is_empty());
     }
 
     #[test]
     fn param_set_takes_effect_and_is_range_checked() {
+        const N: u16 = crate::vehicle::px4::PARAMS.len() as u16;
         let mut v = px4_vehicle(1);
         // In range: set, echoed, flown.
         let got = ask(&mut v, param_set(1, "FW_AIRSPD_MAX", 150.0)).unwrap();
-        assert_eq!(value_of(&got[0]), ("FW_AIRSPD_MAX".into(), 150.0, 2, 4));
+        assert_eq!(value_of(&got[0]), ("FW_AIRSPD_MAX".into(), 150.0, 2, N));
         offboard(&mut v, 0);
         for k in 0..10u64 {
             assert!(v.handle(&frame_from(1, 191, sp_to(1)), k * 1_000_000));
@@ -353,14 +355,14 @@ mod tests {
         // Out of range: the current value echoed, a STATUSTEXT says why, nothing changes.
         let got = ask(&mut v, param_set(1, "FW_AIRSPD_MAX", 900.0)).unwrap();
         assert!(matches!(got[0].msg, MavMessage::STATUSTEXT(_)));
-        assert_eq!(value_of(&got[1]), ("FW_AIRSPD_MAX".into(), 150.0, 2, 4));
+        assert_eq!(value_of(&got[1]), ("FW_AIRSPD_MAX".into(), 150.0, 2, N));
         for bad in [f32::NAN, f32::INFINITY] {
             let got = ask(&mut v, param_set(1, "COM_OF_LOSS_T", bad)).unwrap();
             assert_eq!(value_of(&got[1]).1, 3.0);
         }
         // FW_AIRSPD_MIN not below FW_AIRSPD_MAX: refused the same way.
         let got = ask(&mut v, param_set(1, "FW_AIRSPD_MIN", 160.0)).unwrap();
-        assert_eq!(value_of(&got[1]), ("FW_AIRSPD_MIN".into(), 50.0, 1, 4));
+        assert_eq!(value_of(&got[1]), ("FW_AIRSPD_MIN".into(), 50.0, 1, N));
         // Unknown: a STATUSTEXT only.
         let got = ask(&mut v, param_set(1, "NOPE", 1.0)).unwrap();
         assert_eq!(got.len(), 1);

@@ -3,8 +3,9 @@
 //! face (telemetry, setpoints, commands, ground-station answers). Sans-IO like the mission
 //! computer: frames and time in, frames out.
 //!
-//! - `airframe`: the physical state and its dynamics (carrot tracking, turn-rate and
-//!   speed lags, wind, ArduPlane's L1 law), integrated every [`PHYSICS_DT_S`];
+//! - `airframe`: the physical state and its dynamics (the paper-era vehicle's carrot
+//!   tracking, turn-rate and speed lags; the fixed-wing vehicle's bank-limited coordinated
+//!   turns, `Steer::Bank`; wind; the L1 laws), integrated every [`PHYSICS_DT_S`];
 //! - `autopilot`: the interface every simulated autopilot implements (`FlightStack`);
 //! - `px4`, `arduplane`: one file per autopilot, how that autopilot's vehicle takes or
 //!   drops setpoints, answers flight commands, falls back, reports its modes, and names
@@ -86,6 +87,9 @@ pub struct Vehicle {
     pub mode: u32,
     /// Its autopilot's logic and state (setpoint, hold or guided point, failsafe).
     stack: Box<dyn FlightStack>,
+    /// The load factor of its true state after every physics step (the judge's
+    /// `crate::judge::LoadFactor` summarises it).
+    pub load_factors: Vec<f32>,
 }
 
 impl Vehicle {
@@ -119,6 +123,7 @@ impl Vehicle {
             home,
             mode: stack.start_mode(),
             stack,
+            load_factors: Vec::new(),
         }
     }
 
@@ -202,6 +207,7 @@ impl Vehicle {
         for _ in 0..steps {
             let steer = self.stack.steer(self.mode, &self.air, wind, &p);
             self.air.steer(steer, wind, PHYSICS_DT_S, &p);
+            self.load_factors.push(self.air.load_factor());
         }
         said.iter().map(|m| self.frame(m)).collect()
     }

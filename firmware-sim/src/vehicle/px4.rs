@@ -72,10 +72,13 @@ pub const PARAMS: [ParamDef; 7] = [
         Field::MaxTurnRate,
         "turn (yaw) rate limit (the paper-era vehicle only)",
     ),
+    // PX4's metadata says 35..65 degrees, but PX4 stores an out-of-range PARAM_SET all the
+    // same (only a ground station warns): the simulation accepts 1..65 so that a vehicle
+    // set below the metadata's floor can be flown, and the mission computer's check of it.
     ParamDef::new(
         "FW_R_LIM",
         "deg",
-        35.0,
+        1.0,
         65.0,
         Field::RollLimit,
         "maximum roll angle the guidance may demand (fixed-wing vehicle)",
