@@ -4,9 +4,11 @@
 //! in STATUSTEXT, marked in the report and flown within its own limit. `paper` reads
 //! nothing and reports the paper-era load factors.
 
+mod common;
+use common::frames;
 use firmware_sim::mavlink::dialects::common::MavMessage;
 use firmware_sim::sim::{self, Attached, Computer, Debrief, Flight, Model};
-use firmware_sim::wire::{self, decode_datagram};
+use firmware_sim::wire;
 use mission_computer::{Autopilot, Profile};
 use runtime::Airframe;
 use std::sync::Arc;
@@ -31,17 +33,12 @@ fn fly(f: &Flight) -> Debrief {
     sim::fly(f, Attached::default()).expect("run")
 }
 
-fn frames(tlog: &[u8]) -> Vec<wire::Frame> {
-    firmware_sim::tlog::parse(tlog)
-        .expect("tlog structure")
-        .into_iter()
-        .flat_map(|(_, p)| decode_datagram(p).frames)
-        .collect()
-}
+/// Parameters by (system id, name).
+type Named = Vec<(u8, String)>;
 
 /// The names the mission computer asked for with PARAM_REQUEST_READ, and the PARAM_VALUE
-/// answers it got, as (system id, name).
-fn reads_and_answers(tlog: &[u8]) -> (Vec<(u8, String)>, Vec<(u8, String)>) {
+/// answers it got.
+fn reads_and_answers(tlog: &[u8]) -> (Named, Named) {
     let (mut asked, mut told) = (Vec::new(), Vec::new());
     for f in frames(tlog) {
         match &f.msg {

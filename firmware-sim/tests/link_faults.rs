@@ -31,14 +31,6 @@ fn fly_over<T: Tamper>(link: &mut Tampered<T>, seed: u64) -> Debrief {
     sim::fly(&homing_flight(seed), attached).expect("run")
 }
 
-fn frames(tlog: &[u8]) -> Vec<wire::Frame> {
-    firmware_sim::tlog::parse(tlog)
-        .expect("tlog structure")
-        .into_iter()
-        .flat_map(|(_, p)| decode_datagram(p).frames)
-        .collect()
-}
-
 fn sent_setpoints(tlog: &[u8]) -> Vec<SetpointFields> {
     frames(tlog)
         .into_iter()

@@ -180,7 +180,8 @@ impl EnvelopeGuard {
         let v = from
             .speed_mps
             .min(speed)
-            .clamp(e.speed_min_mps, e.speed_max_mps);
+            .max(e.speed_min_mps)
+            .min(e.speed_max_mps); // not `clamp`: see runtime::airframe's `within`
         let max = G_MPS2 * libm::tanf(e.bank_max_rad) / v * DECISION_PERIOD_S;
         if dpsi.abs() <= max * (1.0 + 1e-3) {
             return false;

@@ -43,6 +43,23 @@ fn poll<B: mission_computer::Brain>(mc: &mut MissionComputer<B>, now: u64) -> Ve
     out
 }
 
+/// Ticks `from..=to` (50 ms each) of telemetry from both vehicles, flying north-east at
+/// (23, 23) and (20, 20) km: what the computer sent, with when.
+fn fly<B: mission_computer::Brain>(
+    mc: &mut MissionComputer<B>,
+    from: u64,
+    to: u64,
+) -> Vec<(u64, Sent)> {
+    let mut out = Vec::new();
+    for k in from..=to {
+        let now = k * 50_000;
+        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 23.0, 23.0), now);
+        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 20.0, 20.0), now);
+        out.extend(poll(mc, now).into_iter().map(|s| (now, s)));
+    }
+    out
+}
+
 /// A REAL32 of a payload at byte `i`.
 fn real(p: &[u8; 64], i: usize) -> f32 {
     f32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]])
@@ -121,10 +138,17 @@ fn fixed_wing_reads_each_profiles_limits_by_name_and_resends_until_answered() {
     .collect();
     assert_eq!(asked, want);
     // The recon answers; a second later only the jammer is asked again.
-    for (n, v) in [("FW_R_LIM", 50.0), ("FW_AIRSPD_MIN", 50.0), ("FW_AIRSPD_MAX", 200.0)] {
+    for (n, v) in [
+        ("FW_R_LIM", 50.0),
+        ("FW_AIRSPD_MIN", 50.0),
+        ("FW_AIRSPD_MAX", 200.0),
+    ] {
         mc.receive(&param_value(1, n, v), 100_000);
     }
-    let again: Vec<u8> = reads(&poll(&mut mc, 1_000_000)).iter().map(|r| r.0).collect();
+    let again: Vec<u8> = reads(&poll(&mut mc, 1_000_000))
+        .iter()
+        .map(|r| r.0)
+        .collect();
     assert_eq!(again, [2, 2, 2]);
     assert_eq!(mc.stats().envelope_unfit, [false, false]);
 }
@@ -133,10 +157,18 @@ fn fixed_wing_reads_each_profiles_limits_by_name_and_resends_until_answered() {
 fn a_vehicle_with_fw_r_lim_20_is_said_and_flown_within_20_degrees() {
     let mut mc = MissionComputer::new(fixed_wing(Profile::default()), brief(), hard_left);
     poll(&mut mc, 0);
-    for (n, v) in [("FW_R_LIM", 20.0), ("FW_AIRSPD_MIN", 50.0), ("FW_AIRSPD_MAX", 200.0)] {
+    for (n, v) in [
+        ("FW_R_LIM", 20.0),
+        ("FW_AIRSPD_MIN", 50.0),
+        ("FW_AIRSPD_MAX", 200.0),
+    ] {
         mc.receive(&param_value(1, n, v), 50_000);
     }
-    for (n, v) in [("FW_R_LIM", 50.0), ("FW_AIRSPD_MIN", 50.0), ("FW_AIRSPD_MAX", 200.0)] {
+    for (n, v) in [
+        ("FW_R_LIM", 50.0),
+        ("FW_AIRSPD_MIN", 50.0),
+        ("FW_AIRSPD_MAX", 200.0),
+    ] {
         mc.receive(&param_value(2, n, v), 50_000);
     }
     let said = texts(&poll(&mut mc, 100_000));
@@ -145,16 +177,11 @@ fn a_vehicle_with_fw_r_lim_20_is_said_and_flown_within_20_degrees() {
     // Full left bank for 20 decisions from a straight start: the recon's setpoints turn at
     // most g tan(20 deg) / v per second, the jammer's up to g tan(45 deg) / v.
     let mut headings = [Vec::new(), Vec::new()];
-    for k in 2..=400u64 {
-        let now = k * 50_000;
-        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 23.0, 23.0), now);
-        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 20.0, 20.0), now);
-        for s in poll(&mut mc, now) {
-            if s.r.message_id == 84 && now % 1_000_000 == 0 {
-                // vx (north) at 16, vy (east) at 20; target_system at 50.
-                let p = &s.payload;
-                headings[usize::from(p[50]) - 1].push(real(p, 16).atan2(real(p, 20)));
-            }
+    for (now, s) in fly(&mut mc, 2, 400) {
+        if s.r.message_id == 84 && now % 1_000_000 == 0 {
+            // vx (north) at 16, vy (east) at 20; target_system at 50.
+            let p = &s.payload;
+            headings[usize::from(p[50]) - 1].push(real(p, 16).atan2(real(p, 20)));
         }
     }
     // The telemetry flies north-east at 124.5 m/s, heading 45 degrees.
@@ -165,7 +192,11 @@ fn a_vehicle_with_fw_r_lim_20_is_said_and_flown_within_20_degrees() {
     let max20 = g * 20f32.to_radians().tan() / 124.5;
     assert!(!headings[0].is_empty() && turn(&headings[0]) <= max20 * 1.001);
     assert!(turn(&headings[1]) > 1.5 * max20, "the jammer banks further");
-    assert_eq!(mc.stats().envelope_shaped, 0, "its own setpoints need no shaping");
+    assert_eq!(
+        mc.stats().envelope_shaped,
+        0,
+        "its own setpoints need no shaping"
+    );
 }
 
 #[test]
@@ -173,7 +204,11 @@ fn limits_that_exclude_the_envelope_refuse_the_mission() {
     let mut mc = MissionComputer::new(fixed_wing(Profile::default()), brief(), hard_left);
     poll(&mut mc, 0);
     // A vehicle that flies no slower than 250 m/s cannot fly the envelope's 50..200 m/s.
-    for (n, v) in [("FW_R_LIM", 50.0), ("FW_AIRSPD_MIN", 250.0), ("FW_AIRSPD_MAX", 260.0)] {
+    for (n, v) in [
+        ("FW_R_LIM", 50.0),
+        ("FW_AIRSPD_MIN", 250.0),
+        ("FW_AIRSPD_MAX", 260.0),
+    ] {
         mc.receive(&param_value(2, n, v), 50_000);
     }
     assert_eq!(
@@ -181,15 +216,10 @@ fn limits_that_exclude_the_envelope_refuse_the_mission() {
         ["MC vehicle limits exclude envelope: loiter"]
     );
     let mut loiter = 0;
-    for k in 3..=60u64 {
-        let now = k * 50_000;
-        mc.receive(&telemetry(1, 1, (now / 1000) as u32, 23.0, 23.0), now);
-        mc.receive(&telemetry(2, 1, (now / 1000) as u32, 20.0, 20.0), now);
-        for s in poll(&mut mc, now) {
-            if s.r.message_id == 84 {
-                assert_eq!(real(&s.payload, 16), 0.0, "only the loiter");
-                loiter += 1;
-            }
+    for (_, s) in fly(&mut mc, 3, 60) {
+        if s.r.message_id == 84 {
+            assert_eq!(real(&s.payload, 16), 0.0, "only the loiter");
+            loiter += 1;
         }
     }
     assert!(loiter > 0 && mc.loitering());

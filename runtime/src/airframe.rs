@@ -164,14 +164,21 @@ impl Envelope {
         let mut psi = s.uav.psi;
         let mut pos = s.uav.pos;
         let mut peak: f32 = 1.0;
+        // `within`, not `f32::clamp`: the bounds are not constants, and `clamp`'s check of
+        // them would link float formatting (20 KB) into the MCU image; the values are the
+        // same for every number (the bounds are ordered, the state is never NaN).
+        let within = |x: f32, lo: f32, hi: f32| x.max(lo).min(hi);
         for _ in 0..SUBSTEPS {
             // Roll: first-order lag toward the demand, rate limited, never past bank_max.
-            let d =
-                ((bank_cmd - bank) * (SUBSTEP_S / self.roll_tau_s)).clamp(-roll_step, roll_step);
-            bank = (bank + d).clamp(-self.bank_max_rad, self.bank_max_rad);
+            let d = within(
+                (bank_cmd - bank) * (SUBSTEP_S / self.roll_tau_s),
+                -roll_step,
+                roll_step,
+            );
+            bank = within(bank + d, -self.bank_max_rad, self.bank_max_rad);
             // Airspeed: toward the command within the limits, never outside the range.
-            let dv = (speed_cmd - v).clamp(-dv_down, dv_up);
-            v = (v + dv).clamp(self.speed_min_mps, self.speed_max_mps);
+            let dv = within(speed_cmd - v, -dv_down, dv_up);
+            v = within(v + dv, self.speed_min_mps, self.speed_max_mps);
             // Coordinated turn at constant altitude: psi' = g tan(bank) / v, n = 1/cos(bank).
             let tan = libm::tanf(bank);
             psi = wrap_angle(psi + G_MPS2 * tan / v * SUBSTEP_S);

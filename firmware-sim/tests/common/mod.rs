@@ -1,6 +1,6 @@
 //! What the end-to-end test binaries of firmware-sim share: the binary under test, the
 //! open-sky scenario and the homing flight over it, a link a test can tamper with, scratch
-//! files, loopback ports, split-mode processes, and waiting for a child with a deadline.
+//! files, a tlog's frames, loopback ports, split-mode processes, and waiting for a child with a deadline.
 //! Each test binary uses a part of it.
 #![allow(dead_code)]
 
@@ -38,6 +38,15 @@ pub fn homing_flight(seed: u64) -> Flight {
         seed,
         ..Flight::new(scenario, Computer::Host(Model::Homing))
     }
+}
+
+/// Every frame of a tlog, in order.
+pub fn frames(tlog: &[u8]) -> Vec<firmware_sim::wire::Frame> {
+    firmware_sim::tlog::parse(tlog)
+        .expect("tlog structure")
+        .into_iter()
+        .flat_map(|(_, p)| firmware_sim::wire::decode_datagram(p).frames)
+        .collect()
 }
 
 /// What a test does to the datagrams a [`Tampered`] link carries.

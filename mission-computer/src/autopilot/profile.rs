@@ -13,6 +13,12 @@ use crate::home::Home;
 use crate::protocol::SetpointFields;
 use runtime::Envelope;
 
+/// A profile's per-decision commands for setpoint `f` (see
+/// [`AutopilotProfile::decision_commands`]): `home` the map origin, `envelope` the airframe
+/// envelope the vehicle is flown in (`None` under `paper`), each command handed to `queue`.
+pub type DecisionCommands =
+    fn(f: &SetpointFields, home: &Home, envelope: Option<&Envelope>, queue: &mut dyn FnMut(Cmd));
+
 /// What the mission computer says to one kind of autopilot and what it expects back.
 ///
 /// One `const PROFILE` of this type per profile file (`autopilot/px4.rs`, ...). Data where a
@@ -51,12 +57,7 @@ pub struct AutopilotProfile {
     /// `f`, handed to `queue` (at most one per [`crate::command::Slot`]), with `home` the
     /// map origin's latitude/longitude. Nothing when what they would command lies outside
     /// the envelope (a safe-loiter setpoint is not guarded before).
-    pub decision_commands: fn(
-        f: &SetpointFields,
-        home: &Home,
-        envelope: Option<&Envelope>,
-        queue: &mut dyn FnMut(Cmd),
-    ),
+    pub decision_commands: DecisionCommands,
     /// At start-up under an airframe envelope: the names of the autopilot's roll limit and
     /// airspeed limits, read with `PARAM_REQUEST_READ` ([`crate::envelope`]).
     pub limit_params: LimitParams,
