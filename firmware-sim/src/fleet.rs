@@ -20,7 +20,7 @@
 //! returned at once, and nothing else from it is obeyed: setpoints and every other message
 //! addressed to a vehicle are counted ([`Fleet::gcs_ignored`]) and dropped.
 
-use crate::judge::Judge;
+use crate::judge::{Judge, LoadFactor};
 use crate::signing::{CrateSigning, SecretKey, SigningStats};
 use crate::vehicle::{Airframe, Channel, Outgoing, Vehicle};
 use crate::wire::Frame;
@@ -47,6 +47,9 @@ pub struct Environment {
     pub decision_us: u64,
     /// Which autopilot flies each vehicle, and where the map origin is on the earth.
     pub profile: Profile,
+    /// How the vehicles fly: `paper` the paper-era vehicles, an envelope the fixed-wing
+    /// ones (`crate::vehicle::Airframe::envelope`).
+    pub airframe: runtime::Airframe,
 }
 
 impl Default for Environment {
@@ -58,6 +61,7 @@ impl Default for Environment {
             telemetry_us: 50_000,
             decision_us: 1_000_000,
             profile: Profile::default(),
+            airframe: runtime::Airframe::Paper,
         }
     }
 }
@@ -89,12 +93,7 @@ impl Fleet {
         let mut rng = ChaCha8Rng::seed_from_u64(env.seed ^ 0x05ee_d0ff_1e1d);
         let dir: f32 = rng.gen_range(-std::f32::consts::PI..std::f32::consts::PI);
         let wind = Vec2::from_heading(dir) * env.wind_mps;
-        let air = |u: &runtime::Uav| Airframe {
-            pos: u.pos,
-            psi: u.psi,
-            airspeed_mps: u.speed_mps,
-            turn_rate: 0.0,
-        };
+        let air = |u: &runtime::Uav| Airframe::level(u, env.airframe.envelope().copied());
         Fleet {
             vehicles: [
                 Vehicle::flown_by(
@@ -170,6 +169,37 @@ impl Fleet {
     /// The wind, m/s (east, north).
     pub fn wind(&self) -> Vec2 {
         self.wind
+    }
+
+    /// The load factor each vehicle (recon, jammer) pulled so far, judged against the
+    /// flight's envelope (`fixed-wing`'s under `paper`).
+    pub fn load_factors(&self) -> [LoadFactor; 2] {
+        let e = self
+            .env
+            .airframe
+            .envelope()
+            .copied()
+            .unwrap_or(runtime::Envelope::FIXED_WING);
+        let limit = 1.0 / e.bank_max_rad.cos();
+        let dt = crate::vehicle::PHYSICS_DT_S;
+        [0, 1].map(|k| LoadFactor::of(&self.vehicles[k].load_factors, dt, limit))
+    }
+
+    /// Sets parameter `name` of vehicle `sysid` to `value` (wire unit) before the flight,
+    /// as a ground station's PARAM_SET would; a vehicle it does not name is
+    /// [`crate::vehicle::params::ParamError::Unknown`].
+    pub fn set_param(
+        &mut self,
+        sysid: u8,
+        name: &str,
+        value: f32,
+    ) -> Result<(), crate::vehicle::params::ParamError> {
+        let v = self
+            .vehicles
+            .iter_mut()
+            .find(|v| v.sysid == sysid)
+            .ok_or(crate::vehicle::params::ParamError::Unknown)?;
+        v.params.set(name, value).map(|_| ())
     }
 
     /// Times a vehicle entered its no-setpoint failsafe.
@@ -404,9 +434,9 @@ mod tests {
     #[test]
     fn the_mirror_is_answered_and_never_obeyed() {
         let mut w = fleet();
-        // A broadcast list: both vehicles answer, four parameters each.
+        // A broadcast list: both vehicles answer, every parameter of PX4's table each.
         let got = w.handle_gcs(&from(255, 190, &list(0)));
-        assert_eq!(got.len(), 8);
+        assert_eq!(got.len(), 2 * usize::from(w.vehicles[0].params.count()));
         // Setpoints, even with the mission computer's ids: ignored, counted, not flown.
         let sp = wire::setpoint(SetpointFields {
             time_boot_ms: 0,
@@ -437,8 +467,8 @@ mod tests {
         let out = w.poll(0);
         assert_eq!(
             out.len(),
-            quiet + 4,
-            "the jammer's four parameters, then the rest"
+            quiet + usize::from(w.vehicles[1].params.count()),
+            "the jammer's parameters, then the rest"
         );
         let first = decode_datagram(&out[0]).frames.remove(0);
         assert!(matches!(first.msg, MavMessage::PARAM_VALUE(_)));
