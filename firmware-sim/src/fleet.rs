@@ -4,6 +4,10 @@
 //! returns the frames the vehicles send (the judge's events among them). The mission
 //! computer is not here; it sees only what the vehicles send.
 //!
+//! With [`Fleet::with_fdm`] and `Fdm::Jsbsim` both vehicles fly in one JSBSim child,
+//! stepped together (one round trip per physics step); without it, each vehicle's
+//! kinematic airframe flies itself ([`Vehicle::advance`]).
+//!
 //! With [`Fleet::with_signing`] the vehicles sign everything they send and refuse, before
 //! any vehicle sees it, every received frame that is unsigned, badly signed, replayed or
 //! stale ([`crate::signing::CrateSigning`], the `mavlink` crate's implementation), counted
@@ -20,7 +24,8 @@
 
 use crate::judge::Judge;
 use crate::signing::{CrateSigning, SecretKey, SigningStats};
-use crate::vehicle::{Airframe, Channel, Outgoing, Vehicle};
+use crate::vehicle::fdm::{Fdm, FdmError, Jsbsim};
+use crate::vehicle::{physics_steps, Airframe, Channel, Outgoing, Vehicle, PHYSICS_DT_S};
 use crate::wire::Frame;
 use mavlink::Message;
 use mission_computer::Profile;
@@ -76,6 +81,8 @@ pub struct Fleet {
     signing: Option<CrateSigning>,
     outbox: Vec<Outgoing>,
     gcs_ignored: u64,
+    jsbsim: Option<Jsbsim>,
+    fdm_failure: Option<FdmError>,
 }
 
 impl Fleet {
@@ -90,6 +97,7 @@ impl Fleet {
             psi: u.psi,
             airspeed_mps: u.speed_mps,
             turn_rate: 0.0,
+            attitude: None,
         };
         Fleet {
             vehicles: [
@@ -120,7 +128,28 @@ impl Fleet {
             signing: None,
             outbox: Vec::new(),
             gcs_ignored: 0,
+            jsbsim: None,
+            fdm_failure: None,
         }
+    }
+
+    /// The same vehicles flown by `fdm`: under `Fdm::Jsbsim` a JSBSim child is started with
+    /// both aircraft trimmed at their start states in this fleet's wind (their airframes
+    /// then hold the trimmed states).
+    pub fn with_fdm(mut self, fdm: Fdm) -> Result<Fleet, FdmError> {
+        if fdm == Fdm::Jsbsim {
+            let [r, j] = &mut self.vehicles;
+            let sim = Jsbsim::open([&r.air, &j.air], self.wind)?;
+            sim.write([&mut r.air, &mut j.air], self.wind);
+            self.jsbsim = Some(sim);
+        }
+        Ok(self)
+    }
+
+    /// The flight-dynamics model's failure, if it stopped during the flight (the vehicles
+    /// then stand still and the run must end with this error).
+    pub fn fdm_failure(&mut self) -> Option<FdmError> {
+        self.fdm_failure.take()
     }
 
     /// The same vehicles on a signed link: they sign what they send as link
@@ -234,6 +263,35 @@ impl Fleet {
         self.vehicles.iter().map(|v| v.answered).sum()
     }
 
+    /// Flies both vehicles from `from_us` to `to_us` in the JSBSim child, one round trip
+    /// per physics step, each as its autopilot steers.
+    fn co_simulate(&mut self, from_us: u64, to_us: u64) {
+        let (Some(sim), None) = (&mut self.jsbsim, &self.fdm_failure) else {
+            return;
+        };
+        for _ in 0..physics_steps(from_us, to_us) {
+            let [r, j] = &mut self.vehicles;
+            let steers = [r.steer(self.wind), j.steer(self.wind)];
+            let (pr, pj) = (r.params, j.params);
+            let flown = sim.step(
+                [&mut r.air, &mut j.air],
+                [(steers[0], &pr), (steers[1], &pj)],
+                self.wind,
+                PHYSICS_DT_S,
+            );
+            match flown {
+                Ok([a, b]) => {
+                    r.tracking.record(a, PHYSICS_DT_S);
+                    j.tracking.record(b, PHYSICS_DT_S);
+                }
+                Err(e) => {
+                    self.fdm_failure = Some(e);
+                    return;
+                }
+            }
+        }
+    }
+
     fn gauss(&mut self) -> f32 {
         // Box-Muller from the seeded stream.
         let u1: f32 = self.rng.gen_range(f32::EPSILON..1.0);
@@ -252,10 +310,21 @@ impl Fleet {
         // mission computer asks nothing).
         let mut out = std::mem::take(&mut self.outbox);
         let from = self.last_us;
-        for v in &mut self.vehicles {
-            let was = v.in_failsafe();
-            out.extend(v.advance(from, now_us, self.wind));
-            self.failsafe_events += u64::from(!was && v.in_failsafe());
+        if self.jsbsim.is_some() {
+            let was = self.vehicles.each_ref().map(Vehicle::in_failsafe);
+            for v in &mut self.vehicles {
+                out.extend(v.watch(now_us));
+            }
+            self.co_simulate(from, now_us);
+            for (v, was) in self.vehicles.iter().zip(was) {
+                self.failsafe_events += u64::from(!was && v.in_failsafe());
+            }
+        } else {
+            for v in &mut self.vehicles {
+                let was = v.in_failsafe();
+                out.extend(v.advance(from, now_us, self.wind));
+                self.failsafe_events += u64::from(!was && v.in_failsafe());
+            }
         }
         self.last_us = now_us;
         if now_us >= self.next_decision_us {

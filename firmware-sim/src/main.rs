@@ -11,6 +11,7 @@ use firmware_sim::brain::default_model;
 use firmware_sim::link::{Faults, GcsLink, LinkError, Transport};
 use firmware_sim::pil::PilConfig;
 use firmware_sim::sim::{self, Attached, Computer, Flight, Model, Report};
+use firmware_sim::vehicle::fdm::Fdm;
 use mission_computer::{Autopilot, Home, Profile};
 use std::path::PathBuf;
 use world::out;
@@ -63,6 +64,16 @@ struct FlightArgs {
     /// signing): FILE holds the 32-byte shared secret as 64 hex characters.
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
+    /// Flight-dynamics model of the vehicles: `kinematic` (turn-rate and speed lags), or
+    /// `jsbsim` (JSBSim's F-16 in a Python child, `pip install jsbsim`; demands below
+    /// 100 m/s are flown at 100 m/s; docs/firmware-sim.md).
+    #[arg(long, value_enum, default_value_t = Fdm::Kinematic)]
+    fdm: Fdm,
+    /// Add how the vehicles followed their autopilots' demands (load factor, altitude,
+    /// turn-rate and speed errors, saturation) to the JSON report (always with `--fdm
+    /// jsbsim`).
+    #[arg(long)]
+    flight_stats: bool,
 }
 
 impl FlightArgs {
@@ -96,6 +107,8 @@ impl FlightArgs {
             noise_m: c.noise,
             signing,
             transport,
+            fdm: self.fdm,
+            flight_stats: self.flight_stats,
             ..Flight::new(scenario, computer()?)
         })
     }
@@ -408,6 +421,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     let mut success = 0u64;
     let mut refused_mc = firmware_sim::signing::Refusals::default();
     let mut refused_veh = firmware_sim::signing::Refusals::default();
+    let mut flights = Vec::new();
     for i in 0..a.episodes {
         let flight = Flight {
             seed: a.flight.seed + i,
@@ -420,6 +434,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         exposed += u64::from(r.exposed_steps);
         ring += u64::from(r.ring_steps);
         max_tick = max_tick.max(r.max_tick_us);
+        flights.extend(r.flight.map(|f| f.vehicles));
         for (sum, one) in [
             (&mut refused_mc, &r.refused_by_computer),
             (&mut refused_veh, &r.refused_by_vehicles),
@@ -455,6 +470,10 @@ fn eval(a: EvalArgs) -> Result<()> {
         "refused_by_computer": refused_mc,
         "refused_by_vehicles": refused_veh,
     });
+    let mut out = out;
+    if !flights.is_empty() {
+        out["flight"] = flight_summary(base.fdm, &flights);
+    }
     if a.json {
         out!("{out}");
     } else {
@@ -477,6 +496,31 @@ fn eval(a: EvalArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The episodes' flight statistics in one object, per vehicle (recon, jammer): the worst
+/// load factor and altitude error, the mean RMS errors, the airspeed range, the share of
+/// time at a limit.
+fn flight_summary(fdm: Fdm, flights: &[[firmware_sim::vehicle::Tracking; 2]]) -> serde_json::Value {
+    let n = flights.len() as f64;
+    let per = |k: usize| {
+        let t = flights.iter().map(|f| f[k]);
+        let steps: u64 = t.clone().map(|x| x.steps).sum();
+        let fold = |f: fn(f32, f32) -> f32,
+                    g: fn(&firmware_sim::vehicle::Tracking) -> f32,
+                    init| { t.clone().map(|x| g(&x)).fold(init, f) };
+        let secs = steps as f64 * f64::from(firmware_sim::vehicle::PHYSICS_DT_S);
+        serde_json::json!({
+            "max_load_factor": fold(f32::max, |x| x.max_load_factor, 0.0),
+            "max_altitude_error_m": fold(f32::max, |x| x.max_altitude_error_m, 0.0),
+            "mean_rms_turn_rate_error_deg_s": t.clone().map(|x| f64::from(x.rms_turn_rate_error_deg_s)).sum::<f64>() / n,
+            "mean_rms_speed_error_mps": t.clone().map(|x| f64::from(x.rms_speed_error_mps)).sum::<f64>() / n,
+            "min_airspeed_mps": fold(f32::min, |x| x.min_airspeed_mps, f32::INFINITY),
+            "max_airspeed_mps": fold(f32::max, |x| x.max_airspeed_mps, 0.0),
+            "saturated_pct": if secs > 0.0 { 100.0 * t.clone().map(|x| f64::from(x.saturated_s)).sum::<f64>() / secs } else { 0.0 },
+        })
+    };
+    serde_json::json!({ "fdm": fdm.name(), "recon": per(0), "jammer": per(1) })
 }
 
 fn main() -> std::process::ExitCode {

@@ -40,6 +40,8 @@ use crate::link::{Direction, FaultStats, Faults, GcsLink, Link, LinkError, Trans
 use crate::pil::{Pil, PilConfig, PilReport};
 use crate::signing::{Refusals, SecretKey};
 use crate::tlog::Tlog;
+use crate::vehicle::fdm::{self, Fdm, FdmError};
+use crate::vehicle::Tracking;
 use crate::wire::decode_datagram;
 use mission_computer::Profile;
 use runtime::mission::MAX_STEPS;
@@ -114,6 +116,11 @@ pub struct Flight {
     pub realtime: bool,
     /// Write the tlog here (atomically, at the end of a [`fly`]; split mode streams it).
     pub tlog: Option<PathBuf>,
+    /// The flight-dynamics model under the vehicles (`--fdm`).
+    pub fdm: Fdm,
+    /// Put how the vehicles followed their demands in the report ([`Report::flight`]);
+    /// always under `Fdm::Jsbsim`.
+    pub flight_stats: bool,
 }
 
 impl Flight {
@@ -132,6 +139,8 @@ impl Flight {
             transport: Transport::Memory,
             realtime: false,
             tlog: None,
+            fdm: Fdm::Kinematic,
+            flight_stats: false,
         }
     }
 
@@ -262,6 +271,21 @@ pub struct Report {
     /// Setpoints from the mission computer a vehicle's autopilot does not act on
     /// (ArduPlane: horizontal SET_POSITION_TARGET_*).
     pub setpoints_ignored: u64,
+    /// How the vehicles' true flight followed their autopilots' demands (`--flight-stats`,
+    /// or `--fdm jsbsim`); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightReport>,
+}
+
+/// The flight-dynamics model and how each vehicle's flight followed its demands.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FlightReport {
+    /// `kinematic` or `jsbsim`.
+    pub fdm: &'static str,
+    /// The JSBSim aircraft (`f16`), or `kinematic`.
+    pub aircraft: &'static str,
+    /// Recon, then jammer.
+    pub vehicles: [Tracking; 2],
 }
 
 /// Run errors.
@@ -279,6 +303,9 @@ pub enum SimError {
     /// The runtime's loader refused the model blob.
     #[error("model rejected by the runtime: {0}")]
     Model(runtime::LoadError),
+    /// The flight-dynamics model could not start or stopped.
+    #[error(transparent)]
+    Fdm(#[from] FdmError),
     /// The tlog could not be written.
     #[error("writing {}", path.display())]
     Tlog {
@@ -368,8 +395,9 @@ fn shell(
 ) -> Result<Debrief, SimError> {
     let wall = Instant::now();
     let ep = flight.scenario.episode(flight.seed)?;
-    let mut fleet =
-        Fleet::new(&ep.state, flight.seed, flight.environment()).with_signing(flight.signing);
+    let mut fleet = Fleet::new(&ep.state, flight.seed, flight.environment())
+        .with_signing(flight.signing)
+        .with_fdm(flight.fdm)?;
     let mut tlog = Tlog::new();
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
@@ -385,6 +413,9 @@ fn shell(
             }
         }
         let down = fleet.poll(now);
+        if let Some(e) = fleet.fdm_failure() {
+            return Err(e.into());
+        }
         let arrived = link.carry(Direction::Down, down)?;
         let tick = Instant::now();
         let mut logged: Vec<Vec<u8>> = Vec::new();
@@ -472,6 +503,14 @@ fn shell(
         command_timeouts: cs.command_timeouts,
         autopilot_mismatches: cs.autopilot_mismatches,
         setpoints_ignored: fleet.ignored(),
+        flight: (flight.flight_stats || flight.fdm != Fdm::Kinematic).then(|| FlightReport {
+            fdm: flight.fdm.name(),
+            aircraft: match flight.fdm {
+                Fdm::Kinematic => "kinematic",
+                Fdm::Jsbsim => fdm::AIRCRAFT,
+            },
+            vehicles: fleet.vehicles.each_ref().map(|v| v.tracking),
+        }),
     };
     Ok(Debrief {
         report,

@@ -33,6 +33,7 @@ fn vehicle(a: Autopilot) -> Vehicle {
         psi: 0.0, // east
         airspeed_mps: 125.0,
         turn_rate: 0.0,
+        attitude: None,
     };
     Vehicle::flown_by(1, air, 0, a, Home::default())
 }

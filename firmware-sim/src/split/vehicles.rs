@@ -78,7 +78,9 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
     let f = &s.flight;
     let ep = f.scenario.episode(f.seed)?;
     let mut side = VehicleSide {
-        fleet: Fleet::new(&ep.state, f.seed, f.environment()).with_signing(f.signing),
+        fleet: Fleet::new(&ep.state, f.seed, f.environment())
+            .with_signing(f.signing)
+            .with_fdm(f.fdm)?,
         drift: Drift::default(),
     };
     let allow = a.split.allow_remote;

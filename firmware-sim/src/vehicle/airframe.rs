@@ -20,6 +20,10 @@
 //!   [`SPEED_LAG_S`];
 //! - is pushed by a constant wind (ground velocity = air velocity + wind) if one is set;
 //! - holds altitude (down = -5000 m).
+//!
+//! Under `--fdm jsbsim` this state is not integrated here: `super::fdm` writes it from the
+//! JSBSim aircraft after each step, [`Airframe::attitude`] included, and flies the same
+//! demands ([`Airframe::demand`]).
 
 use super::params::{Params, DEFAULTS};
 use runtime::geometry::wrap_angle;
@@ -53,6 +57,21 @@ pub struct Airframe {
     pub airspeed_mps: f32,
     /// Current turn rate, rad/s (counter-clockwise positive).
     pub turn_rate: f32,
+    /// The attitude a flight-dynamics model reports (`--fdm jsbsim`); `None` for the
+    /// kinematic airframe, whose attitude follows from its turn ([`Airframe::attitude`]).
+    pub attitude: Option<Attitude>,
+}
+
+/// Roll, pitch and yaw as MAVLink's ATTITUDE has them (NED: roll positive right wing
+/// down, yaw from north clockwise), rad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Attitude {
+    /// Roll, rad.
+    pub roll_rad: f32,
+    /// Pitch, rad (nose up positive).
+    pub pitch_rad: f32,
+    /// Yaw, rad from north clockwise.
+    pub yaw_rad: f32,
 }
 
 /// Where the autopilot is steering.
@@ -70,10 +89,28 @@ impl Airframe {
         Vec2::from_heading(self.psi) * self.airspeed_mps + wind
     }
 
+    /// The attitude: the flight-dynamics model's when there is one, else that of a
+    /// coordinated turn at this turn rate (roll `atan(rate v / g)`, right turn positive),
+    /// level pitch.
+    pub fn attitude(&self) -> Attitude {
+        self.attitude.unwrap_or_else(|| Attitude {
+            roll_rad: (-self.turn_rate * self.airspeed_mps / runtime::airframe::G_MPS2).atan(),
+            pitch_rad: 0.0,
+            yaw_rad: wrap_angle(std::f32::consts::FRAC_PI_2 - self.psi),
+        })
+    }
+
     /// Integrates `dt` seconds toward `target` (or straight and level at the current speed
     /// without one), within the airspeed and turn-rate limits of `p`.
     pub fn step(&mut self, target: Option<Target>, wind: Vec2, dt: f32, p: &Params) {
-        let (rate_cmd, speed_cmd) = match target {
+        let (rate_cmd, speed_cmd) = self.carrot(target, p);
+        self.fly(rate_cmd, speed_cmd, wind, dt);
+    }
+
+    /// The turn rate (rad/s, within the limit) and airspeed (m/s) the carrot law commands
+    /// toward `target` ([`Airframe::step`] flies them).
+    fn carrot(&self, target: Option<Target>, p: &Params) -> (f32, f32) {
+        match target {
             Some(t) => {
                 let speed = t.vel.norm();
                 let lead = if speed > 1e-3 {
@@ -91,8 +128,7 @@ impl Airframe {
                 (rate, speed.clamp(p.min_airspeed_mps, p.max_airspeed_mps))
             }
             None => (0.0, self.airspeed_mps),
-        };
-        self.fly(rate_cmd, speed_cmd, wind, dt);
+        }
     }
 
     /// Integrates `dt` seconds of a commanded turn rate (rad/s, already within the limit)
@@ -125,9 +161,16 @@ pub enum Steer {
 impl Airframe {
     /// Integrates `dt` seconds of what the autopilot asked, `steer`.
     pub fn steer(&mut self, steer: Steer, wind: Vec2, dt: f32, p: &Params) {
+        let (rate, speed) = self.demand(steer, p);
+        self.fly(rate, speed, wind, dt);
+    }
+
+    /// What `steer` demands now: a turn rate (rad/s, within the limit) and an airspeed
+    /// (m/s), before the lags (a flight-dynamics model flies the same demands).
+    pub fn demand(&self, steer: Steer, p: &Params) -> (f32, f32) {
         match steer {
-            Steer::Track(target) => self.step(target, wind, dt, p),
-            Steer::Fly { rate, speed } => self.fly(rate, speed, wind, dt),
+            Steer::Track(target) => self.carrot(target, p),
+            Steer::Fly { rate, speed } => (rate, speed),
         }
     }
 }

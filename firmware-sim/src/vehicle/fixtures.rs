@@ -18,6 +18,7 @@ pub fn level(psi: f32, v: f32) -> Airframe {
         psi,
         airspeed_mps: v,
         turn_rate: 0.0,
+        attitude: None,
     }
 }
 

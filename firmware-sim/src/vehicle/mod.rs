@@ -5,6 +5,9 @@
 //!
 //! - `airframe`: the physical state and its dynamics (carrot tracking, turn-rate and
 //!   speed lags, wind, ArduPlane's L1 law), integrated every [`PHYSICS_DT_S`];
+//! - [`fdm`]: which flight-dynamics model flies that state (`--fdm`): the kinematic
+//!   airframe, or JSBSim in a co-simulation child with the autopilot's inner loops of
+//!   `control` over it; `tracking`: how the flight followed the demands;
 //! - `autopilot`: the interface every simulated autopilot implements (`FlightStack`);
 //! - `px4`, `arduplane`: one file per autopilot, how that autopilot's vehicle takes or
 //!   drops setpoints, answers flight commands, falls back, reports its modes, and names
@@ -21,20 +24,24 @@
 mod airframe;
 mod arduplane;
 mod autopilot;
+mod control;
+pub mod fdm;
 #[cfg(test)]
 mod fixtures;
 mod ground_station;
 pub mod params;
 mod px4;
 mod telemetry;
+mod tracking;
 
 pub use airframe::{
-    Airframe, Guided, Steer, Target, CARROT_M, HEADING_GAIN, MAX_AIRSPEED_MPS, MAX_TURN_RATE,
-    MIN_AIRSPEED_MPS, PHYSICS_DT_S, SPEED_LAG_S, TURN_LAG_S,
+    Airframe, Attitude, Guided, Steer, Target, CARROT_M, HEADING_GAIN, MAX_AIRSPEED_MPS,
+    MAX_TURN_RATE, MIN_AIRSPEED_MPS, PHYSICS_DT_S, SPEED_LAG_S, TURN_LAG_S,
 };
 pub use ground_station::AUTOPILOT_VERSION_ID;
 pub use px4::{FAILSAFE_S, SETPOINT_MARGIN_M, SETPOINT_MAX_SPEED_MPS};
 pub use telemetry::{heartbeat, Channel, Outgoing};
+pub use tracking::{Sample, Tracking};
 
 use crate::wire::{self, Frame, COMPANION_COMPID, COMPANION_SYSID};
 use autopilot::{Command, Craft, FlightStack, Verdict};
@@ -86,6 +93,8 @@ pub struct Vehicle {
     pub mode: u32,
     /// Its autopilot's logic and state (setpoint, hold or guided point, failsafe).
     stack: Box<dyn FlightStack>,
+    /// How its flight followed its autopilot's demands so far.
+    pub tracking: Tracking,
 }
 
 impl Vehicle {
@@ -119,6 +128,7 @@ impl Vehicle {
             home,
             mode: stack.start_mode(),
             stack,
+            tracking: Tracking::default(),
         }
     }
 
@@ -195,16 +205,46 @@ impl Vehicle {
     /// about it (a failsafe entered or left): first its stream check at `to_us`, then
     /// every physics step flown as the autopilot steers in its mode.
     pub fn advance(&mut self, from_us: u64, to_us: u64, wind: Vec2) -> Vec<Outgoing> {
+        let said = self.watch(to_us);
+        let p = self.params;
+        for _ in 0..physics_steps(from_us, to_us) {
+            let steer = self.steer(wind);
+            let (rate, speed) = self.air.demand(steer, &p);
+            self.air.fly(rate, speed, wind, PHYSICS_DT_S);
+            let a = &self.air;
+            let lateral_g = a.turn_rate * a.airspeed_mps / runtime::airframe::G_MPS2;
+            self.tracking.record(
+                Sample {
+                    load_factor: (1.0 + lateral_g * lateral_g).sqrt(),
+                    altitude_error_m: 0.0,
+                    rate_demand: rate,
+                    rate: a.turn_rate,
+                    speed_demand: speed,
+                    speed: a.airspeed_mps,
+                    saturated: rate.abs() >= p.max_turn_rate,
+                },
+                PHYSICS_DT_S,
+            );
+        }
+        said
+    }
+
+    /// The autopilot's stream check at `to_us` (a failsafe entered or left), as frames.
+    pub fn watch(&mut self, to_us: u64) -> Vec<Outgoing> {
         let (stack, craft) = self.craft(to_us);
         let said = stack.watch(craft);
-        let steps = ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32;
-        let p = self.params;
-        for _ in 0..steps {
-            let steer = self.stack.steer(self.mode, &self.air, wind, &p);
-            self.air.steer(steer, wind, PHYSICS_DT_S, &p);
-        }
         said.iter().map(|m| self.frame(m)).collect()
     }
+
+    /// What the autopilot asks of the airframe for the next physics step, in its mode.
+    pub fn steer(&self, wind: Vec2) -> Steer {
+        self.stack.steer(self.mode, &self.air, wind, &self.params)
+    }
+}
+
+/// Physics steps of [`PHYSICS_DT_S`] from `from_us` to `to_us`.
+pub fn physics_steps(from_us: u64, to_us: u64) -> u32 {
+    ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32
 }
 
 #[cfg(test)]
