@@ -173,12 +173,17 @@ impl State {
     }
 }
 
-/// The bank a coordinated turn at `rate` (rad/s, counter-clockwise) and `speed` needs,
-/// right wing down positive, within [`BANK_LIMIT_RAD`].
-pub fn bank_for(rate: f32, speed: f32) -> f32 {
-    (-rate * speed / G_MPS2)
-        .atan()
-        .clamp(-BANK_LIMIT_RAD, BANK_LIMIT_RAD)
+/// The bank (right wing down positive, within [`BANK_LIMIT_RAD`]) the autopilot's roll
+/// loop flies for `steer`, whose turn-rate demand is `rate`, at airspeed `speed`; and
+/// whether the limit cut it. A bank demand is flown as it is; a turn-rate demand as the
+/// bank of its coordinated turn.
+pub fn bank_demand(steer: Steer, rate: f32, speed: f32) -> (f32, bool) {
+    let wanted = match steer {
+        Steer::Bank { bank_rad, .. } => -bank_rad,
+        Steer::Track(_) | Steer::Fly { .. } => (-rate * speed.max(1.0) / G_MPS2).atan(),
+    };
+    let bank = wanted.clamp(-BANK_LIMIT_RAD, BANK_LIMIT_RAD);
+    (bank, wanted.abs() >= BANK_LIMIT_RAD - 1e-4)
 }
 
 /// The two aircraft in their JSBSim child, and the autopilots' inner loops over them.
@@ -282,7 +287,7 @@ impl Jsbsim {
             let (steer, p) = demands[k];
             let (rate, speed) = airs[k].demand(steer, p);
             let speed = speed.clamp(MIN_AIRSPEED_MPS, MAX_AIRSPEED_MPS);
-            let bank = bank_for(rate, airs[k].airspeed_mps.max(1.0));
+            let (bank, bank_limited) = bank_demand(steer, rate, airs[k].airspeed_mps);
             let d = Demand {
                 bank_rad: f64::from(bank),
                 airspeed_mps: f64::from(speed),
@@ -291,8 +296,6 @@ impl Jsbsim {
             let (u, sat) = self.loops[k].step(d, &self.states[k].sensed(), f64::from(dt));
             controls[4 * k..4 * k + 4]
                 .copy_from_slice(&[u.aileron, u.elevator, u.throttle, u.rudder]);
-            let bank_limited =
-                (-rate * airs[k].airspeed_mps / G_MPS2).atan().abs() > BANK_LIMIT_RAD;
             asked[k] = (
                 rate,
                 speed,
@@ -388,11 +391,23 @@ mod tests {
 
     #[test]
     fn a_coordinated_turn_banks_toward_it_within_the_limit() {
-        assert_eq!(bank_for(0.0, 150.0), 0.0);
+        let fly = |rate| Steer::Fly { rate, speed: 150.0 };
+        assert_eq!(bank_demand(fly(0.0), 0.0, 150.0), (0.0, false));
         // Right (clockwise) turn at 0.05 rad/s, 150 m/s: atan(0.765) = 37.4 deg.
-        let b = bank_for(-0.05, 150.0);
-        assert!((b.to_degrees() - 37.4).abs() < 0.1, "{}", b.to_degrees());
-        assert_eq!(bank_for(0.6, 200.0), -BANK_LIMIT_RAD);
+        let (b, limited) = bank_demand(fly(-0.05), -0.05, 150.0);
+        assert!(
+            (b.to_degrees() - 37.4).abs() < 0.1 && !limited,
+            "{}",
+            b.to_degrees()
+        );
+        assert_eq!(bank_demand(fly(0.6), 0.6, 200.0), (-BANK_LIMIT_RAD, true));
+        // A bank demand (counter-clockwise positive) is flown as it is, within the limit.
+        let bank = |bank_rad| Steer::Bank {
+            bank_rad,
+            airspeed_mps: 150.0,
+        };
+        assert_eq!(bank_demand(bank(0.3), 9.0, 150.0), (-0.3, false));
+        assert_eq!(bank_demand(bank(-1.2), 0.0, 150.0), (BANK_LIMIT_RAD, true));
     }
 
     #[test]

@@ -19,6 +19,8 @@ pub fn level(psi: f32, v: f32) -> Airframe {
         airspeed_mps: v,
         turn_rate: 0.0,
         attitude: None,
+        bank_rad: 0.0,
+        envelope: None,
     }
 }
 

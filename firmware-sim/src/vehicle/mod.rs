@@ -210,12 +210,11 @@ impl Vehicle {
         for _ in 0..physics_steps(from_us, to_us) {
             let steer = self.steer(wind);
             let (rate, speed) = self.air.demand(steer, &p);
-            self.air.fly(rate, speed, wind, PHYSICS_DT_S);
+            self.air.steer(steer, wind, PHYSICS_DT_S, &p);
             let a = &self.air;
-            let lateral_g = a.turn_rate * a.airspeed_mps / runtime::airframe::G_MPS2;
             self.tracking.record(
                 Sample {
-                    load_factor: (1.0 + lateral_g * lateral_g).sqrt(),
+                    load_factor: a.load_factor(),
                     altitude_error_m: 0.0,
                     rate_demand: rate,
                     rate: a.turn_rate,
