@@ -65,7 +65,7 @@ struct FlightArgs {
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
     /// Flight-dynamics model of the vehicles: `kinematic` (turn-rate and speed lags), or
-    /// `jsbsim` (JSBSim's F-16 in a Python child, `pip install jsbsim`; demands below
+    /// `jsbsim` (JSBSim's A-4 in a Python child, `pip install jsbsim`; demands below
     /// 100 m/s are flown at 100 m/s; docs/firmware-sim.md).
     #[arg(long, value_enum, default_value_t = Fdm::Kinematic)]
     fdm: Fdm,

@@ -283,7 +283,7 @@ pub struct Report {
 pub struct FlightReport {
     /// `kinematic` or `jsbsim`.
     pub fdm: &'static str,
-    /// The JSBSim aircraft (`f16`), or `kinematic`.
+    /// The JSBSim aircraft (`A4`), or `kinematic`.
     pub aircraft: &'static str,
     /// Recon, then jammer.
     pub vehicles: [Tracking; 2],

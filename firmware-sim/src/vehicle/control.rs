@@ -5,10 +5,10 @@
 //! - Roll: the bank error over the envelope's roll time constant is a roll-rate demand,
 //!   limited to the envelope's roll rate; a PI loop on the roll-rate error moves the
 //!   ailerons (PX4's `FW_R_TC` and `FW_RR_P`/`FW_RR_I`, ArduPlane's `RLL2SRV_TCONST` and
-//!   `RLL_RATE_P`/`_I`, in shape; the gains are ours, tuned on JSBSim's F-16).
+//!   `RLL_RATE_P`/`_I`, in shape; the gains are ours, tuned on JSBSim's A-4).
 //! - Altitude: the altitude error is a climb-rate demand (limited); a PI loop on the
-//!   climb-rate error plus the extra load factor of the bank (`1/cos(bank) - 1`) moves the
-//!   elevator.
+//!   climb-rate error plus the extra load factor of the bank (`1/cos(bank) - 1`, scaled
+//!   by the inverse of the dynamic pressure) moves the elevator.
 //! - Speed (TECS-like, on the total energy rate): the airspeed error is an acceleration
 //!   demand within the envelope's acceleration and deceleration limits; the throttle moves
 //!   on the error of the specific total energy rate (`dv/dt / g + dh/dt / v`) from its trim
@@ -34,8 +34,11 @@ const CLIMB_MAX_MPS: f64 = 10.0;
 const CLIMB_P: f64 = 0.02;
 /// Climb-rate error to elevator, integral, per m.
 const CLIMB_I: f64 = 0.004;
-/// Elevator per unit of extra load factor in a turn (feed-forward).
+/// Elevator per unit of extra load factor in a turn (feed-forward) at
+/// [`TURN_REFERENCE_MPS`]; it scales with the inverse of the dynamic pressure.
 const TURN_ELEVATOR: f64 = 0.3;
+/// Airspeed at which [`TURN_ELEVATOR`] holds, m/s.
+const TURN_REFERENCE_MPS: f64 = 130.0;
 /// Airspeed error to acceleration demand, 1/s.
 const SPEED_GAIN: f64 = 0.4;
 /// Total energy rate error to throttle, proportional (per g of specific energy rate).
@@ -161,8 +164,8 @@ impl InnerLoops {
             (CLIMB_GAIN * (d.altitude_m - s.altitude_m)).clamp(-CLIMB_MAX_MPS, CLIMB_MAX_MPS);
         let c_err = climb_cmd - s.climb_mps;
         let extra_g = 1.0 / s.roll_rad.cos().max(0.5) - 1.0;
-        let raw =
-            self.trim.elevator - CLIMB_P * c_err - CLIMB_I * self.climb_i - TURN_ELEVATOR * extra_g;
+        let per_g = TURN_ELEVATOR * (TURN_REFERENCE_MPS / s.airspeed_mps.max(1.0)).powi(2);
+        let raw = self.trim.elevator - CLIMB_P * c_err - CLIMB_I * self.climb_i - per_g * extra_g;
         let (elevator, e_sat) = limit(raw, -1.0, 1.0);
         integrate(&mut self.climb_i, c_err, dt, e_sat, -1.0, raw, 0.0);
 
@@ -240,7 +243,7 @@ mod tests {
     #[test]
     fn each_loop_moves_its_control_the_right_way() {
         let mut l = InnerLoops::new(TRIM);
-        let (u, sat) = l.step(demand(30.0, 150.0, 5000.0), &level(150.0), 0.01);
+        let (u, sat) = l.step(demand(40.0, 150.0, 5000.0), &level(150.0), 0.01);
         assert!(
             u.aileron > 0.0 && sat.roll,
             "right bank: right aileron, rate at its limit"
@@ -256,9 +259,9 @@ mod tests {
         // A bank held: the turn's extra load factor pulls before any climb error.
         let banked = Sensed {
             roll_rad: 45f64.to_radians(),
-            ..level(150.0)
+            ..level(130.0)
         };
-        let (u, _) = InnerLoops::new(TRIM).step(demand(45.0, 150.0, 5000.0), &banked, 0.01);
+        let (u, _) = InnerLoops::new(TRIM).step(demand(45.0, 130.0, 5000.0), &banked, 0.01);
         assert!((u.elevator - (TRIM.elevator - TURN_ELEVATOR * (2f64.sqrt() - 1.0))).abs() < 1e-9);
     }
 

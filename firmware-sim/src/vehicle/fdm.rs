@@ -1,5 +1,5 @@
 //! The flight-dynamics model under the vehicles (`--fdm`): the kinematic airframe of
-//! [`super::airframe`] (the default), or JSBSim's F-16 flown through a co-simulation child
+//! [`super::airframe`] (the default), or JSBSim's A-4 flown through a co-simulation child
 //! ([`Jsbsim`]). The seam is the autopilot's [`Steer`]: both models fly the same demand
 //! ([`Airframe::demand`]), so the MAVLink boundary, the judge, the tlog, signing, faults
 //! and the profiles do not know which one flies.
@@ -19,12 +19,15 @@
 //! # The aircraft
 //!
 //! No aircraft bundled with JSBSim 1.3.3 trims over the whole `fixed-wing` envelope
-//! (50-200 m/s) at the mission altitude (5000 m): at 5000 m the `f16` trims from 90 m/s up,
-//! the `A4` likewise, the `T38` from 125 m/s, and the propeller aircraft (`t6texan2`, `T37`,
-//! `pc7`, `OV10`, `c310`) not at 125 m/s or faster. [`AIRCRAFT`] is the F-16: it covers the
-//! upper three quarters of the range, is the model ArduPilot's and the project's issue
-//! measured, and its fly-by-wire control laws keep it inside its own angle-of-attack and
-//! load limits. The difference: airspeed demands below [`MIN_AIRSPEED_MPS`] (100 m/s, the
+//! (50-200 m/s) at the mission altitude (5000 m): there the `A4` and the `f16` trim from
+//! 90 m/s up, the `T38` from 125 m/s, and the propeller aircraft (`t6texan2`, `T37`, `pc7`,
+//! `OV10`, `c310`) not at 125 m/s or faster. [`AIRCRAFT`] is the `A4` (Douglas A-4
+//! Skyhawk): it covers the upper three quarters of the range with throttle to spare at
+//! 200 m/s, and its controls are plain surfaces, so the roll and pitch loops are the
+//! autopilot's (ours), not a fly-by-wire law's. The `f16` was tried first: its flight
+//! control system answers a lateral stick with normal-load swings of -0.2 to +2.2 g at
+//! 200 m/s even in gentle rolls, which no fixed-wing autopilot of this size sees. The
+//! difference from the envelope: airspeed demands below [`MIN_AIRSPEED_MPS`] (100 m/s, the
 //! 1 g trim floor with the margin a 45 degree bank needs) are flown at that floor.
 
 use super::airframe::{Airframe, Attitude, Steer};
@@ -43,7 +46,7 @@ pub enum Fdm {
     /// The kinematic airframe (turn-rate and speed lags): fast, and what training sees.
     #[default]
     Kinematic,
-    /// JSBSim's F-16 in a co-simulation child (`pip install jsbsim`).
+    /// JSBSim's A-4 in a co-simulation child (`pip install jsbsim`).
     Jsbsim,
 }
 
@@ -58,8 +61,8 @@ impl Fdm {
 }
 
 /// The JSBSim aircraft flown.
-pub const AIRCRAFT: &str = "f16";
-/// Slowest airspeed flown under JSBSim, m/s (the F-16's floor at 5000 m, see the module docs).
+pub const AIRCRAFT: &str = "A4";
+/// Slowest airspeed flown under JSBSim, m/s (the A-4's floor at 5000 m, see the module docs).
 pub const MIN_AIRSPEED_MPS: f32 = 100.0;
 /// Fastest airspeed flown under JSBSim, m/s (the envelope's).
 pub const MAX_AIRSPEED_MPS: f32 = Envelope::FIXED_WING.speed_max_mps;
@@ -203,7 +206,7 @@ fn altitude_m() -> f64 {
 
 impl Jsbsim {
     /// Starts the child with the two aircraft at `airs` (trimmed there, straight and level,
-    /// at their airspeed within the F-16's range) in `wind` (m/s, east and north).
+    /// at their airspeed within the A-4's range) in `wind` (m/s, east and north).
     pub fn open(airs: [&Airframe; 2], wind: Vec2) -> Result<Jsbsim, FdmError> {
         let python = std::env::var(PYTHON_ENV).unwrap_or_else(|_| "python3".into());
         let mut child = Command::new(&python)
