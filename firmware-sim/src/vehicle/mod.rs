@@ -220,7 +220,10 @@ impl Vehicle {
                     rate: a.turn_rate,
                     speed_demand: speed,
                     speed: a.airspeed_mps,
-                    saturated: rate.abs() >= p.max_turn_rate,
+                    saturated: match steer {
+                        Steer::Bank { .. } => fdm::bank_demand(steer, rate, a.airspeed_mps).1,
+                        Steer::Track(_) | Steer::Fly { .. } => rate.abs() >= p.max_turn_rate,
+                    },
                 },
                 PHYSICS_DT_S,
             );
