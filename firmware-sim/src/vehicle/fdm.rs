@@ -66,8 +66,9 @@ pub const AIRCRAFT: &str = "A4";
 pub const MIN_AIRSPEED_MPS: f32 = 100.0;
 /// Fastest airspeed flown under JSBSim, m/s (the envelope's).
 pub const MAX_AIRSPEED_MPS: f32 = Envelope::FIXED_WING.speed_max_mps;
-/// Largest bank the autopilot demands, rad (the `fixed-wing` envelope's 45 degrees; PX4's
-/// `FW_R_LIM` defaults to 50, ArduPlane's `ROLL_LIMIT_DEG` to 45).
+/// Largest bank flown for a turn-rate demand, rad (the `fixed-wing` envelope's 45 degrees;
+/// a bank demand comes within its autopilot's own limit: PX4's `FW_R_LIM` defaults to 50,
+/// ArduPlane's `ROLL_LIMIT_DEG` to 45).
 pub const BANK_LIMIT_RAD: f32 = Envelope::FIXED_WING.bank_max_rad;
 /// JSBSim's integration step, s.
 pub const JSBSIM_DT_S: f64 = 0.005;
@@ -176,17 +177,19 @@ impl State {
     }
 }
 
-/// The bank (right wing down positive, within [`BANK_LIMIT_RAD`]) the autopilot's roll
-/// loop flies for `steer`, whose turn-rate demand is `rate`, at airspeed `speed`; and
-/// whether the limit cut it. A bank demand is flown as it is; a turn-rate demand as the
-/// bank of its coordinated turn.
+/// The bank (right wing down positive) the autopilot's roll loop flies for `steer`, whose
+/// turn-rate demand is `rate`, at airspeed `speed`; and whether it is at (or beyond) the
+/// envelope's [`BANK_LIMIT_RAD`]. A bank demand is flown as it is (its autopilot limited
+/// it already, to `FW_R_LIM` or `ROLL_LIMIT_DEG`); a turn-rate demand (the paper-era
+/// guidance, which knows no bank) as the bank of its coordinated turn within the limit.
 pub fn bank_demand(steer: Steer, rate: f32, speed: f32) -> (f32, bool) {
-    let wanted = match steer {
+    let bank = match steer {
         Steer::Bank { bank_rad, .. } => -bank_rad,
-        Steer::Track(_) | Steer::Fly { .. } => (-rate * speed.max(1.0) / G_MPS2).atan(),
+        Steer::Track(_) | Steer::Fly { .. } => (-rate * speed.max(1.0) / G_MPS2)
+            .atan()
+            .clamp(-BANK_LIMIT_RAD, BANK_LIMIT_RAD),
     };
-    let bank = wanted.clamp(-BANK_LIMIT_RAD, BANK_LIMIT_RAD);
-    (bank, wanted.abs() >= BANK_LIMIT_RAD - 1e-4)
+    (bank, bank.abs() >= BANK_LIMIT_RAD - 1e-4)
 }
 
 /// The two aircraft in their JSBSim child, and the autopilots' inner loops over them.
@@ -404,13 +407,15 @@ mod tests {
             b.to_degrees()
         );
         assert_eq!(bank_demand(fly(0.6), 0.6, 200.0), (-BANK_LIMIT_RAD, true));
-        // A bank demand (counter-clockwise positive) is flown as it is, within the limit.
+        // A bank demand (counter-clockwise positive) is flown as it is, its autopilot's
+        // limit (FW_R_LIM 50 degrees) beyond the envelope's.
         let bank = |bank_rad| Steer::Bank {
             bank_rad,
             airspeed_mps: 150.0,
         };
         assert_eq!(bank_demand(bank(0.3), 9.0, 150.0), (-0.3, false));
-        assert_eq!(bank_demand(bank(-1.2), 0.0, 150.0), (BANK_LIMIT_RAD, true));
+        let fifty = 50f32.to_radians();
+        assert_eq!(bank_demand(bank(-fifty), 0.0, 150.0), (fifty, true));
     }
 
     #[test]
