@@ -43,6 +43,8 @@ use crate::link::{Direction, FaultStats, Faults, GcsLink, Link, LinkError, Trans
 use crate::pil::{Pil, PilConfig, PilReport};
 use crate::signing::{Refusals, SecretKey};
 use crate::tlog::Tlog;
+use crate::vehicle::fdm::{self, Fdm, FdmError};
+use crate::vehicle::Tracking;
 use crate::wire::decode_datagram;
 use mission_computer::Profile;
 use runtime::mission::MAX_STEPS;
@@ -120,6 +122,11 @@ pub struct Flight {
     /// Vehicle parameters set before take-off, as a ground station's PARAM_SET sets them:
     /// (system id, name, value in the parameter's unit). Lock-step runs only.
     pub params: Vec<(u8, String, f32)>,
+    /// The flight-dynamics model under the vehicles (`--fdm`).
+    pub fdm: Fdm,
+    /// Put how the vehicles followed their demands in the report ([`Report::flight`]);
+    /// always under `Fdm::Jsbsim`.
+    pub flight_stats: bool,
 }
 
 impl Flight {
@@ -139,6 +146,8 @@ impl Flight {
             realtime: false,
             tlog: None,
             params: Vec::new(),
+            fdm: Fdm::Kinematic,
+            flight_stats: false,
         }
     }
 
@@ -283,6 +292,21 @@ pub struct Report {
     /// the envelope (the mission computer says so in STATUSTEXT and flies them in what they
     /// can).
     pub envelope_unfit: [bool; 2],
+    /// How the vehicles' true flight followed their autopilots' demands (`--flight-stats`,
+    /// or `--fdm jsbsim`); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightReport>,
+}
+
+/// The flight-dynamics model and how each vehicle's flight followed its demands.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct FlightReport {
+    /// `kinematic` or `jsbsim`.
+    pub fdm: &'static str,
+    /// The JSBSim aircraft (`A4`), or `kinematic`.
+    pub aircraft: &'static str,
+    /// Recon, then jammer.
+    pub vehicles: [Tracking; 2],
 }
 
 /// Run errors.
@@ -310,6 +334,9 @@ pub enum SimError {
         /// Why.
         source: crate::vehicle::params::ParamError,
     },
+    /// The flight-dynamics model could not start or stopped.
+    #[error(transparent)]
+    Fdm(#[from] FdmError),
     /// The tlog could not be written.
     #[error("writing {}", path.display())]
     Tlog {
@@ -398,8 +425,9 @@ fn shell(
 ) -> Result<Debrief, SimError> {
     let wall = Instant::now();
     let ep = flight.scenario.episode(flight.seed)?;
-    let mut fleet =
-        Fleet::new(&ep.state, flight.seed, flight.environment()).with_signing(flight.signing);
+    let mut fleet = Fleet::new(&ep.state, flight.seed, flight.environment())
+        .with_signing(flight.signing)
+        .with_fdm(flight.fdm)?;
     for (sysid, name, value) in &flight.params {
         fleet
             .set_param(*sysid, name, *value)
@@ -429,6 +457,9 @@ fn shell(
             }
         }
         let down = fleet.poll(now);
+        if let Some(e) = fleet.fdm_failure() {
+            return Err(e.into());
+        }
         let arrived = link.carry(Direction::Down, down)?;
         let tick = Instant::now();
         let mut logged: Vec<Vec<u8>> = Vec::new();
@@ -526,6 +557,14 @@ fn shell(
         load_factor: fleet.load_factors(),
         envelope_shaped: cs.envelope_shaped,
         envelope_unfit: cs.envelope_unfit,
+        flight: (flight.flight_stats || flight.fdm != Fdm::Kinematic).then(|| FlightReport {
+            fdm: flight.fdm.name(),
+            aircraft: match flight.fdm {
+                Fdm::Kinematic => "kinematic",
+                Fdm::Jsbsim => fdm::AIRCRAFT,
+            },
+            vehicles: fleet.vehicles.each_ref().map(|v| v.tracking),
+        }),
     };
     Ok(Debrief {
         report,

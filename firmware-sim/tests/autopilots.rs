@@ -33,6 +33,7 @@ fn vehicle(a: Autopilot) -> Vehicle {
         psi: 0.0, // east
         airspeed_mps: 125.0,
         turn_rate: 0.0,
+        attitude: None,
         bank_rad: 0.0,
         envelope: None,
     };

@@ -33,6 +33,10 @@
 //!   [`SPEED_LAG_S`];
 //! - is pushed by a constant wind (ground velocity = air velocity + wind) if one is set;
 //! - holds altitude (down = -5000 m).
+//!
+//! Under `--fdm jsbsim` this state is not integrated here: `super::fdm` writes it from the
+//! JSBSim aircraft after each step, [`Airframe::attitude`] included, and flies the same
+//! demands ([`Airframe::demand`]).
 
 use super::params::{Params, DEFAULTS};
 use runtime::airframe::{load_factor, Envelope, G_MPS2};
@@ -79,6 +83,9 @@ pub struct Airframe {
     /// The envelope a fixed-wing flies [`Steer::Bank`] within (roll lag and rate,
     /// acceleration limits); `None`: the paper-era vehicle (see the module docs).
     pub envelope: Option<Envelope>,
+    /// The attitude a flight-dynamics model reports (`--fdm jsbsim`); `None` for the
+    /// kinematic airframe, whose attitude follows from its turn ([`Airframe::attitude`]).
+    pub attitude: Option<Attitude>,
 }
 
 /// Where the autopilot is steering.
@@ -100,6 +107,7 @@ impl Airframe {
             turn_rate: 0.0,
             bank_rad: 0.0,
             envelope,
+            attitude: None,
         }
     }
 
@@ -134,10 +142,30 @@ impl Airframe {
         Vec2::from_heading(self.psi) * self.airspeed_mps + wind
     }
 
+    /// The attitude: the flight-dynamics model's when there is one, else that of a
+    /// coordinated turn at this turn rate (roll `atan(rate v / g)`, right turn positive),
+    /// level pitch.
+    pub fn attitude(&self) -> Attitude {
+        let yaw_rate = -self.turn_rate; // counter-clockwise positive -> NED
+        self.attitude.unwrap_or_else(|| Attitude {
+            roll: (yaw_rate * self.airspeed_mps / G_MPS2).atan(),
+            pitch: 0.0,
+            yaw: wrap_angle(std::f32::consts::FRAC_PI_2 - self.psi),
+            yaw_rate,
+        })
+    }
+
     /// Integrates `dt` seconds toward `target` (or straight and level at the current speed
     /// without one), within the airspeed and turn-rate limits of `p`.
     pub fn step(&mut self, target: Option<Target>, wind: Vec2, dt: f32, p: &Params) {
-        let (rate_cmd, speed_cmd) = match target {
+        let (rate_cmd, speed_cmd) = self.carrot(target, p);
+        self.fly(rate_cmd, speed_cmd, wind, dt);
+    }
+
+    /// The turn rate (rad/s, within the limit) and airspeed (m/s) the carrot law commands
+    /// toward `target` ([`Airframe::step`] flies them).
+    fn carrot(&self, target: Option<Target>, p: &Params) -> (f32, f32) {
+        match target {
             Some(t) => {
                 let speed = t.vel.norm();
                 let lead = if speed > 1e-3 {
@@ -155,8 +183,7 @@ impl Airframe {
                 (rate, speed.clamp(p.min_airspeed_mps, p.max_airspeed_mps))
             }
             None => (0.0, self.airspeed_mps),
-        };
-        self.fly(rate_cmd, speed_cmd, wind, dt);
+        }
     }
 
     /// Integrates `dt` seconds of a commanded turn rate (rad/s, already within the limit)
@@ -183,21 +210,6 @@ pub struct Attitude {
     pub yaw: f32,
     /// Yaw rate, rad/s (clockwise positive).
     pub yaw_rate: f32,
-}
-
-impl Airframe {
-    /// The attitude of this kinematic airframe: level flight at constant altitude (pitch 0)
-    /// banked for a coordinated turn, roll = atan(yaw rate * airspeed / g), yaw the heading
-    /// of the air velocity. A flight-dynamics model reports its own.
-    pub fn attitude(&self) -> Attitude {
-        let yaw_rate = -self.turn_rate; // counter-clockwise positive -> NED
-        Attitude {
-            roll: (yaw_rate * self.airspeed_mps / G_MPS2).atan(),
-            pitch: 0.0,
-            yaw: wrap_angle(std::f32::consts::FRAC_PI_2 - self.psi),
-            yaw_rate,
-        }
-    }
 }
 
 /// What an autopilot asks of the airframe for one physics step.
@@ -236,6 +248,23 @@ impl Airframe {
                 bank_rad,
                 airspeed_mps,
             } => self.bank(bank_rad, airspeed_mps, wind, dt),
+        }
+    }
+
+    /// What `steer` demands now: a turn rate (rad/s, within the limit; a bank demand's
+    /// coordinated turn rate at the demanded airspeed) and an airspeed (m/s), before the
+    /// lags (a flight-dynamics model flies the same demands).
+    pub fn demand(&self, steer: Steer, p: &Params) -> (f32, f32) {
+        match steer {
+            Steer::Track(target) => self.carrot(target, p),
+            Steer::Fly { rate, speed } => (rate, speed),
+            Steer::Bank {
+                bank_rad,
+                airspeed_mps,
+            } => (
+                Envelope::turn_rate(bank_rad, airspeed_mps.max(1.0)),
+                airspeed_mps,
+            ),
         }
     }
 }

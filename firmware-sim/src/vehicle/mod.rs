@@ -6,6 +6,9 @@
 //! - `airframe`: the physical state and its dynamics (the paper-era vehicle's carrot
 //!   tracking, turn-rate and speed lags; the fixed-wing vehicle's bank-limited coordinated
 //!   turns, `Steer::Bank`; wind; the L1 laws), integrated every [`PHYSICS_DT_S`];
+//! - [`fdm`]: which flight-dynamics model flies that state (`--fdm`): the kinematic
+//!   airframe, or JSBSim in a co-simulation child with the autopilot's inner loops of
+//!   `control` over it; `tracking`: how the flight followed the demands;
 //! - `autopilot`: the interface every simulated autopilot implements (`FlightStack`);
 //! - `px4`, `arduplane`: one file per autopilot, how that autopilot's vehicle takes or
 //!   drops setpoints, answers flight commands, falls back, reports its modes, and names
@@ -24,6 +27,8 @@
 mod airframe;
 mod arduplane;
 mod autopilot;
+mod control;
+pub mod fdm;
 #[cfg(test)]
 mod fixtures;
 mod ground_station;
@@ -31,6 +36,7 @@ pub mod params;
 mod px4;
 mod streams;
 mod telemetry;
+mod tracking;
 
 pub use airframe::{
     Airframe, Attitude, Guided, Steer, Target, CARROT_M, HEADING_GAIN, MAX_AIRSPEED_MPS,
@@ -39,6 +45,7 @@ pub use airframe::{
 pub use ground_station::AUTOPILOT_VERSION_ID;
 pub use px4::{FAILSAFE_S, SETPOINT_MARGIN_M, SETPOINT_MAX_SPEED_MPS};
 pub use telemetry::{heartbeat, Channel, Outgoing, ENDURANCE_S};
+pub use tracking::{Sample, Tracking};
 
 use crate::wire::{self, Frame, COMPANION_COMPID, COMPANION_SYSID};
 use autopilot::{Command, Craft, FlightStack, Verdict};
@@ -94,10 +101,12 @@ pub struct Vehicle {
     /// What it streams unasked and how often (its autopilot's defaults until asked).
     streams: Streams,
     /// The wind of the last physics interval (for reports sent on request).
-    wind: Vec2,
+    pub(crate) wind: Vec2,
     /// The load factor of its true state after every physics step (the judge's
     /// `crate::judge::LoadFactor` summarises it).
     pub load_factors: Vec<f32>,
+    /// How its flight followed its autopilot's demands so far.
+    pub tracking: Tracking,
 }
 
 impl Vehicle {
@@ -134,6 +143,7 @@ impl Vehicle {
             wind: Vec2::new(0.0, 0.0),
             stack,
             load_factors: Vec::new(),
+            tracking: Tracking::default(),
         }
     }
 
@@ -210,18 +220,50 @@ impl Vehicle {
     /// about it (a failsafe entered or left): first its stream check at `to_us`, then
     /// every physics step flown as the autopilot steers in its mode.
     pub fn advance(&mut self, from_us: u64, to_us: u64, wind: Vec2) -> Vec<Outgoing> {
-        let (stack, craft) = self.craft(to_us);
-        let said = stack.watch(craft);
-        let steps = ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32;
+        let said = self.watch(to_us);
         let p = self.params;
         self.wind = wind;
-        for _ in 0..steps {
-            let steer = self.stack.steer(self.mode, &self.air, wind, &p);
+        for _ in 0..physics_steps(from_us, to_us) {
+            let steer = self.steer(wind);
+            let (rate, speed) = self.air.demand(steer, &p);
             self.air.steer(steer, wind, PHYSICS_DT_S, &p);
             self.load_factors.push(self.air.load_factor());
+            let a = &self.air;
+            self.tracking.record(
+                Sample {
+                    load_factor: a.load_factor(),
+                    altitude_error_m: 0.0,
+                    rate_demand: rate,
+                    rate: a.turn_rate,
+                    speed_demand: speed,
+                    speed: a.airspeed_mps,
+                    saturated: match steer {
+                        Steer::Bank { .. } => fdm::bank_demand(steer, rate, a.airspeed_mps).1,
+                        Steer::Track(_) | Steer::Fly { .. } => rate.abs() >= p.max_turn_rate,
+                    },
+                },
+                PHYSICS_DT_S,
+            );
         }
+        said
+    }
+
+    /// The autopilot's stream check at `to_us` (a failsafe entered or left), as frames.
+    pub fn watch(&mut self, to_us: u64) -> Vec<Outgoing> {
+        let (stack, craft) = self.craft(to_us);
+        let said = stack.watch(craft);
         said.iter().map(|m| self.frame(m)).collect()
     }
+
+    /// What the autopilot asks of the airframe for the next physics step, in its mode.
+    pub fn steer(&self, wind: Vec2) -> Steer {
+        self.stack.steer(self.mode, &self.air, wind, &self.params)
+    }
+}
+
+/// Physics steps of [`PHYSICS_DT_S`] from `from_us` to `to_us`.
+pub fn physics_steps(from_us: u64, to_us: u64) -> u32 {
+    ((to_us.saturating_sub(from_us)) as f32 * 1e-6 / PHYSICS_DT_S).round() as u32
 }
 
 #[cfg(test)]
