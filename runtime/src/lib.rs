@@ -14,6 +14,8 @@
 //!   roll lag, airspeed and acceleration limits), on a per-UAV [`airframe::FlightState`].
 //! - [`mission`]: the mission rules of `docs/spec.md` sections 1, 3 and 4 as pure functions over a
 //!   [`mission::MissionState`]: exposure, track, dwell and the episode-end order.
+//! - [`sensor`]: the onboard emitter sensor and [`sensor::Knowledge`], the briefed plus
+//!   sensed threats the observation is built from (the rules judge the truth).
 //! - [`observation`]: the one observation encoder ([`observation::encode`]), its layout,
 //!   bounds and [`observation::ENCODER_VERSION`].
 //! - [`action`]: decoding the policy's four numbers into heading/speed commands and
@@ -22,8 +24,8 @@
 //!   f32 / int8 inference ([`Policy::act`]).
 //!
 //! The modules point one way (`tools/import-cycles` checks it): `geometry` at the bottom,
-//! then `threat` and `kinematics`, then `airframe`, then `mission` and `action`, then `observation`, then
-//! `model`.
+//! then `threat` and `kinematics`, then `airframe`, then `mission` and `action`, then
+//! `sensor`, then `observation`, then `model`.
 //!
 //! It does not own files, sockets, clocks, randomness or training: time, seeds and bytes
 //! are passed in by the caller.
@@ -36,6 +38,7 @@ pub mod kinematics;
 pub mod mission;
 pub mod model;
 pub mod observation;
+pub mod sensor;
 pub mod threat;
 
 pub use action::{Action, Setpoint};
@@ -45,4 +48,5 @@ pub use kinematics::{Command, Uav};
 pub use mission::{MissionState, Outcome, StepEvents};
 pub use model::{LoadError, Policy};
 pub use observation::{encode, Observation, ENCODER_VERSION, OBS_DIM};
-pub use threat::{Suppression, Threat, ThreatKind, ThreatMap};
+pub use sensor::Knowledge;
+pub use threat::{Suppression, Threat, ThreatKind, ThreatMap, ThreatRules, ThreatScene};

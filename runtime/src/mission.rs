@@ -3,10 +3,16 @@
 //! The trainer's environment and the firmware mission computer both advance a
 //! `MissionState` through [`MissionState::after_move`], so exposure, track, dwell and the
 //! episode-end order are defined once.
+//!
+//! Threats that change during the flight ([`ThreatScene`]) are judged by their truth:
+//! [`MissionState::after_move_in`] latches proximity activations, sets the map to the
+//! scene's truth at the new time and moves the target with the SAM site before applying
+//! the same rules. A scene that does not change is never consulted, so fixed missions are
+//! judged exactly as before.
 
 use crate::geometry::Vec2;
 use crate::kinematics::Command;
-use crate::threat::{Suppression, ThreatMap};
+use crate::threat::{Suppression, ThreatMap, ThreatScene};
 
 // The flight model lives in `kinematics` (the action decoder needs it too); re-exported
 // here so that `runtime::mission::{Uav, ALTITUDE_KM, ..}` keep naming it.
@@ -126,6 +132,9 @@ pub struct MissionState {
     pub recon_start_dist_km: f32,
     /// Suppression after the last move (or at the start).
     pub suppression: Suppression,
+    /// Which threats of the scene a UAV has come within activation range of, one bit per
+    /// scene index (latched; 0 for fixed missions).
+    pub activated: u16,
 }
 
 impl MissionState {
@@ -143,7 +152,42 @@ impl MissionState {
             recon_track: 0,
             jammer_track: 0,
             suppression,
+            activated: 0,
         }
+    }
+
+    /// The mission of `scene` at its start: the proximity activations of the start
+    /// positions latched, the map its truth at time 0, the target where the SAM stands.
+    pub fn start_in(recon: Uav, jammer: Uav, scene: &ThreatScene) -> Self {
+        let activated = scene.latch(0, 0.0, [recon.pos, jammer.pos]);
+        let truth = scene.truth(0.0, activated);
+        let mut m = Self::new(recon, jammer, truth.sam().centre, truth);
+        m.activated = activated;
+        m
+    }
+
+    /// Mission time after `self.step` decisions, s.
+    pub fn time_s(&self) -> f32 {
+        self.step as f32 * DECISION_PERIOD_S
+    }
+
+    /// [`MissionState::after_move`] with the threats of `scene`: their truth at the new
+    /// time is what the rules judge (see the module docs).
+    pub fn after_move_in(&mut self, scene: &ThreatScene) -> StepEvents {
+        self.step += 1;
+        if scene.changes() {
+            let t = self.time_s();
+            self.activated = scene.latch(self.activated, t, [self.recon.pos, self.jammer.pos]);
+            self.threats = scene.truth(t, self.activated);
+            let target = self.threats.sam().centre;
+            if target != self.target {
+                // The stray rule keeps its meaning: the recon may be as far from the moved
+                // target as from the old one plus the distance it moved.
+                self.recon_start_dist_km += target.dist(self.target);
+                self.target = target;
+            }
+        }
+        self.judge()
     }
 
     /// Flies one decision with the two commands, then applies the rules.
@@ -160,6 +204,11 @@ impl MissionState {
     /// collision, recon detected, jammer lost, strayed, success, timeout.
     pub fn after_move(&mut self) -> StepEvents {
         self.step += 1;
+        self.judge()
+    }
+
+    /// The rules over the positions and threats as they are now, the step counted.
+    fn judge(&mut self) -> StepEvents {
         let s = self.threats.suppression(self.jammer.pos);
         self.suppression = s;
         let recon_exposed = self.threats.exposes(self.recon.pos, s);
@@ -351,5 +400,63 @@ mod tests {
         let e = m.after_move();
         assert!(!e.recon_exposed && e.dwelled);
         assert_eq!(m.dwell, 1);
+    }
+
+    #[test]
+    fn the_rules_judge_the_truth_of_a_changing_scene() {
+        use crate::threat::{Activation, Relocation, ThreatRules};
+        // An unbriefed radar 10 km east of the recon switches on at t = 3 s: exposure
+        // counts from step 3, detection at step 7.
+        let target = Vec2::new(80.0, 80.0);
+        let mut map = ThreatMap::new(target, 20.0).unwrap();
+        map.push_radar(Vec2::new(33.0, 23.0), 15.0).unwrap();
+        let popup = ThreatRules {
+            briefed: false,
+            activation: Activation::From { t_s: 3.0 },
+            ..ThreatRules::STATIC
+        };
+        let scene = ThreatScene::new(map, &[ThreatRules::STATIC, popup]).unwrap();
+        let mut m = MissionState::start_in(uav(23.0, 23.0, 0.0), uav(5.0, 5.0, 0.0), &scene);
+        assert_eq!(m.threats.all().len(), 1);
+        let mut outcome = None;
+        let mut first = None;
+        while outcome.is_none() {
+            m.recon.pos = Vec2::new(23.0, 23.0);
+            m.jammer.pos = Vec2::new(5.0, 5.0);
+            let e = m.after_move_in(&scene);
+            if e.recon_exposed && first.is_none() {
+                first = Some(m.step);
+            }
+            outcome = e.outcome;
+        }
+        assert_eq!((first, m.step), (Some(3), 7));
+        assert_eq!(outcome, Some(Outcome::ReconDetected));
+
+        // The SAM jumps 10 km north at t = 2 s: the target moves with it and the stray
+        // baseline grows by the same 10 km.
+        let jump = ThreatRules {
+            relocation: Relocation::Jump {
+                to: Vec2::new(80.0, 90.0),
+                at_s: 2.0,
+            },
+            ..ThreatRules::STATIC
+        };
+        let map = ThreatMap::new(target, 20.0).unwrap();
+        let scene = ThreatScene::new(map, &[jump]).unwrap();
+        let mut m = MissionState::start_in(uav(23.0, 23.0, 0.0), uav(5.0, 5.0, 0.0), &scene);
+        let d0 = m.recon_start_dist_km;
+        m.after_move_in(&scene);
+        assert_eq!(m.target, target);
+        m.after_move_in(&scene);
+        assert_eq!(m.target, Vec2::new(80.0, 90.0));
+        assert!((m.recon_start_dist_km - d0 - 10.0).abs() < 1e-4);
+        // A fixed scene is judged exactly as after_move.
+        let mut a = mission_with_radar(Some((33.0, 23.0)));
+        let mut b = a.clone();
+        let fixed = ThreatScene::fixed(a.threats.clone());
+        for _ in 0..6 {
+            assert_eq!(a.after_move(), b.after_move_in(&fixed));
+            assert_eq!(a, b);
+        }
     }
 }

@@ -3,6 +3,13 @@
 //! A threat has a centre and a nominal radius. While the jammer is within
 //! [`JAM_RANGE_KM`] of the centre the threat is *suppressed* and its effective radius is
 //! [`SUPPRESSED_FACTOR`] times the nominal one (docs/spec.md section 3).
+//!
+//! Threats may change during the flight (docs/spec.md section 3a): each has
+//! [`ThreatRules`] (briefed or not, when it switches on, whether it relocates), and a
+//! [`ThreatScene`] is the start map with the rules of every threat. The truth at time `t`
+//! ([`ThreatScene::truth`]) is a pure function of the scene, `t` and which proximity
+//! activations have happened (latched by the mission, [`ThreatScene::latch`]). This module
+//! does not sense threats (that is `sensor`) and does not judge (that is `mission`).
 
 use crate::geometry::Vec2;
 
@@ -66,6 +73,276 @@ impl Suppression {
     /// Whether threat `i` is suppressed.
     pub fn is(&self, i: usize) -> bool {
         self.0 & (1 << i) != 0
+    }
+}
+
+/// Relocation speeds above this are refused, m/s (a towed or self-propelled site).
+pub const MAX_RELOCATION_SPEED_MPS: f32 = 30.0;
+
+/// When a threat switches on (emits, detects, shoots).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Activation {
+    /// From the start.
+    Always,
+    /// From this mission time on, s.
+    From {
+        /// Mission time, s.
+        t_s: f32,
+    },
+    /// From the first decision at which a UAV is within this distance of its centre, km
+    /// (latched: it stays on).
+    Within {
+        /// Distance, km.
+        km: f32,
+    },
+}
+
+/// Whether and how a threat moves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Relocation {
+    /// It stays where it starts.
+    Fixed,
+    /// From `start_s` on it drives in a straight line to `to` at `speed_mps`, then stays.
+    Path {
+        /// Where it ends, km.
+        to: Vec2,
+        /// Ground speed, m/s (at most [`MAX_RELOCATION_SPEED_MPS`]).
+        speed_mps: f32,
+        /// When it sets off, s.
+        start_s: f32,
+    },
+    /// At `at_s` it is at `to` (a relocation between two looks).
+    Jump {
+        /// Where it is from `at_s` on, km.
+        to: Vec2,
+        /// When, s.
+        at_s: f32,
+    },
+}
+
+/// The rules of one threat: what the crews are told before take-off and how it changes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThreatRules {
+    /// Known before take-off (in the briefing). An unbriefed threat is known only once sensed.
+    pub briefed: bool,
+    /// When it switches on.
+    pub activation: Activation,
+    /// How it moves.
+    pub relocation: Relocation,
+}
+
+impl ThreatRules {
+    /// Briefed, on from the start, never moves: every threat before changing threats existed.
+    pub const STATIC: ThreatRules = ThreatRules {
+        briefed: true,
+        activation: Activation::Always,
+        relocation: Relocation::Fixed,
+    };
+
+    /// Whether these are [`ThreatRules::STATIC`].
+    pub fn is_static(&self) -> bool {
+        *self == Self::STATIC
+    }
+
+    /// The centre at mission time `t_s` of a threat that starts at `start`.
+    pub fn centre_at(&self, start: Vec2, t_s: f32) -> Vec2 {
+        match self.relocation {
+            Relocation::Fixed => start,
+            Relocation::Jump { to, at_s } => {
+                if t_s >= at_s {
+                    to
+                } else {
+                    start
+                }
+            }
+            Relocation::Path {
+                to,
+                speed_mps,
+                start_s,
+            } => {
+                let leg = to - start;
+                let len = leg.norm();
+                let driven = (t_s - start_s).max(0.0) * speed_mps / 1000.0;
+                if len <= 0.0 || driven >= len {
+                    to
+                } else {
+                    start + leg * (driven / len)
+                }
+            }
+        }
+    }
+
+    /// Checks the numbers (finite, non-negative times and distances, a speed in
+    /// `(0, MAX_RELOCATION_SPEED_MPS]`); `sam` refuses what the SAM site may not do (be
+    /// unbriefed or switch on late: it defends the target from the start).
+    pub fn check(&self, sam: bool) -> Result<(), RulesError> {
+        let time = |t: f32| t.is_finite() && t >= 0.0;
+        match self.activation {
+            Activation::Always => {}
+            Activation::From { t_s } if time(t_s) && !sam => {}
+            Activation::Within { km } if km.is_finite() && km > 0.0 && !sam => {}
+            _ if sam => return Err(RulesError::SamAlwaysOn),
+            Activation::From { .. } => return Err(RulesError::Time),
+            Activation::Within { .. } => return Err(RulesError::Distance),
+        }
+        if sam && !self.briefed {
+            return Err(RulesError::SamAlwaysOn);
+        }
+        let on_map = |p: Vec2| p.x.is_finite() && p.y.is_finite();
+        match self.relocation {
+            Relocation::Fixed => Ok(()),
+            Relocation::Jump { to, at_s } => match (on_map(to), time(at_s)) {
+                (false, _) => Err(RulesError::Position),
+                (_, false) => Err(RulesError::Time),
+                _ => Ok(()),
+            },
+            Relocation::Path {
+                to,
+                speed_mps,
+                start_s,
+            } => {
+                if !on_map(to) {
+                    Err(RulesError::Position)
+                } else if !time(start_s) {
+                    Err(RulesError::Time)
+                } else if !(speed_mps > 0.0 && speed_mps <= MAX_RELOCATION_SPEED_MPS) {
+                    Err(RulesError::Speed)
+                } else {
+                    Ok(())
+                }
+            }
+        }
+    }
+}
+
+/// Why a threat's rules were refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RulesError {
+    /// A time is negative or not finite.
+    Time,
+    /// An activation distance is not positive and finite.
+    Distance,
+    /// A relocation's end is not finite.
+    Position,
+    /// A relocation speed is outside `(0, MAX_RELOCATION_SPEED_MPS]`.
+    Speed,
+    /// The SAM site was given a late activation or no briefing.
+    SamAlwaysOn,
+}
+
+impl core::fmt::Display for RulesError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            RulesError::Time => write!(f, "a time must be a finite number of seconds >= 0"),
+            RulesError::Distance => write!(f, "an activation distance must be positive km"),
+            RulesError::Position => write!(f, "a relocation's end must be a finite position"),
+            RulesError::Speed => write!(
+                f,
+                "a relocation speed must be above 0 and at most {MAX_RELOCATION_SPEED_MPS} m/s"
+            ),
+            RulesError::SamAlwaysOn => write!(
+                f,
+                "the SAM site is briefed and on from the start (it may only relocate)"
+            ),
+        }
+    }
+}
+
+/// The threats of a mission with their rules: the start map (every threat, active or not,
+/// at its start centre; the SAM first) and one [`ThreatRules`] per threat (same index).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ThreatScene {
+    start: ThreatMap,
+    rules: [ThreatRules; MAX_THREATS],
+    changing: bool,
+}
+
+impl ThreatScene {
+    /// Every threat of `map` briefed and static: the scene of every fixed mission.
+    pub fn fixed(map: ThreatMap) -> ThreatScene {
+        ThreatScene {
+            start: map,
+            rules: [ThreatRules::STATIC; MAX_THREATS],
+            changing: false,
+        }
+    }
+
+    /// `map` with `rules[i]` for threat `i` (threats past the end of `rules` are static).
+    pub fn new(map: ThreatMap, rules: &[ThreatRules]) -> Result<ThreatScene, RulesError> {
+        let mut all = [ThreatRules::STATIC; MAX_THREATS];
+        for (i, (slot, r)) in all.iter_mut().zip(rules).enumerate() {
+            if i < map.all().len() {
+                r.check(i == 0)?;
+                *slot = *r;
+            }
+        }
+        let changing = all.iter().any(|r| !r.is_static());
+        Ok(ThreatScene {
+            start: map,
+            rules: all,
+            changing,
+        })
+    }
+
+    /// The start map: every threat at its start centre.
+    pub fn start(&self) -> &ThreatMap {
+        &self.start
+    }
+
+    /// The rules of threat `i` (of [`ThreatScene::start`]).
+    pub fn rules(&self, i: usize) -> ThreatRules {
+        self.rules[i]
+    }
+
+    /// Whether any threat is unbriefed, switches on late or moves. A scene that does not
+    /// change is judged and observed exactly as its start map.
+    pub fn changes(&self) -> bool {
+        self.changing
+    }
+
+    /// Where threat `i` is at mission time `t_s`.
+    pub fn centre_at(&self, i: usize, t_s: f32) -> Vec2 {
+        self.rules[i].centre_at(self.start.all()[i].centre, t_s)
+    }
+
+    /// Whether threat `i` is on at `t_s`, given the latched proximity activations.
+    pub fn is_active(&self, i: usize, t_s: f32, latched: u16) -> bool {
+        match self.rules[i].activation {
+            Activation::Always => true,
+            Activation::From { t_s: from } => t_s >= from,
+            Activation::Within { .. } => latched & (1 << i) != 0,
+        }
+    }
+
+    /// `latched` plus the proximity activations of threats that a UAV at one of `uavs` is
+    /// within range of at `t_s` (a bit per threat index, never cleared).
+    pub fn latch(&self, latched: u16, t_s: f32, uavs: [Vec2; 2]) -> u16 {
+        let mut bits = latched;
+        for i in 0..self.start.all().len() {
+            if let Activation::Within { km } = self.rules[i].activation {
+                let c = self.centre_at(i, t_s);
+                if uavs.iter().any(|u| (*u - c).norm2() <= km * km) {
+                    bits |= 1 << i;
+                }
+            }
+        }
+        bits
+    }
+
+    /// The truth at `t_s`: every active threat at its centre, in scene order (the SAM, which
+    /// is always on, first).
+    pub fn truth(&self, t_s: f32, latched: u16) -> ThreatMap {
+        let mut threats = heapless::Vec::new();
+        for (i, t) in self.start.all().iter().enumerate() {
+            if self.is_active(i, t_s, latched) {
+                // At most as many as the start map holds: cannot fail.
+                let _ = threats.push(Threat {
+                    centre: self.centre_at(i, t_s),
+                    ..*t
+                });
+            }
+        }
+        ThreatMap { threats }
     }
 }
 
@@ -171,6 +448,110 @@ fn check(t: &Threat) -> Result<(), ThreatMapError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn scene(rules: &[ThreatRules]) -> ThreatScene {
+        let mut map = ThreatMap::new(Vec2::new(80.0, 80.0), 20.0).unwrap();
+        map.push_radar(Vec2::new(50.0, 50.0), 15.0).unwrap();
+        map.push_radar(Vec2::new(30.0, 60.0), 15.0).unwrap();
+        ThreatScene::new(map, rules).unwrap()
+    }
+
+    #[test]
+    fn activation_by_time_and_by_latched_proximity() {
+        let late = ThreatRules {
+            briefed: false,
+            activation: Activation::From { t_s: 100.0 },
+            ..ThreatRules::STATIC
+        };
+        let near = ThreatRules {
+            activation: Activation::Within { km: 30.0 },
+            ..late
+        };
+        let s = scene(&[ThreatRules::STATIC, late, near]);
+        assert!(s.changes());
+        assert_eq!(s.truth(99.0, 0).all().len(), 1);
+        assert_eq!(s.truth(100.0, 0).all().len(), 2);
+        // A UAV 30 km from (30, 60) latches it, inclusive; moving away keeps it on.
+        let l = s.latch(0, 0.0, [Vec2::new(0.0, 60.0), Vec2::new(5.0, 5.0)]);
+        assert_eq!(l, 0b100);
+        assert_eq!(
+            s.latch(0, 0.0, [Vec2::new(-0.01, 60.0), Vec2::new(5.0, 5.0)]),
+            0
+        );
+        let t = s.truth(0.0, l);
+        assert_eq!(t.all().len(), 2);
+        assert_eq!(t.radars()[0].centre, Vec2::new(30.0, 60.0));
+        assert_eq!(s.truth(200.0, l).all().len(), 3);
+        assert!(!ThreatScene::fixed(s.start().clone()).changes());
+    }
+
+    #[test]
+    fn a_path_relocation_drives_at_its_speed_and_a_jump_happens_at_its_time() {
+        let drive = ThreatRules {
+            relocation: Relocation::Path {
+                to: Vec2::new(80.0, 90.0),
+                speed_mps: 20.0,
+                start_s: 100.0,
+            },
+            ..ThreatRules::STATIC
+        };
+        let jump = ThreatRules {
+            relocation: Relocation::Jump {
+                to: Vec2::new(40.0, 40.0),
+                at_s: 50.0,
+            },
+            ..ThreatRules::STATIC
+        };
+        let s = scene(&[drive, jump]);
+        // 10 km at 20 m/s: 500 s; half way at 350 s.
+        assert_eq!(s.centre_at(0, 100.0), Vec2::new(80.0, 80.0));
+        assert!((s.centre_at(0, 350.0).y - 85.0).abs() < 1e-4);
+        assert_eq!(s.centre_at(0, 600.0), Vec2::new(80.0, 90.0));
+        assert_eq!(s.centre_at(1, 49.9), Vec2::new(50.0, 50.0));
+        assert_eq!(s.centre_at(1, 50.0), Vec2::new(40.0, 40.0));
+        assert_eq!(s.truth(350.0, 0).sam().centre, s.centre_at(0, 350.0));
+    }
+
+    #[test]
+    fn rules_out_of_range_are_refused_with_what_is_wrong() {
+        let mut map = ThreatMap::new(Vec2::new(80.0, 80.0), 20.0).unwrap();
+        map.push_radar(Vec2::new(50.0, 50.0), 15.0).unwrap();
+        let fast = ThreatRules {
+            relocation: Relocation::Path {
+                to: Vec2::new(0.0, 0.0),
+                speed_mps: 30.5,
+                start_s: 0.0,
+            },
+            ..ThreatRules::STATIC
+        };
+        let hidden_sam = ThreatRules {
+            briefed: false,
+            ..ThreatRules::STATIC
+        };
+        let late_sam = ThreatRules {
+            activation: Activation::From { t_s: 5.0 },
+            ..ThreatRules::STATIC
+        };
+        let bad_time = ThreatRules {
+            activation: Activation::From { t_s: -1.0 },
+            ..ThreatRules::STATIC
+        };
+        let e = |r: &[ThreatRules]| ThreatScene::new(map.clone(), r).unwrap_err();
+        assert_eq!(e(&[ThreatRules::STATIC, fast]), RulesError::Speed);
+        assert_eq!(e(&[hidden_sam]), RulesError::SamAlwaysOn);
+        assert_eq!(e(&[late_sam]), RulesError::SamAlwaysOn);
+        assert_eq!(e(&[ThreatRules::STATIC, bad_time]), RulesError::Time);
+        // 30 m/s exactly is allowed.
+        let ok = ThreatRules {
+            relocation: Relocation::Path {
+                to: Vec2::new(0.0, 0.0),
+                speed_mps: 30.0,
+                start_s: 0.0,
+            },
+            ..ThreatRules::STATIC
+        };
+        assert!(ThreatScene::new(map.clone(), &[ok, ok]).is_ok());
+    }
 
     #[test]
     fn paper_sam_shrinks_from_20_to_10_km_when_jammed() {
