@@ -2,6 +2,8 @@
 //! are read and written. Both the trainer and firmware-sim stand on it.
 //!
 //! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
+//! - [`changing`]: threats that change in flight: their scenario-file fields and the
+//!   `popup-N` / `mobile-N` families.
 //! - [`airframe`]: the `[airframe]` table and `--airframe` names, to a validated
 //!   `runtime::Airframe`.
 //! - [`bench`]: the fixed benchmark suite of dense belts (`scenarios/bench/`), never trained on.
@@ -24,6 +26,7 @@
 
 pub mod airframe;
 pub mod bench;
+pub mod changing;
 pub mod files;
 pub mod lock;
 pub mod metrics;

@@ -1,6 +1,9 @@
 //! Scenarios: the named layouts of docs/spec.md section 1 (`paper-1` .. `paper-4`,
 //! `random-N`) and scenario files (section 8), and drawing one episode's start from a seed.
 //!
+//! Threats that change in flight (`popup-N`, `mobile-N`, a file's `briefed`,
+//! `active_from_s`, `active_within_km` and `relocate` fields) are [`crate::changing`]'s.
+//!
 //! # Random layouts (`random-N`)
 //!
 //! Each episode draws its own layout from its seed (ChaCha8, the episode's one stream, drawn
@@ -15,12 +18,13 @@
 //!   [`crate::path::shortest_path_to_ring`], usually without its search).
 
 use crate::airframe::{AirframeError, AirframeTable};
+use crate::changing::{mobile_threats, popup_threats, rules_of, Changes, RelocateFile};
 use crate::files::{read_capped, FileError};
 use crate::path::{ring_reachable, shortest_path_to_ring, Disc};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{Uav, MAP_KM, RING_KM};
-use runtime::threat::{ThreatMap, MAX_RADARS, SUPPRESSED_FACTOR};
+use runtime::threat::{ThreatMap, ThreatScene, MAX_RADARS, SUPPRESSED_FACTOR};
 use runtime::{Airframe, MissionState, Vec2};
 use serde::Deserialize;
 use std::path::Path;
@@ -86,6 +90,18 @@ pub enum Layout {
         /// Number of radars.
         count: usize,
     },
+    /// `count` briefed belt radars and one or two unbriefed pop-ups, drawn per episode
+    /// ([`crate::changing`]).
+    Popup {
+        /// Number of briefed radars.
+        count: usize,
+    },
+    /// `count` belt radars and a SAM site that relocates once, drawn per episode
+    /// ([`crate::changing`]).
+    Mobile {
+        /// Number of radars.
+        count: usize,
+    },
 }
 
 /// A mission scenario.
@@ -110,13 +126,16 @@ pub struct Scenario {
     /// How the UAVs fly (the file's `[airframe]` table; `paper` without one). A command's
     /// `--airframe` or a training config's `[airframe]` replaces it.
     pub airframe: Airframe,
+    /// The rules of threats that change in flight (of a fixed layout; the `popup-N` and
+    /// `mobile-N` families draw theirs per episode). The default changes nothing.
+    pub changes: Changes,
 }
 
 /// Why a scenario could not be had.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// Not a known name and not a `.toml` path.
-    #[error("unknown scenario `{0}`: expected paper-1..paper-4, random-N or dense-N (N = 1..{MAX_RADARS}), or a path ending in .toml")]
+    #[error("unknown scenario `{0}`: expected paper-1..paper-4, random-N, dense-N, mobile-N (N = 1..{MAX_RADARS}) or popup-N (N = 1..6), or a path ending in .toml")]
     UnknownName(String),
     /// The file could not be read.
     #[error("scenario file {path}: {source}")]
@@ -211,6 +230,11 @@ impl Scenario {
                     Layout::Random { count }
                 } else if let Some(count) = count("dense-") {
                     Layout::Dense { count }
+                } else if let Some(count) = count("popup-").filter(|n| *n + 2 <= MAX_RADARS) {
+                    // Room for two pop-ups.
+                    Layout::Popup { count }
+                } else if let Some(count) = count("mobile-") {
+                    Layout::Mobile { count }
                 } else {
                     return Err(ScenarioError::UnknownName(name.to_string()));
                 };
@@ -363,7 +387,27 @@ impl Scenario {
             ));
         }
         let mut radars = Vec::with_capacity(file.radar.len());
+        let field = |(field, value, why): crate::changing::FieldError| ScenarioError::Invalid {
+            path: path.to_string(),
+            field,
+            value,
+            why,
+        };
+        let mut changes = Changes {
+            sam: rules_of("target", None, None, None, target.relocate.as_ref()).map_err(field)?,
+            radars: Vec::new(),
+        };
         for (i, r) in file.radar.iter().enumerate() {
+            changes.radars.push(
+                rules_of(
+                    &format!("radar[{i}]"),
+                    r.briefed,
+                    r.active_from_s,
+                    r.active_within_km,
+                    r.relocate.as_ref(),
+                )
+                .map_err(field)?,
+            );
             radars.push(Radar {
                 centre: Vec2::new(
                     in_map(&format!("radar[{i}].x_km"), r.x_km)?,
@@ -394,6 +438,11 @@ impl Scenario {
                 })?,
                 None => Airframe::Paper,
             },
+            changes: if changes.any() {
+                changes
+            } else {
+                Changes::default()
+            },
         })
     }
 
@@ -410,9 +459,23 @@ impl Scenario {
         }
     }
 
-    /// The radars of episode `seed` (fixed ones, or the seeded random draw).
+    /// The radars of an episode and their rules (the scenario's own, or the family's draw).
+    pub fn threats_for(
+        &self,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Vec<Radar>, Changes), ScenarioError> {
+        match &self.layout {
+            Layout::Popup { count } => popup_threats(self, *count, rng),
+            Layout::Mobile { count } => mobile_threats(self, *count, rng),
+            _ => Ok((self.radars_for(rng)?, self.changes.clone())),
+        }
+    }
+
+    /// The radars of episode `seed` (fixed ones, or the seeded random draw; the briefed
+    /// belt of `popup-N`, the belt of `mobile-N`).
     pub fn radars_for(&self, rng: &mut ChaCha8Rng) -> Result<Vec<Radar>, ScenarioError> {
         match &self.layout {
+            Layout::Popup { count } | Layout::Mobile { count } => self.dense_radars(*count, rng),
             Layout::Fixed(r) => Ok(r.clone()),
             Layout::Random { count } => {
                 for _ in 0..MAX_LAYOUT_DRAWS {
@@ -437,7 +500,7 @@ impl Scenario {
 
     /// The frame of dense belts: origin the recon's nominal start, unit vectors along the
     /// axis to the target and across it (left of it).
-    fn belt_frame(&self) -> (Vec2, Vec2, Vec2) {
+    pub(crate) fn belt_frame(&self) -> (Vec2, Vec2, Vec2) {
         let axis = self.target - self.recon_start;
         let len = axis.norm();
         let u = if len > 0.0 {
@@ -572,7 +635,7 @@ impl Scenario {
     /// Draws episode `seed`: the layout (if random), then the jittered starts and headings.
     pub fn episode(&self, seed: u64) -> Result<Episode, ScenarioError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let radars = self.radars_for(&mut rng)?;
+        let (radars, changes) = self.threats_for(&mut rng)?;
         let jitter = |rng: &mut ChaCha8Rng, p: Vec2| {
             if self.jitter_km > 0.0 {
                 let j = self.jitter_km;
@@ -612,7 +675,7 @@ impl Scenario {
                 .push_radar(r.centre, r.radius_km)
                 .map_err(|_| ScenarioError::UnknownName(self.name.clone()))?;
         }
-        let state = MissionState::new(
+        let (recon, jammer) = (
             Uav {
                 pos: recon,
                 psi: recon_psi,
@@ -623,12 +686,21 @@ impl Scenario {
                 psi: jammer_psi,
                 speed_mps: INITIAL_SPEED_MPS,
             },
-            self.target,
-            threats,
         );
+        let (scene, state) = if changes.any() {
+            let scene = ThreatScene::new(threats, &changes.scene_rules(radars.len()))
+                .map_err(|_| ScenarioError::UnknownName(self.name.clone()))?;
+            let state = MissionState::start_in(recon, jammer, &scene);
+            (scene, state)
+        } else {
+            let state = MissionState::new(recon, jammer, self.target, threats.clone());
+            (ThreatScene::fixed(threats), state)
+        };
         Ok(Episode {
             seed,
             radars,
+            changes,
+            scene,
             state,
         })
     }
@@ -646,6 +718,7 @@ impl Default for Scenario {
             jitter_heading_deg: 30.0,
             layout: Layout::Fixed(Vec::new()),
             airframe: Airframe::Paper,
+            changes: Changes::default(),
         }
     }
 }
@@ -655,8 +728,12 @@ impl Default for Scenario {
 pub struct Episode {
     /// The seed it was drawn from.
     pub seed: u64,
-    /// The radars of this episode.
+    /// The radars of this episode (every one, briefed or not, at its start centre).
     pub radars: Vec<Radar>,
+    /// Their rules (and the SAM site's).
+    pub changes: Changes,
+    /// The threats with their rules: what the judge flies (the truth).
+    pub scene: ThreatScene,
     /// The mission at its start.
     pub state: MissionState,
 }
@@ -680,6 +757,7 @@ struct TargetFile {
     x_km: Option<f32>,
     y_km: Option<f32>,
     sam_radius_km: Option<f32>,
+    relocate: Option<RelocateFile>,
 }
 
 #[derive(Deserialize, Default)]
@@ -702,6 +780,10 @@ struct RadarFile {
     x_km: f32,
     y_km: f32,
     radius_km: Option<f32>,
+    briefed: Option<bool>,
+    active_from_s: Option<f32>,
+    active_within_km: Option<f32>,
+    relocate: Option<RelocateFile>,
 }
 
 #[cfg(test)]

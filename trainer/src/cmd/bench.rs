@@ -9,7 +9,7 @@ use trainer::bench::{self, Entry};
 use trainer::pilot::Pilot;
 use trainer::planner::Planner;
 use trainer::report::terminal_safe;
-use world::bench::{LAYOUTS_PER_COUNT, SUITE_DIR, SUITE_SEED};
+use world::bench::{LAYOUTS_PER_COUNT, SUITE_DIR};
 use world::out;
 
 /// Arguments of `trainer bench`.
@@ -52,9 +52,13 @@ pub struct BenchArgs {
 /// Arguments of `trainer bench-generate`.
 #[derive(Args)]
 pub struct BenchGenerateArgs {
-    /// Output directory.
-    #[arg(long, default_value = SUITE_DIR)]
-    out: PathBuf,
+    /// Which suite: `dense` (scenarios/bench), `popup` (scenarios/bench-popup) or `mobile`
+    /// (scenarios/bench-mobile).
+    #[arg(long, default_value = "dense")]
+    family: String,
+    /// Output directory (default: the suite's own).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Compare with the files in `--out` instead of writing (fails on any difference).
     #[arg(long)]
     check: bool,
@@ -174,11 +178,22 @@ pub fn run(a: BenchArgs) -> Result<()> {
 
 /// Runs `trainer bench-generate`.
 pub fn generate(a: BenchGenerateArgs) -> Result<()> {
-    let files = world::bench::generate(LAYOUTS_PER_COUNT)?;
+    let Some(suite) = world::bench::SUITES
+        .into_iter()
+        .find(|s| s.family == a.family)
+    else {
+        anyhow::bail!(
+            "--family {}: expected dense, popup or mobile",
+            terminal_safe(&a.family)
+        );
+    };
+    let out_dir = a.out.clone().unwrap_or_else(|| PathBuf::from(suite.dir));
+    let files = suite.generate(LAYOUTS_PER_COUNT)?;
+    let seed = suite.seed;
     if a.check {
         let mut differ = Vec::new();
         for (name, text) in &files {
-            let p = a.out.join(name);
+            let p = out_dir.join(name);
             let got = world::files::read_capped(&p, world::scenario::MAX_SCENARIO_FILE_BYTES);
             if got.ok().as_deref() != Some(text.as_bytes()) {
                 differ.push(name.clone());
@@ -187,28 +202,28 @@ pub fn generate(a: BenchGenerateArgs) -> Result<()> {
         ensure!(
             differ.is_empty(),
             "{}: {} of {} files missing or different from the generator's (first: {})",
-            a.out.display(),
+            out_dir.display(),
             differ.len(),
             files.len(),
             differ[0]
         );
         out!(
-            "{}: all {} files as generated from seed {SUITE_SEED}",
-            a.out.display(),
+            "{}: all {} files as generated from seed {seed}",
+            out_dir.display(),
             files.len()
         );
         return Ok(());
     }
     for (name, text) in &files {
-        let p = a.out.join(name);
+        let p = out_dir.join(name);
         world::files::write_atomic(&p, text.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
     out!(
-        "wrote {} layouts ({LAYOUTS_PER_COUNT} per radar count 1..={}) from seed {SUITE_SEED} into {}",
+        "wrote {} layouts ({LAYOUTS_PER_COUNT} per radar count 1..={}) from seed {seed} into {}",
         files.len(),
-        runtime::threat::MAX_RADARS,
-        a.out.display()
+        suite.max_count,
+        out_dir.display()
     );
     Ok(())
 }
