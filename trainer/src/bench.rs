@@ -113,7 +113,7 @@ pub fn run(
             by_radars.push(CountResult {
                 radars: *n,
                 layouts: group.len(),
-                summary: Summary::of(&format!("bench dense-{n}"), &pooled),
+                summary: Summary::of(&format!("bench {}-{n}", family_of(group)), &pooled),
             });
         }
         let everything: Vec<EpisodeStats> = per.iter().flatten().cloned().collect();
@@ -134,6 +134,17 @@ pub fn run(
         });
     }
     Ok(out)
+}
+
+/// The family of a suite's layouts, from their names (`bench-popup-3-07`: `popup`;
+/// `dense` for names of another form).
+fn family_of(group: &[SuiteLayout]) -> &str {
+    group
+        .first()
+        .and_then(|l| l.scenario.name.strip_prefix("bench-"))
+        .and_then(|n| n.split('-').next())
+        .filter(|f| ["popup", "mobile"].contains(f))
+        .unwrap_or("dense")
 }
 
 /// The failure outcomes, in `Outcome::ALL` order.

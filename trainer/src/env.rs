@@ -5,6 +5,12 @@
 //! [`crate::reward`]. This module adds what only training needs: seeded episode draws,
 //! the reward, the termination/truncation split, and per-episode statistics.
 //!
+//! Threats that change in flight fly as the episode's [`ThreatScene`] says: the rules judge
+//! the truth ([`MissionState::after_move_in`]); after each move the UAVs' emitter sensor
+//! listens ([`Knowledge::listen`]) and the observation is encoded from what is known
+//! ([`Knowledge::view`]), never from an unsensed threat. A scene that does not change is
+//! flown and observed exactly as before (the truth is the briefing).
+//!
 //! Both UAVs fly through the scenario's [`runtime::Airframe`] (`paper`: eq. 1 bit for bit;
 //! an envelope: bank, roll, airspeed and acceleration limits); the env keeps each UAV's
 //! bank between decisions and the load factor of the last one.
@@ -12,7 +18,7 @@
 use crate::reward::RewardConfig;
 use runtime::airframe::FlightState;
 use runtime::mission::{StepEvents, RING_KM};
-use runtime::{Action, Airframe, MissionState, Observation, Outcome};
+use runtime::{Action, Airframe, Knowledge, MissionState, Observation, Outcome, ThreatScene};
 use world::metrics::EpisodeStats;
 use world::scenario::{Radar, Scenario, ScenarioError};
 
@@ -38,6 +44,10 @@ pub struct Env {
     reward: RewardConfig,
     state: MissionState,
     radars: Vec<Radar>,
+    /// The threats with their rules (the truth the judge flies).
+    scene: ThreatScene,
+    /// What the crews know: the briefing plus the sensor's reports.
+    knowledge: Knowledge,
     obs: Observation,
     stats: EpisodeStats,
     done: bool,
@@ -51,13 +61,16 @@ impl Env {
     /// An environment over `scenario`, reset to episode `seed`.
     pub fn new(scenario: Scenario, reward: RewardConfig, seed: u64) -> Result<Env, ScenarioError> {
         let ep = scenario.episode(seed)?;
-        let obs = runtime::encode(&ep.state);
+        let mut knowledge = Knowledge::briefed(&ep.scene, seed);
+        let obs = observe(&ep.scene, &mut knowledge, &ep.state);
         Ok(Env {
             stats: EpisodeStats::start(seed, &ep.state),
             scenario,
             reward,
             state: ep.state,
             radars: ep.radars,
+            scene: ep.scene,
+            knowledge,
             obs,
             done: false,
             bank_rad: [0.0; 2],
@@ -68,10 +81,12 @@ impl Env {
     /// Starts episode `seed` (its layout and jitter drawn from that seed alone).
     pub fn reset(&mut self, seed: u64) -> Result<Observation, ScenarioError> {
         let ep = self.scenario.episode(seed)?;
-        self.obs = runtime::encode(&ep.state);
+        self.knowledge = Knowledge::briefed(&ep.scene, seed);
+        self.obs = observe(&ep.scene, &mut self.knowledge, &ep.state);
         self.stats = EpisodeStats::start(seed, &ep.state);
         self.state = ep.state;
         self.radars = ep.radars;
+        self.scene = ep.scene;
         self.done = false;
         self.bank_rad = [0.0; 2];
         self.load_factor = [1.0; 2];
@@ -100,7 +115,7 @@ impl Env {
         let before_recon = self.state.recon.pos;
         let before = self.needs_before().then(|| self.state.clone());
         let events = self.fly(action);
-        self.obs = runtime::encode(&self.state);
+        self.obs = observe(&self.scene, &mut self.knowledge, &self.state);
         let terms = self.reward.terms(
             before.as_ref().unwrap_or(&self.state),
             &self.state,
@@ -145,7 +160,11 @@ impl Env {
             *uav = f.uav;
             self.bank_rad[k] = f.bank_rad;
         }
-        self.state.after_move()
+        if self.scene.changes() {
+            self.state.after_move_in(&self.scene)
+        } else {
+            self.state.after_move()
+        }
     }
 
     /// The airframe both UAVs fly.
@@ -179,9 +198,30 @@ impl Env {
         &self.state
     }
 
-    /// The radars of the current episode.
+    /// The radars of the current episode: every one, briefed or not, at its start centre
+    /// (the truth: for a clairvoyant planner and for plots).
     pub fn radars(&self) -> &[Radar] {
         &self.radars
+    }
+
+    /// The episode's threats with their rules (the truth).
+    pub fn scene(&self) -> &ThreatScene {
+        &self.scene
+    }
+
+    /// What the crews know of the threats: the briefing plus the sensor's reports.
+    pub fn knowledge(&self) -> &Knowledge {
+        &self.knowledge
+    }
+
+    /// The mission as the crews know it (what the observation is encoded from): the state
+    /// itself when the threats do not change.
+    pub fn known_state(&self) -> MissionState {
+        if self.scene.changes() {
+            self.knowledge.view(&self.state)
+        } else {
+            self.state.clone()
+        }
     }
 
     /// The scenario.
@@ -202,6 +242,16 @@ impl Env {
     /// The outcome, once the episode has ended.
     pub fn outcome(&self) -> Option<Outcome> {
         self.stats.outcome
+    }
+}
+
+/// Listens (when the threats change) and encodes what is known.
+fn observe(scene: &ThreatScene, knowledge: &mut Knowledge, state: &MissionState) -> Observation {
+    if scene.changes() {
+        knowledge.listen(scene, state);
+        runtime::encode(&knowledge.view(state))
+    } else {
+        runtime::encode(state)
     }
 }
 
@@ -286,5 +336,52 @@ mod tests {
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5).1, run(6).1);
+    }
+
+    #[test]
+    fn a_popup_radar_is_not_observed_until_its_sensor_report_and_then_it_is() {
+        use runtime::observation::layout::{ENTITIES, ENTITY_PRESENT};
+        let present = |o: &Observation| {
+            (0..ENTITIES.count)
+                .filter(|&k| o.get(ENTITIES.slot(k, &ENTITY_PRESENT))[0] == 1.0)
+                .count()
+        };
+        // A briefed radar off the diagonal, a pop-up on it that switches on at 25 km.
+        let text = "[start]\njitter_km = 0.0\njitter_heading_deg = 0.0\n\
+                    [[radar]]\nx_km = 70.0\ny_km = 30.0\n\
+                    [[radar]]\nx_km = 50.0\ny_km = 50.0\nbriefed = false\nactive_within_km = 25.0\n";
+        let s = Scenario::from_toml_str(text, "popup.toml", "popup").unwrap();
+        let mut env = Env::new(s, RewardConfig::default(), 3).unwrap();
+        let briefed = 2; // the SAM and one radar
+        let all = env.radars().len() + 1;
+        assert!(all > briefed);
+        assert_eq!(present(&env.observation()), briefed);
+        let mut heard_at = None;
+        // Fly straight at the target: the pop-ups switch on and are heard on the way.
+        for _ in 0..400 {
+            let r = env.step(Action([
+                crate::pilot::steer_toward(&env.state().recon, env.state().target),
+                1.0,
+                crate::pilot::steer_toward(&env.state().jammer, env.state().target),
+                1.0,
+            ]));
+            let known = env.knowledge().reports();
+            let seen = present(&r.obs);
+            // Never more observed than known; never an unsensed threat.
+            assert_eq!(seen, env.known_state().threats.all().len());
+            if known > 0 && heard_at.is_none() {
+                heard_at = Some(env.state().step);
+                assert!(seen > briefed);
+                // Heard on switching on: 25 km from the pop-up, inside the 30 km range.
+                let d = env.state().recon.pos.dist(runtime::Vec2::new(50.0, 50.0));
+                assert!((24.0..=25.0).contains(&d), "{d}");
+            } else if known == 0 {
+                assert_eq!(seen, briefed);
+            }
+            if env.done() {
+                break;
+            }
+        }
+        assert!(heard_at.is_some(), "a pop-up was heard");
     }
 }

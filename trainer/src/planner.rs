@@ -14,6 +14,15 @@
 //! - The recon slows to wait when the jammer falls more than [`WAIT_SEPARATION_KM`] behind,
 //!   and circles before entering the ring until the SAM is suppressed.
 //!
+//! Threats that change in flight: the planner is not clairvoyant. It plans against what
+//! the crews know ([`Env::known_state`]: the briefing plus the emitter sensor's reports,
+//! each disc widened by its report's position error) and plans again, from where the UAVs
+//! are, on every new report (a threat heard for the first time, a better fix, a threat
+//! that has moved, the SAM and so the target included). [`Sight::Clairvoyant`]
+//! (`--policy planner-clairvoyant`) is the upper reference: it knows every threat from
+//! the start, switched on or not, and where each is at every moment. On threats that do not
+//! change both are the planner as it always was.
+//!
 //! Under `paper` it turns by heading jumps (eq. 1). Under an airframe envelope it flies
 //! curves ([`CurveFlying`]): the turn component is a bank demand from the heading error to
 //! a lookahead point (the L1 law `a = 2 v^2 sin(eta) / L`), and the speed is capped so
@@ -27,9 +36,11 @@ use runtime::action::{SPEED_MAX_MPS, SPEED_MIN_MPS};
 use runtime::airframe::{Envelope, G_MPS2};
 use runtime::geometry::Vec2;
 use runtime::mission::RING_KM;
+use runtime::sensor::MOVE_REPORT_KM;
 use runtime::threat::SUPPRESSED_FACTOR;
-use runtime::{Action, Uav};
+use runtime::{Action, MissionState, Uav};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use world::path::{shortest_path_to_ring, Disc, SafePath};
 
 /// Distance from the target at which the recon holds, km (inside the 20 km ring, outside
@@ -56,14 +67,140 @@ pub struct PlannerState {
     pub progress_km: f32,
 }
 
+/// What a planner knows of threats that change in flight.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Sight {
+    /// The briefing and the sensor's reports (the planner).
+    #[default]
+    Sensed,
+    /// Every threat and where it is, from the start (the upper reference).
+    Clairvoyant,
+}
+
+/// What a plan was made against: the number of sensor reports and the threats' centres
+/// (the SAM first).
+#[derive(Clone, Debug, PartialEq)]
+struct Basis {
+    reports: u32,
+    centres: Vec<Vec2>,
+}
+
+impl Basis {
+    /// Whether a plan made against `self` is out of date against `now`.
+    fn stale(&self, now: &Basis) -> bool {
+        self.reports != now.reports
+            || self.centres.len() != now.centres.len()
+            || self
+                .centres
+                .iter()
+                .zip(&now.centres)
+                .any(|(a, b)| a.dist(*b) > MOVE_REPORT_KM)
+    }
+}
+
 /// The cooperative planner (see the module docs).
 #[derive(Clone, Debug, Default)]
 pub struct Planner {
     path: Option<SafePath>,
     progress_km: f32,
+    sight: Sight,
+    /// What the current plan was made against (`None`: not yet known, e.g. after a
+    /// restore, when the picture of the next decision is adopted as it is).
+    basis: Option<Basis>,
 }
 
 impl Planner {
+    /// A planner with `sight`.
+    pub fn with_sight(sight: Sight) -> Planner {
+        Planner {
+            sight,
+            ..Planner::default()
+        }
+    }
+
+    /// The mission as this planner sees it: the truth when the threats do not change (or
+    /// when clairvoyant), else what the crews know.
+    fn seen<'a>(&self, env: &'a Env) -> Cow<'a, MissionState> {
+        if env.scene().changes() && self.sight == Sight::Sensed {
+            Cow::Owned(env.known_state())
+        } else {
+            Cow::Borrowed(env.state())
+        }
+    }
+
+    /// The radar discs a plan keeps `margin` outside of (suppressed radius + margin, + the
+    /// position error of a sensed threat when `with_error`).
+    fn discs(&self, env: &Env, margin: f32, with_error: bool) -> Vec<Disc> {
+        let scene = env.scene();
+        if !scene.changes() {
+            return env
+                .radars()
+                .iter()
+                .map(|r| Disc {
+                    centre: r.centre,
+                    radius_km: r.radius_km * SUPPRESSED_FACTOR + margin,
+                })
+                .collect();
+        }
+        let t = env.state().time_s();
+        match self.sight {
+            Sight::Clairvoyant => (1..scene.start().all().len())
+                .map(|i| Disc {
+                    centre: scene.centre_at(i, t),
+                    radius_km: scene.start().all()[i].radius_km * SUPPRESSED_FACTOR + margin,
+                })
+                .collect(),
+            Sight::Sensed => (1..scene.start().all().len())
+                .filter_map(|i| env.knowledge().get(i))
+                .map(|k| Disc {
+                    centre: k.centre,
+                    radius_km: k.radius_km * SUPPRESSED_FACTOR
+                        + margin
+                        + if with_error { k.error_km } else { 0.0 },
+                })
+                .collect(),
+        }
+    }
+
+    /// What a plan made now is made against.
+    fn basis_now(&self, env: &Env) -> Basis {
+        let scene = env.scene();
+        let t = env.state().time_s();
+        match self.sight {
+            Sight::Clairvoyant => Basis {
+                reports: 0,
+                centres: (0..scene.start().all().len())
+                    .map(|i| scene.centre_at(i, t))
+                    .collect(),
+            },
+            Sight::Sensed => Basis {
+                reports: env.knowledge().reports(),
+                centres: (0..scene.start().all().len())
+                    .filter_map(|i| env.knowledge().get(i).map(|k| k.centre))
+                    .collect(),
+            },
+        }
+    }
+
+    /// Plans again when the picture has changed since the last plan (changing threats only).
+    fn follow_the_picture(&mut self, env: &Env) {
+        if !env.scene().changes() {
+            return;
+        }
+        let now = self.basis_now(env);
+        match &self.basis {
+            None => self.basis = Some(now),
+            Some(b) if b.stale(&now) => {
+                if env.state().step == 0 {
+                    self.reset(env);
+                } else {
+                    self.replan(env);
+                }
+            }
+            Some(_) => {}
+        }
+    }
+
     /// The recon's planned path for the current episode.
     pub fn path(&self) -> Option<&SafePath> {
         self.path.as_ref()
@@ -107,6 +244,8 @@ impl Planner {
     /// The planner a saved [`PlannerState`] describes.
     pub fn from_state(s: &PlannerState) -> Planner {
         Planner {
+            sight: Sight::Sensed,
+            basis: None,
             path: s.points.as_ref().map(|pts| SafePath {
                 points: pts.iter().map(|p| Vec2::new(p[0], p[1])).collect(),
                 length_km: s.length_km,
@@ -118,31 +257,33 @@ impl Planner {
 
 impl Pilot for Planner {
     fn reset(&mut self, env: &Env) {
-        let s = env.state();
+        let seen = self.seen(env);
+        let s: &MissionState = &seen;
         let mut margin = MARGIN_KM;
         self.path = None;
         // A start within the margin of a disc (only possible in hand-made scenarios) gets a
         // thinner margin rather than no plan.
         while self.path.is_none() && margin >= 0.0 {
-            let discs: Vec<Disc> = env
-                .radars()
-                .iter()
-                .map(|r| Disc {
-                    centre: r.centre,
-                    radius_km: r.radius_km * SUPPRESSED_FACTOR + margin,
-                })
-                .collect();
+            let discs = self.discs(env, margin, true);
             self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
             margin -= 0.5;
         }
+        if self.path.is_none() && env.scene().changes() {
+            // Boxed in by the errors of the reports: plan against the reported centres.
+            let discs = self.discs(env, 0.0, false);
+            self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
+        }
         self.progress_km = 0.0;
+        self.basis = env.scene().changes().then(|| self.basis_now(env));
     }
 
     fn act(&mut self, env: &Env) -> Action {
+        self.follow_the_picture(env);
         if let Some(e) = env.airframe().envelope() {
             return self.act_curving(env, *e);
         }
-        let s = env.state();
+        let seen = self.seen(env);
+        let s: &MissionState = &seen;
         let Some(path) = &self.path else {
             // No plan: fly at the target and hope (counts against the planner in the metrics).
             return Action([
@@ -289,7 +430,8 @@ impl CurveFlying {
 impl Planner {
     /// [`Pilot::act`] under an envelope: the same plan, flown in curves.
     fn act_curving(&mut self, env: &Env, e: Envelope) -> Action {
-        let s = env.state();
+        let seen = self.seen(env);
+        let s: &MissionState = &seen;
         let unit = |v: f32| e.speed_unit(v);
         let Some(path) = &self.path else {
             return Action([

@@ -1,8 +1,10 @@
-//! Turning a `--policy` argument into a pilot factory: `straight`, `planner`, or a path to
-//! a trained checkpoint (`.ckpt`) or an exported model blob (`.bin`).
+//! Turning a `--policy` argument into a pilot factory: `straight`, `planner`,
+//! `planner-clairvoyant` (the planner that knows every threat from the start: the upper
+//! reference on threats that change in flight), or a path to a trained checkpoint (`.ckpt`)
+//! or an exported model blob (`.bin`).
 
 use crate::pilot::{Pilot, PilotFactory, Straight};
-use crate::planner::Planner;
+use crate::planner::{Planner, Sight};
 use std::sync::Arc;
 
 /// Why a `--policy` argument could not be used.
@@ -10,7 +12,7 @@ use std::sync::Arc;
 pub enum PolicyError {
     /// Neither a known name nor a usable file.
     #[error(
-        "unknown policy `{0}`: expected straight, planner, a .ckpt checkpoint or a .bin model blob"
+        "unknown policy `{0}`: expected straight, planner, planner-clairvoyant, a .ckpt checkpoint or a .bin model blob"
     )]
     Unknown(String),
     /// A file that could not be loaded.
@@ -28,6 +30,9 @@ pub fn resolve(arg: &str) -> Result<Box<PilotFactory>, PolicyError> {
     match arg {
         "straight" => Ok(Box::new(|| Box::new(Straight) as Box<dyn Pilot>)),
         "planner" => Ok(Box::new(|| Box::new(Planner::default()) as Box<dyn Pilot>)),
+        "planner-clairvoyant" => Ok(Box::new(|| {
+            Box::new(Planner::with_sight(Sight::Clairvoyant)) as Box<dyn Pilot>
+        })),
         _ if arg.ends_with(".ckpt") => {
             // The deterministic policy: the actor's mean action, clamped to [-1, 1].
             let snap = crate::checkpoint::load_policy(std::path::Path::new(arg)).map_err(|e| {

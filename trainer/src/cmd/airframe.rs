@@ -58,7 +58,6 @@ pub fn choose<'a>(
     Ok(())
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

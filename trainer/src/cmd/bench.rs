@@ -16,11 +16,13 @@ use world::out;
 #[derive(Args)]
 pub struct BenchArgs {
     /// A policy to bench: a checkpoint (`.ckpt`), a model blob (`.bin`), `straight` or
-    /// `planner`, optionally labelled as `LABEL=PATH`; repeatable. The planner is always
-    /// added as the reference.
+    /// `planner`, `planner-clairvoyant`, optionally labelled as `LABEL=PATH`; repeatable.
+    /// The planner is always added as the reference, and on a suite of threats that change
+    /// in flight (scenarios/bench-popup, scenarios/bench-mobile) `planner-clairvoyant` too.
     #[arg(long, required = true, value_name = "[LABEL=]POLICY")]
     policy: Vec<String>,
-    /// The suite: a directory of scenario files (`trainer bench-generate` writes it).
+    /// The suite: a directory of scenario files (`trainer bench-generate` writes it):
+    /// scenarios/bench (dense belts), scenarios/bench-popup or scenarios/bench-mobile.
     #[arg(long, default_value = SUITE_DIR)]
     suite: PathBuf,
     /// Episodes per layout; episode i of every layout uses seed `seed + i`.
@@ -118,6 +120,18 @@ pub fn run(a: BenchArgs) -> Result<()> {
         });
     }
     let mut suite = world::bench::load(&a.suite, per_count)?;
+    // On threats that change in flight the planner knows only what its sensor reports; the
+    // planner that knows every threat from the start is its upper reference.
+    let changing = suite
+        .iter()
+        .any(|(_, g)| g.iter().any(|l| l.scenario.changes.any()));
+    if changing && !entries.iter().any(|e| e.policy == "planner-clairvoyant") {
+        entries.push(Entry {
+            label: "planner-clairvoyant".into(),
+            policy: "planner-clairvoyant".into(),
+            make: trainer::policies::resolve("planner-clairvoyant")?,
+        });
+    }
     crate::cmd::airframe::choose(
         a.airframe.as_deref(),
         a.config.as_deref(),
