@@ -15,8 +15,10 @@
 //!   and circles before entering the ring until the SAM is suppressed.
 //!
 //! Threats that change in flight: the planner is not clairvoyant. It plans against what
-//! the crews know ([`Env::known_state`]: the briefing plus the emitter sensor's reports,
-//! each disc widened by its report's position error) and plans again, from where the UAVs
+//! the crews know ([`Env::known_state`]: the briefing plus the emitter sensor's reports, at
+//! their reported centres; a near report's error, 0.5 km, is inside [`MARGIN_KM`], and a
+//! threat is always reported near, within 1.5 radii, before a UAV can reach its disc, so
+//! a far report's 2 km is not planned around) and plans again, from where the UAVs
 //! are, on every new report (a threat heard for the first time, a better fix, a threat
 //! that has moved, the SAM and so the target included). [`Sight::Clairvoyant`]
 //! (`--policy planner-clairvoyant`) is the upper reference: it knows every threat from
@@ -128,9 +130,8 @@ impl Planner {
         }
     }
 
-    /// The radar discs a plan keeps `margin` outside of (suppressed radius + margin, + the
-    /// position error of a sensed threat when `with_error`).
-    fn discs(&self, env: &Env, margin: f32, with_error: bool) -> Vec<Disc> {
+    /// The radar discs a plan keeps `margin` outside of (suppressed radius + margin).
+    fn discs(&self, env: &Env, margin: f32) -> Vec<Disc> {
         let scene = env.scene();
         if !scene.changes() {
             return env
@@ -154,9 +155,7 @@ impl Planner {
                 .filter_map(|i| env.knowledge().get(i))
                 .map(|k| Disc {
                     centre: k.centre,
-                    radius_km: k.radius_km * SUPPRESSED_FACTOR
-                        + margin
-                        + if with_error { k.error_km } else { 0.0 },
+                    radius_km: k.radius_km * SUPPRESSED_FACTOR + margin,
                 })
                 .collect(),
         }
@@ -264,14 +263,9 @@ impl Pilot for Planner {
         // A start within the margin of a disc (only possible in hand-made scenarios) gets a
         // thinner margin rather than no plan.
         while self.path.is_none() && margin >= 0.0 {
-            let discs = self.discs(env, margin, true);
+            let discs = self.discs(env, margin);
             self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
             margin -= 0.5;
-        }
-        if self.path.is_none() && env.scene().changes() {
-            // Boxed in by the errors of the reports: plan against the reported centres.
-            let discs = self.discs(env, 0.0, false);
-            self.path = shortest_path_to_ring(s.recon.pos, &discs, s.target, HOLD_KM);
         }
         self.progress_km = 0.0;
         self.basis = env.scene().changes().then(|| self.basis_now(env));

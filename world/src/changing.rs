@@ -13,7 +13,9 @@
 //! [`POPUP_WITHIN_KM`] of it (drawn per radar, before its centre), so it is heard (the sensor's range is twice
 //! its radius, 30 km) as the UAVs approach. The whole layout must pass the dense-belt
 //! acceptance (`Scenario::layout_acceptable` and an escorted route of at most
-//! [`crate::scenario::DENSE_MAX_ROUTE_KM`]); otherwise the layout is drawn again.
+//! [`crate::scenario::DENSE_MAX_ROUTE_KM`]) and a reactive route (the briefed route until
+//! the first pop-up switches on, then around everything) of at most
+//! [`POPUP_MAX_REACTIVE_ROUTE_KM`]; otherwise the layout is drawn again.
 //!
 //! # A mobile SAM site (`mobile-N`)
 //!
@@ -39,6 +41,11 @@ use serde::Deserialize;
 
 /// Pop-up radars switch on when a UAV first comes within a distance drawn from this range, km.
 pub const POPUP_WITHIN_KM: (f32, f32) = (22.0, 28.0);
+/// Pop-up layouts: the longest reactive route accepted, km: the briefed escorted route up
+/// to where the first pop-up switches on, then the escorted route from there around every
+/// radar (what a pilot that learns of the pop-up only then can fly; at 200 m/s 76 km take
+/// 380 of the 500 steps, leaving the 90 s dwell).
+pub const POPUP_MAX_REACTIVE_ROUTE_KM: f32 = 76.0;
 /// A mobile SAM site moves this far, km (drawn uniformly).
 pub const MOBILE_SHIFT_KM: (f32, f32) = (5.0, 9.0);
 /// A jumping SAM site jumps at a time drawn from this range, s.
@@ -254,6 +261,8 @@ pub fn popup_threats(
             && s.layout_acceptable(&all)
             && s.escorted_route_km(&all)
                 .is_some_and(|l| l <= crate::scenario::DENSE_MAX_ROUTE_KM)
+            && reactive_route_km(s, &route, &all[count..], &rules[count..], &all)
+                .is_some_and(|l| l <= POPUP_MAX_REACTIVE_ROUTE_KM)
         {
             return Ok((
                 all,
@@ -265,6 +274,40 @@ pub fn popup_threats(
         }
     }
     Err(ScenarioError::NoLayout(s.name.clone()))
+}
+
+/// The reactive route of a pop-up layout, km (see [`POPUP_MAX_REACTIVE_ROUTE_KM`]): along
+/// `briefed_route` to its first point within activation range of one of `popups`, then the
+/// escorted route from there around every one of `all`.
+fn reactive_route_km(
+    s: &Scenario,
+    briefed_route: &crate::path::SafePath,
+    popups: &[Radar],
+    rules: &[ThreatRules],
+    all: &[Radar],
+) -> Option<f32> {
+    let within = |p: Vec2| {
+        popups
+            .iter()
+            .zip(rules)
+            .any(|(r, rule)| match rule.activation {
+                Activation::Within { km } => p.dist(r.centre) <= km,
+                _ => false,
+            })
+    };
+    let mut along = 0.0;
+    while along < briefed_route.length_km && !within(briefed_route.at(along).0) {
+        along += 0.5;
+    }
+    let from = briefed_route.at(along).0;
+    let discs: Vec<Disc> = all
+        .iter()
+        .map(|r| Disc {
+            centre: r.centre,
+            radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
+        })
+        .collect();
+    shortest_path_to_ring(from, &discs, s.target, RING_KM).map(|p| along + p.length_km)
 }
 
 /// The layout of `mobile-{count}` drawn from `rng` (see the module docs).
