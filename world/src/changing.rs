@@ -214,13 +214,7 @@ pub fn popup_threats(
     let (o, u, across) = s.belt_frame();
     for _ in 0..MAX_DRAWS {
         let briefed = s.dense_radars(count, rng)?;
-        let discs: Vec<Disc> = briefed
-            .iter()
-            .map(|r| Disc {
-                centre: r.centre,
-                radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
-            })
-            .collect();
+        let discs = escorted_discs(&briefed);
         let Some(route) = shortest_path_to_ring(s.recon_start, &discs, s.target, RING_KM) else {
             continue;
         };
@@ -276,6 +270,18 @@ pub fn popup_threats(
     Err(ScenarioError::NoLayout(s.name.clone()))
 }
 
+/// The discs an escorted route keeps out of: each radar's suppressed disc plus the
+/// planner's margin.
+fn escorted_discs(radars: &[Radar]) -> Vec<Disc> {
+    radars
+        .iter()
+        .map(|r| Disc {
+            centre: r.centre,
+            radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
+        })
+        .collect()
+}
+
 /// The reactive route of a pop-up layout, km (see [`POPUP_MAX_REACTIVE_ROUTE_KM`]): along
 /// `briefed_route` to its first point within activation range of one of `popups`, then the
 /// escorted route from there around every one of `all`.
@@ -300,14 +306,8 @@ fn reactive_route_km(
         along += 0.5;
     }
     let from = briefed_route.at(along).0;
-    let discs: Vec<Disc> = all
-        .iter()
-        .map(|r| Disc {
-            centre: r.centre,
-            radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
-        })
-        .collect();
-    shortest_path_to_ring(from, &discs, s.target, RING_KM).map(|p| along + p.length_km)
+    shortest_path_to_ring(from, &escorted_discs(all), s.target, RING_KM)
+        .map(|p| along + p.length_km)
 }
 
 /// The layout of `mobile-{count}` drawn from `rng` (see the module docs).
