@@ -32,12 +32,12 @@ use crate::scenario::{
     Radar, Scenario, ScenarioError, DENSE_ALONG_KM, DENSE_CANDIDATES, DENSE_ESCORT_MARGIN_KM,
     DENSE_HALF_WIDTH_KM, DENSE_MIN_SPACING_KM, RADAR_RADIUS_KM, START_CLEARANCE_KM,
 };
+use crate::threat_fields::Changes;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{MAP_KM, RING_KM};
 use runtime::threat::{Activation, Relocation, ThreatRules, SUPPRESSED_FACTOR};
 use runtime::Vec2;
-use serde::Deserialize;
 
 /// Pop-up radars switch on when a UAV first comes within a distance drawn from this range, km.
 pub const POPUP_WITHIN_KM: (f32, f32) = (22.0, 28.0);
@@ -56,308 +56,171 @@ pub const MOBILE_SPEED_MPS: (f32, f32) = (15.0, 30.0);
 pub const MOBILE_DRIVE_START_S: (f32, f32) = (0.0, 150.0);
 const MAX_DRAWS: usize = 10_000;
 
-/// The rules of a scenario's threats: the SAM site's, and the radars' by index (radars past
-/// the end are briefed and static). The default changes nothing.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Changes {
-    /// The SAM site's rules (it may only relocate).
-    pub sam: ThreatRules,
-    /// Per radar of the layout, in order.
-    pub radars: Vec<ThreatRules>,
-}
-
-impl Default for Changes {
-    fn default() -> Self {
-        Changes {
-            sam: ThreatRules::STATIC,
-            radars: Vec::new(),
-        }
-    }
-}
-
-impl Changes {
-    /// The rules of every threat in scene order (the SAM first), for `radars` radars.
-    pub fn scene_rules(&self, radars: usize) -> Vec<ThreatRules> {
-        let mut out = vec![self.sam];
-        out.extend((0..radars).map(|i| self.radars.get(i).copied().unwrap_or(ThreatRules::STATIC)));
-        out
-    }
-
-    /// Whether any threat changes.
-    pub fn any(&self) -> bool {
-        !self.sam.is_static() || self.radars.iter().any(|r| !r.is_static())
-    }
-}
-
-/// A `relocate` table of a scenario file: a drive (`speed_mps`, optional `start_s`) or a
-/// jump (`at_s`) to `(to_x_km, to_y_km)`.
-#[derive(Deserialize, Clone, Copy, Debug, Default)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct RelocateFile {
-    to_x_km: f32,
-    to_y_km: f32,
-    speed_mps: Option<f32>,
-    start_s: Option<f32>,
-    at_s: Option<f32>,
-}
-
-/// What is wrong with a field: its name, its value, what is allowed.
-pub(crate) type FieldError = (String, String, &'static str);
-
-/// The rules given by a threat's fields in a scenario file; `at` is its table's name
-/// (`radar[2]`, `target`) for errors.
-pub(crate) fn rules_of(
-    at: &str,
-    briefed: Option<bool>,
-    active_from_s: Option<f32>,
-    active_within_km: Option<f32>,
-    relocate: Option<&RelocateFile>,
-) -> Result<ThreatRules, FieldError> {
-    let bad = |f: &str, v: f32, why| Err((format!("{at}.{f}"), v.to_string(), why));
-    let activation = match (active_from_s, active_within_km) {
-        (None, None) => Activation::Always,
-        (Some(t), None) if t.is_finite() && t >= 0.0 => Activation::From { t_s: t },
-        (Some(t), None) => return bad("active_from_s", t, "must be a time >= 0 s"),
-        (None, Some(d)) if d.is_finite() && d > 0.0 => Activation::Within { km: d },
-        (None, Some(d)) => return bad("active_within_km", d, "must be a positive number of km"),
-        (Some(t), Some(_)) => {
-            return bad(
-                "active_from_s",
-                t,
-                "give active_from_s or active_within_km, not both",
-            )
-        }
-    };
-    let relocation = match relocate {
-        None => Relocation::Fixed,
-        Some(r) => {
-            let to = Vec2::new(r.to_x_km, r.to_y_km);
-            for (f, v) in [("to_x_km", r.to_x_km), ("to_y_km", r.to_y_km)] {
-                if !(v.is_finite() && (0.0..=MAP_KM).contains(&v)) {
-                    return bad(
-                        &format!("relocate.{f}"),
-                        v,
-                        "must lie on the map, 0..=100 km",
-                    );
-                }
-            }
-            match (r.speed_mps, r.at_s) {
-                (Some(v), None) => {
-                    let start_s = r.start_s.unwrap_or(0.0);
-                    if !(start_s.is_finite() && start_s >= 0.0) {
-                        return bad("relocate.start_s", start_s, "must be a time >= 0 s");
-                    }
-                    Relocation::Path {
-                        to,
-                        speed_mps: v,
-                        start_s,
-                    }
-                }
-                (None, Some(t)) => {
-                    if let Some(s) = r.start_s {
-                        return bad(
-                            "relocate.start_s",
-                            s,
-                            "belongs to a drive (speed_mps), not a jump (at_s)",
-                        );
-                    }
-                    if !(t.is_finite() && t >= 0.0) {
-                        return bad("relocate.at_s", t, "must be a time >= 0 s");
-                    }
-                    Relocation::Jump { to, at_s: t }
-                }
-                (Some(v), Some(_)) => {
-                    return bad(
-                        "relocate.speed_mps",
-                        v,
-                        "give speed_mps (a drive) or at_s (a jump), not both",
-                    )
-                }
-                (None, None) => {
-                    return bad(
-                        "relocate.to_x_km",
-                        r.to_x_km,
-                        "needs speed_mps (a drive) or at_s (a jump)",
-                    )
-                }
-            }
-        }
-    };
-    let rules = ThreatRules {
-        briefed: briefed.unwrap_or(true),
-        activation,
-        relocation,
-    };
-    if let Relocation::Path { speed_mps, .. } = relocation {
-        if rules.check(false) == Err(runtime::threat::RulesError::Speed) {
-            return bad(
-                "relocate.speed_mps",
-                speed_mps,
-                "must be above 0 and at most 30 m/s",
-            );
-        }
-    }
-    Ok(rules)
-}
-
 /// Rounded to whole metres (or milliseconds), so a file's three decimals read back exactly.
 fn milli(v: f32) -> f32 {
     (v * 1000.0).round() / 1000.0
 }
 
 /// The pop-up layout of `popup-{count}` drawn from `rng` (see the module docs).
-pub fn popup_threats(
-    s: &Scenario,
-    count: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<(Vec<Radar>, Changes), ScenarioError> {
-    let (o, u, across) = s.belt_frame();
-    for _ in 0..MAX_DRAWS {
-        let briefed = s.dense_radars(count, rng)?;
-        let discs = escorted_discs(&briefed);
-        let Some(route) = shortest_path_to_ring(s.recon_start, &discs, s.target, RING_KM) else {
-            continue;
-        };
-        let popups = 1 + rng.gen_range(0..2usize);
-        let mut all = briefed.clone();
-        let mut rules = vec![ThreatRules::STATIC; count];
-        for _ in 0..popups {
-            let km = milli(rng.gen_range(POPUP_WITHIN_KM.0..=POPUP_WITHIN_KM.1));
-            for _ in 0..DENSE_CANDIDATES {
-                let along = rng.gen_range(DENSE_ALONG_KM.0..=DENSE_ALONG_KM.1);
-                let off = rng.gen_range(-DENSE_HALF_WIDTH_KM..=DENSE_HALF_WIDTH_KM);
-                let p = o + u * along + across * off;
-                let centre = Vec2::new(milli(p.x), milli(p.y));
-                let on_map =
-                    (0.0..=MAP_KM).contains(&centre.x) && (0.0..=MAP_KM).contains(&centre.y);
-                let spaced = all
-                    .iter()
-                    .all(|r| r.centre.dist(centre) >= DENSE_MIN_SPACING_KM);
-                let clear = [s.recon_start, s.jammer_start]
-                    .iter()
-                    .all(|st| st.dist(centre) >= km + START_CLEARANCE_KM);
-                let on_route = route.at(route.project(centre)).0.dist(centre) < RADAR_RADIUS_KM;
-                if on_map && spaced && clear && on_route {
-                    all.push(Radar {
-                        centre,
-                        radius_km: RADAR_RADIUS_KM,
-                    });
-                    rules.push(ThreatRules {
-                        briefed: false,
-                        activation: Activation::Within { km },
-                        relocation: Relocation::Fixed,
-                    });
-                    break;
+impl Scenario {
+    /// The pop-up layout of `popup-{count}` drawn from `rng` (see the module docs).
+    pub fn popup_threats(
+        &self,
+        count: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Vec<Radar>, Changes), ScenarioError> {
+        let s = self;
+        let (o, u, across) = s.belt_frame();
+        for _ in 0..MAX_DRAWS {
+            let briefed = s.dense_radars(count, rng)?;
+            let discs = Self::escorted_discs(&briefed);
+            let Some(route) = shortest_path_to_ring(s.recon_start, &discs, s.target, RING_KM)
+            else {
+                continue;
+            };
+            let popups = 1 + rng.gen_range(0..2usize);
+            let mut all = briefed.clone();
+            let mut rules = vec![ThreatRules::STATIC; count];
+            for _ in 0..popups {
+                let km = milli(rng.gen_range(POPUP_WITHIN_KM.0..=POPUP_WITHIN_KM.1));
+                for _ in 0..DENSE_CANDIDATES {
+                    let along = rng.gen_range(DENSE_ALONG_KM.0..=DENSE_ALONG_KM.1);
+                    let off = rng.gen_range(-DENSE_HALF_WIDTH_KM..=DENSE_HALF_WIDTH_KM);
+                    let p = o + u * along + across * off;
+                    let centre = Vec2::new(milli(p.x), milli(p.y));
+                    let on_map =
+                        (0.0..=MAP_KM).contains(&centre.x) && (0.0..=MAP_KM).contains(&centre.y);
+                    let spaced = all
+                        .iter()
+                        .all(|r| r.centre.dist(centre) >= DENSE_MIN_SPACING_KM);
+                    let clear = [s.recon_start, s.jammer_start]
+                        .iter()
+                        .all(|st| st.dist(centre) >= km + START_CLEARANCE_KM);
+                    let on_route = route.at(route.project(centre)).0.dist(centre) < RADAR_RADIUS_KM;
+                    if on_map && spaced && clear && on_route {
+                        all.push(Radar {
+                            centre,
+                            radius_km: RADAR_RADIUS_KM,
+                        });
+                        rules.push(ThreatRules {
+                            briefed: false,
+                            activation: Activation::Within { km },
+                            relocation: Relocation::Fixed,
+                        });
+                        break;
+                    }
                 }
             }
-        }
-        if all.len() == count + popups
-            && s.layout_acceptable(&all)
-            && s.escorted_route_km(&all)
-                .is_some_and(|l| l <= crate::scenario::DENSE_MAX_ROUTE_KM)
-            && reactive_route_km(s, &route, &all[count..], &rules[count..], &all)
-                .is_some_and(|l| l <= POPUP_MAX_REACTIVE_ROUTE_KM)
-        {
-            return Ok((
-                all,
-                Changes {
-                    sam: ThreatRules::STATIC,
-                    radars: rules,
-                },
-            ));
-        }
-    }
-    Err(ScenarioError::NoLayout(s.name.clone()))
-}
-
-/// The discs an escorted route keeps out of: each radar's suppressed disc plus the
-/// planner's margin.
-fn escorted_discs(radars: &[Radar]) -> Vec<Disc> {
-    radars
-        .iter()
-        .map(|r| Disc {
-            centre: r.centre,
-            radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
-        })
-        .collect()
-}
-
-/// The reactive route of a pop-up layout, km (see [`POPUP_MAX_REACTIVE_ROUTE_KM`]): along
-/// `briefed_route` to its first point within activation range of one of `popups`, then the
-/// escorted route from there around every one of `all`.
-fn reactive_route_km(
-    s: &Scenario,
-    briefed_route: &crate::path::SafePath,
-    popups: &[Radar],
-    rules: &[ThreatRules],
-    all: &[Radar],
-) -> Option<f32> {
-    let within = |p: Vec2| {
-        popups
-            .iter()
-            .zip(rules)
-            .any(|(r, rule)| match rule.activation {
-                Activation::Within { km } => p.dist(r.centre) <= km,
-                _ => false,
-            })
-    };
-    let mut along = 0.0;
-    while along < briefed_route.length_km && !within(briefed_route.at(along).0) {
-        along += 0.5;
-    }
-    let from = briefed_route.at(along).0;
-    shortest_path_to_ring(from, &escorted_discs(all), s.target, RING_KM)
-        .map(|p| along + p.length_km)
-}
-
-/// The layout of `mobile-{count}` drawn from `rng` (see the module docs).
-pub fn mobile_threats(
-    s: &Scenario,
-    count: usize,
-    rng: &mut ChaCha8Rng,
-) -> Result<(Vec<Radar>, Changes), ScenarioError> {
-    for _ in 0..MAX_DRAWS {
-        let radars = s.dense_radars(count, rng)?;
-        let dir = Vec2::from_heading(rng.gen_range(0.0..core::f32::consts::TAU));
-        let shift = rng.gen_range(MOBILE_SHIFT_KM.0..=MOBILE_SHIFT_KM.1);
-        let p = s.target + dir * shift;
-        let to = Vec2::new(milli(p.x), milli(p.y));
-        let relocation = if rng.gen_bool(0.5) {
-            Relocation::Jump {
-                to,
-                at_s: milli(rng.gen_range(MOBILE_JUMP_S.0..=MOBILE_JUMP_S.1)),
-            }
-        } else {
-            Relocation::Path {
-                to,
-                speed_mps: milli(rng.gen_range(MOBILE_SPEED_MPS.0..=MOBILE_SPEED_MPS.1)),
-                start_s: milli(rng.gen_range(MOBILE_DRIVE_START_S.0..=MOBILE_DRIVE_START_S.1)),
-            }
-        };
-        let moved = Scenario {
-            target: to,
-            ..s.clone()
-        };
-        let on_map = (0.0..=MAP_KM).contains(&to.x) && (0.0..=MAP_KM).contains(&to.y);
-        if on_map
-            && moved.layout_acceptable(&radars)
-            && moved
-                .escorted_route_km(&radars)
-                .is_some_and(|l| l <= crate::scenario::DENSE_MAX_ROUTE_KM)
-        {
-            return Ok((
-                radars,
-                Changes {
-                    sam: ThreatRules {
-                        relocation,
-                        ..ThreatRules::STATIC
+            if all.len() == count + popups
+                && s.layout_acceptable(&all)
+                && s.escorted_route_km(&all)
+                    .is_some_and(|l| l <= crate::scenario::DENSE_MAX_ROUTE_KM)
+                && Self::reactive_route_km(s, &route, &all[count..], &rules[count..], &all)
+                    .is_some_and(|l| l <= POPUP_MAX_REACTIVE_ROUTE_KM)
+            {
+                return Ok((
+                    all,
+                    Changes {
+                        sam: ThreatRules::STATIC,
+                        radars: rules,
                     },
-                    radars: vec![ThreatRules::STATIC; count],
-                },
-            ));
+                ));
+            }
         }
+        Err(ScenarioError::NoLayout(s.name.clone()))
     }
-    Err(ScenarioError::NoLayout(s.name.clone()))
+
+    /// The discs an escorted route keeps out of: each radar's suppressed disc plus the
+    /// planner's margin.
+    fn escorted_discs(radars: &[Radar]) -> Vec<Disc> {
+        radars
+            .iter()
+            .map(|r| Disc {
+                centre: r.centre,
+                radius_km: r.radius_km * SUPPRESSED_FACTOR + DENSE_ESCORT_MARGIN_KM,
+            })
+            .collect()
+    }
+
+    /// The reactive route of a pop-up layout, km (see [`POPUP_MAX_REACTIVE_ROUTE_KM`]): along
+    /// `briefed_route` to its first point within activation range of one of `popups`, then the
+    /// escorted route from there around every one of `all`.
+    fn reactive_route_km(
+        s: &Scenario,
+        briefed_route: &crate::path::SafePath,
+        popups: &[Radar],
+        rules: &[ThreatRules],
+        all: &[Radar],
+    ) -> Option<f32> {
+        let within = |p: Vec2| {
+            popups
+                .iter()
+                .zip(rules)
+                .any(|(r, rule)| match rule.activation {
+                    Activation::Within { km } => p.dist(r.centre) <= km,
+                    _ => false,
+                })
+        };
+        let mut along = 0.0;
+        while along < briefed_route.length_km && !within(briefed_route.at(along).0) {
+            along += 0.5;
+        }
+        let from = briefed_route.at(along).0;
+        shortest_path_to_ring(from, &Self::escorted_discs(all), s.target, RING_KM)
+            .map(|p| along + p.length_km)
+    }
+
+    /// The layout of `mobile-{count}` drawn from `rng` (see the module docs).
+    /// The layout of `mobile-{count}` drawn from `rng` (see the module docs).
+    pub fn mobile_threats(
+        &self,
+        count: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Vec<Radar>, Changes), ScenarioError> {
+        let s = self;
+        for _ in 0..MAX_DRAWS {
+            let radars = s.dense_radars(count, rng)?;
+            let dir = Vec2::from_heading(rng.gen_range(0.0..core::f32::consts::TAU));
+            let shift = rng.gen_range(MOBILE_SHIFT_KM.0..=MOBILE_SHIFT_KM.1);
+            let p = s.target + dir * shift;
+            let to = Vec2::new(milli(p.x), milli(p.y));
+            let relocation = if rng.gen_bool(0.5) {
+                Relocation::Jump {
+                    to,
+                    at_s: milli(rng.gen_range(MOBILE_JUMP_S.0..=MOBILE_JUMP_S.1)),
+                }
+            } else {
+                Relocation::Path {
+                    to,
+                    speed_mps: milli(rng.gen_range(MOBILE_SPEED_MPS.0..=MOBILE_SPEED_MPS.1)),
+                    start_s: milli(rng.gen_range(MOBILE_DRIVE_START_S.0..=MOBILE_DRIVE_START_S.1)),
+                }
+            };
+            let moved = Scenario {
+                target: to,
+                ..s.clone()
+            };
+            let on_map = (0.0..=MAP_KM).contains(&to.x) && (0.0..=MAP_KM).contains(&to.y);
+            if on_map
+                && moved.layout_acceptable(&radars)
+                && moved
+                    .escorted_route_km(&radars)
+                    .is_some_and(|l| l <= crate::scenario::DENSE_MAX_ROUTE_KM)
+            {
+                return Ok((
+                    radars,
+                    Changes {
+                        sam: ThreatRules {
+                            relocation,
+                            ..ThreatRules::STATIC
+                        },
+                        radars: vec![ThreatRules::STATIC; count],
+                    },
+                ));
+            }
+        }
+        Err(ScenarioError::NoLayout(s.name.clone()))
+    }
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 //! - [`scenario`]: the named layouts and scenario files of docs/spec.md, seeded episode draws.
 //! - [`changing`]: threats that change in flight: their scenario-file fields and the
 //!   `popup-N` / `mobile-N` families.
+//! - [`threat_fields`]: the scenario-file fields of those threats' rules.
 //! - [`airframe`]: the `[airframe]` table and `--airframe` names, to a validated
 //!   `runtime::Airframe`.
 //! - [`bench`]: the fixed benchmark suite of dense belts (`scenarios/bench/`), never trained on.
@@ -34,3 +35,4 @@ pub mod path;
 pub mod scenario;
 pub mod stdout;
 pub mod terminal;
+pub mod threat_fields;

@@ -18,9 +18,9 @@
 //!   [`crate::path::shortest_path_to_ring`], usually without its search).
 
 use crate::airframe::{AirframeError, AirframeTable};
-use crate::changing::{mobile_threats, popup_threats, rules_of, Changes, RelocateFile};
 use crate::files::{read_capped, FileError};
 use crate::path::{ring_reachable, shortest_path_to_ring, Disc};
+use crate::threat_fields::{rules_of, Changes, RelocateFile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use runtime::mission::{Uav, MAP_KM, RING_KM};
@@ -387,12 +387,13 @@ impl Scenario {
             ));
         }
         let mut radars = Vec::with_capacity(file.radar.len());
-        let field = |(field, value, why): crate::changing::FieldError| ScenarioError::Invalid {
-            path: path.to_string(),
-            field,
-            value,
-            why,
-        };
+        let field =
+            |(field, value, why): crate::threat_fields::FieldError| ScenarioError::Invalid {
+                path: path.to_string(),
+                field,
+                value,
+                why,
+            };
         let mut changes = Changes {
             sam: rules_of("target", None, None, None, target.relocate.as_ref()).map_err(field)?,
             radars: Vec::new(),
@@ -465,8 +466,8 @@ impl Scenario {
         rng: &mut ChaCha8Rng,
     ) -> Result<(Vec<Radar>, Changes), ScenarioError> {
         match &self.layout {
-            Layout::Popup { count } => popup_threats(self, *count, rng),
-            Layout::Mobile { count } => mobile_threats(self, *count, rng),
+            Layout::Popup { count } => self.popup_threats(*count, rng),
+            Layout::Mobile { count } => self.mobile_threats(*count, rng),
             _ => Ok((self.radars_for(rng)?, self.changes.clone())),
         }
     }
