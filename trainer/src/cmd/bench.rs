@@ -9,18 +9,20 @@ use trainer::bench::{self, Entry};
 use trainer::pilot::Pilot;
 use trainer::planner::Planner;
 use trainer::report::terminal_safe;
-use world::bench::{LAYOUTS_PER_COUNT, SUITE_DIR, SUITE_SEED};
+use world::bench::{LAYOUTS_PER_COUNT, SUITE_DIR};
 use world::out;
 
 /// Arguments of `trainer bench`.
 #[derive(Args)]
 pub struct BenchArgs {
     /// A policy to bench: a checkpoint (`.ckpt`), a model blob (`.bin`), `straight` or
-    /// `planner`, optionally labelled as `LABEL=PATH`; repeatable. The planner is always
-    /// added as the reference.
+    /// `planner`, `planner-clairvoyant`, optionally labelled as `LABEL=PATH`; repeatable.
+    /// The planner is always added as the reference, and on a suite of threats that change
+    /// in flight (scenarios/bench-popup, scenarios/bench-mobile) `planner-clairvoyant` too.
     #[arg(long, required = true, value_name = "[LABEL=]POLICY")]
     policy: Vec<String>,
-    /// The suite: a directory of scenario files (`trainer bench-generate` writes it).
+    /// The suite: a directory of scenario files (`trainer bench-generate` writes it):
+    /// scenarios/bench (dense belts), scenarios/bench-popup or scenarios/bench-mobile.
     #[arg(long, default_value = SUITE_DIR)]
     suite: PathBuf,
     /// Episodes per layout; episode i of every layout uses seed `seed + i`.
@@ -52,9 +54,13 @@ pub struct BenchArgs {
 /// Arguments of `trainer bench-generate`.
 #[derive(Args)]
 pub struct BenchGenerateArgs {
-    /// Output directory.
-    #[arg(long, default_value = SUITE_DIR)]
-    out: PathBuf,
+    /// Which suite: `dense` (scenarios/bench), `popup` (scenarios/bench-popup) or `mobile`
+    /// (scenarios/bench-mobile).
+    #[arg(long, default_value = "dense")]
+    family: String,
+    /// Output directory (default: the suite's own).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Compare with the files in `--out` instead of writing (fails on any difference).
     #[arg(long)]
     check: bool,
@@ -114,6 +120,18 @@ pub fn run(a: BenchArgs) -> Result<()> {
         });
     }
     let mut suite = world::bench::load(&a.suite, per_count)?;
+    // On threats that change in flight the planner knows only what its sensor reports; the
+    // planner that knows every threat from the start is its upper reference.
+    let changing = suite
+        .iter()
+        .any(|(_, g)| g.iter().any(|l| l.scenario.changes.any()));
+    if changing && !entries.iter().any(|e| e.policy == "planner-clairvoyant") {
+        entries.push(Entry {
+            label: "planner-clairvoyant".into(),
+            policy: "planner-clairvoyant".into(),
+            make: trainer::policies::resolve("planner-clairvoyant")?,
+        });
+    }
     crate::cmd::airframe::choose(
         a.airframe.as_deref(),
         a.config.as_deref(),
@@ -174,11 +192,22 @@ pub fn run(a: BenchArgs) -> Result<()> {
 
 /// Runs `trainer bench-generate`.
 pub fn generate(a: BenchGenerateArgs) -> Result<()> {
-    let files = world::bench::generate(LAYOUTS_PER_COUNT)?;
+    let Some(suite) = world::bench::SUITES
+        .into_iter()
+        .find(|s| s.family == a.family)
+    else {
+        anyhow::bail!(
+            "--family {}: expected dense, popup or mobile",
+            terminal_safe(&a.family)
+        );
+    };
+    let out_dir = a.out.clone().unwrap_or_else(|| PathBuf::from(suite.dir));
+    let files = suite.generate(LAYOUTS_PER_COUNT)?;
+    let seed = suite.seed;
     if a.check {
         let mut differ = Vec::new();
         for (name, text) in &files {
-            let p = a.out.join(name);
+            let p = out_dir.join(name);
             let got = world::files::read_capped(&p, world::scenario::MAX_SCENARIO_FILE_BYTES);
             if got.ok().as_deref() != Some(text.as_bytes()) {
                 differ.push(name.clone());
@@ -187,28 +216,28 @@ pub fn generate(a: BenchGenerateArgs) -> Result<()> {
         ensure!(
             differ.is_empty(),
             "{}: {} of {} files missing or different from the generator's (first: {})",
-            a.out.display(),
+            out_dir.display(),
             differ.len(),
             files.len(),
             differ[0]
         );
         out!(
-            "{}: all {} files as generated from seed {SUITE_SEED}",
-            a.out.display(),
+            "{}: all {} files as generated from seed {seed}",
+            out_dir.display(),
             files.len()
         );
         return Ok(());
     }
     for (name, text) in &files {
-        let p = a.out.join(name);
+        let p = out_dir.join(name);
         world::files::write_atomic(&p, text.as_bytes())
             .with_context(|| format!("writing {}", p.display()))?;
     }
     out!(
-        "wrote {} layouts ({LAYOUTS_PER_COUNT} per radar count 1..={}) from seed {SUITE_SEED} into {}",
+        "wrote {} layouts ({LAYOUTS_PER_COUNT} per radar count 1..={}) from seed {seed} into {}",
         files.len(),
-        runtime::threat::MAX_RADARS,
-        a.out.display()
+        suite.max_count,
+        out_dir.display()
     );
     Ok(())
 }
