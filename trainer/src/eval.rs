@@ -117,6 +117,15 @@ pub fn progress_bar(len: u64, what: &str, show: bool) -> ProgressBar {
     bar
 }
 
+/// The progress bar of one scenario's evaluation, one tick per episode.
+fn eval_bar(scenario: &Scenario, episodes: usize, progress: bool) -> ProgressBar {
+    progress_bar(
+        episodes as u64,
+        &format!("eval {}", scenario.name),
+        progress,
+    )
+}
+
 /// Flies `episodes` episodes with seeds `seed .. seed + episodes` on all cores (with a
 /// progress bar of its own when `progress`) and summarises them. The result does not depend
 /// on the number of threads.
@@ -128,11 +137,7 @@ pub fn summarize(
     seed: u64,
     progress: bool,
 ) -> Result<Summary, ScenarioError> {
-    let bar = progress_bar(
-        episodes as u64,
-        &format!("eval {}", scenario.name),
-        progress,
-    );
+    let bar = eval_bar(scenario, episodes, progress);
     let eps = evaluate_with(scenario, reward, make, episodes, seed, &bar);
     bar.finish_and_clear();
     Ok(Summary::of(&scenario.name, &eps?))
@@ -168,11 +173,7 @@ pub fn summarize_with_load(
     seed: u64,
     progress: bool,
 ) -> Result<(Summary, LoadFactors), ScenarioError> {
-    let bar = progress_bar(
-        episodes as u64,
-        &format!("eval {}", scenario.name),
-        progress,
-    );
+    let bar = eval_bar(scenario, episodes, progress);
     let flown: Vec<(EpisodeStats, Vec<[f32; 2]>)> = (0..episodes as u64)
         .into_par_iter()
         .map(|i| {
