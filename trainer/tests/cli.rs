@@ -948,3 +948,45 @@ fn force_removes_every_artefact_of_the_old_run_before_writing() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn eval_takes_a_reward_only_config_and_its_airframe_table() {
+    // A file of reward keys alone is a config `eval` has taken all along, and a file of
+    // `[reward]` and `[airframe]` tables alone is not a whole training config either:
+    // reading the `[airframe]` table must require neither to be one.
+    let d = temp_dir("reward-only");
+    let f = d.join("reward.toml");
+    std::fs::write(&f, "approach = \"shaped\"\n").unwrap();
+    let p = f.to_str().unwrap();
+    let o = trainer(&[
+        "eval",
+        "--policy",
+        "straight",
+        "--scenario",
+        "paper-3",
+        "--episodes",
+        "1",
+        "--config",
+        p,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(
+        &f,
+        "[reward]\napproach = \"shaped\"\n[airframe]\nname = \"fixed-wing\"\n",
+    )
+    .unwrap();
+    let o = trainer(&[
+        "eval",
+        "--policy",
+        "straight",
+        "--scenario",
+        "paper-3",
+        "--episodes",
+        "1",
+        "--config",
+        p,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("fixed-wing"));
+}

@@ -5,9 +5,11 @@
 //!
 //! It only chooses; the tables are read by `world::airframe` and flown by
 //! `runtime::airframe`.
-use anyhow::Result;
+use anyhow::{Context, Result};
 use runtime::Airframe;
+use serde::Deserialize;
 use std::path::Path;
+use world::airframe::AirframeTable;
 use world::scenario::Scenario;
 
 /// Help text of every `--airframe` flag.
@@ -21,13 +23,28 @@ pub fn parse_name(s: &str) -> Result<String, String> {
         .map_err(|e| e.to_string())
 }
 
-/// The `[airframe]` table of a config file, if the file has one (the file read, capped and
-/// validated as every config is: [`trainer::learn::Config::from_file`]).
+/// The `[airframe]` table of a config file, if the file has one. The file may be a whole
+/// training config or a reward-only one (as `eval --config` takes it), so only the table is
+/// read here; the file itself is read as every config is, capped and never blocking.
 pub fn from_config(path: Option<&Path>) -> Result<Option<Airframe>> {
     let Some(path) = path else {
         return Ok(None);
     };
-    Ok(trainer::learn::Config::from_file(path)?.airframe_override()?)
+    let bytes = world::files::read_capped(path, trainer::learn::config::MAX_CONFIG_BYTES)
+        .context("reading config")?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| anyhow::anyhow!("config {}: not UTF-8 text", path.display()))?;
+    let value: toml::Table = toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("config {}: {}", path.display(), e.message()))?;
+    let Some(table) = value.get("airframe") else {
+        return Ok(None);
+    };
+    let t = AirframeTable::deserialize(table.clone())
+        .map_err(|e| anyhow::anyhow!("config {}: [airframe]: {}", path.display(), e.message()))?;
+    Ok(Some(
+        t.resolve()
+            .with_context(|| format!("config {}", path.display()))?,
+    ))
 }
 
 /// Sets the airframe of `scenarios` by the resolution order: `--airframe`, then the
