@@ -273,7 +273,10 @@ fn encode_passages(block: &mut [f32], threats: &[Threat], i: usize, h: Vec2) {
     if let Some(w) = toward {
         let d = w.norm();
         if d > 0.0 {
-            put(block, &PASSAGE_TOWARD, [h.dot(w) / d, h.cross(w) / d]);
+            // Clamped as in `relative_bearing`: the quotient can round to 1 + 1 ulp
+            // (proptest found 1.0000001 here too).
+            let unit = |x: f32| (x / d).clamp(-1.0, 1.0);
+            put(block, &PASSAGE_TOWARD, [unit(h.dot(w)), unit(h.cross(w))]);
         }
     }
     put(block, &PASSAGE_SECOND, [PASSAGE_SECOND.normalised(second)]);
