@@ -9,6 +9,10 @@
 //!   ground velocity and the vehicle's `time_boot_ms`. Older or repeated samples (reordered or
 //!   duplicated packets) are ignored; non-finite or absurd values and frames from any other
 //!   sender are counted in [`ComputerStats::rejected`].
+//! - Keeps each vehicle's bank from its latest `ATTITUDE` (the negated roll: the runtime's
+//!   bank is positive turning left), for the observation (encoder version 4); a vehicle that
+//!   sends no `ATTITUDE` is seen wings level, and a non-finite or absurd roll (beyond 90
+//!   degrees) is counted in [`ComputerStats::rejected`] and ignored.
 //! - Telemetry plausibility (no one-packet takeover without signing): the first sample of a
 //!   track anchors the vehicle's clock against the local one (`time_boot_ms - now_ms`). A
 //!   later sample whose clock runs more than [`MAX_CLOCK_LEAD_MS`] ahead of that anchor (a
@@ -125,7 +129,7 @@ impl Default for Config {
             telemetry_timeout_us: 2_000_000,
             signing: None,
             profile: Profile::default(),
-            airframe: Airframe::Paper,
+            airframe: Airframe::default(),
         }
     }
 }
@@ -258,6 +262,8 @@ pub struct MissionComputer<B: Brain> {
     parser: Parser,
     tracks: [Option<Track>; 2],
     candidates: [Option<Candidate>; 2],
+    /// Each vehicle's bank from its latest accepted `ATTITUDE`, rad, positive turning left.
+    bank_rad: [f32; 2],
     state: Option<MissionState>,
     setpoints: [Option<SetpointFields>; 2],
     /// The setpoint of a slot changed since its profile's commands for it were queued.
@@ -294,6 +300,7 @@ impl<B: Brain> MissionComputer<B> {
             parser: Parser::new(),
             tracks: [None, None],
             candidates: [None, None],
+            bank_rad: [0.0; 2],
             state: None,
             setpoints: [None, None],
             changed: [false; 2],
@@ -497,6 +504,13 @@ impl<B: Brain> MissionComputer<B> {
                     _ => {}
                 }
             }
+            Msg::Attitude { roll } => {
+                if roll.is_finite() && roll.abs() <= core::f32::consts::FRAC_PI_2 {
+                    self.bank_rad[slot] = -roll;
+                } else {
+                    self.stats.rejected += 1;
+                }
+            }
             Msg::Other => {}
         }
     }
@@ -548,14 +562,16 @@ impl<B: Brain> MissionComputer<B> {
         let (recon, jammer) = (r.at(now_us), j.at(now_us));
         match &mut self.state {
             None => {
-                let s =
+                let mut s =
                     MissionState::new(recon, jammer, self.brief.target, self.brief.threats.clone());
+                s.bank_rad = self.bank_rad;
                 self.state = Some(s);
                 self.say(MavSeverity::MAV_SEVERITY_INFO, say::START);
             }
             Some(s) => {
                 s.recon = recon;
                 s.jammer = jammer;
+                s.bank_rad = self.bank_rad;
                 s.after_move();
             }
         }

@@ -14,7 +14,7 @@
 //!   common message is verified, not only the ones the computer reads; an id outside the
 //!   dialect fails its CRC like garbage (as in the `mavlink` crate's own reader);
 //! - frames the computer reads (HEARTBEAT, LOCAL_POSITION_NED, STATUSTEXT, COMMAND_ACK,
-//!   PARAM_VALUE) are decoded with
+//!   PARAM_VALUE, ATTITUDE) are decoded with
 //!   the dialect's deserialisers; a payload that does not decode (an invalid enum value) is
 //!   counted as malformed; other verified frames are passed on as [`Msg::Other`].
 //!
@@ -24,8 +24,8 @@
 //! [`Parser::next_frame_checked`]; [`Parser::next_frame`] takes a signed frame unchecked.
 
 use mavlink::dialects::common::{
-    MavMessage, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA, PARAM_VALUE_DATA,
-    STATUSTEXT_DATA,
+    MavMessage, ATTITUDE_DATA, COMMAND_ACK_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
+    PARAM_VALUE_DATA, STATUSTEXT_DATA,
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, MessageData};
 
@@ -79,6 +79,12 @@ pub enum Msg {
         id: [u8; 16],
         /// `param_value` (REAL32).
         value: f32,
+    },
+    /// ATTITUDE: the roll angle (rad, positive right wing down), read from the payload's
+    /// bytes 4..8 (the bank is all the observation needs of it).
+    Attitude {
+        /// `roll`.
+        roll: f32,
     },
     /// Any other CRC-valid message of the common dialect.
     Other,
@@ -274,6 +280,12 @@ impl Parser {
                 Msg::ParamValue {
                     id,
                     value: f32::from_le_bytes([b(0), b(1), b(2), b(3)]),
+                }
+            }
+            ATTITUDE_DATA::ID => {
+                let b = |i: usize| payload.get(i).copied().unwrap_or(0);
+                Msg::Attitude {
+                    roll: f32::from_le_bytes([b(4), b(5), b(6), b(7)]),
                 }
             }
             _ => Msg::Other,

@@ -41,7 +41,13 @@ fn setpoints(frames: &[Received]) -> usize {
 
 #[test]
 fn heartbeat_then_setpoints_to_both_vehicles_at_twenty_hertz() {
-    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    // Under `paper`: an envelope adds its start-up limit reads to the first poll
+    // (tests/envelope.rs).
+    let cfg = Config {
+        airframe: runtime::Airframe::Paper,
+        ..Config::default()
+    };
+    let mut mc = MissionComputer::new(cfg, brief(), straight);
     let first = poll(&mut mc, 0);
     assert_eq!(first.len(), 1, "only a heartbeat before any telemetry");
     let Msg::Heartbeat(hb) = &first[0].msg else {
@@ -368,4 +374,38 @@ fn statustext_and_commands_from_strangers_change_nothing() {
     assert_eq!(mc.stats().rejected, 4);
     fly(&mut mc, 0, 2_000, 0);
     assert_eq!(mc.stats().loiter_entries, 0);
+}
+
+/// An ATTITUDE frame from `sys` with `roll` (rad, right wing down positive).
+fn attitude(sys: u8, roll: f32) -> Vec<u8> {
+    let d = mission_computer::mavlink::dialects::common::ATTITUDE_DATA {
+        time_boot_ms: 100,
+        roll,
+        ..Default::default()
+    };
+    encode(sys, 1, 0, &d).raw_bytes().to_vec()
+}
+
+#[test]
+fn the_bank_comes_from_attitude_negated_and_an_absurd_roll_is_refused() {
+    let mut mc = MissionComputer::new(Config::default(), brief(), straight);
+    mc.receive(&telemetry(1, 1, 100, 23.0, 23.0), 50_000);
+    mc.receive(&telemetry(2, 1, 100, 20.0, 20.0), 50_000);
+    // The recon rolls right 0.3 rad (a right turn: bank -0.3 in the runtime's convention);
+    // the jammer sends nothing and is seen wings level.
+    mc.receive(&attitude(1, 0.3), 60_000);
+    for bad in [f32::NAN, f32::INFINITY, 1.6, -2.0] {
+        mc.receive(&attitude(2, bad), 60_000);
+    }
+    assert_eq!(
+        mc.stats().rejected,
+        4,
+        "NaN, inf and rolls beyond 90 degrees"
+    );
+    poll(&mut mc, 1_000_000); // the first decision
+    let s = mc.state().expect("a mission after the first decision");
+    assert_eq!(s.bank_rad, [-0.3, 0.0]);
+    let o = runtime::encode(s);
+    let at = runtime::observation::FLIGHT.offset;
+    assert_eq!((o.0[at], o.0[at + 1]), (libm::sinf(-0.3), 0.0));
 }

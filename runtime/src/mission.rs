@@ -135,6 +135,10 @@ pub struct MissionState {
     /// Which threats of the scene a UAV has come within activation range of, one bit per
     /// scene index (latched; 0 for fixed missions).
     pub activated: u16,
+    /// Bank angles of (recon, jammer), rad, positive turning left: from the airframe in
+    /// training, from the vehicles' attitude in flight. The rules do not read them; the
+    /// observation does (encoder version 4).
+    pub bank_rad: [f32; 2],
 }
 
 impl MissionState {
@@ -153,6 +157,7 @@ impl MissionState {
             jammer_track: 0,
             suppression,
             activated: 0,
+            bank_rad: [0.0; 2],
         }
     }
 

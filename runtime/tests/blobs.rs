@@ -262,10 +262,12 @@ fn hand_made_blob_is_accepted_and_computes_the_documented_value() {
 fn each_encoder_version_reads_its_prefix_of_the_observation() {
     // All weights 1, scale 0.01: out = 0.01 * the sum of the inputs the blob reads. The
     // observation holds 0.5 in version 1's 50 features, 0.75 in version 2's other 72 and
-    // 0.25 in version 3's other 36 (0.25, 0.79 and 0.88: below the action clip at 1).
+    // 0.25 in version 3's other 36 and 0.5 in version 4's other 2 (0.25, 0.79, 0.88 and
+    // 0.89: below the action clip at 1).
     let mut o = [0.75f32; OBS_DIM];
     o[..50].fill(0.5);
-    o[122..].fill(0.25);
+    o[122..158].fill(0.25);
+    o[158..].fill(0.5);
     let o = Observation(o);
     let q = Quantization::Int8;
     let b1 = int8_blob(&[50, 4], header_v(1, q, &[50, 4]));
@@ -274,19 +276,24 @@ fn each_encoder_version_reads_its_prefix_of_the_observation() {
     let b2 = int8_blob(&[122, 4], header_v(2, q, &[122, 4]));
     let v2 = Policy::from_bytes(&b2).unwrap();
     assert_eq!((v2.encoder_version(), v2.dims()[0]), (2, 122));
-    assert_eq!(OBS_DIM, 158);
-    let d = OBS_DIM as u16;
-    let b3 = int8_blob(&[d, 4], header_v(3, q, &[d, 4]));
+    let b3 = int8_blob(&[158, 4], header_v(3, q, &[158, 4]));
     let v3 = Policy::from_bytes(&b3).unwrap();
-    assert_eq!((v3.encoder_version(), v3.dims()[0]), (3, OBS_DIM));
-    // 0.75 and 0.25 are exact in Q4.12.
+    assert_eq!((v3.encoder_version(), v3.dims()[0]), (3, 158));
+    assert_eq!(OBS_DIM, 160);
+    let d = OBS_DIM as u16;
+    let b4 = int8_blob(&[d, 4], header_v(4, q, &[d, 4]));
+    let v4 = Policy::from_bytes(&b4).unwrap();
+    assert_eq!((v4.encoder_version(), v4.dims()[0]), (4, OBS_DIM));
+    // 0.75, 0.5 and 0.25 are exact in Q4.12.
     let want2 = 0.01 * (25.0 + 72.0 * 0.75);
     let want3 = want2 + 0.01 * 36.0 * 0.25;
+    let want4 = want3 + 0.01 * 2.0 * 0.5;
     let acts = v1.act(&o).0.into_iter().zip(v2.act(&o).0).zip(v3.act(&o).0);
-    for ((a1, a2), a3) in acts {
+    for (((a1, a2), a3), a4) in acts.zip(v4.act(&o).0) {
         assert!((a1 - 0.25).abs() < 1e-6, "{a1}");
         assert!((a2 - want2).abs() < 1e-5, "{a2} against {want2}");
         assert!((a3 - want3).abs() < 1e-5, "{a3} against {want3}");
+        assert!((a4 - want4).abs() < 1e-5, "{a4} against {want4}");
     }
 }
 
@@ -363,7 +370,8 @@ fn header_and_capacity_errors_by_phase() {
             expected: 50
         }
     );
-    // A version-2 header with version 1's width, a version-3 one with version 2's.
+    // A version-2 header with version 1's width, a version-3 one with version 2's, a
+    // version-4 one with version 3's.
     assert_eq!(
         Policy::from_bytes(&int8_blob(&[50, 4], header_v(2, q, &[50, 4]))).unwrap_err(),
         LoadError::HeaderInputWidth {
@@ -375,6 +383,13 @@ fn header_and_capacity_errors_by_phase() {
         Policy::from_bytes(&int8_blob(&[122, 4], header_v(3, q, &[122, 4]))).unwrap_err(),
         LoadError::HeaderInputWidth {
             found: 122,
+            expected: 158
+        }
+    );
+    assert_eq!(
+        Policy::from_bytes(&int8_blob(&[158, 4], header_v(4, q, &[158, 4]))).unwrap_err(),
+        LoadError::HeaderInputWidth {
+            found: 158,
             expected: OBS_DIM as u16
         }
     );

@@ -107,12 +107,15 @@ fn fly(r: &mut Rng, m: &mut MissionState) {
     m.step += 1;
     m.dwell = (m.dwell + r.below(2) as u16).min(120);
     m.suppression = m.threats.suppression(m.jammer.pos);
+    // The banks (version 4) follow from the headings, not from the generator: the states
+    // of the older versions' hashes stay the ones they were recorded on.
+    m.bank_rad = [(7.0 * m.recon.psi).sin(), (5.0 * m.jammer.psi).cos()];
 }
 
 /// The hash of each encoder version's prefix over every state, in version order.
-fn hashes() -> ([u64; 3], Coverage) {
+fn hashes() -> ([u64; 4], Coverage) {
     let mut r = Rng(0x5eed_0b5e_7e57);
-    let mut h = [FNV_OFFSET; 3];
+    let mut h = [FNV_OFFSET; 4];
     let mut c = Coverage::default();
     let mut reused = Observation([f32::MAX; OBS_DIM]);
     for case in 0..600u64 {
@@ -169,10 +172,13 @@ fn encoder_output_is_bit_identical_to_the_recorded_hashes() {
     ] {
         assert!(k >= 300, "{what}: {k} of {c:?}");
     }
-    let want: [u64; 3] = [
+    // Version 3's hash moved once, with the clamp of the passages' direction to [-1, 1]
+    // (it had read 1.0000001 in some states): 0x89f2_1c95_99ec_01bf before.
+    let want: [u64; 4] = [
         0x33f2_62c7_a345_205f,
         0x71fe_a8fc_efe1_0815,
-        0x89f2_1c95_99ec_01bf,
+        0x65b4_135c_e9da_7923,
+        0xa62b_9870_dfa2_5ada,
     ];
     assert_eq!(h, want, "{h:#018x?}");
 }
@@ -182,5 +188,5 @@ fn bounds_are_bit_identical_to_the_recorded_hash() {
     let b = bounds();
     let flat: Vec<f32> = b.iter().flat_map(|&(lo, hi)| [lo, hi]).collect();
     let h = fnv(FNV_OFFSET, &flat);
-    assert_eq!(h, 0x22ea_06f5_ac13_2385, "{h:#018x}");
+    assert_eq!(h, 0xfcad_3ec2_078f_3a25, "{h:#018x}");
 }

@@ -12,8 +12,8 @@
 //! flown and observed exactly as before (the truth is the briefing).
 //!
 //! Both UAVs fly through the scenario's [`runtime::Airframe`] (`paper`: eq. 1 bit for bit;
-//! an envelope: bank, roll, airspeed and acceleration limits); the env keeps each UAV's
-//! bank between decisions and the load factor of the last one.
+//! an envelope: bank, roll, airspeed and acceleration limits); each UAV's bank lives in
+//! the mission state (the observation reads it), the load factor of the last decision here.
 
 use crate::reward::RewardConfig;
 use runtime::airframe::FlightState;
@@ -51,8 +51,6 @@ pub struct Env {
     obs: Observation,
     stats: EpisodeStats,
     done: bool,
-    /// Bank angles of (recon, jammer), rad: all the flight state `MissionState` lacks.
-    bank_rad: [f32; 2],
     /// Largest load factor of (recon, jammer) during the last decision (1 at the start).
     load_factor: [f32; 2],
 }
@@ -73,7 +71,6 @@ impl Env {
             knowledge,
             obs,
             done: false,
-            bank_rad: [0.0; 2],
             load_factor: [1.0; 2],
         })
     }
@@ -88,7 +85,6 @@ impl Env {
         self.radars = ep.radars;
         self.scene = ep.scene;
         self.done = false;
-        self.bank_rad = [0.0; 2];
         self.load_factor = [1.0; 2];
         Ok(self.obs)
     }
@@ -148,17 +144,15 @@ impl Env {
         // sanitised components.
         let airframe = self.scenario.airframe;
         let a = action.sanitized().0;
-        for (k, uav) in [&mut self.state.recon, &mut self.state.jammer]
-            .into_iter()
-            .enumerate()
-        {
+        let s = &mut self.state;
+        for (k, uav) in [&mut s.recon, &mut s.jammer].into_iter().enumerate() {
             let mut f = FlightState {
                 uav: *uav,
-                bank_rad: self.bank_rad[k],
+                bank_rad: s.bank_rad[k],
             };
             self.load_factor[k] = airframe.advance(&mut f, a[2 * k], a[2 * k + 1]);
             *uav = f.uav;
-            self.bank_rad[k] = f.bank_rad;
+            s.bank_rad[k] = f.bank_rad;
         }
         if self.scene.changes() {
             self.state.after_move_in(&self.scene)
@@ -175,7 +169,7 @@ impl Env {
     /// Bank angles of (recon, jammer), rad (under `paper` the bank a coordinated turn at
     /// the implied rate would need).
     pub fn bank_rad(&self) -> [f32; 2] {
-        self.bank_rad
+        self.state.bank_rad
     }
 
     /// Largest load factor of (recon, jammer) during the last decision (under `paper` the
@@ -260,10 +254,12 @@ mod tests {
     use super::*;
     use world::scenario::Scenario;
 
+    /// `name` without start jitter, under `paper` (the hand-computed cases are eq. 1's).
     fn exact(name: &str) -> Scenario {
         Scenario {
             jitter_km: 0.0,
             jitter_heading_deg: 0.0,
+            airframe: Airframe::Paper,
             ..Scenario::by_name(name).unwrap()
         }
     }

@@ -21,16 +21,21 @@
 //!   between: the planner plans against the same discs) and where the narrowest is,
 //!   `n - 1` pairs per threat whatever the layout.
 //!
+//! - version 4's flight state: under an envelope a UAV turns from the bank it has (the
+//!   roll lags the demand) and how tight it can turn depends on its speed, so each UAV's
+//!   bank is read as its sine.
+//!
 //! Positions outside the map (only possible on a terminal step) are clamped into the
 //! range. Non-finite inputs give non-finite features; the policy sanitises its input (see
 //! the model docs).
 
 use super::layout::{
     Feature, DWELL, ENTITIES, ENTITY_BOUNDARY, ENTITY_CENTRE, ENTITY_IS_SAM,
-    ENTITY_JAMMER_DISTANCE, ENTITY_PRESENT, ENTITY_RADIUS, ENTITY_SUPPRESSED, JAMMER_BEARING,
-    JAMMER_TRACK, PASSAGES, PASSAGE_CLEARANCE, PASSAGE_SECOND, PASSAGE_TOWARD, RANGE_CAP_KM, RAYS,
-    RECON_BEARING, RECON_TRACK, SAM_SUPPRESSED, SEPARATION, SHARED, TIME_REMAINING, UAV_HEADING,
-    UAV_POSITION, UAV_RANGES, UAV_SPEED, UAV_TARGET_BEARING, UAV_TARGET_DISTANCE,
+    ENTITY_JAMMER_DISTANCE, ENTITY_PRESENT, ENTITY_RADIUS, ENTITY_SUPPRESSED, FLIGHT, FLIGHT_BANK,
+    JAMMER_BEARING, JAMMER_TRACK, PASSAGES, PASSAGE_CLEARANCE, PASSAGE_SECOND, PASSAGE_TOWARD,
+    RANGE_CAP_KM, RAYS, RECON_BEARING, RECON_TRACK, SAM_SUPPRESSED, SEPARATION, SHARED,
+    TIME_REMAINING, UAV_HEADING, UAV_POSITION, UAV_RANGES, UAV_SPEED, UAV_TARGET_BEARING,
+    UAV_TARGET_DISTANCE,
 };
 use super::vector::{Observation, Role};
 use crate::geometry::{ray_square, Vec2};
@@ -202,6 +207,13 @@ pub fn encode_into(m: &MissionState, out: &mut Observation) {
         [JAMMER_TRACK.normalised(m.jammer_track as f32)],
     );
     encode_entities(&mut out.0, m);
+    for (k, bank) in m.bank_rad.into_iter().enumerate() {
+        put(
+            FLIGHT.block_mut(&mut out.0, k),
+            &FLIGHT_BANK,
+            [libm::sinf(bank)],
+        );
+    }
 }
 
 /// The threat entities of version 2 and their passages of version 3 (see the module

@@ -19,7 +19,7 @@ use crate::mission::{DWELL_STEPS, MAP_KM, MAX_STEPS, TRACK_STEPS};
 use crate::threat::{JAM_RANGE_KM, MAX_THREATS};
 
 /// Version of the feature layout; bump on any change to it (a new version appends groups).
-pub const ENCODER_VERSION: u16 = 3;
+pub const ENCODER_VERSION: u16 = 4;
 
 /// Range readings per UAV, `psi + k * 30 deg` for k = 0..11.
 pub const RAYS: usize = 12;
@@ -497,8 +497,32 @@ pub const PASSAGES: Group = Group {
               threat and where the narrowest is; empty slots all 0",
 };
 
+/// The bank angle of a UAV (version 4), as its sine.
+pub const FLIGHT_BANK: Feature = Feature {
+    name: "bank",
+    offset: 0,
+    width: 1,
+    range: SIGNED,
+    scale: 1.0,
+    unit: Unit::Number,
+    meaning: "sine of the bank angle, positive turning left (0 wings level; under `paper` the \
+              bank of the coordinated turn that the last heading change implies)",
+};
+/// The flight features of one UAV (version 4).
+pub const FLIGHT_FEATURES: &[Feature] = &[FLIGHT_BANK];
+/// The UAVs' flight state, the recon then the jammer (version 4).
+pub const FLIGHT: Group = Group {
+    name: "flight",
+    offset: PASSAGES.end(),
+    count: 2,
+    features: FLIGHT_FEATURES,
+    since: 4,
+    meaning: "the recon's then the jammer's bank: under an envelope a turn starts from the \
+              bank the UAV already has, and how tight it can turn is read from it with its speed",
+};
+
 /// Every group, in version order: the table each [`Layout`] is a prefix of.
-pub const GROUPS: &[Group] = &[RECON, JAMMER, SHARED, ENTITIES, PASSAGES];
+pub const GROUPS: &[Group] = &[RECON, JAMMER, SHARED, ENTITIES, PASSAGES, FLIGHT];
 
 /// The layout of one encoder version: a prefix of [`GROUPS`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -541,7 +565,7 @@ impl Layout {
 }
 
 /// The layout of every encoder version this build reads, oldest first.
-pub const LAYOUTS: &[Layout] = &[Layout::of(1), Layout::of(2), Layout::of(3)];
+pub const LAYOUTS: &[Layout] = &[Layout::of(1), Layout::of(2), Layout::of(3), Layout::of(4)];
 const _: () = assert!(LAYOUTS.len() == ENCODER_VERSION as usize);
 
 /// The layout [`super::encode`] writes (version [`ENCODER_VERSION`]).
@@ -567,10 +591,12 @@ pub const fn input_dim(version: u16) -> Option<usize> {
 
 /// Number of features (version [`ENCODER_VERSION`]).
 pub const OBS_DIM: usize = LAYOUT.width();
-/// Number of features of version 1, the prefix of versions 2 and 3.
+/// Number of features of version 1, the prefix of the later versions.
 pub const V1_DIM: usize = LAYOUTS[0].width();
 /// Number of features of version 2, the prefix of version 3.
 pub const V2_DIM: usize = LAYOUTS[1].width();
+/// Number of features of version 3, the prefix of version 4.
+pub const V3_DIM: usize = LAYOUTS[2].width();
 /// Features per UAV group.
 pub const UAV_BLOCK: usize = RECON.stride();
 /// Features per threat entity.
@@ -704,7 +730,8 @@ mod tests {
 
     #[test]
     fn named_widths_follow_the_table() {
-        assert_eq!((V1_DIM, V2_DIM, OBS_DIM), (50, 122, 158));
+        assert_eq!((V1_DIM, V2_DIM, V3_DIM, OBS_DIM), (50, 122, 158, 160));
+        assert_eq!(FLIGHT.offset, V3_DIM);
         assert_eq!((UAV_BLOCK, ENTITY_DIM, PASSAGE_DIM), (20, 8, 4));
         assert_eq!(SHARED.offset, 2 * UAV_BLOCK);
         assert_eq!(ENTITIES.offset, V1_DIM);
@@ -727,8 +754,9 @@ mod tests {
             let uav = i < SHARED.offset && (12..16).contains(&(i % UAV_BLOCK));
             let shared = (SHARED.offset + 1..SHARED.offset + 5).contains(&i);
             let entity = (V1_DIM..V2_DIM).contains(&i) && (2..4).contains(&((i - V1_DIM) % 8));
-            let passage = i >= V2_DIM && (1..3).contains(&((i - V2_DIM) % 4));
-            uav || shared || entity || passage
+            let passage = (V2_DIM..V3_DIM).contains(&i) && (1..3).contains(&((i - V2_DIM) % 4));
+            let bank = i >= V3_DIM;
+            uav || shared || entity || passage || bank
         };
         for (i, &r) in b.iter().enumerate() {
             assert_eq!(r, if signed(i) { SIGNED } else { UNIT }, "feature {i}");
