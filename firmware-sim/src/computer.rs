@@ -170,7 +170,13 @@ mod tests {
 
     #[test]
     fn heartbeat_then_setpoints_to_both_vehicles_at_twenty_hertz() {
-        let mut mc = HostComputer::new(Config::default(), brief(), |_: &_| Action([0.0; 4]));
+        // Under `paper`: an envelope adds its start-up limit reads (tested in
+        // mission-computer's envelope tests) to the first poll.
+        let cfg = Config {
+            airframe: runtime::Airframe::Paper,
+            ..Config::default()
+        };
+        let mut mc = HostComputer::new(cfg, brief(), |_: &_| Action([0.0; 4]));
         let first = mc.poll(0);
         assert_eq!(first.len(), 1, "only a heartbeat before any telemetry");
         let d = decode_datagram(&first[0]);

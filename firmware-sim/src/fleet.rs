@@ -66,7 +66,7 @@ impl Default for Environment {
             telemetry_us: 50_000,
             decision_us: 1_000_000,
             profile: Profile::default(),
-            airframe: runtime::Airframe::Paper,
+            airframe: runtime::Airframe::default(),
         }
     }
 }

@@ -64,9 +64,12 @@ fn poll<B: mission_computer::Brain>(mc: &mut MissionComputer<B>, now: u64) -> Se
     s
 }
 
+/// A computer for `a`'s vehicles under `paper` (the commands' hand-computed geometry is the
+/// decoded action's, with no envelope shaping it).
 fn computer(a: Autopilot) -> MissionComputer<fn(&runtime::Observation) -> runtime::Action> {
     let cfg = Config {
         profile: Profile::both(a),
+        airframe: runtime::Airframe::Paper,
         ..Config::default()
     };
     MissionComputer::new(cfg, brief(), straight)

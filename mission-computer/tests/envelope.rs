@@ -111,7 +111,11 @@ fn texts(frames: &[Sent]) -> Vec<String> {
 
 #[test]
 fn paper_reads_nothing() {
-    let mut mc = MissionComputer::new(Config::default(), brief(), hard_left);
+    let cfg = Config {
+        airframe: Airframe::Paper,
+        ..Config::default()
+    };
+    let mut mc = MissionComputer::new(cfg, brief(), hard_left);
     for k in 0..40u64 {
         assert!(reads(&poll(&mut mc, k * 50_000)).is_empty());
     }

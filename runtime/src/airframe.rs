@@ -205,9 +205,10 @@ pub enum Airframe {
 }
 
 impl Default for Airframe {
-    /// `paper`, the airframe the shipped policy was trained on.
+    /// `fixed-wing`, the airframe the shipped policy was trained on and what both
+    /// autopilot profiles fly on their default roll limits; `paper` is chosen by name.
     fn default() -> Self {
-        Airframe::Paper
+        Airframe::FIXED_WING
     }
 }
 
@@ -314,7 +315,7 @@ mod tests {
             ..FW
         });
         assert_eq!(custom.name(), "custom");
-        assert_eq!(Airframe::default(), Airframe::Paper);
+        assert_eq!(Airframe::default(), Airframe::FIXED_WING);
     }
 
     #[test]

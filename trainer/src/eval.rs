@@ -211,7 +211,10 @@ mod tests {
 
     #[test]
     fn straight_flight_pulls_1_g_and_the_summary_is_unchanged() {
-        let sc = Scenario::by_name("paper-3").unwrap();
+        let sc = Scenario {
+            airframe: runtime::Airframe::Paper,
+            ..Scenario::by_name("paper-3").unwrap()
+        };
         let make: Box<PilotFactory> = Box::new(|| Box::new(Straight) as Box<dyn Pilot>);
         let (s, l) =
             summarize_with_load(&sc, &RewardConfig::default(), &*make, 4, 0, false).unwrap();

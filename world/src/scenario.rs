@@ -437,7 +437,7 @@ impl Scenario {
                     path: path.to_string(),
                     source,
                 })?,
-                None => Airframe::Paper,
+                None => Airframe::default(),
             },
             changes: if changes.any() {
                 changes
@@ -718,7 +718,7 @@ impl Default for Scenario {
             jitter_km: 2.0,
             jitter_heading_deg: 30.0,
             layout: Layout::Fixed(Vec::new()),
-            airframe: Airframe::Paper,
+            airframe: Airframe::default(),
             changes: Changes::default(),
         }
     }
@@ -849,7 +849,7 @@ radius_km = 15.0
         assert_eq!(s.airframe.name(), "custom");
         assert_eq!(
             Scenario::by_name("paper-3").unwrap().airframe,
-            Airframe::Paper
+            Airframe::FIXED_WING
         );
         let e = err("[airframe]\nname = \"glider\"");
         assert!(e.contains("bad.toml") && e.contains("glider"), "{e}");

@@ -290,8 +290,8 @@ impl Vehicle {
             }
             _ => return None,
         };
-        // The mission computer's own flight commands are the mission, not a ground
-        // station's request.
+        // The mission computer's own flight commands and its start-up read of the roll and
+        // airspeed limits are the mission, not a ground station's request.
         let cmd = match &f.msg {
             M::COMMAND_LONG(d) => Some(d.command),
             M::COMMAND_INT(d) => Some(d.command),
@@ -299,7 +299,8 @@ impl Vehicle {
         };
         let mission = ch == Channel::Link
             && from == (COMPANION_SYSID, COMPANION_COMPID)
-            && cmd.is_some_and(|c| FLIGHT_COMMANDS.contains(&c));
+            && (cmd.is_some_and(|c| FLIGHT_COMMANDS.contains(&c))
+                || matches!(f.msg, M::PARAM_REQUEST_READ(_)));
         self.answered += u64::from(!mission);
         Some(out)
     }

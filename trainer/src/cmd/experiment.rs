@@ -88,6 +88,8 @@ pub struct ConvergenceArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    airframe: Option<String>,
 }
 
 /// Arguments of `trainer experiment generalization`.
@@ -123,6 +125,8 @@ pub struct GeneralizationArgs {
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
+    #[arg(long, value_parser = crate::cmd::airframe::parse_name, help = crate::cmd::airframe::HELP)]
+    airframe: Option<String>,
 }
 
 /// Runs `trainer experiment`.
@@ -395,13 +399,18 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
     ensure!(a.td3_steps != Some(0), "--td3-steps must be at least 1");
     ensure!(a.seeds >= 1 && a.seeds <= 100, "--seeds must be 1..=100");
     ensure!(a.steps >= 1, "--steps must be at least 1");
-    let scenarios = Scenario::resolve_set(&a.scenario)?;
+    let mut scenarios = Scenario::resolve_set(&a.scenario)?;
     ensure!(!scenarios.is_empty(), "--scenario gave no scenarios");
+    crate::cmd::airframe::choose(a.airframe.as_deref(), None, &mut scenarios)?;
+    // The flag replaces each config's [airframe], as `trainer train --airframe` does.
     let read = |p: &Option<PathBuf>| -> Result<Config> {
-        let c = match p {
+        let mut c = match p {
             Some(p) => Config::from_file(p)?,
             None => Config::default(),
         };
+        if let Some(name) = &a.airframe {
+            c.airframe = Some(world::airframe::AirframeTable::named(name));
+        }
         Ok(if a.quick { quick(c) } else { c })
     };
     let (ppo_cfg, base_cfg) = (read(&a.ppo_config)?, read(&a.baseline_config)?);
@@ -604,6 +613,7 @@ fn generalization(mut a: GeneralizationArgs) -> Result<()> {
             scen.push((n, Scenario::by_name(&format!("paper-{n}"))?));
         }
     }
+    crate::cmd::airframe::choose(a.airframe.as_deref(), None, scen.iter_mut().map(|(_, s)| s))?;
     let show = !a.quiet && std::io::stderr().is_terminal();
     let total = (entries.len() * scen.len() * a.episodes) as u64;
     let bar = trainer::eval::progress_bar(total, "generalization", show);
