@@ -158,7 +158,8 @@ impl EnvelopeGuard {
             uav: *uav,
             bank_rad: self.bank_rad[slot],
         };
-        Airframe::Envelope(e).advance(&mut f, turn, speed);
+        // The prediction, not the training world's ten steps: a decision's budget on the MCU.
+        Airframe::Envelope(e).predict(&mut f, turn, speed);
         self.bank_rad[slot] = f.bank_rad;
         Some(Setpoint::reaching(&f.uav, f.uav.speed_mps))
     }

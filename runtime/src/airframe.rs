@@ -26,6 +26,11 @@ use core::fmt;
 pub const G_MPS2: f32 = 9.806_65;
 /// Integration steps per decision under an [`Envelope`].
 pub const SUBSTEPS: u32 = 10;
+/// Integration steps per decision of [`Airframe::predict`], the mission computer's
+/// prediction of where a vehicle flying the envelope will be: each step costs the MCU about
+/// 3,000 instructions (libm's `f32` trigonometry runs in soft `f64` on a Cortex-M4F), and
+/// two steps of 0.5 s land within a few metres of the ten of training (tested).
+pub const PREDICT_SUBSTEPS: u32 = 2;
 /// Length of one integration step, s.
 pub const SUBSTEP_S: f32 = DECISION_PERIOD_S / SUBSTEPS as f32;
 
@@ -149,16 +154,15 @@ impl Envelope {
         speed_mps * speed_mps / (G_MPS2 * libm::tanf(self.bank_max_rad))
     }
 
-    /// Flies one decision period (see the module docs); returns the largest load factor
-    /// of its substeps.
-    fn advance(&self, s: &mut FlightState, turn_unit: f32, speed_unit: f32) -> f32 {
+    /// Flies one decision period in `substeps` explicit steps (see the module docs);
+    /// returns the largest load factor of its substeps.
+    fn advance(&self, s: &mut FlightState, turn_unit: f32, speed_unit: f32, substeps: u32) -> f32 {
+        // For SUBSTEPS this is SUBSTEP_S to the bit (the same division).
+        let dt = DECISION_PERIOD_S / substeps as f32;
         let bank_cmd = clamp_unit(turn_unit) * self.bank_max_rad;
         let speed_cmd = self.airspeed_for(speed_unit);
-        let roll_step = self.roll_rate_max_rad_s * SUBSTEP_S;
-        let (dv_up, dv_down) = (
-            self.accel_max_mps2 * SUBSTEP_S,
-            self.decel_max_mps2 * SUBSTEP_S,
-        );
+        let roll_step = self.roll_rate_max_rad_s * dt;
+        let (dv_up, dv_down) = (self.accel_max_mps2 * dt, self.decel_max_mps2 * dt);
         let mut bank = s.bank_rad;
         let mut v = s.uav.speed_mps;
         let mut psi = s.uav.psi;
@@ -168,21 +172,20 @@ impl Envelope {
         // them would link float formatting (20 KB) into the MCU image; the values are the
         // same for every number (the bounds are ordered, the state is never NaN).
         let within = |x: f32, lo: f32, hi: f32| x.max(lo).min(hi);
-        for _ in 0..SUBSTEPS {
+        // A step longer than the roll time constant would overshoot the demand: the lag's
+        // gain is capped at 1 (the prediction's 0.5 s steps against a custom 0.2 s roll).
+        let gain = (dt / self.roll_tau_s).min(1.0);
+        for _ in 0..substeps {
             // Roll: first-order lag toward the demand, rate limited, never past bank_max.
-            let d = within(
-                (bank_cmd - bank) * (SUBSTEP_S / self.roll_tau_s),
-                -roll_step,
-                roll_step,
-            );
+            let d = within((bank_cmd - bank) * gain, -roll_step, roll_step);
             bank = within(bank + d, -self.bank_max_rad, self.bank_max_rad);
             // Airspeed: toward the command within the limits, never outside the range.
             let dv = within(speed_cmd - v, -dv_down, dv_up);
             v = within(v + dv, self.speed_min_mps, self.speed_max_mps);
             // Coordinated turn at constant altitude: psi' = g tan(bank) / v, n = 1/cos(bank).
             let tan = libm::tanf(bank);
-            psi = wrap_angle(psi + G_MPS2 * tan / v * SUBSTEP_S);
-            pos = pos + Vec2::from_heading(psi) * (v * SUBSTEP_S / 1000.0);
+            psi = wrap_angle(psi + G_MPS2 * tan / v * dt);
+            pos = pos + Vec2::from_heading(psi) * (v * dt / 1000.0);
             peak = peak.max(libm::sqrtf(1.0 + tan * tan));
         }
         s.bank_rad = bank;
@@ -257,7 +260,17 @@ impl Airframe {
                 state.bank_rad = libm::atanf(a_n / G_MPS2);
                 load_factor(a_n)
             }
-            Airframe::Envelope(e) => e.advance(state, turn_unit, speed_unit),
+            Airframe::Envelope(e) => e.advance(state, turn_unit, speed_unit, SUBSTEPS),
+        }
+    }
+
+    /// [`Airframe::advance`] in [`PREDICT_SUBSTEPS`] steps under an envelope (the same
+    /// under `paper`): the mission computer's prediction, cheap enough for one decision on
+    /// the MCU.
+    pub fn predict(&self, state: &mut FlightState, turn_unit: f32, speed_unit: f32) -> f32 {
+        match self {
+            Airframe::Paper => self.advance(state, turn_unit, speed_unit),
+            Airframe::Envelope(e) => e.advance(state, turn_unit, speed_unit, PREDICT_SUBSTEPS),
         }
     }
 }
@@ -289,6 +302,46 @@ impl FlightState {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_two_step_prediction_lands_within_metres_of_the_ten_step_flight() {
+        // Over the envelope's corners (slowest and fastest, wings level and full bank, every
+        // turn and speed demand), one decision of PREDICT_SUBSTEPS against SUBSTEPS. The
+        // worst is the full-bank reversal at the slowest speed, where the roll (30 degrees
+        // per 0.5 s step, 6 per 0.1 s) and hence the turn differ most.
+        let a = Airframe::FIXED_WING;
+        let (mut worst, mut worst_bank): (f32, f32) = (0.0, 0.0);
+        for v in [50.0, 125.0, 200.0] {
+            for bank in [-FW.bank_max_rad, 0.0, FW.bank_max_rad] {
+                for turn in [-1.0, -0.5, 0.0, 0.5, 1.0] {
+                    for speed in [-1.0, 0.0, 1.0] {
+                        let (mut fine, mut coarse) = (at(v, bank), at(v, bank));
+                        a.advance(&mut fine, turn, speed);
+                        a.predict(&mut coarse, turn, speed);
+                        let d_m = fine.uav.pos.dist(coarse.uav.pos) * 1000.0;
+                        worst = worst.max(d_m);
+                        assert!((fine.uav.speed_mps - coarse.uav.speed_mps).abs() < 1e-3);
+                        // The roll lag of 0.5 s steps reaches a small demand in one step,
+                        // ten 0.1 s steps 89 % of the way: a few degrees apart at most.
+                        worst_bank = worst_bank.max((fine.bank_rad - coarse.bank_rad).abs());
+                    }
+                }
+            }
+        }
+        assert!(
+            worst < 12.0 && worst_bank < 0.1,
+            "{worst} m, {worst_bank} rad"
+        );
+        assert!(
+            worst > 1.0,
+            "{worst} m: the prediction is coarser, not the same flight"
+        );
+        // Under `paper` the prediction is the flight.
+        let (mut p, mut q) = (at(125.0, 0.0), at(125.0, 0.0));
+        Airframe::Paper.advance(&mut p, 0.7, -0.2);
+        Airframe::Paper.predict(&mut q, 0.7, -0.2);
+        assert_eq!(p, q);
+    }
 
     const FW: Envelope = Envelope::FIXED_WING;
 
