@@ -113,20 +113,23 @@ mod tests {
     use runtime::threat::{Activation, Relocation, ThreatRules};
     use runtime::{ThreatMap, Uav, Vec2};
 
-    fn uav(x: f32, y: f32) -> Uav {
-        Uav {
+    /// The mission of `s` with the recon and the jammer at these positions (km).
+    fn start(s: &ThreatScene, recon: (f32, f32), jammer: (f32, f32)) -> MissionState {
+        let at = |(x, y)| Uav {
             pos: Vec2::new(x, y),
-            psi: 0.0,
-            speed_mps: 100.0,
-        }
+            psi: 0.5,
+            speed_mps: 120.0,
+        };
+        MissionState::start_in(at(recon), at(jammer), s)
     }
 
-    /// SAM at (80, 80) jumping to (85, 70) at 5 s; an unbriefed radar at (30, 60) before a
-    /// briefed one at (50, 50).
+    /// SAM at (75, 75) jumping to (85, 70) at 5 s; an unbriefed radar at (30, 60) before a
+    /// briefed one at (55, 45).
     fn scene() -> ThreatScene {
-        let mut map = ThreatMap::new(Vec2::new(80.0, 80.0), 20.0).unwrap();
-        map.push_radar(Vec2::new(30.0, 60.0), 15.0).unwrap();
-        map.push_radar(Vec2::new(50.0, 50.0), 15.0).unwrap();
+        let mut map = ThreatMap::new(Vec2::new(75.0, 75.0), 18.0).unwrap();
+        for (x, y) in [(30.0, 60.0), (55.0, 45.0)] {
+            map.push_radar(Vec2::new(x, y), 15.0).unwrap();
+        }
         let hidden = ThreatRules {
             briefed: false,
             activation: Activation::Always,
@@ -148,7 +151,7 @@ mod tests {
         assert_eq!(&emitter_ids(&s)[..3], &[0, 2, 1]);
         let mut rx = Receivers::of(&s, 7).unwrap();
         // The jammer is 25 km from the hidden radar, the recon farther: the jammer hears it.
-        let mut m = MissionState::start_in(uav(0.0, 0.0), uav(5.0, 60.0), &s);
+        let mut m = start(&s, (0.0, 0.0), (5.0, 60.0));
         let heard = rx.listen(&m, 0);
         assert_eq!(heard.len(), 1);
         let h = &heard[0];

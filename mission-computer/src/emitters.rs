@@ -257,22 +257,14 @@ mod tests {
         let refused = |book: &mut EmitterBook, sys, comp, d: EMITTER_REPORT_DATA| {
             book.take(sys, comp, &d).unwrap_err()
         };
-        assert_eq!(
-            refused(&mut book, 7, 1, report(2, 30.0, 60.0)),
-            ReportRefusal::Sender
-        );
-        assert_eq!(
-            refused(&mut book, 1, 191, report(2, 30.0, 60.0)),
-            ReportRefusal::Sender
-        );
-        assert_eq!(
-            refused(&mut book, 1, 1, report(9, 30.0, 60.0)),
-            ReportRefusal::Id
-        );
-        assert_eq!(
-            refused(&mut book, 1, 1, report(255, 30.0, 60.0)),
-            ReportRefusal::Id
-        );
+        for (sys, comp, id, want) in [
+            (7, 1, 2, ReportRefusal::Sender),
+            (1, 191, 2, ReportRefusal::Sender),
+            (1, 1, 9, ReportRefusal::Id),
+            (1, 1, 255, ReportRefusal::Id),
+        ] {
+            assert_eq!(refused(&mut book, sys, comp, report(id, 30.0, 60.0)), want);
+        }
         let mut radar_as_sam = report(2, 30.0, 60.0);
         radar_as_sam.kind = EmitterKind::EMITTER_KIND_SAM;
         assert_eq!(refused(&mut book, 1, 1, radar_as_sam), ReportRefusal::Id);

@@ -4,25 +4,14 @@
 //! replayed) are refused, counted and change nothing.
 
 mod common;
-use common::{brief, straight};
+use common::{brief, signing, straight, KEY};
 use mission_computer::dialect::{EmitterKind, EmitterState, EMITTER_REPORT_DATA};
 use mission_computer::frame::{encode, encode_signed};
 use mission_computer::mavlink::dialects::common::LOCAL_POSITION_NED_DATA;
 use mission_computer::protocol::{COMPANION_LINK_ID, VEHICLES_LINK_ID};
 use mission_computer::signing::Signing;
-use mission_computer::{Config, MissionComputer, SecretKey, SigningConfig};
+use mission_computer::{Config, MissionComputer, SecretKey};
 use runtime::{Action, Observation, Vec2};
-
-const KEY: SecretKey = SecretKey::new([0x5A; 32]);
-const START: u64 = 1_767_225_600_000_000;
-
-fn signing(key: SecretKey, link_id: u8) -> SigningConfig {
-    SigningConfig {
-        key,
-        link_id,
-        unix_start_us: Some(START),
-    }
-}
 
 fn computer(signed: bool) -> MissionComputer<fn(&Observation) -> Action> {
     let cfg = Config {
