@@ -36,6 +36,7 @@ fn vehicle(a: Autopilot) -> Vehicle {
         attitude: None,
         bank_rad: 0.0,
         envelope: None,
+        roll: Default::default(),
     };
     Vehicle::flown_by(1, air, 0, a, Home::default())
 }

@@ -14,10 +14,11 @@
 //! [`Airframe::envelope`] says which: `None` is the vehicle every run flew before airframe
 //! envelopes existed (`--airframe paper`, kept bit for bit: carrot law, turn-rate limit,
 //! lags below); `Some(envelope)` is a fixed-wing that flies coordinated turns only: its
-//! autopilot demands a bank ([`Steer::Bank`]), the bank follows with the envelope's
-//! first-order lag and roll-rate limit, the turn rate is `g tan(bank) / v`, and the
-//! airspeed follows its demand through a first-order loop of [`SPEED_LAG_S`] within the
-//! envelope's acceleration and deceleration limits. Its load factor is `1 / cos(bank)`.
+//! autopilot demands a bank ([`Steer::Bank`]) and answers as JSBSim's A-4 does under the
+//! same loops (`super::response`: the autopilot's roll loop over the A-4's roll mode, a
+//! turn of 0.87 `g tan(bank) / v` behind a lift lag, an airspeed lag of 4 s within the
+//! envelope's acceleration and deceleration limits). Its load factor is
+//! `sqrt(1 + (v psi_dot / g)^2)`.
 //!
 //! # Dynamics (differ from the trainer's ideal kinematics on purpose)
 //!
@@ -39,6 +40,7 @@
 //! demands ([`Airframe::demand`]).
 
 use super::params::{Params, DEFAULTS};
+use super::response::{FixedWing, Motion};
 use runtime::airframe::{load_factor, Envelope, G_MPS2};
 use runtime::geometry::wrap_angle;
 use runtime::{Uav, Vec2};
@@ -59,9 +61,6 @@ pub const MIN_AIRSPEED_MPS: f32 = DEFAULTS.min_airspeed_mps;
 pub const MAX_AIRSPEED_MPS: f32 = DEFAULTS.max_airspeed_mps;
 /// Lead of the steering carrot beyond the setpoint along its velocity, m.
 pub const CARROT_M: f32 = 150.0;
-/// The steepest bank any airframe reaches, rad (80 degrees): a structural bound that keeps
-/// `tan(bank)` finite whatever an autopilot's roll limit is set to.
-pub const BANK_STRUCTURAL_RAD: f32 = 80.0 * std::f32::consts::PI / 180.0;
 /// Margin on the tightest circle a loiter flies: 5 % above the full-bank (or
 /// full-turn-rate) radius, so that holding the circle leaves some bank in reserve.
 pub const LOITER_RADIUS_MARGIN: f32 = 1.05;
@@ -86,6 +85,9 @@ pub struct Airframe {
     /// The attitude a flight-dynamics model reports (`--fdm jsbsim`); `None` for the
     /// kinematic airframe, whose attitude follows from its turn ([`Airframe::attitude`]).
     pub attitude: Option<Attitude>,
+    /// The kinematic fixed-wing's roll rate and roll loop ([`Airframe::bank`]); at rest on
+    /// the paper-era vehicle and under JSBSim.
+    pub roll: FixedWing,
 }
 
 /// Where the autopilot is steering.
@@ -108,6 +110,7 @@ impl Airframe {
             bank_rad: 0.0,
             envelope,
             attitude: None,
+            roll: FixedWing::default(),
         }
     }
 
@@ -119,19 +122,18 @@ impl Airframe {
 
     /// Integrates `dt` seconds of a commanded bank (rad, already within the autopilot's
     /// roll limit) and airspeed (m/s, already within its airspeed limits) as a fixed-wing
-    /// of [`Airframe::envelope`] (the `fixed-wing` envelope's dynamics without one): roll
-    /// first, then airspeed, then the coordinated turn and the position.
+    /// of [`Airframe::envelope`] (the `fixed-wing` envelope's dynamics without one): roll,
+    /// airspeed and turn as `super::response` says, then the position.
     pub fn bank(&mut self, bank_cmd: f32, speed_cmd: f32, wind: Vec2, dt: f32) {
         let e = self.envelope.unwrap_or(Envelope::FIXED_WING);
-        let roll_step = e.roll_rate_max_rad_s * dt;
-        let d = ((bank_cmd - self.bank_rad) * (dt / e.roll_tau_s).min(1.0))
-            .clamp(-roll_step, roll_step);
-        self.bank_rad = (self.bank_rad + d).clamp(-BANK_STRUCTURAL_RAD, BANK_STRUCTURAL_RAD);
-        let dv = ((speed_cmd - self.airspeed_mps) * (dt / SPEED_LAG_S).min(1.0))
-            .clamp(-e.decel_max_mps2 * dt, e.accel_max_mps2 * dt);
-        // A positive airspeed keeps g tan(bank) / v finite.
-        self.airspeed_mps = (self.airspeed_mps + dv).max(1.0);
-        self.turn_rate = Envelope::turn_rate(self.bank_rad, self.airspeed_mps);
+        let m = Motion {
+            bank_rad: self.bank_rad,
+            airspeed_mps: self.airspeed_mps,
+            turn_rate: self.turn_rate,
+        };
+        let m = self.roll.step(&e, bank_cmd, speed_cmd, m, dt);
+        (self.bank_rad, self.airspeed_mps, self.turn_rate) =
+            (m.bank_rad, m.airspeed_mps, m.turn_rate);
         self.psi = wrap_angle(self.psi + self.turn_rate * dt);
         let v = self.ground_velocity(wind);
         self.pos = self.pos + v * (dt / 1000.0);
@@ -142,13 +144,17 @@ impl Airframe {
         Vec2::from_heading(self.psi) * self.airspeed_mps + wind
     }
 
-    /// The attitude: the flight-dynamics model's when there is one, else that of a
-    /// coordinated turn at this turn rate (roll `atan(rate v / g)`, right turn positive),
-    /// level pitch.
+    /// The attitude: the flight-dynamics model's when there is one, else level pitch and
+    /// the roll of the kinematic fixed-wing's bank, or on the paper-era vehicle (which
+    /// has no bank) that of a coordinated turn at its turn rate (`atan(rate v / g)`);
+    /// right wing down positive.
     pub fn attitude(&self) -> Attitude {
         let yaw_rate = -self.turn_rate; // counter-clockwise positive -> NED
         self.attitude.unwrap_or_else(|| Attitude {
-            roll: (yaw_rate * self.airspeed_mps / G_MPS2).atan(),
+            roll: match self.envelope {
+                Some(_) => -self.bank_rad,
+                None => (yaw_rate * self.airspeed_mps / G_MPS2).atan(),
+            },
             pitch: 0.0,
             yaw: wrap_angle(std::f32::consts::FRAC_PI_2 - self.psi),
             yaw_rate,
@@ -491,7 +497,7 @@ mod tests {
     }
 
     #[test]
-    fn a_bank_demand_rolls_with_the_envelopes_lag_and_turns_coordinated() {
+    fn a_bank_demand_rolls_like_jsbsims_a4_and_turns_at_its_share_of_coordinated() {
         let e = Envelope::FIXED_WING;
         let mut a = level(0.0, 125.0);
         a.envelope = Some(e);
@@ -507,19 +513,31 @@ mod tests {
             assert!(a.bank_rad - last <= e.roll_rate_max_rad_s * PHYSICS_DT_S + 1e-6);
             last = a.bank_rad;
         }
-        // One second in: 0.6 s at 60 deg/s would be 36 deg; the lag keeps it below 45.
-        assert!(a.bank_rad > 30f32.to_radians() && a.bank_rad < e.bank_max_rad);
-        for _ in 0..500 {
+        // One second in: JSBSim's A-4 under the same roll loop is at 28.8 deg (the roll
+        // mode's lag; 0.6 s at 60 deg/s would be 36); the identified roll mode 28.0.
+        let deg = a.bank_rad.to_degrees();
+        assert!((26.0..31.0).contains(&deg), "{deg}");
+        for _ in 0..1900 {
             a.steer(bank, calm, PHYSICS_DT_S, &Params::default());
         }
-        // Settled: g tan(45) / 125 = 0.0785 rad/s, n = 1.414.
+        // Settled after 20 s (the roll loop's integrator; 1e-6 rad off by the model in
+        // f64): 0.87 g tan(45) / 125 = 0.06825 rad/s, n = sqrt(1 + 0.87^2) = 1.3254.
         assert!((a.bank_rad - e.bank_max_rad).abs() < 1e-4, "{}", a.bank_rad);
         assert!(
-            (a.turn_rate - G_MPS2 / 125.0).abs() < 1e-5,
+            (a.turn_rate - 0.87 * G_MPS2 / 125.0).abs() < 1e-5,
             "{}",
             a.turn_rate
         );
-        assert!((a.load_factor() - std::f32::consts::SQRT_2).abs() < 1e-3);
+        assert!(
+            (a.load_factor() - 1.3254).abs() < 1e-3,
+            "{}",
+            a.load_factor()
+        );
+        let roll = a.attitude().roll;
+        assert_eq!(
+            roll, -a.bank_rad,
+            "a left turn: left wing down, the bank itself"
+        );
         // Airspeed: at most +5 m/s^2.
         let fast = Steer::Bank {
             bank_rad: 0.0,

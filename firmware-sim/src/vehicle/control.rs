@@ -105,11 +105,44 @@ impl Saturated {
     }
 }
 
+/// The roll loop: the bank error over the envelope's roll time constant is a roll-rate
+/// demand within the envelope's roll rate, and a PI loop on the roll-rate error moves the
+/// aileron. The one roll law: JSBSim's aircraft fly it here, and the kinematic fixed-wing
+/// flies it over its identified roll mode (`super::response`). Sign-symmetric: it works in
+/// whichever roll convention its caller measures bank and rate in.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct RollLoop {
+    /// The roll-rate error's integral, rad.
+    integral: f64,
+}
+
+impl RollLoop {
+    /// The aileron (normalised, within [-1, 1], from `trim`) for a bank error of `error_rad`
+    /// at roll rate `rate` (rad/s) for the next `dt` s within envelope `e`; whether the
+    /// roll-rate demand was at the envelope's limit, and whether the aileron was.
+    pub fn step(
+        &mut self,
+        e: &Envelope,
+        trim: f64,
+        error_rad: f64,
+        rate: f64,
+        dt: f64,
+    ) -> (f64, bool, bool) {
+        let p_max = f64::from(e.roll_rate_max_rad_s);
+        let (p_cmd, p_sat) = limit(error_rad / f64::from(e.roll_tau_s), -p_max, p_max);
+        let p_err = p_cmd - rate;
+        let raw = trim + ROLL_RATE_P * p_err + ROLL_RATE_I * self.integral;
+        let (aileron, a_sat) = limit(raw, -1.0, 1.0);
+        integrate(&mut self.integral, p_err, dt, a_sat, 1.0, raw, 0.0);
+        (aileron, p_sat, a_sat)
+    }
+}
+
 /// The loops' state: integrators from the trim, the filtered acceleration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InnerLoops {
     trim: Surfaces,
-    roll_i: f64,
+    roll: RollLoop,
     climb_i: f64,
     energy_i: f64,
     accel: f64,
@@ -136,7 +169,7 @@ impl InnerLoops {
     pub fn new(trim: Surfaces) -> InnerLoops {
         InnerLoops {
             trim,
-            roll_i: 0.0,
+            roll: RollLoop::default(),
             climb_i: 0.0,
             energy_i: 0.0,
             accel: 0.0,
@@ -148,16 +181,13 @@ impl InnerLoops {
     /// a limit.
     pub fn step(&mut self, d: Demand, s: &Sensed, dt: f64) -> (Surfaces, Saturated) {
         // Roll: bank error -> roll-rate demand -> PI -> aileron.
-        let p_max = f64::from(ENVELOPE.roll_rate_max_rad_s);
-        let (p_cmd, p_sat) = limit(
-            (d.bank_rad - s.roll_rad) / f64::from(ENVELOPE.roll_tau_s),
-            -p_max,
-            p_max,
+        let (aileron, p_sat, a_sat) = self.roll.step(
+            &ENVELOPE,
+            self.trim.aileron,
+            d.bank_rad - s.roll_rad,
+            s.roll_rate,
+            dt,
         );
-        let p_err = p_cmd - s.roll_rate;
-        let raw = self.trim.aileron + ROLL_RATE_P * p_err + ROLL_RATE_I * self.roll_i;
-        let (aileron, a_sat) = limit(raw, -1.0, 1.0);
-        integrate(&mut self.roll_i, p_err, dt, a_sat, 1.0, raw, 0.0);
 
         // Altitude: error -> climb demand -> PI (+ the turn's load factor) -> elevator.
         let climb_cmd =

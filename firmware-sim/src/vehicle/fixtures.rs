@@ -21,6 +21,7 @@ pub fn level(psi: f32, v: f32) -> Airframe {
         attitude: None,
         bank_rad: 0.0,
         envelope: None,
+        roll: Default::default(),
     }
 }
 

@@ -6,6 +6,8 @@
 //! - `airframe`: the physical state and its dynamics (the paper-era vehicle's carrot
 //!   tracking, turn-rate and speed lags; the fixed-wing vehicle's bank-limited coordinated
 //!   turns, `Steer::Bank`; wind; the L1 laws), integrated every [`PHYSICS_DT_S`];
+//! - `response`: how the kinematic fixed-wing answers a bank and airspeed demand (roll mode,
+//!   turn, lift and airspeed lags), identified on JSBSim's A-4 under the same loops;
 //! - [`fdm`]: which flight-dynamics model flies that state (`--fdm`): the kinematic
 //!   airframe, or JSBSim in a co-simulation child with the autopilot's inner loops of
 //!   `control` over it; `tracking`: how the flight followed the demands;
@@ -34,6 +36,7 @@ mod fixtures;
 mod ground_station;
 pub mod params;
 mod px4;
+mod response;
 mod streams;
 mod telemetry;
 mod tracking;
@@ -44,6 +47,7 @@ pub use airframe::{
 };
 pub use ground_station::AUTOPILOT_VERSION_ID;
 pub use px4::{FAILSAFE_S, SETPOINT_MARGIN_M, SETPOINT_MAX_SPEED_MPS};
+pub use response::FixedWing;
 pub use telemetry::{heartbeat, Channel, Outgoing, ENDURANCE_S};
 pub use tracking::{Sample, Tracking};
 
