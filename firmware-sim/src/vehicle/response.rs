@@ -174,28 +174,23 @@ mod tests {
 
     #[test]
     fn a_25_mps_step_takes_the_a4s_time() {
-        // Up from 125: +5 m/s^2 for the first 5 m/s (10 % at 0.5 s), then the 4 s lag from
-        // 20 m/s off to 2.5: 4 ln 8 = 8.32 s more, 8.82 s in all. JSBSim: 8.75 s.
-        let up: Vec<f32> = fly(125.0, 0.0, 150.0, 40.0)
-            .iter()
-            .map(|m| m.airspeed_mps)
-            .collect();
-        let r = rise(&up, 150.0);
-        assert!(
-            (r - 8.82).abs() < 0.05 && (r / 8.75 - 1.0).abs() < 0.1,
-            "{r}"
-        );
+        // Up from 125: +5 m/s^2 (the envelope) while the lag asks more, for the first 5 m/s
+        // (10 % at 0.5 s), then the 4 s lag from 20 m/s off to 2.5: 4 ln 8 = 8.32 s more,
+        // 90 % at 9.32 s: 8.82 s. JSBSim (full throttle): 8.75 s.
         // Down from 200: 25 / 4 = 6.25 m/s^2 is inside -8, a plain lag: 4 ln 9 = 8.79 s.
         // JSBSim (idle, no speed brake): 9.32 s.
-        let down: Vec<f32> = fly(200.0, 0.0, 175.0, 40.0)
-            .iter()
-            .map(|m| m.airspeed_mps)
-            .collect();
-        let r = rise(&down, 175.0);
-        assert!(
-            (r - 8.79).abs() < 0.05 && (r / 9.32 - 1.0).abs() < 0.1,
-            "{r}"
-        );
+        for (from, to, expected, jsbsim) in [(125.0, 150.0, 8.82, 8.75), (200.0, 175.0, 8.79, 9.32)]
+        {
+            let speeds: Vec<f32> = fly(from, 0.0, to, 40.0)
+                .iter()
+                .map(|m| m.airspeed_mps)
+                .collect();
+            let r = rise(&speeds, to);
+            assert!(
+                (r - expected).abs() < 0.05 && (r / jsbsim - 1.0).abs() < 0.1,
+                "{from} -> {to}: {r}"
+            );
+        }
     }
 
     #[test]
