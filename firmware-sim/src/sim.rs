@@ -610,7 +610,7 @@ fn shell(
         load_factor: fleet.load_factors(),
         envelope_shaped: cs.envelope_shaped,
         envelope_unfit: cs.envelope_unfit,
-        emitters: ep.scene.changes().then_some(EmitterLoad {
+        emitters: ep.scene.changes().then(|| EmitterLoad {
             taken: cs.emitter_reports,
             refused: cs.emitter_refused,
             ..load

@@ -259,6 +259,7 @@ mod say {
 /// The mission computer (see the module docs).
 pub struct MissionComputer<B: Brain> {
     cfg: Config,
+    brief: Briefing,
     /// The threats as known: the briefing plus the vehicles' emitter reports.
     emitters: EmitterBook,
     brain: B,
@@ -300,9 +301,8 @@ impl<B: Brain> MissionComputer<B> {
             next_setpoint_us: cfg.start_us,
             next_heartbeat_us: cfg.start_us,
             cfg,
-            // The briefing lives on in the book only (the computer's size is the MCU's
-            // stack peak: it is built on the stack once).
             emitters: EmitterBook::briefed(&brief),
+            brief,
             brain,
             obs: Observation::default(),
             parser: Parser::new(),
@@ -534,7 +534,6 @@ impl<B: Brain> MissionComputer<B> {
 
     /// Writes the reports taken since the last decision into the mission state (nothing
     /// when none was: a briefed mission's state is the briefing's).
-    #[inline(never)]
     fn apply_emitters(&mut self) {
         if let Some(s) = &mut self.state {
             if self.emitters.changed() {
@@ -590,11 +589,8 @@ impl<B: Brain> MissionComputer<B> {
         let (recon, jammer) = (r.at(now_us), j.at(now_us));
         match &mut self.state {
             None => {
-                // The book holds the briefing (and what was heard before the first decision).
-                let Some(threats) = self.emitters.map() else {
-                    return;
-                };
-                let mut s = MissionState::new(recon, jammer, threats.sam().centre, threats);
+                let mut s =
+                    MissionState::new(recon, jammer, self.brief.target, self.brief.threats.clone());
                 s.bank_rad = self.bank_rad;
                 self.state = Some(s);
                 self.say(MavSeverity::MAV_SEVERITY_INFO, say::START);

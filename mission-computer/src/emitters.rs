@@ -78,11 +78,7 @@ pub struct EmitterBook {
     known: [Option<Emitter>; MAX_THREATS],
     /// `time_boot_ms` of the last report taken per (vehicle, id): the vehicles' clocks are
     /// their own, so order is judged per vehicle.
-    /// Plain times and a bit per id for "taken" (not `Option<u32>`, twice the bytes): the
-    /// book lives in the computer, which the MCU builds once on its 4 KiB stack.
-    last_ms: [[u32; MAX_THREATS]; 2],
-    /// Bit `id` of `taken[vehicle]`: a report of `id` from that vehicle was taken.
-    taken: [u16; 2],
+    last_ms: [[Option<u32>; MAX_THREATS]; 2],
     /// A report was taken since the last [`EmitterBook::apply`].
     changed: bool,
 }
@@ -99,8 +95,7 @@ impl EmitterBook {
         }
         EmitterBook {
             known,
-            last_ms: [[0; MAX_THREATS]; 2],
-            taken: [0; 2],
+            last_ms: [[None; MAX_THREATS]; 2],
             changed: false,
         }
     }
@@ -132,16 +127,14 @@ impl EmitterBook {
         let centre = Vec2::new(d.east / 1000.0, d.north / 1000.0);
         let on_map = |v: f32| (-MAP_MARGIN_KM..=MAP_KM + MAP_MARGIN_KM).contains(&v);
         let radius_km = d.radius / 1000.0;
-        let plausible = on_map(centre.x)
-            && on_map(centre.y)
-            && radius_km > 0.0
-            && radius_km <= MAP_KM
-            && d.position_error >= 0.0;
-        if !plausible {
+        if !(on_map(centre.x) && on_map(centre.y))
+            || !(radius_km > 0.0 && radius_km <= MAP_KM)
+            || d.position_error < 0.0
+        {
             return Err(ReportRefusal::OffMap);
         }
         let slot = usize::from(system_id == JAMMER_SYSID);
-        if self.taken[slot] & (1 << id) != 0 && d.time_boot_ms <= self.last_ms[slot][id] {
+        if self.last_ms[slot][id].is_some_and(|t| d.time_boot_ms <= t) {
             return Err(ReportRefusal::Stale);
         }
         self.known[id] = match d.state {
@@ -149,8 +142,7 @@ impl EmitterBook {
             EmitterState::EMITTER_STATE_INACTIVE if id == 0 => return Err(ReportRefusal::Id),
             EmitterState::EMITTER_STATE_INACTIVE => None,
         };
-        self.last_ms[slot][id] = d.time_boot_ms;
-        self.taken[slot] |= 1 << id;
+        self.last_ms[slot][id] = Some(d.time_boot_ms);
         self.changed = true;
         Ok(())
     }
@@ -175,23 +167,12 @@ impl EmitterBook {
 
     /// Writes what is known into `s` (threats, target, suppression), as the training
     /// world's view does, and clears [`EmitterBook::changed`].
-    ///
-    /// Built in place and never inlined: a map built beside the state and moved in would sit
-    /// in the caller's frame through the whole decision (the MCU's stack budget is 4 KiB).
-    #[inline(never)]
     pub fn apply(&mut self, s: &mut MissionState) {
         self.changed = false;
-        let Some(sam) = self.known[0] else { return };
-        let Ok(map) = ThreatMap::new(sam.centre, sam.radius_km) else {
-            return;
-        };
-        s.threats = map;
-        for e in self.known[1..].iter().flatten() {
-            // As in `map`: checked when taken, and the ids cannot overfill the map.
-            let _ = s.threats.push_radar(e.centre, e.radius_km);
-        }
-        s.target = s.threats.sam().centre;
-        s.suppression = s.threats.suppression(s.jammer.pos);
+        let Some(threats) = self.map() else { return };
+        s.target = threats.sam().centre;
+        s.suppression = threats.suppression(s.jammer.pos);
+        s.threats = threats;
     }
 }
 
