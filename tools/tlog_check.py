@@ -28,11 +28,6 @@ Decodes FILE with `mavutil.mavlink_connection(FILE)` and checks:
     than the vehicles' 3 s failsafe timeout between its first and last sample;
   - with --report (the JSON of `firmware-sim run --json`): the tlog agrees with the report
     (setpoints sent, outcome and decision count of the MISSION END STATUSTEXT).
-  - EMITTER_REPORTs (the mission's dialect, mission-computer/dialect/emitters.xml, read
-    through pymavlink's mavgen: tools/emitter_dialect.py) come from a vehicle (1/1 or 2/1),
-    with an id below 9, the SAM's kind for id 0 only, finite numbers and a position on the
-    map; they are counted (`emitter_reports`) and, with --report, at most as many as the
-    report's `emitters.sent`;
   - with --signing-key (a file of 64 hex characters, as `firmware-sim --signing-key`): every
     frame is signed with that key, verified by pymavlink's own MAVLink 2 signing (signature,
     per-stream timestamps increasing: a replay fails too); an unsigned or badly signed frame
@@ -49,9 +44,6 @@ import math
 import os
 import sys
 from collections import Counter, defaultdict
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import emitter_dialect  # noqa: E402 (the mission's dialect: common plus EMITTER_REPORT)
 
 EPOCH_2026 = 1767225600.0
 MAP_M = 100_000.0
@@ -148,8 +140,7 @@ def check(path, report=None, profiles=None, map_tolerance_m=None):
         if len(failures) < 50:
             failures.append(msg)
 
-    emitter_dialect.load()
-    conn = mavutil.mavlink_connection(path, dialect="emitters")
+    conn = mavutil.mavlink_connection(path, dialect="common")
     while True:
         m = conn.recv_match()
         if m is None:
@@ -170,14 +161,6 @@ def check(path, report=None, profiles=None, map_tolerance_m=None):
         src = (m.get_srcSystem(), m.get_srcComponent())
         if src[0] > 255:
             fail(f"{t}: system id {src[0]} > 255")
-        if t == "EMITTER_REPORT":
-            if src not in VEHICLES:
-                fail(f"EMITTER_REPORT from unexpected sender {src}")
-            if m.emitter_id > 8 or (m.kind == 1) != (m.emitter_id == 0):
-                fail(f"EMITTER_REPORT id {m.emitter_id} kind {m.kind}")
-            if not finite(m.north, m.east, m.radius, m.position_error) or not (
-                    -MARGIN_M <= m.north <= MAP_M + MARGIN_M and -MARGIN_M <= m.east <= MAP_M + MARGIN_M):
-                fail(f"EMITTER_REPORT {m.emitter_id} off the map: north {m.north} east {m.east}")
         if t == "HEARTBEAT":
             if src == COMPANION:
                 if m.type != 18 or m.autopilot != 8:
@@ -317,12 +300,8 @@ def check(path, report=None, profiles=None, map_tolerance_m=None):
         "modes": {str(k): sorted(v) for k, v in sorted(modes.items())},
         "mission_end": end_texts[-1] if end_texts else None,
         "map_error_m": None if map_error_m is None else round(map_error_m, 3),
-        "emitter_reports": counts["EMITTER_REPORT"],
     }
     if report is not None:
-        reported = (report.get("emitters") or {}).get("sent", 0)
-        if counts["EMITTER_REPORT"] > reported:
-            fail(f"tlog holds {counts['EMITTER_REPORT']} EMITTER_REPORTs, the report says {reported} sent")
         sent = counts["SET_POSITION_TARGET_LOCAL_NED"]
         if report.get("setpoints_sent") != sent:
             fail(f"report setpoints_sent {report.get('setpoints_sent')} != tlog {sent}")
@@ -358,8 +337,7 @@ def check_signatures(path, key):
     from pymavlink import mavutil  # noqa: E402
 
     refused = []
-    emitter_dialect.load()
-    conn = mavutil.mavlink_connection(path, dialect="emitters")
+    conn = mavutil.mavlink_connection(path, dialect="common")
     # initial_timestamp 0: a log is checked after the fact, so the one-minute window for a
     # new stream is measured from the log's own timestamps, not from today's clock.
     conn.setup_signing(key, sign_outgoing=False, initial_timestamp=0, link_id=0,

@@ -24,7 +24,6 @@
 //! returned at once, and nothing else from it is obeyed: setpoints and every other message
 //! addressed to a vehicle are counted ([`Fleet::gcs_ignored`]) and dropped.
 
-use crate::emitters::Receivers;
 use crate::judge::{Judge, LoadFactor};
 use crate::signing::{CrateSigning, SecretKey, SigningStats};
 use crate::vehicle::fdm::{Fdm, FdmError, Jsbsim};
@@ -92,8 +91,6 @@ pub struct Fleet {
     gcs_ignored: u64,
     jsbsim: Option<Jsbsim>,
     fdm_failure: Option<FdmError>,
-    /// The vehicles' radar-warning receivers (a scene that changes only).
-    receivers: Option<Receivers>,
 }
 
 impl Fleet {
@@ -136,30 +133,6 @@ impl Fleet {
             gcs_ignored: 0,
             jsbsim: None,
             fdm_failure: None,
-            receivers: None,
-        }
-    }
-
-    /// The same fleet among `scene`'s threats (episode `seed`): the judge judges them where
-    /// they truly are, and when the scene changes the vehicles' radar-warning receivers
-    /// listen after every decision and at once (their start reports go out with the first
-    /// poll), each report an EMITTER_REPORT from the vehicle that heard it
-    /// ([`crate::emitters`]). A fixed scene changes nothing.
-    pub fn with_scene(mut self, scene: &runtime::ThreatScene, seed: u64) -> Fleet {
-        self.judge.set_scene(scene);
-        self.receivers = Receivers::of(scene, seed);
-        self.listen(0);
-        self
-    }
-
-    /// The receivers listen on the judge's truth; their reports go to the outbox.
-    fn listen(&mut self, now_us: u64) {
-        let Some(rx) = &mut self.receivers else {
-            return;
-        };
-        for h in rx.listen(self.judge.state(), (now_us / 1000) as u32) {
-            let frame = self.vehicles[h.slot].emitter_report(&h.report);
-            self.outbox.push(frame);
         }
     }
 
@@ -404,8 +377,6 @@ impl Fleet {
         if now_us >= self.next_decision_us {
             self.judge.decide(&mut self.vehicles, self.wind, &mut out);
             self.next_decision_us += self.env.decision_us;
-            self.listen(now_us);
-            out.append(&mut self.outbox);
         }
         if now_us >= self.next_telemetry_us {
             for slot in 0..2 {

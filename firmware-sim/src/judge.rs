@@ -4,8 +4,7 @@
 //!
 //! Once per decision period (at `k * 1 s`) the judge copies the vehicles' true positions,
 //! course and airspeed into its own [`MissionState`] and applies the runtime's mission rules
-//! with [`MissionState::after_move_in`] over the episode's threat scene (threats that switch
-//! on late or move are judged where they truly are): exactly one decision counted, the same exposure, track,
+//! with [`MissionState::after_move`]: exactly one decision counted, the same exposure, track,
 //! dwell and outcome order as in training. Metrics are recorded with the same
 //! [`EpisodeStats::record`] the trainer uses (from the `world` crate), so `steps`,
 //! `exposed_steps`, `ring_steps` and `fl_km` have the trainer's definitions.
@@ -21,7 +20,7 @@
 use crate::vehicle::{Outgoing, Vehicle};
 use mavlink::dialects::common::MavSeverity;
 use runtime::mission::{MissionState, Outcome, DWELL_STEPS, RING_KM};
-use runtime::{Suppression, ThreatScene, Vec2};
+use runtime::{Suppression, Vec2};
 use serde::Serialize;
 use world::metrics::EpisodeStats;
 
@@ -63,8 +62,6 @@ impl LoadFactor {
 /// The judge's mission state and statistics, and what it last announced.
 pub struct Judge {
     state: MissionState,
-    /// The threats with their rules: the truth the rules judge at each decision.
-    scene: ThreatScene,
     stats: EpisodeStats,
     prev_exposed: bool,
     prev_suppression: Suppression,
@@ -74,18 +71,11 @@ impl Judge {
     /// A judge of episode `seed` starting from `start`.
     pub fn new(start: &MissionState, seed: u64) -> Judge {
         Judge {
-            scene: ThreatScene::fixed(start.threats.clone()),
             stats: EpisodeStats::start(seed, start),
             prev_suppression: start.suppression,
             state: start.clone(),
             prev_exposed: false,
         }
-    }
-
-    /// Judges `scene`'s threats (pop-ups, relocations) from now on instead of the start
-    /// map's (a scene that does not change is judged exactly as the start map).
-    pub fn set_scene(&mut self, scene: &ThreatScene) {
-        self.scene = scene.clone();
     }
 
     /// The statistics so far (trainer definitions).
@@ -120,7 +110,7 @@ impl Judge {
                 self.state.jammer = u;
             }
         }
-        let ev = self.state.after_move_in(&self.scene);
+        let ev = self.state.after_move();
         self.stats.record(before, &self.state, &ev, 0.0, RING_KM);
         let step = self.state.step;
         let [recon, jammer] = vehicles;

@@ -13,9 +13,7 @@
 //! - [`brain`]: the policy (a runtime model blob, the embedded default) and a test brain.
 //! - [`vehicle`], [`fleet`]: simulated fixed-wing vehicles (airframe, one simulated autopilot
 //!   per file, parameters, ground-station answers, telemetry) in their environment;
-//!   [`judge`]: the judge that scores the mission on their true positions and threats;
-//!   [`emitters`]: their radar-warning receivers (the runtime's sensor against the true
-//!   scene, reported in EMITTER_REPORT).
+//!   [`judge`]: the judge that scores the mission on their true positions.
 //! - [`link`]: in-memory and UDP (`mavlink` crate) transports, seeded fault injection.
 //! - [`tlog`]: the `.tlog` format.
 //! - [`signing`]: MAVLink 2 signing: the key file, and the vehicles' end of a signed link on
@@ -39,7 +37,6 @@
 pub mod answer_budget;
 pub mod brain;
 pub mod computer;
-pub mod emitters;
 pub mod fleet;
 pub mod judge;
 pub mod link;

@@ -25,9 +25,9 @@
 //! as received) and errors out if the loopback itself loses a datagram. [`Transport`] names
 //! the two (`--transport`) and opens one for a run.
 
+use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
 use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavConnection, UdpConfig, UdpMode};
-use mission_computer::dialect::emitters::MavMessage as Dialect;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::net::UdpSocket;
@@ -316,9 +316,8 @@ pub fn raw_frame(bytes: &[u8]) -> Option<MAVLinkMessageRaw> {
     Some(MAVLinkMessageRaw::V2(raw))
 }
 
-/// A `mavlink` crate UDP connection speaking the mission's dialect (the common set plus
-/// EMITTER_REPORT, `mission_computer::dialect`): its CRC-extra table checks every frame.
-pub type UdpConn = mavlink::Connection<Dialect>;
+/// A `mavlink` crate UDP connection speaking the common dialect.
+pub type UdpConn = mavlink::Connection<MavMessage>;
 
 /// Sends each datagram (one frame) through `conn` with `send_raw`.
 pub fn send_frames(conn: &UdpConn, datagrams: &[Vec<u8>]) -> Result<(), LinkError> {
@@ -428,7 +427,7 @@ impl UdpLink {
         b.set_nonblocking(true)?;
         let open = |s: UdpSocket| -> Result<UdpConn, LinkError> {
             let cfg = UdpConfig::from_socket(s, UdpMode::Udpout)?;
-            Ok(mavlink::Connectable::connect::<Dialect>(&cfg)?)
+            Ok(mavlink::Connectable::connect::<MavMessage>(&cfg)?)
         };
         Ok(UdpLink {
             vehicles: open(a)?,

@@ -20,7 +20,8 @@
 //! the key can grow it). Timestamps differ between two runs (the tlog of a signed run is
 //! not byte-for-byte reproducible; its outcome is).
 
-use mavlink::{MAVLinkV2MessageRaw, SigningConfig, SigningData};
+use mavlink::dialects::common::MavMessage;
+use mavlink::{MAVLinkV2MessageRaw, Message, SigningConfig, SigningData};
 pub use mission_computer::signing::{
     KeyError, Refusal, SecretKey, SigningStats, FUTURE_WINDOW, IFLAG_SIGNED, NEW_STREAM_WINDOW,
 };
@@ -162,7 +163,7 @@ impl CrateSigning {
         let n = 10 + usize::from(r.payload_length());
         let crc = mission_computer::signing::crc16(
             &r.as_slice()[1..n],
-            mission_computer::dialect::extra_crc(r.message_id()),
+            MavMessage::extra_crc(r.message_id()),
         );
         r.as_mut_slice()[n..n + 2].copy_from_slice(&crc.to_le_bytes());
         self.data.sign_message(&mut r);

@@ -163,16 +163,12 @@ impl Flight {
         }
     }
 
-    /// What the mission computer is told before take-off: the briefed threats only, at
-    /// their start centres, in scene order (the sensor's briefing, `Knowledge::briefed`);
-    /// the rest it learns from the vehicles' emitter reports. For a fixed mission that is
-    /// the whole map.
+    /// What the mission computer is told before take-off.
     pub fn briefing(&self) -> Result<Briefing, SimError> {
         let ep = self.scenario.episode(self.seed)?;
-        let (threats, _) = runtime::Knowledge::briefed(&ep.scene, self.seed).map();
         Ok(Briefing {
-            target: threats.sam().centre,
-            threats,
+            target: ep.state.target,
+            threats: ep.state.threats.clone(),
         })
     }
 
@@ -300,50 +296,6 @@ pub struct Report {
     /// or `--fdm jsbsim`); absent otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub flight: Option<FlightReport>,
-    /// The vehicles' emitter reports and the link load they add (a scene that changes
-    /// only; absent for a fixed mission, which sends none).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub emitters: Option<EmitterLoad>,
-}
-
-/// The EMITTER_REPORTs of a run and their share of the link.
-#[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
-pub struct EmitterLoad {
-    /// EMITTER_REPORT frames the vehicles sent.
-    pub sent: u64,
-    /// Their bytes (signatures included), as handed to the link.
-    pub bytes: u64,
-    /// Every byte handed to the link, both directions (before faults).
-    pub link_bytes: u64,
-    /// `bytes / link_bytes`, percent.
-    pub load_pct: f64,
-    /// Reports the mission computer took into its threat knowledge.
-    pub taken: u64,
-    /// Reports it refused.
-    pub refused: u64,
-}
-
-impl EmitterLoad {
-    /// Counts the datagrams handed to the link (one frame each, as both ends send them).
-    fn count(&mut self, datagrams: &[Vec<u8>]) {
-        for d in datagrams {
-            self.link_bytes += d.len() as u64;
-            let id = d
-                .get(7..10)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], 0]));
-            if d.first() == Some(&mavlink::MAV_STX_V2)
-                && id == Some(mission_computer::dialect::EMITTER_REPORT_ID)
-            {
-                self.sent += 1;
-                self.bytes += d.len() as u64;
-            }
-        }
-        self.load_pct = if self.link_bytes == 0 {
-            0.0
-        } else {
-            100.0 * self.bytes as f64 / self.link_bytes as f64
-        };
-    }
 }
 
 /// The flight-dynamics model and how each vehicle's flight followed its demands.
@@ -474,7 +426,6 @@ fn shell(
     let wall = Instant::now();
     let ep = flight.scenario.episode(flight.seed)?;
     let mut fleet = Fleet::new(&ep.state, flight.seed, flight.environment())
-        .with_scene(&ep.scene, flight.seed)
         .with_signing(flight.signing)
         .with_fdm(flight.fdm)?;
     for (sysid, name, value) in &flight.params {
@@ -495,7 +446,6 @@ fn shell(
     let (mut rejected_frames, mut garbage) = (0u64, 0u64);
     let (mut max_tick, mut misses) = (Duration::ZERO, 0u64);
     let mut ticks_us: Vec<u32> = Vec::with_capacity(10_100);
-    let mut load = EmitterLoad::default();
     let limit_ticks = (u64::from(MAX_STEPS) + 5) * 1_000_000 / TICK_US;
     let mut now = 0;
     for k in 0..=limit_ticks {
@@ -510,7 +460,6 @@ fn shell(
         if let Some(e) = fleet.fdm_failure() {
             return Err(e.into());
         }
-        load.count(&down);
         let arrived = link.carry(Direction::Down, down)?;
         let tick = Instant::now();
         let mut logged: Vec<Vec<u8>> = Vec::new();
@@ -520,10 +469,8 @@ fn shell(
             rejected_frames += dec.rejected_frames as u64;
             mc.receive(d, &dec.frames, now);
             logged.extend(dec.frames.into_iter().map(|f| f.bytes));
-            logged.extend(dec.emitters.into_iter().map(|f| f.bytes));
         }
         let up = mc.poll(now)?;
-        load.count(&up);
         let spent = tick.elapsed();
         max_tick = max_tick.max(spent);
         ticks_us.push(spent.as_micros().min(u128::from(u32::MAX)) as u32);
@@ -610,11 +557,6 @@ fn shell(
         load_factor: fleet.load_factors(),
         envelope_shaped: cs.envelope_shaped,
         envelope_unfit: cs.envelope_unfit,
-        emitters: ep.scene.changes().then(|| EmitterLoad {
-            taken: cs.emitter_reports,
-            refused: cs.emitter_refused,
-            ..load
-        }),
         flight: (flight.flight_stats || flight.fdm != Fdm::Kinematic).then(|| FlightReport {
             fdm: flight.fdm.name(),
             aircraft: match flight.fdm {

@@ -13,10 +13,7 @@ use mavlink::dialects::common::{
 };
 use mavlink::{
     MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, MavlinkVersion, Message,
-    MessageData,
 };
-use mission_computer::dialect::emitters::MavMessage as Dialect;
-use mission_computer::dialect::{EMITTER_REPORT_DATA, EMITTER_REPORT_ID};
 
 pub use mission_computer::protocol::{
     SetpointFields, AUTOPILOT_COMPID, COMPANION_COMPID, COMPANION_SYSID, JAMMER_SYSID,
@@ -34,25 +31,11 @@ pub struct Frame {
     pub bytes: Vec<u8>,
 }
 
-/// One decoded EMITTER_REPORT (the mission's dialect, beside the common set).
-#[derive(Clone, Debug)]
-pub struct EmitterFrame {
-    /// Sender system/component and sequence.
-    pub header: MavHeader,
-    /// The report.
-    pub report: EMITTER_REPORT_DATA,
-    /// The frame as it was on the wire.
-    pub bytes: Vec<u8>,
-}
-
 /// What [`decode_datagram`] found in one datagram.
 #[derive(Clone, Debug, Default)]
 pub struct Decoded {
-    /// CRC-valid, parsed frames of the common set, in order.
+    /// CRC-valid, parsed frames in order.
     pub frames: Vec<Frame>,
-    /// CRC-valid EMITTER_REPORTs, in order (after `frames` in the datagram's order only
-    /// when each datagram holds one frame, as the vehicles send them).
-    pub emitters: Vec<EmitterFrame>,
     /// Bytes that belonged to no valid frame (garbage, corrupted or cut frames).
     pub skipped_bytes: usize,
     /// CRC-valid frames that were refused: unknown id, bad payload, 32-bit system id.
@@ -75,14 +58,6 @@ pub fn is_report(datagram: &[u8]) -> bool {
             datagram[9],
             0,
         ]))
-}
-
-/// Encodes one MAVLink 2 frame (unsigned, no flags) of any message of the mission's dialect
-/// (EMITTER_REPORT: `mission_computer::dialect`), as the `mavlink` crate serialises it.
-pub fn encode_data<D: mavlink::MessageData>(header: MavHeader, data: &D) -> Vec<u8> {
-    let mut raw = MAVLinkV2MessageRaw::new();
-    raw.serialize_message_data(header, data);
-    raw.raw_bytes().to_vec()
 }
 
 /// Encodes one MAVLink 2 frame (unsigned, no flags).
@@ -160,33 +135,20 @@ pub fn decode_datagram(bytes: &[u8]) -> Decoded {
     let mut reader = MavlinkReader::with_capacity(2 * PAD.len(), bytes.chain(&PAD[..]));
     let mut used = 0usize;
     // A read error on a byte slice can only be its end: stop there.
-    // The mission dialect's CRC-extra table: the common set's plus EMITTER_REPORT's.
-    while let Ok(raw) = reader.read_raw_message::<Dialect>(MavlinkVersion::V2) {
+    while let Ok(raw) = reader.read_raw_message::<MavMessage>(MavlinkVersion::V2) {
         let frame_bytes = raw_bytes(&raw);
         used += frame_bytes.len();
         if raw.system_id() > 255 {
             out.rejected_frames += 1;
             continue;
         }
-        let header = MavHeader {
-            system_id: raw.system_id(),
-            component_id: raw.component_id(),
-            sequence: raw.sequence(),
-        };
-        if raw.message_id() == EMITTER_REPORT_ID {
-            match EMITTER_REPORT_DATA::deser(MavlinkVersion::V2, raw.payload()) {
-                Ok(report) => out.emitters.push(EmitterFrame {
-                    header,
-                    report,
-                    bytes: frame_bytes.to_vec(),
-                }),
-                Err(_) => out.rejected_frames += 1,
-            }
-            continue;
-        }
         match MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload()) {
             Ok(msg) => out.frames.push(Frame {
-                header,
+                header: MavHeader {
+                    system_id: raw.system_id(),
+                    component_id: raw.component_id(),
+                    sequence: raw.sequence(),
+                },
                 msg,
                 bytes: frame_bytes.to_vec(),
             }),

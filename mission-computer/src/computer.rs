@@ -66,7 +66,6 @@ use crate::autopilot::{AutopilotProfile, Profile};
 use crate::brain::Brain;
 pub use crate::briefing::{briefing_len, Briefing, BriefingError};
 use crate::command::{self, Ack, Cmd, VehicleLink, Wire};
-use crate::emitters::EmitterBook;
 use crate::envelope::{EnvelopeGuard, Fit};
 use crate::frame::{self, Msg, Parser, ParserStats, Received};
 use crate::protocol::{
@@ -178,10 +177,6 @@ pub struct ComputerStats {
     pub envelope_shaped: u64,
     /// Vehicles (recon, jammer) whose roll or airspeed limits cannot fly the envelope.
     pub envelope_unfit: [bool; 2],
-    /// EMITTER_REPORTs taken into the threat knowledge ([`crate::emitters`]).
-    pub emitter_reports: u64,
-    /// EMITTER_REPORTs refused (unknown id, wrong kind, non-finite, off the map, stale).
-    pub emitter_refused: u64,
 }
 
 /// A STATUSTEXT line from a vehicle.
@@ -260,8 +255,6 @@ mod say {
 pub struct MissionComputer<B: Brain> {
     cfg: Config,
     brief: Briefing,
-    /// The threats as known: the briefing plus the vehicles' emitter reports.
-    emitters: EmitterBook,
     brain: B,
     /// The last decision's observation: a field, not a local, so that its 632 bytes sit in
     /// static RAM with the computer instead of on the MCU's 4 KiB stack.
@@ -301,7 +294,6 @@ impl<B: Brain> MissionComputer<B> {
             next_setpoint_us: cfg.start_us,
             next_heartbeat_us: cfg.start_us,
             cfg,
-            emitters: EmitterBook::briefed(&brief),
             brief,
             brain,
             obs: Observation::default(),
@@ -519,26 +511,7 @@ impl<B: Brain> MissionComputer<B> {
                     self.stats.rejected += 1;
                 }
             }
-            Msg::EmitterReport(d) => self.emitter_report(f, d),
             Msg::Other => {}
-        }
-    }
-
-    /// Takes a vehicle's emitter report into the threat knowledge, or counts its refusal.
-    fn emitter_report(&mut self, f: &Received, d: &crate::dialect::EMITTER_REPORT_DATA) {
-        match self.emitters.take(f.system_id, f.component_id, d) {
-            Ok(()) => self.stats.emitter_reports += 1,
-            Err(_) => self.stats.emitter_refused += 1,
-        }
-    }
-
-    /// Writes the reports taken since the last decision into the mission state (nothing
-    /// when none was: a briefed mission's state is the briefing's).
-    fn apply_emitters(&mut self) {
-        if let Some(s) = &mut self.state {
-            if self.emitters.changed() {
-                self.emitters.apply(s);
-            }
         }
     }
 
@@ -602,7 +575,6 @@ impl<B: Brain> MissionComputer<B> {
                 s.after_move();
             }
         }
-        self.apply_emitters();
         if !both {
             self.enter_loiter(now_us, say::LOST);
             return;

@@ -3,7 +3,7 @@
 //! every refused frame is counted by kind.
 
 mod common;
-use common::{brief, signing, straight, KEY};
+use common::{brief, straight};
 use mission_computer::frame::{encode, encode_signed, Msg, Parser};
 use mission_computer::mavlink::dialects::common::MavSeverity;
 use mission_computer::mavlink::dialects::common::{LOCAL_POSITION_NED_DATA, STATUSTEXT_DATA};
@@ -11,6 +11,17 @@ use mission_computer::protocol::{COMPANION_LINK_ID, VEHICLES_LINK_ID};
 use mission_computer::signing::{Signing, IFLAG_SIGNED};
 use mission_computer::{Config, MissionComputer, SecretKey, SigningConfig};
 use runtime::{Action, Observation};
+
+const KEY: SecretKey = SecretKey::new([0x5A; 32]);
+const START: u64 = 1_767_225_600_000_000;
+
+fn signing(key: SecretKey, link_id: u8) -> SigningConfig {
+    SigningConfig {
+        key,
+        link_id,
+        unix_start_us: Some(START),
+    }
+}
 
 fn computer() -> MissionComputer<fn(&Observation) -> Action> {
     let cfg = Config {

@@ -37,7 +37,7 @@ impl Inbound {
         d: &[u8],
     ) -> Option<Decoded> {
         let dec = decode_datagram(d);
-        self.garbage_datagrams += u64::from(dec.frames.is_empty() && dec.emitters.is_empty());
+        self.garbage_datagrams += u64::from(dec.frames.is_empty());
         if peer.is_some_and(|p| p != from) {
             self.foreign_datagrams += 1;
             return None;

@@ -81,7 +81,6 @@ pub fn vehicles(a: VehiclesArgs) -> Result<()> {
     let ep = f.scenario.episode(f.seed)?;
     let mut side = VehicleSide {
         fleet: Fleet::new(&ep.state, f.seed, f.environment())
-            .with_scene(&ep.scene, f.seed)
             .with_signing(f.signing)
             .with_fdm(f.fdm)?,
         drift: Drift::default(),

@@ -104,15 +104,6 @@ impl Vehicle {
         wire::encode_payload(h, msg_id, payload).unwrap_or_default()
     }
 
-    /// An EMITTER_REPORT from this vehicle's radar-warning receiver (`crate::emitters`).
-    pub fn emitter_report(
-        &mut self,
-        d: &mission_computer::dialect::EMITTER_REPORT_DATA,
-    ) -> Outgoing {
-        let h = self.next_header(Channel::Link);
-        wire::encode_data(h, d)
-    }
-
     /// A STATUSTEXT frame from this vehicle.
     pub fn text(&mut self, severity: MavSeverity, text: &str) -> Outgoing {
         self.frame(&wire::statustext(severity, text))

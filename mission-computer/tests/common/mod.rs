@@ -3,7 +3,7 @@
 
 use mission_computer::frame::encode;
 use mission_computer::mavlink::dialects::common::LOCAL_POSITION_NED_DATA;
-use mission_computer::{Briefing, SecretKey, SigningConfig};
+use mission_computer::Briefing;
 use runtime::{Action, Observation, ThreatMap, Vec2};
 
 /// Target at (80, 80) km, SAM radius 20 km, no radars.
@@ -33,18 +33,4 @@ pub fn telemetry(sys: u8, comp: u8, t_ms: u32, east_km: f32, north_km: f32) -> V
         vz: 0.0,
     };
     encode(sys, comp, 0, &d).raw_bytes().to_vec()
-}
-
-/// The signing tests' key.
-pub const KEY: SecretKey = SecretKey::new([0x5A; 32]);
-/// Their Unix start time, µs (2026-01-01).
-pub const START: u64 = 1_767_225_600_000_000;
-
-/// Signing with `key` on `link_id`, the clock starting at [`START`].
-pub fn signing(key: SecretKey, link_id: u8) -> SigningConfig {
-    SigningConfig {
-        key,
-        link_id,
-        unix_start_us: Some(START),
-    }
 }
