@@ -78,4 +78,9 @@ fn main() {
         Err(env::VarError::NotUnicode(name)) => panic!("MC_AUTOPILOT={name:?}: not UTF-8"),
     };
     println!("cargo:rustc-env=MC_AUTOPILOT={autopilot}");
+    // The airframe the image's mission computer flies (`paper` or `fixed-wing`; empty: the
+    // default), as `firmware-sim pil --airframe` must fly the host side.
+    println!("cargo:rerun-if-env-changed=MC_AIRFRAME");
+    let airframe = env::var("MC_AIRFRAME").unwrap_or_default();
+    println!("cargo:rustc-env=MC_AIRFRAME={airframe}");
 }

@@ -216,6 +216,8 @@ fn config() -> Config {
     Config {
         signing,
         profile: mission_computer::Profile::both(AUTOPILOT),
+        // `MC_AIRFRAME` at build time (build.rs); a name no airframe has is the default.
+        airframe: runtime::Airframe::from_name(env!("MC_AIRFRAME")).unwrap_or_default(),
         ..Config::default()
     }
 }
