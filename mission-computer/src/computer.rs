@@ -562,18 +562,20 @@ impl<B: Brain> MissionComputer<B> {
         let (recon, jammer) = (r.at(now_us), j.at(now_us));
         match &mut self.state {
             None => {
-                let mut s =
+                let s =
                     MissionState::new(recon, jammer, self.brief.target, self.brief.threats.clone());
-                s.bank_rad = self.bank_rad;
                 self.state = Some(s);
                 self.say(MavSeverity::MAV_SEVERITY_INFO, say::START);
             }
             Some(s) => {
                 s.recon = recon;
                 s.jammer = jammer;
-                s.bank_rad = self.bank_rad;
                 s.after_move();
             }
+        }
+        // The rules do not read the bank; the observation of this decision does.
+        if let Some(s) = &mut self.state {
+            s.bank_rad = self.bank_rad;
         }
         if !both {
             self.enter_loiter(now_us, say::LOST);

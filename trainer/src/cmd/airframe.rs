@@ -23,6 +23,14 @@ pub fn parse_name(s: &str) -> Result<String, String> {
         .map_err(|e| e.to_string())
 }
 
+/// `--airframe`, when given, replaces a training config's `[airframe]` (and is saved with
+/// the run's config): `trainer train` and `trainer experiment` alike.
+pub fn override_training(config: &mut trainer::learn::Config, flag: Option<&str>) {
+    if let Some(name) = flag {
+        config.airframe = Some(world::airframe::AirframeTable::named(name));
+    }
+}
+
 /// The `[airframe]` table of a config file, if the file has one. The file may be a whole
 /// training config or a reward-only one (as `eval --config` takes it), so only the table is
 /// read here; the file itself is read as every config is, capped and never blocking.

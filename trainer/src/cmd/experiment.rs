@@ -402,15 +402,12 @@ fn convergence(mut a: ConvergenceArgs) -> Result<()> {
     let mut scenarios = Scenario::resolve_set(&a.scenario)?;
     ensure!(!scenarios.is_empty(), "--scenario gave no scenarios");
     crate::cmd::airframe::choose(a.airframe.as_deref(), None, &mut scenarios)?;
-    // The flag replaces each config's [airframe], as `trainer train --airframe` does.
     let read = |p: &Option<PathBuf>| -> Result<Config> {
         let mut c = match p {
             Some(p) => Config::from_file(p)?,
             None => Config::default(),
         };
-        if let Some(name) = &a.airframe {
-            c.airframe = Some(world::airframe::AirframeTable::named(name));
-        }
+        crate::cmd::airframe::override_training(&mut c, a.airframe.as_deref());
         Ok(if a.quick { quick(c) } else { c })
     };
     let (ppo_cfg, base_cfg) = (read(&a.ppo_config)?, read(&a.baseline_config)?);

@@ -139,10 +139,7 @@ fn train(a: TrainArgs) -> Result<()> {
         Some(c) => Config::from_file(c)?,
         None => Config::default(),
     };
-    // The flag replaces the config's [airframe] and is saved with the run's config.
-    if let Some(name) = &a.airframe {
-        config.airframe = Some(world::airframe::AirframeTable::named(name));
-    }
+    crate::cmd::airframe::override_training(&mut config, a.airframe.as_deref());
     let spec = RunSpec {
         algo: a.algo,
         scenario: a.scenario.clone(),
